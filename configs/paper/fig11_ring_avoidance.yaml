@@ -1,0 +1,33 @@
+# Paper Fig. 11: five Scarabs on a ring graph with avoidance, law (24).
+# Paper result: the star polygon {5/3} on a circle of radius 1 m "at about 80 s".
+name: fig11-ring-avoidance
+description: "Fig. 11: n=5, ring graph, law (24), star polygon"
+seed: 1                      # seeds the initial poses (and the tracker's noise)
+duration_s: 240.0            # [s]
+dt_s: 0.05                   # [s] fleet sim step
+robots:
+  count: 5                   # ids r1..r5
+  speed: 0.2                 # v [m/s], Scarab top speed
+  omega_max: 1.5             # [rad/s], Scarab turn-rate limit
+  random:                    # seeded uniform initial poses
+    area: [-1.0, 1.0, -1.0, 1.0]   # xmin, xmax, ymin, ymax [m]
+    min_separation: 0.3      # [m]
+topology: ring               # r1~r2~r3~r4~r5~r1
+law:
+  name: circular-vision      # eq. (19): omega = omega0 - kappa * sum cos(beta_ij)
+  kappa: 0.05                # > 0 for circular laws
+  omega0: 0.2                # [rad/s]; radius = speed / omega0 = 1 m
+avoidance:
+  enabled: true
+  kappa_p: 0.05
+  d0: 1.902                  # [m]: the side of the {5/2} star on a 1 m circle
+criterion:
+  kind: circle               # one common circle (centres within 5 cm), radius 1 m +- 5 cm,
+  center_tol: 0.05           # phases evenly spaced within 5 deg, holding for 5 s
+  radius_tol: 0.05
+  spacing_tol_deg: 5.0
+  hold_s: 5.0
+clock:
+  mode: lockstep             # fleet run: deterministic, as fast as the network allows
+tracker:
+  pose_hz: 20.0              # control ticks [Hz]

@@ -1,0 +1,31 @@
+# Paper Fig. 12: five Scarabs reach a parallel formation with the vision-based law (18)
+# (bearing, optical flow and loom only). The paper shows it in Gazebo; no time is given.
+name: fig12-parallel-vision
+description: "Fig. 12: n=5, complete graph, law (18), parallel formation"
+seed: 1
+duration_s: 60.0             # [s]
+dt_s: 0.05                   # [s]
+robots:
+  count: 5
+  speed: 0.2                 # [m/s]
+  omega_max: 1.5             # [rad/s]
+  random:
+    area: [-1.0, 1.0, -1.0, 1.0]     # [m]
+    min_separation: 0.3              # [m]
+    heading: [-1.4, 1.4]     # [rad]: a half circle, Theorem 1's region of attraction
+topology: complete
+law:
+  name: parallel-vision      # eq. (18)
+  kappa: -1.0                # < 0; equals (12) with gain kappa * v = -0.2
+  form: no-division          # (17) solved with the robot's own turn rate; 'printed' divides
+avoidance:
+  enabled: false
+  d0: 0.5                    # [m] (potential metric only)
+criterion:
+  kind: parallel
+  heading_tol_deg: 2.0       # every heading within 2 deg of the mean, holding 5 s
+  hold_s: 5.0
+clock:
+  mode: lockstep
+tracker:
+  pose_hz: 20.0

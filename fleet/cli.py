@@ -1,0 +1,86 @@
+"""The fleet command line: fleet {sim,validate,run,router,tracker,agent,analyze,recover}.
+
+Exit codes: 0 ok (and the experiment's criterion passed), 1 ran but failed, 2 bad input or
+could not start. Config and startup errors print one line, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from fleet.errors import ConfigError, FleetError, RecordingError, StartupError
+
+
+def _cmd_validate(args) -> int:
+    from fleet.config import load_experiment
+
+    for path in args.configs:
+        exp = load_experiment(path)
+        print(f"{path}: ok ({exp.robots.n} robots, {exp.topology.kind}, {exp.law.name})")
+    return 0
+
+
+def _cmd_sim(args) -> int:
+    from fleet.config import load_experiment
+    from fleet.recording import write_sim_result
+    from fleet.sim import simulate
+    from fleet.summary import evaluate, format_summary
+
+    exp = load_experiment(args.config)
+    if args.duration is not None:
+        exp = exp.model_copy(update={"duration_s": args.duration})
+    result = simulate(exp)
+    summary = evaluate(result.exp, result.t, result.xy, result.theta)
+    summary["counts"] = result.counts
+    if args.out:
+        path = write_sim_result(result, args.out, Path(args.config).read_bytes())
+        print(f"wrote {path}")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{exp.name}: fleet sim, {exp.robots.n} robots, {exp.topology.kind}, {exp.law.name}"
+              f"{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s")
+        print(format_summary(summary))
+    return 0 if summary["passed"] else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="fleet", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("validate", help="check experiment YAML files")
+    s.add_argument("configs", nargs="+")
+    s.set_defaults(func=_cmd_validate)
+
+    s = sub.add_parser("sim", help="reference simulation in one process (no network)")
+    s.add_argument("config")
+    s.add_argument("--out", help="write the run to this MCAP file")
+    s.add_argument("--duration", type=float, help="override duration_s [s]")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.set_defaults(func=_cmd_sim)
+
+    from fleet import cli_net
+
+    cli_net.add_commands(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigError, StartupError, RecordingError) as exc:
+        print(f"fleet: error: {exc}", file=sys.stderr)
+        return 2
+    except FleetError as exc:
+        print(f"fleet: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,16 @@
+"""Argument helpers shared by every entry point (fleet CLI, agents, tracker_sim)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
+    """The Zenoh flags every process accepts (as zenoh-python's examples/common)."""
+    g = parser.add_argument_group("zenoh")
+    g.add_argument("--connect", "-e", action="append", default=None, metavar="ENDPOINT",
+                   help="router endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    g.add_argument("--listen", "-l", action="append", default=None, metavar="ENDPOINT",
+                   help="endpoint to listen on (router), e.g. tcp/0.0.0.0:7447 (repeatable)")
+    g.add_argument("--zenoh-config", default=None, metavar="FILE.json5",
+                   help="a Zenoh config file; the flags above are applied on top of it")

@@ -1,0 +1,339 @@
+"""Experiment configuration: pydantic models, YAML loading and resolution.
+
+Every field carries its unit and default in ``Field(description=...)``; unknown keys are
+refused everywhere (``extra="forbid"``). ``load_experiment`` turns any problem into a
+``ConfigError`` whose one-line message names the file and the dotted field path.
+``resolve`` draws seeded initial poses and fixes ids and edges, so a resolved experiment is
+fully explicit and is what the recording stores as ``fleet.config``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from fleet import __version__
+from fleet.errors import ConfigError
+from fleet.graph import Graph, make_graph
+
+ID_RE = re.compile(r"^[A-Za-z0-9_-]+$")
+LAWS = ("parallel-heading", "parallel-normalized", "parallel-vision", "circular-heading", "circular-vision")
+VISION_LAWS = ("parallel-vision", "circular-vision")
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PoseSpec(Strict):
+    x: float = Field(description="initial x [m], world frame")
+    y: float = Field(description="initial y [m], world frame")
+    theta: float = Field(description="initial heading [rad], from the world x axis, counter-clockwise")
+
+
+class RandomInit(Strict):
+    area: tuple[float, float, float, float] = Field(
+        (-1.5, 1.5, -1.5, 1.5), description="xmin, xmax, ymin, ymax [m] of the uniform draw"
+    )
+    min_separation: float = Field(0.4, ge=0.0, description="minimum distance between robots [m]")
+    heading: tuple[float, float] = Field(
+        (-math.pi, math.pi), description="range of the uniform heading draw [rad]"
+    )
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        x0, x1, y0, y1 = self.area
+        if not (x0 < x1 and y0 < y1):
+            raise ValueError("area must be xmin < xmax, ymin < ymax")
+        if not self.heading[0] <= self.heading[1]:
+            raise ValueError("heading range must be (low, high) with low <= high")
+        return self
+
+
+class Robots(Strict):
+    count: int | None = Field(None, ge=1, le=500, description="number of robots; ids become r1..rN")
+    ids: list[str] | None = Field(None, description="explicit robot ids, [A-Za-z0-9_-]+")
+    speed: float = Field(0.2, gt=0.0, description="forward speed v [m/s] (Scarab: 0.2)")
+    omega_max: float = Field(1.5, gt=0.0, description="turn-rate limit [rad/s] (Scarab: 1.5)")
+    poses: list[PoseSpec] | None = Field(None, description="explicit initial poses, one per robot")
+    random: RandomInit | None = Field(None, description="seeded random initial poses (default if no poses)")
+
+    @field_validator("ids")
+    @classmethod
+    def _ids(cls, ids):
+        if ids is None:
+            return ids
+        for rid in ids:
+            if not ID_RE.match(rid):
+                raise ValueError(f"robot id {rid!r} must match [A-Za-z0-9_-]+")
+        if len(set(ids)) != len(ids):
+            raise ValueError("robot ids must be unique")
+        return ids
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.count is None and self.ids is None:
+            raise ValueError("give robots.count or robots.ids")
+        if self.count is not None and self.ids is not None and self.count != len(self.ids):
+            raise ValueError(f"count {self.count} disagrees with {len(self.ids)} ids")
+        if self.poses is not None and len(self.poses) != self.n:
+            raise ValueError(f"{len(self.poses)} poses given for {self.n} robots")
+        if self.poses is not None and self.random is not None:
+            raise ValueError("give either poses or random, not both")
+        return self
+
+    @property
+    def n(self) -> int:
+        return self.count if self.count is not None else len(self.ids)
+
+    def id_list(self) -> list[str]:
+        return list(self.ids) if self.ids is not None else [f"r{k + 1}" for k in range(self.n)]
+
+
+class Topology(Strict):
+    kind: Literal["complete", "ring", "path", "star", "edges"] = Field(
+        "complete", description="named topology, or 'edges' for an explicit list"
+    )
+    edges: list[tuple[str, str]] | None = Field(None, description="undirected edges by robot id (kind: edges)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data):
+        if isinstance(data, str):
+            return {"kind": data}
+        if isinstance(data, dict) and "edges" in data and "kind" not in data:
+            return {**data, "kind": "edges"}
+        return data
+
+    @model_validator(mode="after")
+    def _edges_given(self):
+        if self.kind == "edges" and not self.edges:
+            raise ValueError("kind 'edges' needs a non-empty edges list")
+        if self.kind != "edges" and self.edges is not None:
+            raise ValueError(f"edges given with kind {self.kind!r}; use kind: edges")
+        return self
+
+
+class Law(Strict):
+    name: Literal[LAWS] = Field(description="control law, by paper equation: see DESIGN.md")
+    kappa: float = Field(description="formation gain: < 0 for parallel laws (4)(12)(18), > 0 for circular (6)(19)")
+    omega0: float = Field(0.0, description="circling rate omega0 [rad/s] of (6)/(19); radius = speed/omega0")
+    form: Literal["no-division", "printed"] = Field(
+        "no-division", description="law (18): 'printed' divides as in the paper; 'no-division' solves (17) with own turn rate"
+    )
+    singular_eps: float = Field(1e-3, gt=0.0, description="law (18) printed: |denominator| below this is singular")
+
+    @model_validator(mode="after")
+    def _signs(self):
+        if self.name.startswith("parallel") and not self.kappa < 0:
+            raise ValueError(f"kappa must be < 0 for {self.name} (got {self.kappa})")
+        if self.name.startswith("circular"):
+            if not self.kappa > 0:
+                raise ValueError(f"kappa must be > 0 for {self.name} (got {self.kappa})")
+            if self.omega0 == 0:
+                raise ValueError(f"omega0 must be non-zero for {self.name}")
+        return self
+
+
+class Avoidance(Strict):
+    enabled: bool = Field(False, description="add the spacing term (22) to the law, giving (23)/(24)")
+    kappa_p: float = Field(0.05, gt=0.0, description="spacing gain kappa_p > 0 of (22)")
+    d0: float = Field(0.5, gt=0.0, description="desired neighbour distance d0 [m] of f = d0/l + log l (21)")
+
+
+class Criterion(Strict):
+    kind: Literal["auto", "circle", "parallel", "none"] = Field(
+        "auto", description="formation to check; auto: circle for circular laws, parallel otherwise"
+    )
+    center_tol: float = Field(0.05, gt=0, description="circle: max distance of any centre c_i from their mean [m]")
+    radius_tol: float = Field(0.05, gt=0, description="circle: max |distance to centre - v/omega0| [m]")
+    spacing_tol_deg: float = Field(5.0, gt=0, description="circle: max deviation of phase gaps from 360/n [deg]")
+    heading_tol_deg: float = Field(2.0, gt=0, description="parallel: max heading deviation from the mean [deg]")
+    stop_on_pass: bool = Field(False, description="fleet run: stop once the criterion has held for hold_s")
+    hold_s: float = Field(5.0, ge=0, description="how long the criterion must hold to count as reached [s]")
+
+
+class Camera(Strict):
+    rate_hz: float = Field(30.0, gt=0, description="overhead camera fix rate [Hz]")
+    sigma_xy: float = Field(0.02, ge=0, description="position noise sigma [m] (paper: 2 cm)")
+    sigma_theta_deg: float = Field(5.0, ge=0, description="heading noise sigma [deg] (paper: 5 deg)")
+    dropout: float = Field(0.05, ge=0, le=1, description="probability a fix is lost")
+    outlier: float = Field(0.0, ge=0, le=1, description="probability a fix is a gross outlier (0.5 m off)")
+    latency_s: float = Field(0.0, ge=0, description="delay of a fix [s]")
+
+
+class Odometry(Strict):
+    wheel_base: float = Field(0.21, gt=0, description="differential-drive wheel base [m] (Scarab: 0.21)")
+    sigma_wheel: float = Field(0.01, ge=0, description="wheel speed noise sigma [m/s] per wheel")
+
+
+class Noise(Strict):
+    enabled: bool = Field(True, description="false: the tracker publishes ground truth as the fused pose")
+    camera: Camera = Camera()
+    odometry: Odometry = Odometry()
+
+
+class Clock(Strict):
+    mode: Literal["lockstep", "realtime"] = Field("lockstep", description="lockstep: deterministic; realtime: wall clock")
+    time_scale: float = Field(1.0, gt=0, description="realtime: sim seconds per wall second")
+    tick_timeout_s: float = Field(2.0, gt=0, description="lockstep: wall time to wait for each robot's command [s]")
+
+
+class Tracker(Strict):
+    pose_hz: float = Field(20.0, gt=0, description="rate of pose/position publication and control ticks [Hz]")
+    physics_substeps: int = Field(5, ge=1, description="plant integration steps per pose tick")
+    watchdog_s: float = Field(0.5, gt=0, description="stop a robot whose command is older than this (sim time) [s]")
+
+
+class Agent(Strict):
+    stale_s: float = Field(0.5, gt=0, description="drop a neighbour whose newest position is older than this [s]")
+    flow_cutoff_hz: float = Field(2.0, gt=0, description="low-pass cutoff of the flow/loom estimator [Hz]")
+
+
+class Record(Strict):
+    truth_hz: float = Field(10.0, gt=0, description="fleet sim: truth channel rate [Hz]")
+
+
+class Experiment(Strict):
+    name: str = Field(description="experiment name, [A-Za-z0-9_-]+; used in run ids")
+    description: str = Field("", description="free text")
+    seed: int = Field(0, ge=0, description="seed of initial poses and noise")
+    duration_s: float = Field(60.0, gt=0, description="simulated duration [s]")
+    dt_s: float = Field(0.05, gt=0, le=1.0, description="fleet sim step [s] (control at every step)")
+    integrator: Literal["rk4", "zoh"] = Field(
+        "rk4", description="fleet sim: rk4 = continuous law, RK4; zoh = law held over dt, exact arcs (as the tracker)"
+    )
+    robots: Robots
+    topology: Topology = Topology()
+    law: Law
+    avoidance: Avoidance = Avoidance()
+    criterion: Criterion = Criterion()
+    noise: Noise = Noise()
+    clock: Clock = Clock()
+    tracker: Tracker = Tracker()
+    agent: Agent = Agent()
+    record: Record = Record()
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v):
+        if not ID_RE.match(v):
+            raise ValueError(f"name {v!r} must match [A-Za-z0-9_-]+")
+        return v
+
+    @model_validator(mode="after")
+    def _topology(self):
+        ids = self.robots.id_list()
+        if self.topology.kind == "edges":
+            for a, b in self.topology.edges:
+                for rid in (a, b):
+                    if rid not in ids:
+                        raise ValueError(f"topology.edges names unknown robot {rid!r}")
+        try:
+            g = self.graph()
+        except ValueError as exc:
+            raise ValueError(f"topology: {exc}") from None
+        if not g.is_connected():
+            raise ValueError("topology: the graph is not connected")
+        return self
+
+    def graph(self) -> Graph:
+        ids = self.robots.id_list()
+        if self.topology.kind == "edges":
+            index = {rid: k for k, rid in enumerate(ids)}
+            return make_graph("edges", len(ids), [(index[a], index[b]) for a, b in self.topology.edges])
+        return make_graph(self.topology.kind, len(ids))
+
+    def criterion_kind(self) -> str:
+        if self.criterion.kind != "auto":
+            return self.criterion.kind
+        return "circle" if self.law.name.startswith("circular") else "parallel"
+
+
+def _format_loc(loc) -> str:
+    return ".".join(str(p) for p in loc) or "(top level)"
+
+
+def parse_experiment(data, source: str = "<config>") -> Experiment:
+    """Validate a mapping as an Experiment; ConfigError names source and field on failure."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
+    try:
+        return Experiment.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        msg = err["msg"].removeprefix("Value error, ")
+        extra = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        raise ConfigError(f"{source}: {_format_loc(err['loc'])}: {msg}{extra}") from None
+
+
+def load_experiment(path) -> Experiment:
+    """Read and validate a YAML experiment file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    return parse_experiment(data, str(path))
+
+
+def draw_poses(rnd: RandomInit, n: int, seed: int) -> list[PoseSpec]:
+    """Seeded uniform poses in the area with a minimum separation (rejection sampling)."""
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = rnd.area
+    pts: list[np.ndarray] = []
+    for _ in range(200000):
+        p = rng.uniform([x0, y0], [x1, y1])
+        if all(np.hypot(*(p - q)) >= rnd.min_separation for q in pts):
+            pts.append(p)
+            if len(pts) == n:
+                break
+    else:
+        raise ConfigError(f"robots.random: cannot place {n} robots {rnd.min_separation} m apart in {rnd.area}")
+    headings = rng.uniform(rnd.heading[0], rnd.heading[1], size=n)
+    return [PoseSpec(x=float(p[0]), y=float(p[1]), theta=float(h)) for p, h in zip(pts, headings)]
+
+
+def resolve(exp: Experiment) -> Experiment:
+    """Make ids and initial poses explicit (seeded), so the result reproduces the run alone."""
+    robots = exp.robots
+    poses = robots.poses
+    if poses is None:
+        poses = draw_poses(robots.random or RandomInit(), robots.n, exp.seed)
+    new_robots = robots.model_copy(update={"ids": robots.id_list(), "count": robots.n, "poses": poses, "random": None})
+    return exp.model_copy(update={"robots": new_robots})
+
+
+def config_metadata(exp: Experiment) -> dict[str, str]:
+    """The MCAP ``fleet.config`` metadata record: resolved config as JSON, plus version."""
+    import json
+
+    exp = resolve(exp)
+    g = exp.graph()
+    doc = {
+        "experiment": exp.model_dump(mode="json"),
+        "ids": exp.robots.id_list(),
+        "edges": [list(e) for e in g.edges],
+        "criterion": exp.criterion_kind(),
+    }
+    return {"json": json.dumps(doc, sort_keys=True), "version": __version__}
+
+
+def experiment_from_metadata(meta: dict[str, str]) -> Experiment:
+    """Inverse of config_metadata (the resolved experiment)."""
+    import json
+
+    doc = json.loads(meta["json"])
+    return parse_experiment(doc["experiment"], "fleet.config metadata")

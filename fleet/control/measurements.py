@@ -1,0 +1,63 @@
+"""Visual measurements of neighbour j as seen by robot i, computed exactly from states.
+
+Conventions (pinned by tests/unit/test_measurements.py):
+- bearing (eq. 9, corrected direction): beta_ij = atan2(y_j - y_i, x_j - x_i) - theta_i, the
+  angle from i's heading to the ray from i to j, wrapped to [-pi, pi). Eq. (9) as printed
+  uses y_i - y_j, x_i - x_j (the ray from j to i); with that, every gain sign flips.
+- optical flow (eq. 10): d(beta_ij)/dt of the body-frame bearing, so it includes -omega_i.
+- loom (eq. 11): 1/tau_ij = (dl_ij/dt) / l_ij, positive when i and j separate.
+
+The agents' estimators (agents/estimator.py) estimate the same quantities from sampled
+positions; these exact forms are their reference.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from fleet.geometry import unit, wrap_angle
+
+
+class Visual(NamedTuple):
+    """Per-pair measurements; arrays of matching shape (n, n) or (k,) for one robot."""
+
+    range: np.ndarray  # l_ij [m]
+    bearing: np.ndarray  # beta_ij [rad]
+    flow: np.ndarray  # d beta_ij / dt [rad/s]
+    loom: np.ndarray  # 1/tau_ij [1/s]
+
+
+def relative(xy_i, theta_i, v_i, omega_i, xy_j, v_j, theta_j):
+    """Exact measurements of j from i for broadcastable arrays (positions on the last axis).
+
+    xy_*: (..., 2) [m]; theta_*: [rad]; v_*: [m/s]; omega_i: [rad/s].
+    """
+    xy_i = np.asarray(xy_i, float)
+    xy_j = np.asarray(xy_j, float)
+    r = xy_j - xy_i
+    rdot = np.asarray(v_j, float)[..., None] * unit(theta_j) - np.asarray(v_i, float)[..., None] * unit(theta_i)
+    l2 = np.einsum("...k,...k->...", r, r)
+    rng = np.sqrt(l2)
+    bearing = wrap_angle(np.arctan2(r[..., 1], r[..., 0]) - theta_i)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        world_rate = (r[..., 0] * rdot[..., 1] - r[..., 1] * rdot[..., 0]) / l2
+        loom = np.einsum("...k,...k->...", r, rdot) / l2
+    flow = world_rate - np.asarray(omega_i, float)
+    return Visual(rng, bearing, flow, loom)
+
+
+def all_pairs(xy, theta, v, omega) -> Visual:
+    """Exact (n, n) measurement matrices, entry [i, j] = j seen by i; diagonal is NaN."""
+    xy = np.asarray(xy, float)
+    theta = np.asarray(theta, float)
+    v = np.broadcast_to(np.asarray(v, float), theta.shape)
+    omega = np.broadcast_to(np.asarray(omega, float), theta.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vis = relative(
+            xy[:, None, :], theta[:, None], v[:, None], omega[:, None], xy[None, :, :], v[None, :], theta[None, :]
+        )
+    n = len(theta)
+    eye = np.eye(n, dtype=bool)
+    return Visual(*(np.where(eye, np.nan, a) for a in vis))

@@ -1,0 +1,39 @@
+"""Small value types and angle helpers (SI units: m, rad)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Pose2D(NamedTuple):
+    """Planar pose: position x, y [m] and heading theta [rad], world frame."""
+
+    x: float
+    y: float
+    theta: float
+
+
+class Twist2D(NamedTuple):
+    """Unicycle command: forward speed v [m/s] and turn rate omega [rad/s]."""
+
+    v: float
+    omega: float
+
+
+def wrap_angle(a):
+    """Wrap an angle (scalar or array) to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def unit(theta):
+    """Unit heading vector(s) [cos theta, sin theta] along the last axis."""
+    theta = np.asarray(theta, dtype=float)
+    return np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+
+
+def perp(vec):
+    """Rotate 2-vectors by +90 degrees: v_perp = [-v_y, v_x] (paper Remark 1)."""
+    vec = np.asarray(vec, dtype=float)
+    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)

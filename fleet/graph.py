@@ -1,0 +1,98 @@
+"""Undirected connectivity graphs (paper Sec. III-A): topologies and their matrices.
+
+Vertices are indices 0..n-1; robot ids map onto them in config order. Edges are stored as
+sorted pairs (i < j); the incidence matrix orients each edge from i (+1) to j (-1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TOPOLOGIES = ("complete", "ring", "path", "star")
+
+
+@dataclass(frozen=True)
+class Graph:
+    """A fixed undirected graph on n vertices."""
+
+    n: int
+    edges: tuple[tuple[int, int], ...]
+
+    def __post_init__(self) -> None:
+        if self.n < 1:
+            raise ValueError("a graph needs at least one vertex")
+        seen = set()
+        for i, j in self.edges:
+            if not (0 <= i < self.n and 0 <= j < self.n):
+                raise ValueError(f"edge ({i}, {j}) names a vertex outside 0..{self.n - 1}")
+            if i == j:
+                raise ValueError(f"edge ({i}, {j}) is a self loop")
+            key = (min(i, j), max(i, j))
+            if key in seen:
+                raise ValueError(f"edge ({i}, {j}) is listed twice")
+            seen.add(key)
+        object.__setattr__(self, "edges", tuple(sorted(seen)))
+
+    def adjacency(self) -> np.ndarray:
+        """Symmetric 0/1 adjacency matrix A with zero diagonal."""
+        a = np.zeros((self.n, self.n))
+        for i, j in self.edges:
+            a[i, j] = a[j, i] = 1.0
+        return a
+
+    def degree(self) -> np.ndarray:
+        """Valence matrix D (diagonal)."""
+        return np.diag(self.adjacency().sum(axis=1))
+
+    def laplacian(self) -> np.ndarray:
+        """L = D - A."""
+        return self.degree() - self.adjacency()
+
+    def incidence(self) -> np.ndarray:
+        """n x e incidence matrix B with L = B B^T."""
+        b = np.zeros((self.n, len(self.edges)))
+        for k, (i, j) in enumerate(self.edges):
+            b[i, k] = 1.0
+            b[j, k] = -1.0
+        return b
+
+    def neighbours(self, i: int) -> tuple[int, ...]:
+        """Sorted neighbour indices N_i."""
+        return tuple(sorted({j for a, b in self.edges for j in (a, b) if i in (a, b) and j != i}))
+
+    def is_connected(self) -> bool:
+        """True if every vertex is reachable from vertex 0 (breadth-first search)."""
+        adj = self.adjacency()
+        seen = {0}
+        frontier = [0]
+        while frontier:
+            k = frontier.pop()
+            for j in np.flatnonzero(adj[k]):
+                if int(j) not in seen:
+                    seen.add(int(j))
+                    frontier.append(int(j))
+        return len(seen) == self.n
+
+
+def make_graph(kind: str, n: int, edges=None) -> Graph:
+    """Build a named topology ('complete', 'ring', 'path', 'star') or an explicit edge list.
+
+    ring: i ~ i+1 mod n (needs n >= 3); path: i ~ i+1; star: 0 ~ every other vertex.
+    """
+    if kind == "edges":
+        return Graph(n, tuple((int(i), int(j)) for i, j in (edges or ())))
+    if kind == "complete":
+        e = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    elif kind == "ring":
+        if n < 3:
+            raise ValueError("a ring needs at least 3 robots")
+        e = [(i, (i + 1) % n) for i in range(n)]
+    elif kind == "path":
+        e = [(i, i + 1) for i in range(n - 1)]
+    elif kind == "star":
+        e = [(0, j) for j in range(1, n)]
+    else:
+        raise ValueError(f"unknown topology {kind!r}; expected one of {TOPOLOGIES} or an edge list")
+    return Graph(n, tuple(e))

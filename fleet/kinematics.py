@@ -1,0 +1,31 @@
+"""Unicycle kinematics, eq. (8) with speed v: x' = v cos theta, y' = v sin theta, theta' = omega.
+
+Pure, vectorised over robots. Units: m, s, rad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def arc_step(x, y, theta, v, omega, dt):
+    """Exact integration over dt [s] with v [m/s] and omega [rad/s] held constant.
+
+    Straight line when |omega| dt is tiny (the arc formula's limit), so no division by zero.
+    """
+    x, y, theta, v, omega = (np.asarray(a, float) for a in (x, y, theta, v, omega))
+    dth = omega * dt
+    small = np.abs(dth) < 1e-9
+    safe = np.where(small, 1.0, omega)
+    sin_term = np.where(small, v * dt * np.cos(theta), v / safe * (np.sin(theta + dth) - np.sin(theta)))
+    cos_term = np.where(small, v * dt * np.sin(theta), -v / safe * (np.cos(theta + dth) - np.cos(theta)))
+    return x + sin_term, y + cos_term, theta + dth
+
+
+def rk4_step(deriv, state, t, dt):
+    """One classical Runge-Kutta step of state' = deriv(t, state)."""
+    k1 = deriv(t, state)
+    k2 = deriv(t + dt / 2, state + dt / 2 * k1)
+    k3 = deriv(t + dt / 2, state + dt / 2 * k2)
+    k4 = deriv(t + dt, state + dt * k3)
+    return state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)

@@ -1,0 +1,110 @@
+"""Wire payloads: one pydantic model per key kind (JSON, extra fields refused, finite floats).
+
+Every model carries ``ver`` (the schema version, now 1). ``decode`` raises MessageError on
+anything malformed, so nodes can drop and count bad samples. The same models give the MCAP
+channel schemas (``schema_for_topic``).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from fleet.errors import KeyError_, MessageError
+from fleet.keys import parse
+
+VERSION = 1
+
+
+class Wire(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    ver: Literal[1] = VERSION
+
+
+class Pose(Wire):
+    """A robot's own fused pose (EKF), for that robot only."""
+
+    seq: int = Field(ge=0, description="tracker tick")
+    t: float = Field(description="sim time [s]")
+    x: float = Field(description="[m]")
+    y: float = Field(description="[m]")
+    theta: float = Field(description="heading [rad]")
+    cov: list[float] = Field(default_factory=lambda: [0.0] * 9, min_length=9, max_length=9,
+                             description="3x3 covariance of (x, y, theta), row-major [m^2, rad^2]")
+
+
+class Position(Wire):
+    """A robot's fused position only: what its neighbours may see. No heading, by design."""
+
+    seq: int = Field(ge=0)
+    t: float
+    x: float
+    y: float
+
+
+class Truth(Wire):
+    """Ground truth of the plant, for the recorder only."""
+
+    t: float
+    x: float
+    y: float
+    theta: float
+    v: float = Field(description="forward speed [m/s]")
+    omega: float = Field(description="turn rate [rad/s]")
+
+
+class Cmd(Wire):
+    """A velocity command from agent <id>, answering the pose of tick seq."""
+
+    t: float = Field(description="sim time of the pose it answers [s]")
+    seq: int = Field(ge=0, description="tick of the pose it answers")
+    v: float = Field(description="[m/s]")
+    omega: float = Field(description="[rad/s]")
+    safe: bool = Field(False, description="true if this is a safe fallback (stale pose, bad law value)")
+
+
+class Clock(Wire):
+    seq: int = Field(ge=0)
+    t: float
+
+
+class Event(Wire):
+    source: str
+    kind: str = Field(description="e.g. started, stopped, fault, warning, counts")
+    t: float | None = Field(None, description="sim time [s], if known")
+    detail: str = ""
+    counts: dict[str, int] = Field(default_factory=dict)
+
+
+MODELS = {"pose": Pose, "position": Position, "truth": Truth, "cmd": Cmd, "clock": Clock, "events": Event}
+
+
+def encode(msg: Wire) -> bytes:
+    return msg.model_dump_json().encode()
+
+
+def decode(model: type[Wire], payload: bytes | bytearray | memoryview) -> Wire:
+    """Parse and validate a payload; MessageError on bad JSON, unknown fields or non-finite floats."""
+    try:
+        return model.model_validate_json(bytes(payload))
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"]) or "payload"
+        raise MessageError(f"bad {model.__name__}: {loc}: {err['msg']}") from None
+
+
+def model_for_topic(key: str) -> type[Wire] | None:
+    """The model of a fleet key (None for keys without one, e.g. configs)."""
+    try:
+        p = parse(key)
+    except KeyError_:
+        return None
+    if p.kind == "robot":
+        return MODELS.get(p.topic)
+    return MODELS.get(p.kind)
+
+
+def schema_for(model: type[BaseModel]) -> bytes:
+    return json.dumps(model.model_json_schema(), sort_keys=True).encode()

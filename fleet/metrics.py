@@ -1,0 +1,132 @@
+"""Formation metrics from ground truth (pure numpy).
+
+Shapes: xy (n, 2) [m], theta (n,) [rad]. Time series functions take (T, n, ...) arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from fleet.control.laws import pair_potential
+from fleet.geometry import perp, unit, wrap_angle
+
+
+def order_parameter(theta) -> float:
+    """R = |mean exp(i theta)|: 1 when headings agree. Equals |p| of Appendix B, since
+    p = mean(z_i) with z_i = -v_i_perp, a rotation of each heading by -90 deg."""
+    theta = np.asarray(theta, float)
+    return float(np.abs(np.mean(np.exp(1j * theta))))
+
+
+def centres(xy, theta, speed, omega0):
+    """Circle centres c_i = r_i + (v/omega0) v_i_perp (Fig. 2, with speed v)."""
+    return np.asarray(xy, float) + (speed / omega0) * perp(unit(theta))
+
+
+class CircleFit(NamedTuple):
+    centre: np.ndarray  # mean of the c_i [m]
+    spread: float  # max |c_i - centre| [m]
+    radius: float  # mean |r_i - centre| [m]
+    radius_error: float  # max | |r_i - centre| - v/|omega0| | [m]
+    spacing_error: float  # max |sorted phase gap - 2 pi / n| [rad]
+    phases: np.ndarray  # phase of each robot around centre [rad]
+
+
+def circle_fit(xy, theta, speed, omega0) -> CircleFit:
+    """How close the robots are to one common circle of radius v/|omega0|, evenly spaced."""
+    xy = np.asarray(xy, float)
+    c = centres(xy, theta, speed, omega0)
+    centre = c.mean(axis=0)
+    spread = float(np.max(np.linalg.norm(c - centre, axis=1)))
+    d = np.linalg.norm(xy - centre, axis=1)
+    rel = xy - centre
+    phases = np.arctan2(rel[:, 1], rel[:, 0])
+    n = len(phases)
+    s = np.sort(np.mod(phases, 2 * math.pi))
+    gaps = np.diff(np.concatenate([s, [s[0] + 2 * math.pi]]))
+    spacing = float(np.max(np.abs(gaps - 2 * math.pi / n))) if n > 1 else 0.0
+    return CircleFit(centre, spread, float(d.mean()), float(np.max(np.abs(d - speed / abs(omega0)))), spacing, phases)
+
+
+def ring_polygon(phases, omega0=1.0) -> tuple[int, float]:
+    """The polygon {n/d} of robots in ring order (Sec. III-B) from their phases.
+
+    d = n * gap / (2 pi), where gap is the phase step from robot i to i+1 measured in the
+    direction opposite to the motion (the paper's clockwise R_alpha for counter-clockwise
+    circling); returns (d, worst deviation of any ring step from 2 pi d / n [rad]).
+    """
+    phases = np.asarray(phases, float)
+    n = len(phases)
+    sign = -1.0 if omega0 > 0 else 1.0
+    steps = np.mod(sign * (np.roll(phases, -1) - phases), 2 * math.pi)
+    mean_step = float(np.angle(np.mean(np.exp(1j * steps)))) % (2 * math.pi)
+    d = int(round(mean_step * n / (2 * math.pi))) % n
+    dev = float(np.max(np.abs(wrap_angle(steps - 2 * math.pi * d / n))))
+    return d, dev
+
+
+def heading_spread(theta) -> float:
+    """Max |theta_i - circular mean| [rad]."""
+    theta = np.asarray(theta, float)
+    mean = np.angle(np.mean(np.exp(1j * theta)))
+    return float(np.max(np.abs(wrap_angle(theta - mean))))
+
+
+def distances(xy) -> np.ndarray:
+    """(n, n) distance matrix."""
+    xy = np.asarray(xy, float)
+    return np.linalg.norm(xy[:, None, :] - xy[None, :, :], axis=-1)
+
+
+def min_distance(xy, edges=None) -> float:
+    """Minimum distance over all pairs, or over the given edges (neighbours)."""
+    dist = distances(xy)
+    if edges is not None:
+        return float(min(dist[i, j] for i, j in edges)) if len(edges) else math.inf
+    n = len(dist)
+    iu = np.triu_indices(n, 1)
+    return float(dist[iu].min()) if n > 1 else math.inf
+
+
+def potential(xy, edges, d0) -> float:
+    """Total potential f = sum_i f_i, f_i = sum_{j in N_i} f_ij (eq. 20): each edge twice."""
+    dist = distances(xy)
+    return float(2.0 * sum(pair_potential(dist[i, j], d0) for i, j in edges))
+
+
+def settling_time(t, ok) -> float | None:
+    """Time of the last entry into a condition that holds to the end; None if it fails at the end."""
+    t = np.asarray(t, float)
+    ok = np.asarray(ok, bool)
+    if len(ok) == 0 or not ok[-1]:
+        return None
+    bad = np.flatnonzero(~ok)
+    return float(t[0] if len(bad) == 0 else t[bad[-1] + 1])
+
+
+def circle_ok(fit: CircleFit, center_tol, radius_tol, spacing_tol) -> bool:
+    """The strict balanced-circle criterion: common centre, radius v/omega0, even spacing."""
+    return fit.spread <= center_tol and fit.radius_error <= radius_tol and fit.spacing_error <= spacing_tol
+
+
+def snapshot(xy, theta, speed, omega0, edges, d0) -> dict:
+    """All scalar metrics of one instant, as plain floats (JSON-ready)."""
+    out = {
+        "R": order_parameter(theta),
+        "heading_spread": heading_spread(theta),
+        "min_distance": min_distance(xy),
+        "min_neighbour_distance": min_distance(xy, edges),
+        "potential": potential(xy, edges, d0),
+    }
+    if omega0:
+        fit = circle_fit(xy, theta, speed, omega0)
+        out.update(
+            centre_spread=fit.spread,
+            radius=fit.radius,
+            radius_error=fit.radius_error,
+            spacing_error=fit.spacing_error,
+        )
+    return out

@@ -1,0 +1,103 @@
+"""Metrics over time, settling times and the experiment's pass/fail (pure; shared by
+fleet sim, fleet run and fleet analyze, so all three report the same schema)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fleet import metrics as M
+from fleet.config import Experiment
+
+LOOSE_P = 0.05  # |p| below this: phases balanced (the visual impression of a balanced circle)
+LOOSE_R = 0.99  # R above this: headings roughly aligned
+
+SERIES = ("R", "heading_spread", "min_distance", "min_neighbour_distance", "potential",
+          "centre_spread", "radius_error", "spacing_error")
+
+
+def series(exp: Experiment, xy, theta) -> dict[str, np.ndarray]:
+    """Each metric of metrics.snapshot over the samples (T, n, ...)."""
+    edges = exp.graph().edges
+    omega0 = exp.law.omega0 if exp.law.name.startswith("circular") else 0.0
+    rows = [M.snapshot(xy[k], theta[k], exp.robots.speed, omega0, edges, exp.avoidance.d0) for k in range(len(xy))]
+    keys = rows[0].keys() if rows else ()
+    return {k: np.array([r[k] for r in rows]) for k in keys}
+
+
+def criterion_mask(exp: Experiment, s: dict[str, np.ndarray]):
+    """(strict, loose) boolean masks of the experiment's formation criterion, or (None, None)."""
+    kind = exp.criterion_kind()
+    c = exp.criterion
+    if kind == "circle":
+        strict = (s["centre_spread"] <= c.center_tol) & (s["radius_error"] <= c.radius_tol) & (
+            s["spacing_error"] <= math.radians(c.spacing_tol_deg))
+        return strict, s["R"] <= LOOSE_P
+    if kind == "parallel":
+        return s["heading_spread"] <= math.radians(c.heading_tol_deg), s["R"] >= LOOSE_R
+    return None, None
+
+
+def evaluate(exp: Experiment, t, xy, theta) -> dict:
+    """The run summary: final metrics, settling times, final shape, pass/fail (JSON-ready)."""
+    t = np.asarray(t, float)
+    xy = np.asarray(xy, float)
+    theta = np.asarray(theta, float)
+    s = series(exp, xy, theta)
+    strict, loose = criterion_mask(exp, s)
+    out: dict = {"criterion": exp.criterion_kind(), "samples": int(len(t)),
+                 "t_end": float(t[-1]) if len(t) else 0.0}
+    out["final"] = {k: float(v[-1]) for k, v in s.items()} if len(t) else {}
+    out["min_distance_overall"] = float(np.min(s["min_distance"])) if len(t) else math.inf
+    out["min_neighbour_distance_overall"] = float(np.min(s["min_neighbour_distance"])) if len(t) else math.inf
+    pot = s.get("potential")
+    if pot is not None and len(pot) > 1:
+        inc = np.diff(pot)
+        out["potential_max_rise"] = float(max(0.0, inc.max()))
+        out["potential_monotone"] = bool(np.all(inc <= 1e-6 * max(1.0, abs(pot[0]))))
+    if strict is not None:
+        settle = M.settling_time(t, strict)
+        out["settling_time"] = settle
+        out["settling_time_loose"] = M.settling_time(t, loose)
+        out["passed"] = settle is not None and (out["t_end"] - settle) >= exp.criterion.hold_s
+    else:
+        out["settling_time"] = out["settling_time_loose"] = None
+        out["passed"] = True
+    out["shape"] = final_shape(exp, xy[-1], theta[-1]) if len(t) else "none"
+    return out
+
+
+def final_shape(exp: Experiment, xy, theta) -> str:
+    """A one-phrase description of the final formation."""
+    kind = exp.criterion_kind()
+    if kind == "parallel" or not exp.law.name.startswith("circular"):
+        heading = math.degrees(float(np.angle(np.mean(np.exp(1j * np.asarray(theta))))))
+        spread = math.degrees(M.heading_spread(theta))
+        return f"parallel, heading {heading:.1f} deg (spread {spread:.2f} deg)"
+    fit = M.circle_fit(xy, theta, exp.robots.speed, exp.law.omega0)
+    text = (f"circle r={fit.radius:.3f} m centre=({fit.centre[0]:.3f}, {fit.centre[1]:.3f}) "
+            f"spread {fit.spread * 100:.1f} cm, spacing error {math.degrees(fit.spacing_error):.1f} deg")
+    if exp.topology.kind == "ring":
+        d, dev = M.ring_polygon(fit.phases, exp.law.omega0)
+        text += f", ring polygon {{{len(theta)}/{d}}} (step error {math.degrees(dev):.1f} deg)"
+    return text
+
+
+def format_summary(summary: dict) -> str:
+    """Human-readable lines of a summary."""
+    f = summary.get("final", {})
+    lines = [f"shape      {summary['shape']}"]
+    lines.append(f"final      R={f.get('R', float('nan')):.4f}  |p|={f.get('R', float('nan')):.4f}"
+                 + (f"  centre spread={f['centre_spread'] * 100:.1f} cm" if "centre_spread" in f else ""))
+    lines.append(f"distance   min over all pairs {summary['min_distance_overall']:.3f} m, "
+                 f"over neighbours {summary['min_neighbour_distance_overall']:.3f} m")
+    if summary["criterion"] != "none":
+        st, sl = summary["settling_time"], summary["settling_time_loose"]
+        lines.append(f"settling   strict {'%.1f s' % st if st is not None else 'not reached'}, "
+                     f"loose {'%.1f s' % sl if sl is not None else 'not reached'}")
+    if "potential_monotone" in summary:
+        lines.append(f"potential  {'monotone decrease' if summary['potential_monotone'] else 'not monotone'}"
+                     f" (largest rise {summary['potential_max_rise']:.3g})")
+    lines.append(f"criterion  {summary['criterion']}: {'PASSED' if summary['passed'] else 'FAILED'}")
+    return "\n".join(lines)

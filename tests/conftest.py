@@ -1,0 +1,26 @@
+import pytest
+
+from fleet.config import parse_experiment
+
+
+def experiment(**over):
+    """A small valid experiment dict with overrides merged one level deep."""
+    base = {
+        "name": "t",
+        "seed": 0,
+        "duration_s": 10.0,
+        "robots": {"count": 5, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
+        "topology": "complete",
+        "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
+    }
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            base[k] = {**base[k], **v}
+        else:
+            base[k] = v
+    return base
+
+
+@pytest.fixture
+def make_exp():
+    return lambda **over: parse_experiment(experiment(**over))

@@ -1,0 +1,57 @@
+"""Hypothesis properties: config round trip, law invariances, saturation."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fleet.config import config_metadata, experiment_from_metadata, parse_experiment, resolve
+from fleet.control import laws
+from fleet.control.measurements import all_pairs
+from fleet.graph import make_graph
+from fleet.messages import Cmd, decode, encode
+
+finite = st.floats(-1e3, 1e3, allow_nan=False)
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(3, 8), seed=st.integers(0, 10_000), kind=st.sampled_from(["complete", "ring", "path", "star"]),
+       kappa=st.floats(0.01, 1.0), omega0=st.floats(0.05, 1.0), avoid=st.booleans())
+def test_config_round_trips_through_metadata(n, seed, kind, kappa, omega0, avoid):
+    exp = parse_experiment({
+        "name": "p", "seed": seed, "robots": {"count": n, "random": {"area": [-3, 3, -3, 3], "min_separation": 0.2}},
+        "topology": kind, "law": {"name": "circular-vision", "kappa": kappa, "omega0": omega0},
+        "avoidance": {"enabled": avoid},
+    })
+    assert experiment_from_metadata(config_metadata(exp)) == resolve(exp)
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 10_000), ang=st.floats(-math.pi, math.pi), dx=finite, dy=finite)
+def test_vision_laws_invariant_under_rigid_motion(seed, ang, dx, dy):
+    rng = np.random.default_rng(seed)
+    n = 5
+    xy = rng.uniform(-2, 2, (n, 2))
+    th = rng.uniform(-math.pi, math.pi, n)
+    om = rng.uniform(-1, 1, n)
+    adj = make_graph("complete", n).adjacency()
+    c, s = math.cos(ang), math.sin(ang)
+    xy2 = xy @ np.array([[c, -s], [s, c]]).T + [dx, dy]
+    a, b = all_pairs(xy, th, 0.2, om), all_pairs(xy2, th + ang, 0.2, om)
+    np.testing.assert_allclose(laws.circular_vision(a.bearing, adj, 0.1, 0.2), laws.circular_vision(b.bearing, adj, 0.1, 0.2), atol=1e-8)
+    np.testing.assert_allclose(laws.parallel_vision(a.bearing, a.flow, a.loom, adj, -1, om),
+                               laws.parallel_vision(b.bearing, b.flow, b.loom, adj, -1, om), atol=1e-8)
+    np.testing.assert_allclose(laws.avoidance(a.bearing, a.range, adj, 0.1, 0.5), laws.avoidance(b.bearing, b.range, adj, 0.1, 0.5), atol=1e-8)
+
+
+@given(v=st.floats(allow_nan=False), om=st.floats(allow_nan=False), vmax=st.floats(0.01, 10), wmax=st.floats(0.01, 10))
+def test_saturation_stays_within_limits(v, om, vmax, wmax):
+    sv, so = laws.saturate(v, om, vmax, wmax)
+    assert 0 <= sv <= vmax and -wmax <= so <= wmax
+
+
+@given(t=finite, seq=st.integers(0, 2**40), v=finite, om=finite)
+def test_cmd_round_trip(t, seq, v, om):
+    m = Cmd(t=t, seq=seq, v=v, omega=om)
+    assert decode(Cmd, encode(m)) == m
