@@ -1,0 +1,117 @@
+"""Access control and credentials of a run, generated from the experiment's graph (pure).
+
+The router runs with ``default_permission: deny``. Flows are seen from the router: for a
+client to *receive* a key it needs ingress ``declare_subscriber`` and egress ``put`` on it; to
+*publish* it needs ingress ``put`` and egress ``declare_subscriber`` (writer-side filtering).
+Subjects are usrpwd usernames: ``robot-<id>``, ``tracker``, ``supervisor``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+
+from fleet import keys
+
+SUPERVISOR = "supervisor"
+TRACKER = "tracker"
+
+
+def robot_user(rid: str) -> str:
+    return f"robot-{keys.check_id(rid)}"
+
+
+@dataclass(frozen=True)
+class Credentials:
+    user: str
+    password: str
+
+    def to_json(self) -> str:
+        return json.dumps({"user": self.user, "password": self.password})
+
+
+def make_credentials(users) -> dict[str, Credentials]:
+    """A fresh random password per user (per run)."""
+    return {u: Credentials(u, secrets.token_urlsafe(18)) for u in users}
+
+
+def _rule(rid: str, messages, flows, key_exprs) -> dict:
+    return {"id": rid, "messages": list(messages), "flows": list(flows), "permission": "allow",
+            "key_exprs": sorted(set(key_exprs))}
+
+
+def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
+    """The router's access_control section for one run.
+
+    neighbours maps each robot id to the ids it may see (its graph neighbours).
+    """
+    rules, subjects, policies = [], [], []
+
+    def grant(subject: str, rule_list):
+        subjects.append({"id": subject, "usernames": [subject]})
+        for r in rule_list:
+            rules.append(r)
+        policies.append({"id": f"p-{subject}", "subjects": [subject], "rules": [r["id"] for r in rule_list]})
+
+    everything = keys.everything(run)
+    grant(SUPERVISOR, [
+        _rule("supervisor-all", ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
+                                 "liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
+              ["ingress", "egress"], [everything]),
+    ])
+    robot_keys = [keys.all_robots(run, t) for t in ("pose", "position", "truth")]
+    grant(TRACKER, [
+        _rule("tracker-publish", ["put", "declare_subscriber"], ["ingress", "egress"],
+              robot_keys + [keys.clock(run), keys.events(run)]),
+        _rule("tracker-cmd", ["declare_subscriber", "put"], ["ingress", "egress"], [keys.all_robots(run, "cmd")]),
+        _rule("tracker-presence", ["liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
+              ["ingress", "egress"], [keys.all_robots(run, "alive"), keys.tracker_alive(run)]),
+    ])
+    for rid in ids:
+        user = robot_user(rid)
+        seen = [keys.position(run, j) for j in neighbours[rid]]
+        own_in = [keys.pose(run, rid)] + seen
+        grant(user, [
+            # receive own pose and neighbours' positions
+            _rule(f"{user}-receive", ["declare_subscriber", "put"], ["ingress", "egress"], own_in),
+            # publish own cmd (and events), nothing else
+            _rule(f"{user}-cmd", ["put", "declare_subscriber"], ["ingress", "egress"], [keys.cmd(run, rid)]),
+            _rule(f"{user}-events", ["put"], ["ingress"], [keys.events(run)]),
+            _rule(f"{user}-events-w", ["declare_subscriber"], ["egress"], [keys.events(run)]),
+            # fetch own config
+            _rule(f"{user}-config", ["query", "reply", "declare_queryable"], ["ingress", "egress"],
+                  [keys.agent_config(run, rid)]),
+            # own liveliness token only
+            _rule(f"{user}-alive", ["liveliness_token"], ["ingress", "egress"], [keys.alive(run, rid)]),
+        ])
+    # a rule on the config queryable wildcard lets the supervisor's queryable reach robots
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def write_secret(path: Path, text: str) -> Path:
+    """Write a file readable by its owner only (0600), created with that mode."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists():
+        path.unlink()
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    return path
+
+
+def write_run_secrets(folder: Path, creds: dict[str, Credentials]) -> tuple[Path, dict[str, Path]]:
+    """The router's usrpwd dictionary and one credentials file per user (all 0600)."""
+    folder = Path(folder)
+    dictionary = write_secret(folder / "router-users.txt", "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
+    files = {u: write_secret(folder / f"{u}.cred.json", c.to_json()) for u, c in creds.items()}
+    return dictionary, files
+
+
+def read_credentials(path) -> Credentials:
+    data = json.loads(Path(path).read_text())
+    return Credentials(str(data["user"]), str(data["password"]))

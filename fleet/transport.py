@@ -1,0 +1,119 @@
+"""The one place that builds Zenoh configs (client and router) and opens sessions.
+
+Clients: explicit connect endpoints, connect timeout with retry, a short lease, timestamping,
+multicast scouting off. Routers: listen endpoints, optional usrpwd and access control.
+See ../shared/ZENOH.md for the measured facts behind each setting.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import zenoh
+
+from fleet.acl import Credentials, read_credentials
+from fleet.errors import StartupError
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+LEASE_MS = 3000
+
+
+def _base(mode: str, config_file: str | None) -> zenoh.Config:
+    cfg = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    cfg.insert_json5("mode", json.dumps(mode))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("timestamping/enabled", json.dumps({"router": True, "peer": True, "client": True}))
+    cfg.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    return cfg
+
+
+def client_config(connect=None, credentials: Credentials | None = None, config_file: str | None = None,
+                  timeout_ms: int = 10000) -> zenoh.Config:
+    """A client of the fleet router."""
+    cfg = _base("client", config_file)
+    endpoints = list(connect or [DEFAULT_ENDPOINT])
+    cfg.insert_json5("connect/endpoints", json.dumps(endpoints))
+    cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
+    cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}))
+    cfg.insert_json5("listen/endpoints", "[]")
+    if credentials is not None:
+        cfg.insert_json5("transport/auth/usrpwd", json.dumps({"user": credentials.user, "password": credentials.password}))
+    return cfg
+
+
+def router_config(listen=None, dictionary_file: str | None = None, acl: dict | None = None,
+                  config_file: str | None = None) -> zenoh.Config:
+    """The fleet router: listen endpoints, and (unless open) usrpwd + access control."""
+    cfg = _base("router", config_file)
+    cfg.insert_json5("listen/endpoints", json.dumps(list(listen or [DEFAULT_ENDPOINT])))
+    cfg.insert_json5("connect/endpoints", "[]")
+    cfg.insert_json5("scouting/gossip/enabled", "false")
+    if dictionary_file:
+        cfg.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": str(dictionary_file)}))
+    if acl is not None:
+        cfg.insert_json5("access_control", json.dumps(acl))
+    return cfg
+
+
+def open_client(args, credentials_file: str | None = None) -> zenoh.Session:
+    """Open a client session from the shared CLI flags (--connect, --zenoh-config)."""
+    creds = read_credentials(credentials_file) if credentials_file else None
+    cfg = client_config(getattr(args, "connect", None), creds, getattr(args, "zenoh_config", None))
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        raise StartupError(f"cannot open a Zenoh session to {getattr(args, 'connect', None) or [DEFAULT_ENDPOINT]}: {exc}") from None
+
+
+class TokenWatch:
+    """Live liveliness tokens under a key expression, kept from a history subscriber.
+
+    ``wait_for(keys, deadline)`` blocks on a condition variable, not on sleeps.
+    """
+
+    def __init__(self, session: zenoh.Session, key_expr: str):
+        self._cond = threading.Condition()
+        self.alive: set[str] = set()
+        self.lost: list[str] = []
+        self._sub = session.liveliness().declare_subscriber(key_expr, self._on, history=True)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive.add(key)
+            else:
+                self.alive.discard(key)
+                self.lost.append(key)
+            self._cond.notify_all()
+
+    def wait_for(self, wanted, timeout_s: float) -> set[str]:
+        """Wait until every key in wanted is alive; return the missing ones (empty on success)."""
+        wanted = set(wanted)
+        end = time.monotonic() + timeout_s
+        with self._cond:
+            while not wanted <= self.alive:
+                left = end - time.monotonic()
+                if left <= 0:
+                    break
+                self._cond.wait(left)
+            return wanted - self.alive
+
+    def wait_gone(self, key: str, timeout_s: float) -> bool:
+        end = time.monotonic() + timeout_s
+        with self._cond:
+            while key in self.alive:
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def snapshot(self) -> set[str]:
+        with self._cond:
+            return set(self.alive)
+
+    def close(self) -> None:
+        self._sub.undeclare()

@@ -1,0 +1,152 @@
+"""Plant, sensors and EKF of the tracker emulator, against closed forms and statistics."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fleet.config import parse_experiment
+from fleet.kinematics import arc_step
+from tests.conftest import experiment
+from tracker_sim import ekf
+from tracker_sim.core import TrackerCore
+from tracker_sim.sensors import Camera, Odometry
+
+
+def test_arc_closed_form_full_circle_and_straight_line():
+    x, y, th = arc_step(0.0, 0.0, 0.0, 0.2, 0.2, 2 * math.pi / 0.2)
+    assert (float(x), float(y)) == pytest.approx((0.0, 0.0), abs=1e-12)
+    x, y, th = arc_step(0.0, 0.0, 0.0, 0.2, 0.2, math.pi / 0.2)  # half circle of radius 1
+    assert (float(x), float(y), float(th)) == pytest.approx((0.0, 2.0, math.pi), abs=1e-12)
+    x, y, _ = arc_step(1.0, 1.0, math.pi / 2, 0.5, 0.0, 2.0)
+    assert (float(x), float(y)) == pytest.approx((1.0, 2.0))
+
+
+def core(**over):
+    return TrackerCore(parse_experiment(experiment(**over)))
+
+
+def test_plant_applies_limits_and_zero_order_hold():
+    c = core(noise={"enabled": False}, robots={"count": 2, "random": None, "poses": [{"x": 0, "y": 0, "theta": 0}, {"x": 5, "y": 0, "theta": 0}]})
+    c.set_command("r1", 9.0, 9.0, 0.0)  # clipped to 0.2 m/s and 1.5 rad/s
+    for _ in range(4):
+        c.step()
+    assert c.v[0] == 0.2 and c.omega[0] == 1.5
+    x, y, th, v, om = c.truth("r1")
+    ex, ey, eth = arc_step(0, 0, 0, 0.2, 1.5, 4 * c.dt)
+    assert (x, y, th) == pytest.approx((float(ex), float(ey), float(eth)), abs=1e-12)
+    assert c.truth("r2")[:3] == (5.0, 0.0, 0.0)  # no command: stands still
+
+
+def test_watchdog_stops_a_robot_whose_command_is_old():
+    c = core(noise={"enabled": False}, tracker={"watchdog_s": 0.5})
+    c.set_command("r1", 0.2, 0.0, 0.0)
+    while c.t < 0.45:
+        c.step()
+    assert c.truth("r1")[3] == 0.2
+    before = c.truth("r1")[:2]
+    for _ in range(10):
+        c.step()
+    after = c.truth("r1")[:2]
+    assert c.counts["watchdog_stops"] == 1
+    assert c.truth("r1")[3] == 0.0
+    moved_after_stop = math.dist(before, after)
+    assert moved_after_stop < 0.2 * 0.1  # at most the part of a tick before the timeout
+
+
+def test_non_finite_or_unknown_commands_are_refused():
+    c = core()
+    assert not c.set_command("r1", float("nan"), 0.0, 0.0)
+    assert not c.set_command("zz", 0.1, 0.0, 0.0)
+    assert c.counts["commands_rejected"] == 2
+
+
+def test_ekf_static_case_equals_closed_form_kalman_filter():
+    # v = omega = 0: F = I and G Q G^T = 0, so the EKF is the static KF:
+    # P_k = (P0^-1 + k R^-1)^-1 and x_k the information-weighted mean.
+    rng = np.random.default_rng(1)
+    P0 = np.diag([0.04, 0.09, 0.01])
+    R = np.diag([0.01, 0.02, 0.005])
+    s = ekf.EkfState(np.array([0.1, -0.2, 0.05]), P0.copy(), 0.0)
+    zs = rng.normal(size=(8, 3)) * 0.05
+    for z in zs:
+        s = ekf.predict(s, 0.0, 0.0, 0.1, np.zeros((2, 2)), q_floor=0.0)
+        s = ekf.correct(s, z, R, gate=1e9).state
+    info = np.linalg.inv(P0) + len(zs) * np.linalg.inv(R)
+    P = np.linalg.inv(info)
+    x = P @ (np.linalg.inv(P0) @ [0.1, -0.2, 0.05] + np.linalg.inv(R) @ zs.sum(axis=0))
+    np.testing.assert_allclose(s.P, P, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(s.x, x, rtol=1e-9, atol=1e-12)
+
+
+def test_ekf_wraps_the_heading_innovation():
+    s = ekf.init([0, 0, math.pi - 0.01], 0.1, 0.1)
+    c = ekf.correct(s, [0, 0, -math.pi + 0.01], np.diag([0.01, 0.01, 0.01]))
+    assert c.accepted and abs(c.state.x[2]) > 3.1  # moved across +-pi, not through 0
+
+
+def test_ekf_gates_an_outlier_and_refuses_nan():
+    s = ekf.init([0, 0, 0], 0.02, 0.05)
+    c = ekf.correct(s, [0.5, 0.0, 0.0], np.diag([0.02**2, 0.02**2, 0.09**2]))
+    assert not c.accepted and c.mahalanobis2 > ekf.GATE_CHI2_3DOF and c.state is s
+    with pytest.raises(ValueError):
+        ekf.correct(s, [float("nan"), 0, 0], np.eye(3))
+    with pytest.raises(ValueError):
+        ekf.predict(s, float("inf"), 0, 0.1, np.eye(2))
+
+
+def _run_filter(seed, steps=600):
+    """A robot driving an arc; returns per-step (error, P) after each camera fix."""
+    rng = np.random.default_rng(seed)
+    cam = Camera(30.0, 0.02, math.radians(5), dropout=0.05)
+    odo = Odometry(0.21, 0.01)
+    truth = np.array([0.0, 0.0, 0.3])
+    f = ekf.init(truth + rng.normal(size=3) * [0.02, 0.02, math.radians(5)], 0.02, math.radians(5))
+    h, t = 0.01, 0.0
+    errs, raw = [], []
+    for _ in range(steps):
+        v, om = 0.2, 0.3 * math.sin(t)
+        x, y, th = arc_step(*truth, v, om, h)
+        truth = np.array([float(x), float(y), float(th)])
+        t += h
+        f = ekf.predict(f, *odo.measure(v, om, rng), h, odo.input_cov())
+        cam.sample(t, truth, rng)
+        for z in cam.arrived(t):
+            raw.append(np.hypot(*(z[:2] - truth[:2])))
+            f = ekf.correct(f, z, cam.measurement_cov()).state
+        e = f.x - truth
+        e[2] = math.remainder(e[2], 2 * math.pi)
+        errs.append((e, f.P))
+    return errs, raw
+
+
+def test_ekf_is_consistent_nees_within_chi_square_bounds():
+    # NEES e^T P^-1 e at one instant over independent runs (errors at nearby instants of one
+    # run are strongly correlated, so they are not pooled): its mean over N runs is
+    # chi-square(3N)/N for a consistent filter; 99 % two-sided bounds.
+    runs = 150
+    trials = [_run_filter(seed, steps=400)[0] for seed in range(runs)]
+    half = 2.576 * math.sqrt(2 * 3 * runs)
+    lo, hi = (3 * runs - half) / runs, (3 * runs + half) / runs
+    for k in (199, 399):
+        nees = [e @ np.linalg.solve(P, e) for e, P in (errs[k] for errs in trials)]
+        assert lo < float(np.mean(nees)) < hi, (k, np.mean(nees))
+
+
+def test_fused_position_error_is_smaller_than_the_camera_error():
+    errs, raw = _run_filter(7, steps=2000)
+    fused = np.mean([np.hypot(*e[:2]) for e, _ in errs[200:]])
+    assert fused < 0.7 * np.mean(raw)
+
+
+def test_tracker_core_is_deterministic_for_a_seed():
+    a, b = core(), core()
+    for c in (a, b):
+        for k, rid in enumerate(c.ids):
+            c.set_command(rid, 0.2, 0.1 * k, 0.0)
+        for _ in range(40):
+            for rid in c.ids:
+                c.set_command(rid, 0.2, 0.1, c.t)
+            c.step()
+    assert np.array_equal(a.state, b.state)
+    assert a.estimate("r3") == b.estimate("r3")

@@ -1,0 +1,121 @@
+"""The tracker emulator's core: every robot's plant, camera, odometry and EKF (pure).
+
+One tick = 1/pose_hz of sim time, integrated in physics_substeps exact arcs with the latest
+command held (zero-order hold), saturated to the robot limits; a robot whose newest command
+is older than watchdog_s stops. Deterministic for a seed: the only randomness is one
+numpy Generator, drawn in a fixed order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleet.config import Experiment, resolve
+from fleet.kinematics import arc_step
+from tracker_sim import ekf
+from tracker_sim.sensors import Camera, Odometry
+
+
+@dataclass(frozen=True)
+class Estimate:
+    x: float
+    y: float
+    theta: float
+    cov: tuple[float, ...]  # 3x3 row-major
+
+
+class TrackerCore:
+    def __init__(self, exp: Experiment):
+        exp = resolve(exp)
+        self.exp = exp
+        self.ids = exp.robots.id_list()
+        self.index = {rid: k for k, rid in enumerate(self.ids)}
+        n = len(self.ids)
+        poses = exp.robots.poses
+        self.state = np.array([[p.x, p.y, p.theta] for p in poses], float)
+        self.v = np.zeros(n)  # applied (saturated) command
+        self.omega = np.zeros(n)
+        self.cmd_t = np.full(n, -math.inf)  # sim time of the newest valid command
+        self.t = 0.0
+        self.tick = 0
+        self.dt = 1.0 / exp.tracker.pose_hz
+        self.rng = np.random.default_rng([exp.seed, 0x7EAC])
+        noise = exp.noise
+        cam = noise.camera
+        self.noisy = noise.enabled
+        self.cameras = [Camera(cam.rate_hz, cam.sigma_xy, math.radians(cam.sigma_theta_deg), cam.dropout,
+                               cam.outlier, cam.latency_s) for _ in range(n)]
+        self.odometry = Odometry(noise.odometry.wheel_base, noise.odometry.sigma_wheel)
+        self.filters = [ekf.init(self.state[k], cam.sigma_xy, math.radians(cam.sigma_theta_deg)) for k in range(n)]
+        self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0}
+        self._stopped = np.zeros(n, bool)
+
+    def set_command(self, rid: str, v: float, omega: float, t_cmd: float) -> bool:
+        """Hold a new command for robot rid (answering the pose of time t_cmd). False if refused."""
+        k = self.index.get(rid)
+        if k is None or not (math.isfinite(v) and math.isfinite(omega) and math.isfinite(t_cmd)):
+            self.counts["commands_rejected"] += 1
+            return False
+        lim = self.exp.robots
+        self.v[k] = min(max(v, 0.0), lim.speed)
+        self.omega[k] = min(max(omega, -lim.omega_max), lim.omega_max)
+        self.cmd_t[k] = t_cmd
+        self.counts["commands"] += 1
+        return True
+
+    def _watchdog(self) -> np.ndarray:
+        """Robots whose command is too old (or absent) get v = omega = 0."""
+        stale = (self.t - self.cmd_t) > self.exp.tracker.watchdog_s + 1e-9
+        newly = stale & ~self._stopped & np.isfinite(self.cmd_t)
+        self.counts["watchdog_stops"] += int(newly.sum())
+        self._stopped = stale
+        return stale
+
+    def step(self) -> None:
+        """Advance one tick of sim time."""
+        subs = self.exp.tracker.physics_substeps
+        h = self.dt / subs
+        for _ in range(subs):
+            stale = self._watchdog()
+            v = np.where(stale, 0.0, self.v)
+            om = np.where(stale, 0.0, self.omega)
+            x, y, th = arc_step(self.state[:, 0], self.state[:, 1], self.state[:, 2], v, om, h)
+            self.state = np.stack([x, y, th], axis=1)
+            self.t += h
+            if self.noisy:
+                self._sense(v, om, h)
+        self.tick += 1
+        self.t = self.tick * self.dt  # no drift from repeated addition
+
+    def _sense(self, v, om, h) -> None:
+        q = self.odometry.input_cov()
+        for k, cam in enumerate(self.cameras):
+            vm, wm = self.odometry.measure(v[k], om[k], self.rng)
+            f = ekf.predict(self.filters[k], vm, wm, h, q)
+            cam.sample(self.t, self.state[k], self.rng)
+            for z in cam.arrived(self.t):
+                self.counts["fixes"] += 1
+                c = ekf.correct(f, z, cam.measurement_cov())
+                if not c.accepted:
+                    self.counts["fixes_gated"] += 1
+                f = c.state
+            self.filters[k] = f
+
+    def estimate(self, rid: str) -> Estimate:
+        """The fused pose published to the robot (ground truth when noise is off)."""
+        k = self.index[rid]
+        if not self.noisy:
+            x, y, th = self.state[k]
+            return Estimate(float(x), float(y), float(th), (0.0,) * 9)
+        f = self.filters[k]
+        return Estimate(float(f.x[0]), float(f.x[1]), float(f.x[2]), tuple(float(c) for c in f.P.ravel()))
+
+    def truth(self, rid: str) -> tuple[float, float, float, float, float]:
+        """(x, y, theta, v, omega) actually executed over the last substep."""
+        k = self.index[rid]
+        stale = self._stopped[k]
+        return (float(self.state[k, 0]), float(self.state[k, 1]), float(self.state[k, 2]),
+                0.0 if stale else float(self.v[k]), 0.0 if stale else float(self.omega[k]))

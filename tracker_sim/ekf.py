@@ -1,0 +1,76 @@
+"""Extended Kalman filter for one robot, state (x, y, theta), written as the textbook steps.
+
+predict: unicycle motion (exact arc) with odometry (v, omega) over dt; the odometry noise enters through
+the input Jacobian G. correct: a camera fix of the full pose (H = I), angle-wrapped
+innovation, Mahalanobis gate, Joseph-form covariance update. Time is always an argument;
+nothing here reads a clock. Non-finite inputs are refused (the filter is left unchanged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fleet.geometry import wrap_angle
+from fleet.kinematics import arc_step
+
+X, Y, TH = 0, 1, 2  # state indices
+GATE_CHI2_3DOF = 16.27  # 99.9 % quantile of chi-square with 3 degrees of freedom
+
+
+@dataclass
+class EkfState:
+    x: np.ndarray  # (3,) [m, m, rad]
+    P: np.ndarray  # (3, 3)
+    t: float  # time of the estimate [s]
+
+
+def init(pose, sigma_xy: float, sigma_theta: float, t: float = 0.0) -> EkfState:
+    """Start at a pose with a diagonal covariance."""
+    return EkfState(np.array(pose, float), np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2]), float(t))
+
+
+def predict(s: EkfState, v: float, omega: float, dt: float, q_input, q_floor: float = 1e-8) -> EkfState:
+    """Propagate with odometry v [m/s], omega [rad/s] over dt [s]; q_input = cov of (v, omega)."""
+    if not (np.isfinite(v) and np.isfinite(omega) and np.isfinite(dt)) or dt < 0:
+        raise ValueError("non-finite or negative odometry input")
+    th = s.x[TH]
+    # mean: the exact arc (the plant's own kinematics, no Euler bias); Jacobians at the
+    # mid-step heading, which is exact for the arc's chord direction
+    nx, ny, nth = arc_step(s.x[X], s.x[Y], th, v, omega, dt)
+    x = np.array([float(nx), float(ny), float(wrap_angle(nth))])
+    mid = th + omega * dt / 2
+    c, sn = np.cos(mid), np.sin(mid)
+    F = np.array([[1.0, 0.0, -v * dt * sn], [0.0, 1.0, v * dt * c], [0.0, 0.0, 1.0]])
+    G = np.array([[dt * c, 0.0], [dt * sn, 0.0], [0.0, dt]])
+    P = F @ s.P @ F.T + G @ np.asarray(q_input, float) @ G.T + q_floor * dt * np.eye(3)
+    return EkfState(x, 0.5 * (P + P.T), s.t + dt)
+
+
+@dataclass(frozen=True)
+class Correction:
+    state: EkfState
+    accepted: bool
+    mahalanobis2: float
+
+
+def correct(s: EkfState, z, R, gate: float = GATE_CHI2_3DOF) -> Correction:
+    """Fuse a pose fix z = (x, y, theta) with covariance R; reject outliers beyond the gate."""
+    z = np.asarray(z, float)
+    if z.shape != (3,) or not np.all(np.isfinite(z)):
+        raise ValueError("non-finite camera fix")
+    R = np.asarray(R, float)
+    innov = z - s.x
+    innov[TH] = wrap_angle(innov[TH])
+    S = s.P + R
+    S_inv = np.linalg.inv(S)
+    d2 = float(innov @ S_inv @ innov)
+    if d2 > gate:
+        return Correction(s, False, d2)
+    K = s.P @ S_inv
+    x = s.x + K @ innov
+    x[TH] = wrap_angle(x[TH])
+    IK = np.eye(3) - K
+    P = IK @ s.P @ IK.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
+    return Correction(EkfState(x, 0.5 * (P + P.T), s.t), True, d2)
