@@ -3,7 +3,9 @@
 The router runs with ``default_permission: deny``. Flows are seen from the router: for a
 client to *receive* a key it needs ingress ``declare_subscriber`` and egress ``put`` on it; to
 *publish* it needs ingress ``put`` and egress ``declare_subscriber`` (writer-side filtering).
-Subjects are usrpwd usernames: ``robot-<id>``, ``tracker``, ``supervisor``.
+Subjects are usrpwd usernames: ``robot-<id>``, ``tracker``, ``supervisor``. Every subject may
+learn of every subscription of the run (egress declare_subscriber on fleet/<run>/**), which
+writer-side filtering needs and which reveals no data.
 """
 
 from __future__ import annotations
@@ -50,11 +52,20 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
     """
     rules, subjects, policies = [], [], []
 
+    # Writer-side filtering: a publisher only sends if it has been told of a matching
+    # subscriber, and the router aggregates subscriptions (the recorder's fleet/<run>/** covers
+    # every other one). So every client may *learn of* any subscription in the run; what it
+    # may send (ingress put) and receive (egress put) stays per key below.
+    know_subscribers = _rule("know-subscribers", ["declare_subscriber"], ["egress"], [keys.everything(run)])
+    rules.append(know_subscribers)
+
     def grant(subject: str, rule_list):
         subjects.append({"id": subject, "usernames": [subject]})
-        for r in rule_list:
-            rules.append(r)
-        policies.append({"id": f"p-{subject}", "subjects": [subject], "rules": [r["id"] for r in rule_list]})
+        rule_list = [*rule_list]
+        policies_rules = [know_subscribers["id"]]
+        rules.extend(rule_list)
+        policies_rules += [r["id"] for r in rule_list]
+        policies.append({"id": f"p-{subject}", "subjects": [subject], "rules": policies_rules})
 
     everything = keys.everything(run)
     grant(SUPERVISOR, [
@@ -67,6 +78,7 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
         _rule("tracker-publish", ["put", "declare_subscriber"], ["ingress", "egress"],
               robot_keys + [keys.clock(run), keys.events(run)]),
         _rule("tracker-cmd", ["declare_subscriber", "put"], ["ingress", "egress"], [keys.all_robots(run, "cmd")]),
+        _rule("tracker-config", ["query", "reply", "declare_queryable"], ["ingress", "egress"], [keys.tracker_config(run)]),
         _rule("tracker-presence", ["liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
               ["ingress", "egress"], [keys.all_robots(run, "alive"), keys.tracker_alive(run)]),
     ])
@@ -86,8 +98,10 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
                   [keys.agent_config(run, rid)]),
             # own liveliness token only
             _rule(f"{user}-alive", ["liveliness_token"], ["ingress", "egress"], [keys.alive(run, rid)]),
+            # see whether the tracker is up (agents leave when the run is over)
+            _rule(f"{user}-tracker", ["liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
+                  ["ingress", "egress"], [keys.tracker_alive(run)]),
         ])
-    # a rule on the config queryable wildcard lets the supervisor's queryable reach robots
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
 

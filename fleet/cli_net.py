@@ -1,7 +1,96 @@
-"""Sub-commands that talk to the network or read recordings (filled in by later parts)."""
+"""Sub-commands that talk over Zenoh: router, tracker, agent, run (and recording tools)."""
 
 from __future__ import annotations
 
+import json
+
+from fleet.cliargs import add_zenoh_arguments
+from fleet.errors import ConfigError, StartupError
+
+
+def _cmd_router(args) -> int:
+    from fleet.config import load_experiment
+    from fleet.router import serve
+
+    exp = load_experiment(args.config)
+    if not args.open and not args.secrets:
+        raise ConfigError("fleet router: give --secrets DIR (credentials) or --open (no access control)")
+    return serve(exp, args.run or exp.name, args.listen, args.secrets, args.open, args.ready_file, args.zenoh_config)
+
+
+def _load_tracker_experiment(args, session, stop):
+    from fleet import keys
+    from fleet.config import load_experiment, parse_experiment
+    from fleet.config_service import fetch
+
+    if args.config:
+        return load_experiment(args.config)
+    data = fetch(session, keys.tracker_config(args.run), args.config_timeout, stop)
+    if data is None:
+        raise StartupError(f"no config for the tracker of run {args.run!r} within {args.config_timeout:g} s "
+                           f"(is the supervisor up?)")
+    return parse_experiment(json.loads(data), f"config of run {args.run}")
+
+
+def _cmd_tracker(args) -> int:
+    from fleet.lifecycle import stop_event
+    from fleet.transport import open_client
+    from tracker_sim.node import TrackerNode
+
+    stop = stop_event()
+    session = open_client(args, args.credentials)
+    try:
+        exp = _load_tracker_experiment(args, session, stop)
+        run = args.run or exp.name
+        node = TrackerNode(session, exp, run, stop, args.wait_agents)
+        try:
+            counts = node.run()
+        finally:
+            node.close()
+        print(json.dumps(counts), flush=True)
+    finally:
+        session.close()
+    return 0
+
+
+def _cmd_agent(args) -> int:
+    from agents.node import main as agent_main
+
+    return agent_main(args)
+
+
+def add_agent_arguments(s) -> None:
+    s.add_argument("--run", required=True, help="run id (the fleet/<run>/ prefix)")
+    s.add_argument("--id", required=True, help="this robot's id")
+    s.add_argument("--credentials", help="credentials file of robot-<id> (JSON, mode 0600)")
+    s.add_argument("--config-timeout", type=float, default=20.0, help="wait this long for the config [s]")
+    add_zenoh_arguments(s)
+
 
 def add_commands(sub) -> None:
-    """Register the networked sub-commands on the fleet parser."""
+    s = sub.add_parser("router", help="the fleet router (Zenoh router with per-run ACL)")
+    s.add_argument("config")
+    s.add_argument("--run", help="run id (default: the experiment name)")
+    s.add_argument("--secrets", help="folder for the usrpwd dictionary and credentials files")
+    s.add_argument("--open", action="store_true", help="no access control, no authentication (development only)")
+    s.add_argument("--ready-file", help="write the bound locators (JSON) here once listening")
+    add_zenoh_arguments(s)
+    s.set_defaults(func=_cmd_router)
+
+    s = sub.add_parser("tracker", help="the tracker emulator (plant, camera, odometry, EKF)")
+    s.add_argument("--run", help="run id (default: the experiment name, with --config)")
+    s.add_argument("--config", help="experiment YAML; without it the config is fetched from the supervisor")
+    s.add_argument("--credentials", help="credentials file of the tracker user")
+    s.add_argument("--wait-agents", type=float, default=30.0, help="wait this long for every agent token [s]")
+    s.add_argument("--config-timeout", type=float, default=20.0, help="wait this long for the config [s]")
+    add_zenoh_arguments(s)
+    s.set_defaults(func=_cmd_tracker)
+
+    s = sub.add_parser("agent", help="one robot's agent process")
+    add_agent_arguments(s)
+    s.set_defaults(func=_cmd_agent)
+
+    from fleet import cli_run
+
+    cli_run.add_commands(sub)
+

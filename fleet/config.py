@@ -193,7 +193,9 @@ class Tracker(Strict):
 
 class Agent(Strict):
     stale_s: float = Field(0.5, gt=0, description="drop a neighbour whose newest position is older than this [s]")
-    flow_cutoff_hz: float = Field(2.0, gt=0, description="low-pass cutoff of the flow/loom estimator [Hz]")
+    derivative_window_s: float = Field(
+        0.5, gt=0, description="least-squares window of the flow/loom estimator [s]; velocity lag = half of it")
+    config_timeout_s: float = Field(20.0, gt=0, description="how long an agent waits for its config [s]")
 
 
 class Record(Strict):

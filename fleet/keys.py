@@ -1,7 +1,8 @@
 """Every Zenoh key expression of a run, spelled in one place (DESIGN.md, "Keys").
 
     fleet/<run>/robot/<id>/{pose,position,truth,cmd,alive}
-    fleet/<run>/config/robot/<id>
+    fleet/<run>/config/robot/<id>, fleet/<run>/config/tracker
+    fleet/<run>/tracker/alive
     fleet/<run>/clock
     fleet/<run>/events
 """
@@ -74,6 +75,10 @@ def all_agent_configs(run: str) -> str:
     return f"{root(run)}/config/robot/*"
 
 
+def tracker_config(run: str) -> str:
+    return f"{root(run)}/config/tracker"
+
+
 def clock(run: str) -> str:
     return f"{root(run)}/clock"
 
@@ -105,6 +110,8 @@ def parse(key: str) -> Parsed:
         return Parsed(run, "config", rest[2], None)
     if rest in (["clock"], ["events"]):
         return Parsed(run, rest[0], None, None)
+    if rest == ["config", "tracker"]:
+        return Parsed(run, "config", None, "tracker")
     if rest == ["tracker", "alive"]:
         return Parsed(run, "tracker", None, "alive")
     raise KeyError_(f"not a fleet key: {key!r}")

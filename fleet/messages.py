@@ -12,6 +12,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from fleet.config import Avoidance, Experiment, Law
 from fleet.errors import KeyError_, MessageError
 from fleet.keys import parse
 
@@ -76,6 +77,36 @@ class Event(Wire):
     t: float | None = Field(None, description="sim time [s], if known")
     detail: str = ""
     counts: dict[str, int] = Field(default_factory=dict)
+
+
+class AgentConfig(Wire):
+    """What the supervisor serves an agent on fleet/<run>/config/robot/<id>."""
+
+    run: str
+    id: str
+    neighbours: list[str] = Field(description="robot ids this agent may see")
+    law: Law
+    avoidance: Avoidance
+    speed: float = Field(gt=0, description="[m/s]")
+    omega_max: float = Field(gt=0, description="[rad/s]")
+    pose_hz: float = Field(gt=0)
+    clock: Literal["lockstep", "realtime"]
+    time_scale: float = Field(gt=0)
+    tick_timeout_s: float = Field(gt=0)
+    stale_s: float = Field(gt=0)
+    derivative_window_s: float = Field(gt=0)
+
+
+def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
+    """The resolved per-robot config, from the experiment and its graph."""
+    ids = exp.robots.id_list()
+    g = exp.graph()
+    k = ids.index(rid)
+    return AgentConfig(run=run, id=rid, neighbours=[ids[j] for j in g.neighbours(k)], law=exp.law,
+                       avoidance=exp.avoidance, speed=exp.robots.speed, omega_max=exp.robots.omega_max,
+                       pose_hz=exp.tracker.pose_hz, clock=exp.clock.mode, time_scale=exp.clock.time_scale,
+                       tick_timeout_s=exp.clock.tick_timeout_s, stale_s=exp.agent.stale_s,
+                       derivative_window_s=exp.agent.derivative_window_s)
 
 
 MODELS = {"pose": Pose, "position": Position, "truth": Truth, "cmd": Cmd, "clock": Clock, "events": Event}

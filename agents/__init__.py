@@ -1,0 +1,1 @@
+"""The per-robot agent: pure estimator and policy, and a thin Zenoh node."""

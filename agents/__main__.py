@@ -1,0 +1,7 @@
+"""python -m agents --run RUN --id ID --credentials FILE --connect ENDPOINT (same as `fleet agent`)."""
+
+import sys
+
+from fleet.cli import main
+
+sys.exit(main(["agent", *sys.argv[1:]]))

@@ -1,0 +1,153 @@
+"""Visual measurements of each neighbour from timestamped fused positions (pure).
+
+Inputs are the robot's own fused pose and its neighbours' fused positions, each stamped with
+the tracker tick time; samples are matched by stamp, never by arrival, so duplicated, late and
+out-of-order samples change nothing. Per track, a least-squares line over the last
+``window_s`` seconds gives position and velocity at the evaluation time. For a line fit the
+velocity is exact for straight motion and lags by window_s / 2 on curved paths; noise on the
+velocity falls as window^-1.5. From those, with the definitions of fleet.control.measurements:
+
+    r = p_j - p_i, l = |r|, beta = atan2(r) - theta_i,
+    flow = (r x r') / l^2 - omega_i   (includes the robot's own rotation),
+    loom = (r . r') / l^2.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fleet.geometry import wrap_angle
+
+MAX_SAMPLES = 256
+
+
+@dataclass
+class Track:
+    """Stamped 2-D samples of one body, kept sorted by time, one per stamp."""
+
+    t: list[float] = field(default_factory=list)
+    xy: list[tuple[float, float]] = field(default_factory=list)
+
+    def add(self, t: float, x: float, y: float) -> bool:
+        """Insert a sample; False (ignored) if that stamp is already held or it is non-finite."""
+        if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(y)):
+            return False
+        k = bisect.bisect_left(self.t, t)
+        if k < len(self.t) and self.t[k] == t:
+            return False
+        self.t.insert(k, t)
+        self.xy.insert(k, (x, y))
+        if len(self.t) > MAX_SAMPLES:
+            del self.t[0], self.xy[0]
+        return True
+
+    def newest(self) -> float:
+        return self.t[-1] if self.t else -math.inf
+
+    def at(self, t: float):
+        """The sample stamped exactly t, or None."""
+        k = bisect.bisect_left(self.t, t)
+        if k < len(self.t) and self.t[k] == t:
+            return self.xy[k]
+        return None
+
+    def fit(self, t_eval: float, window_s: float):
+        """(position, velocity) at t_eval from the samples in [t_eval - window_s, t_eval].
+
+        velocity is None with fewer than two samples. Returns None when no sample is in the
+        window.
+        """
+        lo = bisect.bisect_left(self.t, t_eval - window_s - 1e-9)
+        hi = bisect.bisect_right(self.t, t_eval + 1e-9)
+        if hi <= lo:
+            return None
+        ts = np.asarray(self.t[lo:hi]) - t_eval
+        ps = np.asarray(self.xy[lo:hi])
+        if len(ts) < 2:
+            return ps[-1] + 0.0, None
+        A = np.stack([np.ones_like(ts), ts], axis=1)
+        coef, *_ = np.linalg.lstsq(A, ps, rcond=None)
+        return coef[0], coef[1]
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Visual measurements of one neighbour at one instant; flow/loom NaN if not estimable."""
+
+    rid: str
+    range: float
+    bearing: float
+    flow: float
+    loom: float
+
+
+class VisualEstimator:
+    """Own pose and neighbour tracks of one agent."""
+
+    def __init__(self, neighbours, window_s: float, stale_s: float):
+        self.window_s = window_s
+        self.stale_s = stale_s
+        self.own = Track()
+        self.own_theta: dict[float, float] = {}
+        self.tracks = {rid: Track() for rid in neighbours}
+        self.counts = {"duplicate": 0, "stale_neighbour": 0}
+
+    def add_own(self, t: float, x: float, y: float, theta: float) -> bool:
+        if not math.isfinite(theta) or not self.own.add(t, x, y):
+            self.counts["duplicate"] += 1
+            return False
+        self.own_theta[t] = theta
+        if len(self.own_theta) > MAX_SAMPLES:
+            for old in sorted(self.own_theta)[: len(self.own_theta) - MAX_SAMPLES]:
+                del self.own_theta[old]
+        return True
+
+    def add_neighbour(self, rid: str, t: float, x: float, y: float) -> bool:
+        track = self.tracks.get(rid)
+        if track is None or not track.add(t, x, y):
+            self.counts["duplicate"] += 1
+            return False
+        return True
+
+    def has_all(self, t: float) -> bool:
+        """True if every neighbour has a sample stamped t (the tick is complete)."""
+        return all(tr.at(t) is not None for tr in self.tracks.values())
+
+    def measure(self, t: float, omega_self: float) -> tuple[list[Measurement], list[str]]:
+        """Measurements of the fresh neighbours at own-pose time t, and the stale ones' ids."""
+        own = self.own.fit(t, self.window_s)
+        theta = self.own_theta.get(t)
+        if own is None or theta is None:
+            raise ValueError(f"no own pose stamped {t}")
+        p_i = np.asarray(self.own.at(t), float)
+        v_i = own[1]
+        out, stale = [], []
+        for rid, track in self.tracks.items():
+            if t - track.newest() > self.stale_s or track.newest() == -math.inf:
+                stale.append(rid)
+                continue
+            fit = track.fit(t, self.window_s)
+            if fit is None:
+                stale.append(rid)
+                continue
+            exact = track.at(t)
+            p_j = np.asarray(exact, float) if exact is not None else fit[0]
+            r = p_j - p_i
+            l2 = float(r @ r)
+            if l2 <= 0.0:
+                stale.append(rid)
+                continue
+            bearing = float(wrap_angle(math.atan2(r[1], r[0]) - theta))
+            if fit[1] is None or v_i is None:
+                flow = loom = math.nan
+            else:
+                rdot = fit[1] - v_i
+                flow = float((r[0] * rdot[1] - r[1] * rdot[0]) / l2 - omega_self)
+                loom = float((r @ rdot) / l2)
+            out.append(Measurement(rid, math.sqrt(l2), bearing, flow, loom))
+        self.counts["stale_neighbour"] += len(stale)
+        return out, stale

@@ -1,0 +1,199 @@
+"""The agent's Zenoh node: its own pose and its neighbours' positions in, its command out.
+
+It subscribes to exactly fleet/<run>/robot/<id>/pose and fleet/<run>/robot/<j>/position for
+each neighbour j, nothing else. Callbacks only queue the raw sample; the main loop decodes,
+estimates and decides. A tick is answered once every neighbour's position of that stamp is
+in, or after a short wait with whatever is fresh.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import sys
+import threading
+import time
+
+import zenoh
+
+from agents.estimator import VisualEstimator
+from agents.policy import Decision, decide, stop as stop_decision
+from fleet import keys
+from fleet.config_service import fetch
+from fleet.errors import MessageError, StartupError
+from fleet.lifecycle import stop_event
+from fleet.messages import AgentConfig, Cmd, Event, Pose, Position, decode, encode
+from fleet.transport import TokenWatch, open_client
+
+TRACKER_GRACE_S = 5.0
+
+
+class AgentNode:
+    def __init__(self, session: zenoh.Session, cfg: AgentConfig, stop: threading.Event, log=None):
+        self.s = session
+        self.cfg = cfg
+        self.stop = stop
+        self.log = log or (lambda m: print(f"agent {cfg.id}: {m}", file=sys.stderr, flush=True))
+        run, rid = cfg.run, cfg.id
+        self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s)
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.counts = {"poses": 0, "positions": 0, "malformed": 0, "commands": 0, "safe_commands": 0,
+                       "singular": 0, "skipped_ticks": 0, "partial_ticks": 0, "stale_pose_stops": 0}
+        pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
+        self.cmd_pub = session.declare_publisher(keys.cmd(run, rid), **pub)
+        self.events_pub = session.declare_publisher(keys.events(run), **pub)
+        self.subs = [session.declare_subscriber(keys.pose(run, rid), lambda s: self.inbox.put(("pose", None, s.payload.to_bytes())))]
+        for j in cfg.neighbours:
+            self.subs.append(session.declare_subscriber(
+                keys.position(run, j), lambda s, j=j: self.inbox.put(("position", j, s.payload.to_bytes()))))
+        self.tracker = TokenWatch(session, keys.tracker_alive(run))
+        self.tracker_seen = False
+        self.tracker_gone_since: float | None = None
+        # the token last: whoever sees it may rely on the subscriptions being in place
+        self.token = session.liveliness().declare_token(keys.alive(run, rid))
+        self.omega_self = 0.0
+        self.pending: tuple[int, float] | None = None
+        self.pending_since = 0.0
+        self.last_pose_wall = time.monotonic()
+        self.stale_set: tuple[str, ...] = ()
+        self.stopped_for_stale = False
+
+    @property
+    def wait_s(self) -> float:
+        """How long to wait for the neighbours' positions of a tick (wall seconds)."""
+        if self.cfg.clock == "lockstep":
+            return min(0.5 * self.cfg.tick_timeout_s, 1.0)
+        return 0.5 / (self.cfg.pose_hz * self.cfg.time_scale)
+
+    def event(self, kind: str, detail: str = "", t=None) -> None:
+        self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail,
+                                         counts={**self.counts, **self.est.counts})))
+
+    def handle(self, kind: str, rid: str | None, payload: bytes) -> None:
+        try:
+            if kind == "pose":
+                p = decode(Pose, payload)
+                self.counts["poses"] += 1
+                if self.est.add_own(p.t, p.x, p.y, p.theta):
+                    self.last_pose_wall = time.monotonic()
+                    self.stopped_for_stale = False
+                    if self.pending is not None and p.t > self.pending[1]:
+                        self.counts["skipped_ticks"] += 1
+                    if self.pending is None or p.t > self.pending[1]:
+                        self.pending = (p.seq, p.t)
+                        self.pending_since = time.monotonic()
+            else:
+                q = decode(Position, payload)
+                self.counts["positions"] += 1
+                self.est.add_neighbour(rid, q.t, q.x, q.y)
+        except MessageError as exc:
+            self.counts["malformed"] += 1
+            self.log(f"dropped {kind}: {exc}")
+
+    def maybe_act(self) -> None:
+        if self.pending is None:
+            return
+        seq, t = self.pending
+        complete = self.est.has_all(t)
+        if not complete and time.monotonic() - self.pending_since < self.wait_s:
+            return
+        if not complete:
+            self.counts["partial_ticks"] += 1
+        self.pending = None
+        meas, stale = self.est.measure(t, self.omega_self)
+        if tuple(stale) != self.stale_set:
+            self.stale_set = tuple(stale)
+            self.event("warning" if stale else "recovered",
+                       f"stale neighbours: {list(stale)}" if stale else "all neighbours fresh", t)
+        d = decide(self.cfg, meas, self.omega_self)
+        self.publish(seq, t, d)
+
+    def publish(self, seq: int, t: float, d: Decision) -> None:
+        self.cmd_pub.put(encode(Cmd(t=t, seq=seq, v=d.v, omega=d.omega, safe=d.safe)))
+        self.counts["commands"] += 1
+        self.counts["safe_commands"] += int(d.safe)
+        self.counts["singular"] += int(d.singular)
+        self.omega_self = d.omega
+
+    def check_own_pose(self) -> None:
+        """realtime: no own pose for stale_s (sim) -> publish a stop once."""
+        if self.cfg.clock != "realtime" or self.stopped_for_stale or self.est.own.newest() == float("-inf"):
+            return
+        if time.monotonic() - self.last_pose_wall > self.cfg.stale_s / self.cfg.time_scale:
+            last_t = self.est.own.newest()
+            self.publish(0, last_t, stop_decision("own pose stale"))
+            self.counts["stale_pose_stops"] += 1
+            self.stopped_for_stale = True
+            self.event("warning", "own pose stale: stop published", last_t)
+
+    def tracker_finished(self) -> bool:
+        """True once the tracker, seen before, has been gone for TRACKER_GRACE_S (a router
+        restart drops every token for a moment; that is not the end of the run)."""
+        if keys.tracker_alive(self.cfg.run) in self.tracker.snapshot():
+            self.tracker_seen = True
+            self.tracker_gone_since = None
+            return False
+        if not self.tracker_seen:
+            return False
+        if self.tracker_gone_since is None:
+            self.tracker_gone_since = time.monotonic()
+        return time.monotonic() - self.tracker_gone_since > TRACKER_GRACE_S
+
+    def run(self) -> None:
+        self.event("started", f"neighbours {self.cfg.neighbours}")
+        while not self.stop.is_set():
+            if self.tracker_finished():
+                self.log("tracker gone: run over")
+                break
+            try:
+                kind, rid, payload = self.inbox.get(timeout=0.05)
+            except queue.Empty:
+                self.maybe_act()
+                self.check_own_pose()
+                continue
+            self.handle(kind, rid, payload)
+            # drain what is already queued before deciding (newest data first)
+            while True:
+                try:
+                    self.handle(*self.inbox.get_nowait())
+                except queue.Empty:
+                    break
+            self.maybe_act()
+        self.event("stopped")
+
+    def close(self) -> None:
+        self.tracker.close()
+        self.token.undeclare()
+        for s in self.subs:
+            s.undeclare()
+
+
+def fetch_config(session: zenoh.Session, run: str, rid: str, timeout_s: float, stop) -> AgentConfig:
+    data = fetch(session, keys.agent_config(run, rid), timeout_s, stop)
+    if data is None:
+        raise StartupError(f"agent {rid}: no config on {keys.agent_config(run, rid)} within {timeout_s:g} s "
+                           f"(is the supervisor up, and are the credentials those of robot-{rid}?)")
+    try:
+        cfg = AgentConfig.model_validate_json(data)
+    except ValueError as exc:
+        raise StartupError(f"agent {rid}: bad config reply: {exc}") from None
+    if cfg.id != rid or cfg.run != run:
+        raise StartupError(f"agent {rid}: config is for {cfg.run}/{cfg.id}")
+    return cfg
+
+
+def main(args) -> int:
+    keys.check_id(args.id)
+    stop = stop_event()
+    session = open_client(args, args.credentials)
+    try:
+        cfg = fetch_config(session, args.run, args.id, getattr(args, "config_timeout", 20.0), stop)
+        node = AgentNode(session, cfg, stop)
+        try:
+            node.run()
+        finally:
+            node.close()
+        print(json.dumps({**node.counts, **node.est.counts}), flush=True)
+    finally:
+        session.close()
+    return 0

@@ -1,0 +1,64 @@
+"""The agent's decision: the configured vision law on its measurements (pure).
+
+Uses exactly the functions of fleet.control.laws with one weight per fresh neighbour.
+A value that is not finite is never returned as a motion: the policy answers a stop flagged
+``safe`` and says why.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from fleet.control import laws
+from fleet.messages import AgentConfig
+
+
+class Decision(NamedTuple):
+    v: float
+    omega: float
+    safe: bool  # true: a fallback stop, not the law
+    singular: bool  # law (18) printed: the denominator vanished (saturated)
+    reason: str
+
+
+def stop(reason: str) -> Decision:
+    return Decision(0.0, 0.0, True, False, reason)
+
+
+def decide(cfg: AgentConfig, meas, omega_self: float) -> Decision:
+    """omega from the law (+ avoidance), saturated; v = the configured speed."""
+    law = cfg.law
+    if not meas:
+        # no neighbour in sight: keep the formation's free motion (circle at omega0, or straight)
+        omega = law.omega0 if law.name == "circular-vision" else 0.0
+        return Decision(cfg.speed, float(np.clip(omega, -cfg.omega_max, cfg.omega_max)), False, False, "alone")
+    beta = np.array([m.bearing for m in meas])
+    rng = np.array([m.range for m in meas])
+    w = np.ones(len(meas))
+    singular = False
+    if law.name == "circular-vision":
+        omega = laws.circular_vision(beta, w, law.kappa, law.omega0)
+    elif law.name == "parallel-vision":
+        flow = np.array([m.flow for m in meas])
+        loom = np.array([m.loom for m in meas])
+        known = np.isfinite(flow) & np.isfinite(loom)
+        if not known.any():
+            return Decision(cfg.speed, 0.0, False, False, "no flow yet")
+        beta_k, flow_k, loom_k, w_k = beta[known], flow[known], loom[known], w[known]
+        if law.form == "printed":
+            out = laws.parallel_vision_printed(beta_k, flow_k, loom_k, w_k, law.kappa, cfg.omega_max, law.singular_eps)
+            omega, singular = out.omega, bool(out.singular)
+        else:
+            omega = laws.parallel_vision(beta_k, flow_k, loom_k, w_k, law.kappa, omega_self)
+    else:
+        return stop(f"law {law.name} needs headings and is for the simulator only")
+    if cfg.avoidance.enabled:
+        omega = omega + laws.avoidance(beta, rng, w, cfg.avoidance.kappa_p, cfg.avoidance.d0)
+    omega = float(omega)
+    if not math.isfinite(omega):
+        return stop("law value not finite")
+    v, omega = laws.saturate(cfg.speed, omega, cfg.speed, cfg.omega_max)
+    return Decision(float(v), float(omega), False, singular, "law")

@@ -1,0 +1,181 @@
+"""fleet analyze: metrics over time, settling times and plots, from a recording alone.
+
+Reads only what the MCAP contract promises: the truth channels (t, x, y, theta) and the
+fleet.config metadata. Works on recordings of fleet sim and fleet run alike, and on files cut
+short by a kill.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fleet.config import Experiment, experiment_from_metadata
+from fleet.errors import RecordingError
+from fleet.recording import iter_messages, read_metadata
+from fleet.summary import evaluate, series
+
+
+@dataclass
+class RunData:
+    exp: Experiment
+    ids: list[str]
+    edges: list[tuple[int, int]]
+    t: np.ndarray  # (T,)
+    xy: np.ndarray  # (T, n, 2)
+    theta: np.ndarray  # (T, n)
+    counts: dict[str, int]  # messages per topic
+    events: list[dict]
+
+
+def load(path) -> RunData:
+    """Truth samples of every robot, aligned on their stamps (incomplete stamps dropped)."""
+    meta = read_metadata(path)
+    try:
+        doc = json.loads(meta["json"])
+        exp = experiment_from_metadata(meta)
+    except (KeyError, ValueError) as exc:
+        raise RecordingError(f"{path}: unreadable fleet.config metadata: {exc}") from None
+    ids = list(doc["ids"])
+    index = {rid: k for k, rid in enumerate(ids)}
+    by_t: dict[float, dict[int, tuple[float, float, float]]] = {}
+    counts: dict[str, int] = {}
+    events = []
+    for topic, _log, data in iter_messages(path):
+        counts[topic] = counts.get(topic, 0) + 1
+        if topic.endswith("/truth"):
+            rid = topic.split("/")[-2]
+            if rid in index:
+                m = json.loads(data)
+                by_t.setdefault(float(m["t"]), {})[index[rid]] = (m["x"], m["y"], m["theta"])
+        elif topic.endswith("/events"):
+            events.append(json.loads(data))
+    stamps = sorted(t for t, row in by_t.items() if len(row) == len(ids))
+    if not stamps:
+        raise RecordingError(f"{path}: no complete truth sample of all {len(ids)} robots")
+    arr = np.array([[by_t[t][k] for k in range(len(ids))] for t in stamps], float)
+    return RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
+                   counts, events)
+
+
+def analyze(path) -> dict:
+    """The same summary schema as fleet sim and fleet run print."""
+    run = load(path)
+    out = evaluate(run.exp, run.t, run.xy, run.theta)
+    out["file"] = str(path)
+    out["robots"] = run.ids
+    out["messages"] = sum(run.counts.values())
+    return out
+
+
+def _moments(t, k=4):
+    """Four sample indices for snapshot panels: start, two intermediate, end (as Figs 8e-h)."""
+    n = len(t)
+    return sorted({0, n // 8, n // 3, n - 1}) if n > 4 else list(range(n))
+
+
+def plot(path, outdir) -> list[Path]:
+    """Trajectories with the graph at four moments, metrics against time, potential energy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run = load(path)
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    stem = Path(path).name.removesuffix(".mcap")
+    files = []
+    s = series(run.exp, run.xy, run.theta)
+
+    moments = _moments(run.t)
+    fig, axes = plt.subplots(1, len(moments), figsize=(4.2 * len(moments), 4.4), squeeze=False)
+    colours = plt.cm.tab10(np.arange(len(run.ids)) % 10)
+    for ax, k in zip(axes[0], moments):
+        for i in range(len(run.ids)):
+            ax.plot(run.xy[: k + 1, i, 0], run.xy[: k + 1, i, 1], "-", color=colours[i], lw=0.8, alpha=0.6)
+            x, y, th = run.xy[k, i, 0], run.xy[k, i, 1], run.theta[k, i]
+            ax.quiver(x, y, math.cos(th), math.sin(th), color=colours[i], scale=12, width=0.012)
+            ax.annotate(run.ids[i], (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        for i, j in run.edges:
+            ax.plot(run.xy[k, [i, j], 0], run.xy[k, [i, j], 1], "k--", lw=0.6, alpha=0.5)
+        ax.set_title(f"t = {run.t[k]:.0f} s")
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("x [m]")
+    axes[0][0].set_ylabel("y [m]")
+    fig.suptitle(f"{run.exp.name}: trajectories and connectivity graph")
+    fig.tight_layout()
+    files.append(outdir / f"{stem}-trajectories.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    axes[0].plot(run.t, s["R"], label="R = |p|")
+    axes[0].set_ylabel("order parameter")
+    axes[0].legend()
+    if "centre_spread" in s:
+        axes[1].semilogy(run.t, np.maximum(s["centre_spread"], 1e-6), label="centre spread [m]")
+        axes[1].semilogy(run.t, np.maximum(s["radius_error"], 1e-6), label="radius error [m]")
+        axes[1].semilogy(run.t, np.maximum(np.degrees(s["spacing_error"]), 1e-6), label="spacing error [deg]")
+    else:
+        axes[1].semilogy(run.t, np.maximum(np.degrees(s["heading_spread"]), 1e-6), label="heading spread [deg]")
+    axes[1].legend()
+    axes[1].grid(alpha=0.3, which="both")
+    axes[2].plot(run.t, s["min_distance"], label="all pairs")
+    axes[2].plot(run.t, s["min_neighbour_distance"], label="neighbours")
+    axes[2].set_ylabel("min distance [m]")
+    axes[2].set_xlabel("t [s]")
+    axes[2].legend()
+    fig.suptitle(f"{run.exp.name}: formation metrics")
+    fig.tight_layout()
+    files.append(outdir / f"{stem}-metrics.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(run.t, s["potential"])
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("f = sum_i f_i (eq. 20)")
+    ax.set_title(f"{run.exp.name}: potential energy (d0 = {run.exp.avoidance.d0} m)")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    files.append(outdir / f"{stem}-potential.png")
+    fig.savefig(files[-1], dpi=110)
+    plt.close(fig)
+    return files
+
+
+def compare(path_a, path_b, outdir) -> Path:
+    """Overlay two runs' metrics and potential (e.g. with and without avoidance, Fig. 9)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [load(path_a), load(path_b)]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for run, p in zip(runs, (path_a, path_b)):
+        s = series(run.exp, run.xy, run.theta)
+        label = f"{run.exp.name} ({Path(p).name})"
+        axes[0].plot(run.t, s["R"], label=label)
+        axes[1].plot(run.t, s["min_distance"], label=label)
+        axes[2].plot(run.t, s["potential"], label=label)
+    axes[0].set_ylabel("R = |p|")
+    axes[1].set_ylabel("min distance [m]")
+    axes[2].set_ylabel("potential f")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    out = outdir / "compare.png"
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

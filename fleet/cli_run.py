@@ -1,0 +1,86 @@
+"""fleet run / analyze / recover."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from fleet.cliargs import add_zenoh_arguments
+
+
+def _cmd_run(args) -> int:
+    from fleet.config import load_experiment
+    from fleet.supervisor import RunOptions, Supervisor
+
+    exp = load_experiment(args.config)
+    if args.duration is not None:
+        exp = exp.model_copy(update={"duration_s": args.duration})
+    opts = RunOptions(out=Path(args.out) if args.out else None, listen=args.listen, advertise=args.advertise,
+                      deploy=args.deploy, external=set(args.external or []),
+                      startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet)
+    code = Supervisor(exp, Path(args.config).read_bytes(), opts).execute()
+    return code
+
+
+def _cmd_analyze(args) -> int:
+    from fleet.analysis import analyze, compare, plot
+    from fleet.summary import format_summary
+
+    if args.compare:
+        a, b = args.compare
+        out = compare(a, b, args.plots or Path(a).parent)
+        print(f"wrote {out}")
+        return 0
+    summary = analyze(args.recording)
+    if not args.no_plots:
+        summary["plots"] = [str(p) for p in plot(args.recording, args.plots or Path(args.recording).parent)]
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{args.recording}: {len(summary['robots'])} robots, {summary['samples']} truth samples, "
+              f"{summary['t_end']:.1f} s")
+        print(format_summary(summary))
+        for p in summary.get("plots", []):
+            print(f"plot       {p}")
+    return 0 if summary["passed"] else 1
+
+
+def _cmd_recover(args) -> int:
+    from fleet.recording import recover
+
+    src = Path(args.file)
+    dst = Path(args.out) if args.out else src.with_name(src.name.removesuffix(".part").removesuffix(".mcap") + ".recovered.mcap")
+    counts = recover(src, dst)
+    print(f"recovered {counts['messages']} messages on {counts['channels']} channels "
+          f"({counts['metadata']} metadata, {counts['attachments']} attachments) -> {dst}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    s = sub.add_parser("run", help="run an experiment over real processes and Zenoh, recorded to MCAP")
+    s.add_argument("config")
+    s.add_argument("--out", help="run folder (default runs/<name>-<stamp>)")
+    s.add_argument("--duration", type=float, help="override duration_s [s]")
+    s.add_argument("--deploy", choices=["local", "lan"], default="local",
+                   help="lan: start only router, recorder and config service here; print the other hosts' commands")
+    s.add_argument("--advertise", help="lan: the endpoint other hosts connect to, e.g. tcp/192.0.2.10:7447")
+    s.add_argument("--external", action="append", metavar="ID",
+                   help="do not start this robot's agent (or 'tracker'): it runs on another host")
+    s.add_argument("--startup-timeout", type=float, default=30.0, help="deadline for every process to come up [s]")
+    s.add_argument("--grace", type=float, default=5.0, help="SIGINT to SIGKILL grace period [s]")
+    s.add_argument("--quiet", action="store_true")
+    add_zenoh_arguments(s)
+    s.set_defaults(func=_cmd_run)
+
+    s = sub.add_parser("analyze", help="metrics and plots from a recording")
+    s.add_argument("recording", nargs="?")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--plots", help="folder for the PNG plots (default: beside the recording)")
+    s.add_argument("--no-plots", action="store_true")
+    s.add_argument("--compare", nargs=2, metavar=("A.mcap", "B.mcap"), help="overlay two runs")
+    s.set_defaults(func=_cmd_analyze)
+
+    s = sub.add_parser("recover", help="make a valid, indexed MCAP from a file cut short by a kill")
+    s.add_argument("file")
+    s.add_argument("--out")
+    s.set_defaults(func=_cmd_recover)

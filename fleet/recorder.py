@@ -1,0 +1,72 @@
+"""The recorder: every sample under fleet/<run>/** into the run's MCAP, bytes as received.
+
+The Zenoh callback only queues (key, payload, receive time, source stamp); one writer thread
+owns the MCAP writer, so a slow disk or a burst grows the queue instead of losing samples or
+stalling the session. The writer flushes at least every flush_s seconds, even when idle.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+
+import zenoh
+
+from fleet import keys
+from fleet.recording import RecordingWriter
+
+_STOP = object()
+
+
+def _source_ns(sample: zenoh.Sample) -> int | None:
+    ts = sample.timestamp
+    if ts is None:
+        return None
+    return int(ts.get_time().timestamp() * 1e9)
+
+
+class Recorder:
+    def __init__(self, session: zenoh.Session, run: str, path, metadata: dict[str, str],
+                 attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float = 0.5):
+        self.writer = RecordingWriter(path, metadata, attachment, flush_s=flush_s)
+        self.flush_s = flush_s
+        self.on_message = on_message
+        self.q: queue.SimpleQueue = queue.SimpleQueue()
+        self.received = 0
+        self.max_backlog = 0
+        self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
+        self._thread.start()
+        self.sub = session.declare_subscriber(keys.everything(run), self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.q.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(), _source_ns(sample)))
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                item = self.q.get(timeout=self.flush_s)
+            except queue.Empty:
+                self.writer.flush()
+                continue
+            if item is _STOP:
+                return
+            key, payload, log_ns, pub_ns = item
+            self.writer.write(key, payload, log_ns, pub_ns)
+            self.received += 1
+            backlog = self.q.qsize()
+            if backlog > self.max_backlog:
+                self.max_backlog = backlog
+            if self.on_message is not None:
+                self.on_message(key, payload)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return dict(self.writer.counts)
+
+    def close(self):
+        """Stop receiving, write out the backlog, finish the file. Returns its path."""
+        self.sub.undeclare()
+        self.q.put(_STOP)
+        self._thread.join()
+        return self.writer.finish()

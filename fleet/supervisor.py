@@ -1,0 +1,255 @@
+"""fleet run: one experiment over real processes and Zenoh, recorded to MCAP.
+
+Order of things: resolve the config and make the run folder; generate credentials and ACL;
+start the router (port 0 on loopback unless told otherwise) and read its locators; open the
+supervisor session; serve configs; start the recorder; start the tracker and one agent per
+robot (or print their commands for other hosts); wait for every liveliness token; run until
+the tracker finishes (or the criterion has held, with stop_on_pass); stop children (SIGINT,
+then SIGKILL), finish the recording, write summary.json.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import zenoh
+
+from fleet import acl, keys, transport
+from fleet.analysis import analyze
+from fleet.children import Child, LineReader, python_argv, spawn, stop_all
+from fleet.config import Experiment, config_metadata, resolve
+from fleet.config_service import ConfigService
+from fleet.errors import RecordingError, StartupError
+from fleet.lifecycle import stop_event
+from fleet.messages import Event, encode
+from fleet.progress import Progress
+from fleet.recorder import Recorder
+from fleet.router import ensure_secrets
+from fleet.summary import format_summary
+
+
+@dataclass
+class RunOptions:
+    out: Path | None = None  # run folder (default runs/<run>)
+    listen: list[str] | None = None  # router endpoints (default tcp/127.0.0.1:0)
+    advertise: str | None = None  # endpoint printed for other hosts (lan)
+    deploy: str = "local"  # local | lan
+    external: set[str] = field(default_factory=set)  # robot ids (or 'tracker') started elsewhere
+    startup_timeout_s: float = 30.0
+    grace_s: float = 5.0
+    quiet: bool = False
+
+
+def run_id(exp: Experiment) -> str:
+    return f"{exp.name}-{datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')}"
+
+
+class Supervisor:
+    def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
+        self.exp = resolve(exp)
+        self.opts = opts
+        self.run = run_id(self.exp)
+        self.folder = Path(opts.out) if opts.out else Path("runs") / self.run
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.secrets = self.folder / "secrets"
+        self.secrets.mkdir(mode=0o700, exist_ok=True)
+        self.config_text = config_text
+        self.children: list[Child] = []
+        self.ids = self.exp.robots.id_list()
+        if opts.deploy == "lan":
+            self.external = set(self.ids) | {"tracker"}
+        else:
+            self.external = set(opts.external)
+        unknown = self.external - set(self.ids) - {"tracker"}
+        if unknown:
+            raise StartupError(f"--external names unknown robots {sorted(unknown)}")
+        self.stop = stop_event()
+        self.out = sys.stdout
+        self.died: dict[str, int] = {}
+
+    def say(self, msg: str) -> None:
+        if not self.opts.quiet:
+            print(msg, file=self.out, flush=True)
+
+    # -- set up
+    def write_run_files(self) -> Path:
+        (self.folder / "experiment.yaml").write_bytes(self.config_text)
+        resolved = self.folder / "resolved.json"
+        resolved.write_text(self.exp.model_dump_json(indent=2))
+        ensure_secrets(self.exp, self.secrets)
+        return resolved
+
+    def start_router(self, resolved: Path) -> list[str]:
+        listen = self.opts.listen or ["tcp/127.0.0.1:0"]
+        args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
+        for ep in listen:
+            args += ["--listen", ep]
+        child = spawn("router", python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
+        self.children.append(child)
+        line = LineReader(child).wait_for("READY ", self.opts.startup_timeout_s)
+        if line is None:
+            raise StartupError(f"the router did not start (see {child.log}): {child.tail(3)}")
+        locators = json.loads(line[len("READY "):])
+        if not locators:
+            raise StartupError("the router reported no locators")
+        return locators
+
+    def commands_for_hosts(self, endpoint: str) -> list[str]:
+        cmds = []
+        if "tracker" in self.external:
+            cmds.append(f"fleet tracker --run {self.run} --credentials {self.secrets / 'tracker.cred.json'} "
+                        f"--connect {endpoint}")
+        for rid in self.ids:
+            if rid in self.external:
+                cmds.append(f"fleet agent --run {self.run} --id {rid} --credentials "
+                            f"{self.secrets / (acl.robot_user(rid) + '.cred.json')} --connect {endpoint}")
+        return cmds
+
+    def start_processes(self, endpoint: str) -> None:
+        logs = self.folder / "logs"
+        for rid in self.ids:
+            if rid not in self.external:
+                cred = self.secrets / f"{acl.robot_user(rid)}.cred.json"
+                self.children.append(spawn(f"agent-{rid}", python_argv(
+                    "agents", "--run", self.run, "--id", rid, "--credentials", str(cred), "--connect", endpoint), logs))
+        if "tracker" not in self.external:
+            self.children.append(spawn("tracker", python_argv(
+                "tracker_sim", "--run", self.run, "--credentials", str(self.secrets / "tracker.cred.json"),
+                "--connect", endpoint, "--wait-agents", str(self.opts.startup_timeout_s)), logs))
+        (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
+
+    def child(self, name: str) -> Child | None:
+        return next((c for c in self.children if c.name == name), None)
+
+    def wait_tokens(self, agents: transport.TokenWatch, tracker: transport.TokenWatch) -> None:
+        wanted = {keys.alive(self.run, rid): rid for rid in self.ids}
+        end = time.monotonic() + self.opts.startup_timeout_s
+        while True:
+            missing = agents.wait_for(wanted, min(0.5, max(0.0, end - time.monotonic())))
+            dead = [c for c in self.children if c.name.startswith("agent-") and not c.alive()]
+            if dead:
+                c = dead[0]
+                raise StartupError(f"agent {c.name[6:]} exited with code {c.proc.returncode} before coming up "
+                                   f"(see {c.log}): {c.tail(2)}")
+            if not missing:
+                break
+            if time.monotonic() >= end or self.stop.is_set():
+                names = sorted(wanted[k] for k in missing)
+                raise StartupError(f"robots {names} did not come up within {self.opts.startup_timeout_s:g} s "
+                                   f"(no liveliness token on {keys.all_robots(self.run, 'alive')})")
+        left = max(0.1, end - time.monotonic())
+        if tracker.wait_for({keys.tracker_alive(self.run)}, left):
+            c = self.child("tracker")
+            raise StartupError("the tracker did not come up" + (f" (see {c.log}): {c.tail(2)}" if c else ""))
+
+    # -- run
+    def watch(self, progress: Progress, agents: transport.TokenWatch, session: zenoh.Session) -> str:
+        """Wait for the end; return why: finished | passed | interrupted | tracker-died."""
+        tty = self.out.isatty()
+        last_print = 0.0
+        seen_dead: set[str] = set()
+        while True:
+            if self.stop.wait(0.25):  # refresh period of the progress line
+                return "interrupted"
+            tr = self.child("tracker")
+            if progress.tracker_done.is_set():
+                return "finished"
+            if tr is not None and not tr.alive():
+                # the tracker has exited: its last samples are in flight; give them a moment
+                progress.tracker_done.wait(3.0)
+                return "finished" if tr.proc.returncode == 0 else "tracker-died"
+            for c in self.children:
+                if c.name.startswith("agent-") and not c.alive() and c.name not in seen_dead:
+                    seen_dead.add(c.name)
+                    self.died[c.name] = c.proc.returncode
+                    session.put(keys.events(self.run), encode(Event(source="supervisor", kind="fault",
+                                detail=f"{c.name} exited with code {c.proc.returncode}")))
+            if self.exp.criterion.stop_on_pass and progress.passed_and_held():
+                return "passed"
+            alive = len([k for k in agents.snapshot() if k.endswith("/alive")])
+            now = time.monotonic()
+            if tty:
+                print("\r" + progress.line(alive).ljust(110), end="", file=self.out, flush=True)
+            elif now - last_print >= 5.0:
+                self.say(progress.line(alive))
+                last_print = now
+
+    def execute(self) -> int:
+        resolved = self.write_run_files()
+        self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.name}"
+                 f"{' + avoidance' if self.exp.avoidance.enabled else ''}, {self.exp.clock.mode}, "
+                 f"{self.exp.duration_s:g} s -> {self.folder}")
+        mcap_path = self.folder / "run.mcap"
+        reason = "not started"
+        try:
+            locators = self.start_router(resolved)
+            endpoint = locators[0]
+            creds = acl.read_credentials(self.secrets / "supervisor.cred.json")
+            session = zenoh.open(transport.client_config([endpoint], creds))
+            try:
+                progress = Progress(self.exp, self.run)
+                recorder = Recorder(session, self.run, mcap_path, config_metadata(self.exp),
+                                    ("experiment.yaml", self.config_text), on_message=progress.on_message)
+                service = ConfigService(session, self.exp, self.run)
+                agents = transport.TokenWatch(session, keys.all_robots(self.run, "alive"))
+                tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))
+                try:
+                    if self.external:
+                        advertised = self.opts.advertise or endpoint
+                        self.say(f"router listening on {locators}; start these on their hosts "
+                                 f"(copy the credentials files there, mode 0600):")
+                        for cmd in self.commands_for_hosts(advertised):
+                            self.say("  " + cmd)
+                    self.start_processes(endpoint)
+                    self.wait_tokens(agents, tracker)
+                    session.put(keys.events(self.run), encode(Event(source="supervisor", kind="started",
+                                                                    detail=f"all {len(self.ids)} robots alive")))
+                    self.say(f"all {len(self.ids)} agents and the tracker are alive")
+                    reason = self.watch(progress, agents, session)
+                    if self.out.isatty():
+                        print(file=self.out)
+                finally:
+                    stop_all([c for c in self.children if c.name != "router"], self.opts.grace_s)
+                    session.put(keys.events(self.run), encode(Event(source="supervisor", kind="stopped", detail=reason)))
+                    agents.close()
+                    tracker.close()
+                    service.close()
+                    recorder.close()
+            finally:
+                session.close()
+        finally:
+            stop_all(self.children, self.opts.grace_s)
+            if not self.external:
+                shutil.rmtree(self.secrets, ignore_errors=True)  # per-run secrets are of no use later
+        return self.report(mcap_path, reason, progress)
+
+    def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
+        try:
+            summary = analyze(mcap_path)
+        except RecordingError as exc:
+            tr = self.child("tracker")
+            (self.folder / "summary.json").write_text(json.dumps({"run": self.run, "reason": reason, "error": str(exc)}))
+            self.say(f"run {self.run} recorded no formation ({reason}): {exc}"
+                     + (f"\ntracker log {tr.log}:\n{tr.tail(4)}" if tr is not None else ""))
+            return 130 if reason == "interrupted" else 1
+        summary.update(run=self.run, reason=reason, tracker_counts=progress.tracker_counts,
+                       agent_counts=progress.agent_counts, died=self.died,
+                       exit_codes={c.name: c.proc.returncode for c in self.children})
+        (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
+        tc = progress.tracker_counts
+        self.say(f"recorded {summary['messages']} messages to {mcap_path}")
+        self.say(f"counts     ticks {tc.get('ticks', 0)}, missing cmds {tc.get('cmd_missing', 0)}, "
+                 f"late {tc.get('cmd_late', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
+                 f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}")
+        self.say(format_summary(summary))
+        if reason == "interrupted":
+            return 130
+        if self.died or reason == "tracker-died" or not summary["passed"]:
+            return 1
+        return 0
