@@ -3,9 +3,11 @@
 Inputs are the robot's own fused pose and its neighbours' fused positions, each stamped with
 the tracker tick time; samples are matched by stamp, never by arrival, so duplicated, late and
 out-of-order samples change nothing. Per track, a least-squares line over the last
-``window_s`` seconds gives position and velocity at the evaluation time. For a line fit the
-velocity is exact for straight motion and lags by window_s / 2 on curved paths; noise on the
-velocity falls as window^-1.5. From those, with the definitions of fleet.control.measurements:
+``window_s`` seconds (a quadratic in t from four samples on, a line below that) gives position
+and velocity at the evaluation time. The quadratic's velocity is exact for constant
+acceleration, so it has no lag on the arcs the robots drive (a line fit would lag window_s/2);
+its noise falls as window^-1.5, so a noisy tracker wants a longer window (0.5 s default).
+From those, with the definitions of fleet.control.measurements:
 
     r = p_j - p_i, l = |r|, beta = atan2(r) - theta_i,
     flow = (r x r') / l^2 - omega_i   (includes the robot's own rotation),
@@ -69,7 +71,10 @@ class Track:
         ps = np.asarray(self.xy[lo:hi])
         if len(ts) < 2:
             return ps[-1] + 0.0, None
-        A = np.stack([np.ones_like(ts), ts], axis=1)
+        # a quadratic once there are enough samples: velocity at the window's end without the
+        # half-window lag of a line fit (robots on arcs accelerate sideways)
+        degree = 2 if len(ts) >= 4 else 1
+        A = np.vander(ts, degree + 1, increasing=True)
         coef, *_ = np.linalg.lstsq(A, ps, rcond=None)
         return coef[0], coef[1]
 

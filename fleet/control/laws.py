@@ -109,7 +109,8 @@ def parallel_vision(bearing, flow, loom, weights, kappa, omega_self):
 def potential_gradient_norm(ranges, d0):
     """mu(l) of eq. (21) for f(l) = d0/l + log l: mu = 1/l - d0/l^2 (>0 beyond d0)."""
     ranges = np.asarray(ranges, float)
-    return 1.0 / ranges - d0 / ranges**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 1.0 / ranges - d0 / ranges**2
 
 
 def pair_potential(ranges, d0):

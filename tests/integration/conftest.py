@@ -1,0 +1,168 @@
+"""Real processes on loopback: a fleet router on a unix socket per test, real clients."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+import yaml
+import zenoh
+
+from fleet import acl, transport
+from fleet.children import Child, LineReader, python_argv, spawn, stop_all
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def write_config(folder: Path, data: dict) -> Path:
+    p = folder / f"{data['name']}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def small_experiment(name="it", **over) -> dict:
+    d = {
+        "name": name, "seed": 3, "duration_s": 30.0,
+        "robots": {"count": 5, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
+        "topology": "ring",
+        "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
+        "criterion": {"kind": "none"},
+        "clock": {"mode": "realtime", "time_scale": 1.0},
+    }
+    d.update(over)
+    return d
+
+
+class Stack:
+    """A router (with ACL) and helpers to start nodes and open clients as any user."""
+
+    def __init__(self, folder: Path, config: Path, run: str):
+        self.folder = folder
+        self.config = config
+        self.run = run
+        self.secrets = folder / "secrets"
+        # unix sockets: no port races between tests; keep the path short (108-byte limit)
+        self.endpoint = f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
+        self.children: list[Child] = []
+        self.sessions: list[zenoh.Session] = []
+
+    def start_router(self):
+        child = spawn("router", python_argv("fleet", "router", str(self.config), "--run", self.run, "--secrets",
+                                            str(self.secrets), "--listen", self.endpoint), self.folder, stdout_pipe=True)
+        self.children.append(child)
+        assert LineReader(child).wait_for("READY", 20), child.tail()
+        return child
+
+    def cred(self, user: str) -> Path:
+        return self.secrets / f"{user}.cred.json"
+
+    def start(self, name: str, module: str, *args: str) -> Child:
+        child = spawn(name, python_argv(module, *args), self.folder)
+        self.children.append(child)
+        return child
+
+    def start_tracker(self, *extra: str) -> Child:
+        return self.start("tracker", "tracker_sim", "--run", self.run, "--config", str(self.config), "--credentials",
+                          str(self.cred(acl.TRACKER)), "--connect", self.endpoint, *extra)
+
+    def open(self, user: str | None, password: str | None = None, timeout_ms: int = 10000) -> zenoh.Session:
+        creds = None
+        if user is not None:
+            creds = acl.read_credentials(self.cred(user)) if password is None else acl.Credentials(user, password)
+        s = zenoh.open(transport.client_config([self.endpoint], creds, timeout_ms=timeout_ms))
+        self.sessions.append(s)
+        return s
+
+    def close(self):
+        for s in self.sessions:
+            s.close()
+        stop_all(self.children, grace_s=5.0)
+
+    def logs(self) -> str:
+        return "\n".join(f"--- {c.name} (rc={c.proc.returncode})\n{c.tail(30)}" for c in self.children)
+
+
+class Collector:
+    """Thread-safe list of (key, payload) with a condition to wait on."""
+
+    def __init__(self):
+        self.items: list[tuple[str, bytes]] = []
+        self.cond = threading.Condition()
+
+    def __call__(self, sample):
+        with self.cond:
+            self.items.append((str(sample.key_expr), sample.payload.to_bytes()))
+            self.cond.notify_all()
+
+    def wait(self, pred, timeout_s: float) -> bool:
+        end = time.monotonic() + timeout_s
+        with self.cond:
+            while not pred(self.items):
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self.cond.wait(left)
+            return True
+
+    def keys(self) -> set[str]:
+        with self.cond:
+            return {k for k, _ in self.items}
+
+
+@pytest.fixture
+def stack(tmp_path, request):
+    cfg = write_config(tmp_path, small_experiment())
+    s = Stack(tmp_path, cfg, "it")
+    s.start_router()
+    yield s
+    failed = getattr(request.node, "rep_call", None)
+    s.close()
+    if failed is not None and failed.failed:
+        print(s.logs())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, "rep_" + rep.when, rep)
+
+
+def fleet_run(args, timeout=300, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "fleet", "run", *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=kw.pop("cwd", ROOT), **kw)
+
+
+def pids_alive(pids) -> list[int]:
+    alive = []
+    for pid in pids:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            continue
+        # a zombie is not a live process
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().split(")")[-1].split()[0] == "Z":
+                    continue
+        except OSError:
+            continue
+        alive.append(pid)
+    return alive
+
+
+def wait_gone(pids, timeout_s: float) -> list[int]:
+    end = time.monotonic() + timeout_s
+    while True:
+        left = pids_alive(pids)
+        if not left or time.monotonic() > end:
+            return left
+        threading.Event().wait(0.1)  # polling a process table: no event to wait on
+

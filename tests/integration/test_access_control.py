@@ -1,0 +1,110 @@
+"""A real fleet router and tracker process; clients with generated credentials (issue: ACL)."""
+
+import json
+
+import pytest
+import zenoh
+
+from fleet import keys
+from fleet.messages import Cmd, encode
+from tests.integration.conftest import Collector
+
+RUN = "it"
+# robot r1 on the 5-ring r1~r2~r3~r4~r5~r1 sees r2 and r5, never r3 or r4
+
+
+def test_robot_sees_own_pose_and_neighbours_only_even_with_wildcards(stack):
+    stack.start_tracker("--wait-agents", "0")
+    s = stack.open("robot-r1")
+    own, mine, wild, everything, pos3 = Collector(), Collector(), Collector(), Collector(), Collector()
+    subs = [s.declare_subscriber(keys.pose(RUN, "r1"), own),
+            s.declare_subscriber(keys.position(RUN, "r2"), mine),
+            s.declare_subscriber(keys.position(RUN, "r5"), mine),
+            s.declare_subscriber(keys.all_robots(RUN, "position"), wild),
+            s.declare_subscriber(keys.everything(RUN), everything),
+            s.declare_subscriber(keys.position(RUN, "r3"), pos3),
+            s.declare_subscriber("**", everything)]
+    assert own.wait(lambda it: len(it) >= 20, 20), stack.logs()
+    assert mine.wait(lambda it: {k for k, _ in it} == {keys.position(RUN, "r2"), keys.position(RUN, "r5")}, 10)
+    assert wild.wait(lambda it: len(it) >= 20, 10)
+    # while r1 has seen 20+ poses, the tracker has published r3's position and r2's truth as often
+    allowed = {keys.pose(RUN, "r1"), keys.position(RUN, "r2"), keys.position(RUN, "r5")}
+    assert wild.keys() <= allowed
+    assert everything.keys() <= allowed, everything.keys() - allowed
+    assert pos3.items == []
+    pose = json.loads(own.items[-1][1])
+    assert {"x", "y", "theta", "cov", "t", "seq"} <= set(pose)
+    position = json.loads(mine.items[-1][1])
+    assert "theta" not in position  # neighbours never carry a heading
+    for sub in subs:
+        sub.undeclare()
+
+
+def test_spoofed_command_is_blocked_and_own_command_passes(stack):
+    stack.start_tracker("--wait-agents", "0")
+    sup = stack.open("supervisor")
+    seen = Collector()
+    sup.declare_subscriber(keys.all_robots(RUN, "cmd"), seen)
+    r1 = stack.open("robot-r1")
+    p_own = r1.declare_publisher(keys.cmd(RUN, "r1"))
+    p_spoof = r1.declare_publisher(keys.cmd(RUN, "r2"))
+    for k in range(200):
+        p_spoof.put(encode(Cmd(t=0.0, seq=k, v=0.2, omega=1.0)))
+        p_own.put(encode(Cmd(t=0.0, seq=k, v=0.2, omega=0.5)))
+        if seen.wait(lambda it: len(it) >= 20, 0.01):
+            break
+    assert seen.wait(lambda it: len(it) >= 20, 10)
+    assert seen.keys() == {keys.cmd(RUN, "r1")}
+    # also refused: a liveliness token for another robot, a put on another's pose
+    r1.liveliness().declare_token(keys.alive(RUN, "r2"))
+    r1.put(keys.pose(RUN, "r2"), b"{}")
+    tokens = Collector()
+    sup.liveliness().declare_subscriber(keys.all_robots(RUN, "alive"), tokens, history=True)
+    r1.liveliness().declare_token(keys.alive(RUN, "r1"))
+    assert tokens.wait(lambda it: any(k == keys.alive(RUN, "r1") for k, _ in it), 10)
+    assert tokens.keys() == {keys.alive(RUN, "r1")}
+
+
+def test_config_query_of_another_robot_gets_nothing(stack):
+    from fleet.config import load_experiment
+    from fleet.config_service import ConfigService, fetch
+
+    sup = stack.open("supervisor")
+    svc = ConfigService(sup, load_experiment(stack.config), RUN)
+    r1 = stack.open("robot-r1")
+    assert json.loads(fetch(r1, keys.agent_config(RUN, "r1"), 10))["neighbours"] == ["r2", "r5"]
+    assert fetch(r1, keys.agent_config(RUN, "r2"), 1.0) is None
+    svc.close()
+
+
+@pytest.mark.parametrize("user,password", [("robot-r1", "wrong"), ("nobody", "x"), (None, None)])
+def test_wrong_or_missing_credentials_are_refused(stack, user, password):
+    with pytest.raises(zenoh.ZError):
+        stack.open(user, password, timeout_ms=1500)
+
+
+def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack):
+    tracker = stack.start_tracker("--wait-agents", "0")
+    sup = stack.open("supervisor")
+    events, clock = Collector(), Collector()
+    sup.declare_subscriber(keys.events(RUN), events)
+    sup.declare_subscriber(keys.clock(RUN), clock)
+    assert clock.wait(lambda it: len(it) >= 2, 20), stack.logs()
+    r1 = stack.open("robot-r1")
+    pub = r1.declare_publisher(keys.cmd(RUN, "r1"))
+    bad = [b"garbage", b'{"t": 0, "seq": 0, "v": NaN, "omega": 0}', b'{"t": 0, "seq": 0, "v": 0.1}',
+           b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "extra": 1}', b"\xff\xfe"]
+
+    def malformed(items):
+        for _k, payload in items:
+            ev = json.loads(payload)
+            if ev.get("counts", {}).get("cmd_malformed", 0) >= len(bad):
+                return True
+        return False
+
+    for b in bad:
+        pub.put(b)
+    assert events.wait(malformed, 15), events.items[-3:]
+    n = len(clock.items)
+    assert clock.wait(lambda it: len(it) >= n + 10, 10)  # still ticking
+    assert tracker.alive()

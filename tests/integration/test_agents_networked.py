@@ -1,0 +1,129 @@
+"""Five real agent processes, a tracker and a router reproduce the paper's formations."""
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+import zenoh
+
+from fleet import acl, keys, transport
+from fleet.analysis import load
+from fleet.config import load_experiment, parse_experiment
+from fleet.sim import simulate
+from tests.integration.conftest import ROOT, Collector, fleet_run, wait_gone
+
+PAPER = ROOT / "configs" / "paper"
+
+
+def variant(tmp_path, name, **over):
+    data = yaml.safe_load((PAPER / name).read_text())
+    for k, v in over.items():
+        data[k] = {**data[k], **v} if isinstance(v, dict) and isinstance(data.get(k), dict) else v
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def sim_reference(cfg_path, truth_hz):
+    exp = load_experiment(cfg_path)
+    exp = parse_experiment({**exp.model_dump(mode="json"), "integrator": "zoh", "dt_s": 1.0 / exp.tracker.pose_hz,
+                            "record": {"truth_hz": truth_hz}})
+    return simulate(exp)
+
+
+@pytest.mark.parametrize("fig,expect", [("fig11_ring_avoidance.yaml", "ring polygon {5/"),
+                                        ("fig08_circle_complete.yaml", "circle r=1.0")])
+def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, expect):
+    cfg = variant(tmp_path, fig, noise={"enabled": False})
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["passed"] and expect in summary["shape"], summary["shape"]
+    if "ring" in fig:
+        d = int(summary["shape"].split("{5/")[1][0])
+        assert d in (2, 3)  # the star, in either ordering
+    run = load(tmp_path / "run" / "run.mcap")
+    ref = sim_reference(cfg, 20.0)
+    assert np.array_equal(run.t, ref.t)
+    err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
+    assert err < 0.05, err  # stated tolerance 5 cm over the whole run; measured ~1e-13 m
+
+
+def test_with_default_noise_the_circle_still_forms(tmp_path):
+    cfg = variant(tmp_path, "fig08_circle_complete.yaml")  # noise on: 2 cm, 5 deg, 5 % dropouts
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["passed"], summary
+    assert summary["tracker_counts"]["cmd_missing"] == 0
+
+
+def test_parallel_vision_law_over_zenoh(tmp_path):
+    cfg = variant(tmp_path, "fig12_parallel_vision.yaml", duration_s=30.0)
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["passed"] and summary["shape"].startswith("parallel")
+
+
+def test_killed_agent_is_stopped_by_watchdog_others_go_on_and_restart_rejoins(tmp_path):
+    cfg = variant(tmp_path, "fig08_circle_complete.yaml", duration_s=40.0, noise={"enabled": False},
+                  clock={"mode": "realtime", "time_scale": 2.0}, criterion={"kind": "none"})
+    folder = tmp_path / "run"
+    sup = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(folder), "--external", "r3"],
+                           cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    agent = None
+    try:
+        endpoint = None
+        for line in sup.stdout:  # the supervisor prints the command for the external robot
+            if line.strip().startswith("fleet agent"):
+                parts = line.split()
+                endpoint = parts[parts.index("--connect") + 1]
+                run = parts[parts.index("--run") + 1]
+                break
+        assert endpoint, "supervisor printed no agent command"
+        cred = folder / "secrets" / "robot-r3.cred.json"
+
+        def start_agent():
+            return subprocess.Popen([sys.executable, "-m", "agents", "--run", run, "--id", "r3", "--credentials",
+                                     str(cred), "--connect", endpoint], cwd=ROOT)
+
+        agent = start_agent()
+        creds = acl.read_credentials(folder / "secrets" / "supervisor.cred.json")
+        with zenoh.open(transport.client_config([endpoint], creds)) as s:
+            truth = Collector()
+            s.declare_subscriber(keys.all_robots(run, "truth"), truth)
+
+            def r3_state(items):
+                rows = [json.loads(p) for k, p in items if k == keys.truth(run, "r3")]
+                return rows[-1] if rows else None
+
+            # moving under its own agent
+            assert truth.wait(lambda it: (r := r3_state(it)) is not None and r["v"] > 0 and r["t"] > 3, 60)
+            agent.send_signal(signal.SIGKILL)
+            agent.wait()
+            killed_at = r3_state(truth.items)["t"]
+            # its robot stops by the tracker's watchdog (0.5 s of sim time), the others go on
+            assert truth.wait(lambda it: r3_state(it)["v"] == 0.0, 20)
+            stopped_at = r3_state(truth.items)["t"]
+            assert stopped_at - killed_at < 1.5
+            others = [json.loads(p) for k, p in truth.items[-20:] if k != keys.truth(run, "r3")]
+            assert all(o["v"] > 0 for o in others)
+            # a restarted agent rejoins: the robot moves again
+            agent = start_agent()
+            assert truth.wait(lambda it: r3_state(it)["v"] > 0 and r3_state(it)["t"] > stopped_at + 1, 60)
+        code = sup.wait(timeout=120)
+        summary = json.loads((folder / "summary.json").read_text())
+        assert summary["tracker_counts"]["watchdog_stops"] >= 1
+        assert code == 0, code
+    finally:
+        for p in (agent, sup):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
