@@ -1,0 +1,181 @@
+"""fleet run end to end: recording contract, crash safety, startup failures, analysis."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from fleet.analysis import analyze, plot
+from fleet.config import experiment_from_metadata, load_experiment, resolve
+from fleet.recording import iter_messages, read_metadata
+from tests.integration.conftest import ROOT, fleet_run, pids_alive, small_experiment, wait_gone, write_config
+
+
+def quick(tmp_path, **over):
+    data = small_experiment("e2e", topology="complete", duration_s=20.0, clock={"mode": "lockstep"},
+                            robots={"count": 4, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
+                            law={"name": "parallel-vision", "kappa": -1.0},
+                            criterion={"kind": "parallel", "hold_s": 2.0})
+    data["robots"]["random"]["heading"] = [-1.2, 1.2]
+    data.update(over)
+    return write_config(tmp_path, data)
+
+
+def test_fleet_run_end_to_end_recording_follows_the_contract(tmp_path):
+    cfg = quick(tmp_path)
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run")], timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "criterion  parallel: PASSED" in out.stdout
+    folder = tmp_path / "run"
+    mcap = folder / "run.mcap"
+    assert mcap.exists() and not (folder / "run.mcap.part").exists()
+    summary = json.loads((folder / "summary.json").read_text())
+    ticks = summary["tracker_counts"]["ticks"]
+    assert ticks == 401  # 20 s at 20 Hz, both ends
+    with open(mcap, "rb") as f:
+        reader = make_reader(f)
+        s = reader.get_summary()
+        topics = {c.topic: c for c in s.channels.values()}
+        counts = s.statistics.channel_message_counts
+        run = summary["run"]
+        for rid in ("r1", "r2", "r3", "r4"):
+            for kind in ("pose", "position", "truth"):
+                ch = topics[f"fleet/{run}/robot/{rid}/{kind}"]
+                assert ch.message_encoding == "json"
+                assert s.schemas[ch.schema_id].encoding == "jsonschema"
+                assert counts[ch.id] == ticks  # every tick recorded
+            assert counts[topics[f"fleet/{run}/robot/{rid}/cmd"].id] == ticks  # one answer per tick
+        assert f"fleet/{run}/clock" in topics and f"fleet/{run}/events" in topics
+        names = [a.name for a in reader.iter_attachments()]
+        assert names == ["experiment.yaml"]
+    meta = read_metadata(mcap)
+    assert experiment_from_metadata(meta) == resolve(load_experiment(cfg))
+    assert summary["passed"] and summary["shape"].startswith("parallel")
+    # no secrets left behind for a local run
+    assert not (folder / "secrets").exists()
+
+
+def test_agent_that_never_comes_up_fails_fast_naming_it(tmp_path):
+    cfg = quick(tmp_path)
+    t0 = time.monotonic()
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--external", "r3", "--startup-timeout", "4"], timeout=60)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert time.monotonic() - t0 < 30
+    err = out.stderr.strip().splitlines()
+    assert len(err) == 1 and "r3" in err[0] and "did not come up" in err[0], out.stderr
+    assert "Traceback" not in out.stderr
+    pids = json.loads((tmp_path / "run" / "pids.json").read_text())
+    assert wait_gone(pids.values(), 10) == []
+
+
+def test_bad_config_exits_2_before_starting_anything(tmp_path):
+    data = small_experiment("bad", law={"name": "circular-vision", "kappa": -0.1, "omega0": 0.2})
+    cfg = write_config(tmp_path, data)
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run")], timeout=60)
+    assert out.returncode == 2 and "kappa must be > 0" in out.stderr and str(cfg) in out.stderr
+    assert not (tmp_path / "run").exists()
+
+
+def _start(tmp_path, cfg):
+    return subprocess.Popen([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(tmp_path / "run")],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _wait_line(proc, needle, timeout_s=60):
+    end = time.monotonic() + timeout_s
+    lines = []
+    for line in proc.stdout:
+        lines.append(line)
+        if needle in line or time.monotonic() > end:
+            break
+    return "".join(lines)
+
+
+def _realtime(tmp_path):
+    return quick(tmp_path, duration_s=120.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
+
+
+def test_sigint_finishes_the_file_and_leaves_no_child(tmp_path):
+    proc = _start(tmp_path, _realtime(tmp_path))
+    try:
+        text = _wait_line(proc, "are alive")
+        assert "are alive" in text, text
+        _wait_line(proc, "t=")  # progress: data is flowing
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, rest
+    folder = tmp_path / "run"
+    with open(folder / "run.mcap", "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count > 0  # finished, indexed
+    pids = json.loads((folder / "pids.json").read_text())
+    assert pids_alive(pids.values()) == []
+
+
+def test_sigkill_of_the_supervisor_recoverable_file_and_no_orphans(tmp_path):
+    proc = _start(tmp_path, _realtime(tmp_path))
+    folder = tmp_path / "run"
+    try:
+        assert "are alive" in _wait_line(proc, "are alive")
+        last = ""
+        for line in proc.stdout:  # progress lines every 5 s when not a terminal
+            if line.startswith("t="):
+                last = line
+                if float(line.split("t=")[1].split("/")[0]) > 6:
+                    break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    shown_t = float(last.split("t=")[1].split("/")[0])
+    pids = json.loads((folder / "pids.json").read_text())
+    assert wait_gone(pids.values(), 15) == []  # children notice the parent is gone and leave
+    part = folder / "run.mcap.part"
+    assert part.exists()
+    out = subprocess.run([sys.executable, "-m", "fleet", "recover", str(part), "--out", str(folder / "rec.mcap")],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    truth_t = [json.loads(d)["t"] for topic, _t, d in iter_messages(folder / "rec.mcap") if topic.endswith("/truth")]
+    assert max(truth_t) >= shown_t - 1.0  # all but at most the last second before the kill
+    with open(folder / "rec.mcap", "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count > 0
+    assert analyze(folder / "rec.mcap")["samples"] > 100
+
+
+def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):
+    cfg = quick(tmp_path)
+    assert fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"]).returncode == 0
+    sim = subprocess.run([sys.executable, "-m", "fleet", "sim", str(cfg), "--out", str(tmp_path / "sim.mcap")],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert sim.returncode == 0, sim.stderr
+    a, b = analyze(tmp_path / "run" / "run.mcap"), analyze(tmp_path / "sim.mcap")
+    assert set(a) == set(b) and set(a["final"]) == set(b["final"])
+    files = plot(tmp_path / "sim.mcap", tmp_path / "plots")
+    assert len(files) == 3 and all(p.stat().st_size > 10_000 for p in files)
+    out = subprocess.run([sys.executable, "-m", "fleet", "analyze", "--compare", str(tmp_path / "sim.mcap"),
+                          str(tmp_path / "run" / "run.mcap"), "--plots", str(tmp_path / "cmp")],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0 and (tmp_path / "cmp" / "compare.png").stat().st_size > 10_000
+    js = subprocess.run([sys.executable, "-m", "fleet", "analyze", str(tmp_path / "sim.mcap"), "--json", "--no-plots"],
+                        capture_output=True, text=True, cwd=ROOT)
+    assert json.loads(js.stdout)["passed"] is True
+
+
+def test_lockstep_same_seed_gives_byte_identical_truth(tmp_path):
+    cfg = quick(tmp_path, duration_s=10.0)  # noise on: camera, dropouts, odometry
+    truths = []
+    for k in range(2):
+        assert fleet_run([str(cfg), "--out", str(tmp_path / f"run{k}"), "--quiet"]).returncode == 0
+        rows = sorted((topic.split("/")[-2], data) for topic, _t, data in iter_messages(tmp_path / f"run{k}" / "run.mcap")
+                      if topic.endswith("/truth"))
+        truths.append(rows)
+    assert len(truths[0]) == 4 * 201
+    assert truths[0] == truths[1]
