@@ -121,6 +121,8 @@ def write_secret(path: Path, text: str) -> Path:
 def write_run_secrets(folder: Path, creds: dict[str, Credentials]) -> tuple[Path, dict[str, Path]]:
     """The router's usrpwd dictionary and one credentials file per user (all 0600)."""
     folder = Path(folder)
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    folder.chmod(0o700)
     dictionary = write_secret(folder / "router-users.txt", "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
     files = {u: write_secret(folder / f"{u}.cred.json", c.to_json()) for u, c in creds.items()}
     return dictionary, files
