@@ -20,6 +20,9 @@ from fleet.recording import iter_messages, read_metadata
 from fleet.summary import evaluate, series
 
 
+TRAIL_S = 30.0  # seconds of path drawn behind each robot in the snapshot panels
+
+
 @dataclass
 class RunData:
     exp: Experiment
@@ -93,11 +96,15 @@ def plot(path, outdir) -> list[Path]:
     s = series(run.exp, run.xy, run.theta)
 
     moments = _moments(run.t)
-    fig, axes = plt.subplots(1, len(moments), figsize=(4.2 * len(moments), 4.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(moments), figsize=(4.2 * len(moments), 4.4), squeeze=False, sharex=True,
+                             sharey=True)
     colours = plt.cm.tab10(np.arange(len(run.ids)) % 10)
+    rate = (len(run.t) - 1) / max(run.t[-1] - run.t[0], 1e-9)
+    trail = max(2, int(TRAIL_S * rate))
     for ax, k in zip(axes[0], moments):
+        k0 = max(0, k - trail)  # the last TRAIL_S seconds of each path
         for i in range(len(run.ids)):
-            ax.plot(run.xy[: k + 1, i, 0], run.xy[: k + 1, i, 1], "-", color=colours[i], lw=0.8, alpha=0.6)
+            ax.plot(run.xy[k0: k + 1, i, 0], run.xy[k0: k + 1, i, 1], "-", color=colours[i], lw=0.8, alpha=0.6)
             x, y, th = run.xy[k, i, 0], run.xy[k, i, 1], run.theta[k, i]
             ax.quiver(x, y, math.cos(th), math.sin(th), color=colours[i], scale=12, width=0.012)
             ax.annotate(run.ids[i], (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
@@ -122,9 +129,13 @@ def plot(path, outdir) -> list[Path]:
         axes[1].semilogy(run.t, np.maximum(s["centre_spread"], 1e-6), label="centre spread [m]")
         axes[1].semilogy(run.t, np.maximum(s["radius_error"], 1e-6), label="radius error [m]")
         axes[1].semilogy(run.t, np.maximum(np.degrees(s["spacing_error"]), 1e-6), label="spacing error [deg]")
+        c = run.exp.criterion
+        axes[1].axhline(c.center_tol, color="C0", ls=":", lw=0.8)
+        axes[1].axhline(c.spacing_tol_deg, color="C2", ls=":", lw=0.8)
     else:
         axes[1].semilogy(run.t, np.maximum(np.degrees(s["heading_spread"]), 1e-6), label="heading spread [deg]")
-    axes[1].legend()
+        axes[1].axhline(run.exp.criterion.heading_tol_deg, color="C0", ls=":", lw=0.8)
+    axes[1].legend(title="dotted: the criterion's tolerances", fontsize=8, title_fontsize=8)
     axes[1].grid(alpha=0.3, which="both")
     axes[2].plot(run.t, s["min_distance"], label="all pairs")
     axes[2].plot(run.t, s["min_neighbour_distance"], label="neighbours")

@@ -56,7 +56,19 @@ def _cmd_recover(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from fleet.reproduce import reproduce
+
+    print(reproduce(Path(args.configs), Path(args.out)))
+    return 0
+
+
 def add_commands(sub) -> None:
+    s = sub.add_parser("reproduce", help="run every paper experiment with fleet sim and fleet run; table + plots")
+    s.add_argument("--configs", default="configs/paper")
+    s.add_argument("--out", default="docs/paper")
+    s.set_defaults(func=_cmd_reproduce)
+
     s = sub.add_parser("run", help="run an experiment over real processes and Zenoh, recorded to MCAP")
     s.add_argument("config")
     s.add_argument("--out", help="run folder (default runs/<name>-<stamp>)")

@@ -3,7 +3,7 @@
 name: fig11-ring-avoidance
 description: "Fig. 11: n=5, ring graph, law (24), star polygon"
 seed: 1                      # seeds the initial poses (and the tracker's noise)
-duration_s: 240.0            # [s]
+duration_s: 300.0            # [s]: the ring is the slowest to settle (bench.sweep: median 143 s)
 dt_s: 0.05                   # [s] fleet sim step
 robots:
   count: 5                   # ids r1..r5
@@ -15,11 +15,11 @@ robots:
 topology: ring               # r1~r2~r3~r4~r5~r1
 law:
   name: circular-vision      # eq. (19): omega = omega0 - kappa * sum cos(beta_ij)
-  kappa: 0.05                # > 0 for circular laws
+  kappa: 0.1                 # > 0 for circular laws (0.1 settles a 5-ring fastest of 0.05-0.2)
   omega0: 0.2                # [rad/s]; radius = speed / omega0 = 1 m
 avoidance:
   enabled: true
-  kappa_p: 0.05
+  kappa_p: 0.1                # > 0
   d0: 1.902                  # [m]: the side of the {5/2} star on a 1 m circle
 criterion:
   kind: circle               # one common circle (centres within 5 cm), radius 1 m +- 5 cm,

@@ -1,0 +1,255 @@
+"""Benchmarks: python -m bench.run [tracker|latency|agent|recorder|analyze|all]. Prints tables.
+
+tracker   tracker core cost per tick (physics, camera, odometry, EKF, message encoding) vs robots
+latency   pose published -> command received, through a real router, echo client (p50, p99)
+agent     agent cost per control tick (estimate + law) vs neighbours
+recorder  recorder throughput and loss with N robots publishing at the pose rate through a router
+analyze   fleet analyze time on a long recording
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def table(title, header, rows):
+    print(f"\n{title}")
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(header)]
+    print("  ".join(str(h).rjust(w) for h, w in zip(header, widths)))
+    for r in rows:
+        print("  ".join(str(c).rjust(w) for c, w in zip(r, widths)))
+
+
+def experiment(n, **over):
+    from fleet.config import parse_experiment
+
+    side = max(2.0, 0.5 * np.sqrt(n))
+    d = {"name": "bench", "seed": 1, "duration_s": 10.0,
+         "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.2}},
+         "topology": "complete" if n <= 50 else "ring",
+         "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2}}
+    d.update(over)
+    return parse_experiment(d)
+
+
+def bench_tracker():
+    from fleet.messages import Pose, Position, Truth, encode
+    from tracker_sim.core import TrackerCore
+
+    rows = []
+    for n in (5, 20, 50, 100):
+        core = TrackerCore(experiment(n))
+        for rid in core.ids:
+            core.set_command(rid, 0.2, 0.1, 0.0)
+        ticks = 100
+        t0 = time.perf_counter()
+        for _ in range(ticks):
+            for rid in core.ids:
+                core.set_command(rid, 0.2, 0.1, core.t)
+            core.step()
+            for rid in core.ids:
+                e = core.estimate(rid)
+                x, y, th, v, om = core.truth(rid)
+                encode(Position(seq=core.tick, t=core.t, x=e.x, y=e.y))
+                encode(Pose(seq=core.tick, t=core.t, x=e.x, y=e.y, theta=e.theta, cov=list(e.cov)))
+                encode(Truth(t=core.t, x=x, y=y, theta=th, v=v, omega=om))
+        per_tick = (time.perf_counter() - t0) / ticks
+        rows.append((n, f"{per_tick * 1e3:.2f}", f"{1 / per_tick:.0f}", "yes" if per_tick < 0.05 else "no"))
+    table("tracker core cost per tick (5 physics substeps, 30 Hz camera, EKF per robot, 3 messages/robot)",
+          ["robots", "ms/tick", "max tick rate [Hz]", "keeps 20 Hz"], rows)
+
+
+def bench_latency():
+    import zenoh
+
+    from fleet import transport
+
+    sock = f"unixsock-stream//tmp/fleet-bench-{time.time_ns()}.sock"
+    tcp = None
+    results = []
+    router = subprocess.Popen([sys.executable, "-c", f"""
+import json, sys, zenoh
+from fleet import transport
+cfg = transport.router_config(["tcp/127.0.0.1:0", "{sock}"])
+cfg.insert_json5("adminspace", json.dumps({{"enabled": True, "permissions": {{"read": True, "write": False}}}}))
+with zenoh.open(cfg) as s:
+    from fleet.router import locators
+    print(json.dumps(locators(s)), flush=True)
+    sys.stdin.read()
+"""], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        locs = json.loads(router.stdout.readline())
+        tcp = next(loc for loc in locs if loc.startswith("tcp/"))
+        echo = subprocess.Popen([sys.executable, "-c", f"""
+import sys, zenoh
+from fleet import transport
+with zenoh.open(transport.client_config(["{tcp}"])) as s:
+    pub = s.declare_publisher("bench/cmd", congestion_control=zenoh.CongestionControl.BLOCK)
+    sub = s.declare_subscriber("bench/pose", lambda smp: pub.put(smp.payload))
+    print("ready", flush=True)
+    sys.stdin.read()
+"""], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        echo.stdout.readline()
+        with zenoh.open(transport.client_config([tcp])) as s:
+            got = threading.Event()
+            stamps = []
+            sub = s.declare_subscriber("bench/cmd", lambda smp: (stamps.append(time.perf_counter()), got.set()))
+            pub = s.declare_publisher("bench/pose", congestion_control=zenoh.CongestionControl.BLOCK)
+            while not pub.matching_status.matching:
+                time.sleep(0.01)
+            payload = b'{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}'
+            lat = []
+            for k in range(2000):
+                got.clear()
+                t0 = time.perf_counter()
+                pub.put(payload)
+                if got.wait(1.0):
+                    lat.append(stamps[-1] - t0)
+            sub.undeclare()
+        echo.stdin.close()
+        echo.wait(10)
+        lat_us = np.array(lat) * 1e6
+        results.append(("tcp loopback via router", len(lat), f"{np.percentile(lat_us, 50):.0f}",
+                        f"{np.percentile(lat_us, 99):.0f}", f"{lat_us.max():.0f}"))
+    finally:
+        router.stdin.close()
+        router.wait(10)
+    table("pose -> command round trip through a Python router (echo client, 100-byte JSON)",
+          ["path", "samples", "p50 [us]", "p99 [us]", "max [us]"], results)
+
+
+def bench_agent():
+    from agents.estimator import VisualEstimator
+    from agents.policy import decide
+    from fleet.messages import agent_config_for
+
+    rows = []
+    for k in (2, 4, 10, 49):
+        exp = experiment(k + 1, topology="complete", law={"name": "parallel-vision", "kappa": -1.0},
+                         avoidance={"enabled": True})
+        cfg = agent_config_for(exp, "b", "r1")
+        est = VisualEstimator(cfg.neighbours, 0.5, 1.0)
+        rng = np.random.default_rng(0)
+        ticks = 400
+        dt_total = 0.0
+        for i in range(ticks):
+            t = i * 0.05
+            t0 = time.perf_counter()
+            est.add_own(t, 0.01 * i, 0.0, 0.0)
+            for j in cfg.neighbours:
+                est.add_neighbour(j, t, *rng.uniform(-3, 3, 2))
+            meas, _ = est.measure(t, 0.0)
+            decide(cfg, meas, 0.0)
+            dt_total += time.perf_counter() - t0
+        per = dt_total / ticks
+        rows.append((k, f"{per * 1e6:.0f}", f"{per * 20 * 100:.2f}"))
+    table("agent cost per control tick (insert samples, estimate bearing/flow/loom, law 18 + avoidance)",
+          ["neighbours", "us/tick", "CPU % at 20 Hz"], rows)
+
+
+def bench_recorder():
+    import zenoh
+
+    from fleet import transport
+    from fleet.recorder import Recorder
+
+    rows = []
+    for n in (5, 20, 50):
+        sock = f"unixsock-stream//tmp/fleet-bench-rec-{time.time_ns()}.sock"
+        router = zenoh.open(transport.router_config([sock]))
+        try:
+            with tempfile.TemporaryDirectory() as d, zenoh.open(transport.client_config([sock])) as rs:
+                rec = Recorder(rs, "bench", Path(d) / "r.mcap", {"json": "{}", "version": "bench"})
+                pub_proc = subprocess.Popen([sys.executable, "-c", f"""
+import json, time, zenoh
+from fleet import transport
+from fleet.messages import Pose, encode
+with zenoh.open(transport.client_config(["{sock}"])) as s:
+    pubs = [s.declare_publisher(f"fleet/bench/robot/r{{i}}/{{k}}", congestion_control=zenoh.CongestionControl.BLOCK)
+            for i in range({n}) for k in ("pose", "position", "truth")]
+    while not all(p.matching_status.matching for p in pubs):
+        time.sleep(0.01)
+    payload = encode(Pose(seq=1, t=0.0, x=0.1, y=0.2, theta=0.3))
+    start = time.monotonic()
+    ticks = 200
+    for k in range(ticks):  # 20 Hz for 10 s, all robots, 3 channels
+        for p in pubs:
+            p.put(payload)
+        time.sleep(max(0.0, start + (k + 1) / 20 - time.monotonic()))
+    print(ticks * len(pubs), flush=True)
+"""], stdout=subprocess.PIPE, text=True)
+                sent = int(pub_proc.stdout.readline())
+                pub_proc.wait()
+                end = time.monotonic() + 10
+                while rec.received < sent and time.monotonic() < end:
+                    time.sleep(0.05)
+                t0 = time.perf_counter()
+                path = rec.close()
+                size = path.stat().st_size
+                rows.append((n, sent, rec.received, sent - rec.received, rec.max_backlog,
+                             f"{sent / 10:.0f}", f"{size / 1e6:.2f}"))
+        finally:
+            router.close()
+    table("recorder at the pose rate (20 Hz, pose+position+truth per robot, 10 s)",
+          ["robots", "sent", "recorded", "lost", "max backlog", "msg/s", "file [MB]"], rows)
+    # raw writer throughput (no network)
+    from fleet.recording import RecordingWriter
+
+    with tempfile.TemporaryDirectory() as d:
+        w = RecordingWriter(Path(d) / "w.mcap", {"json": "{}", "version": "b"})
+        payload = b'{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}'
+        t0 = time.perf_counter()
+        for k in range(100_000):
+            w.write(f"fleet/b/robot/r{k % 50}/pose", payload, k)
+        w.finish()
+        dt = time.perf_counter() - t0
+    table("MCAP writer alone (zstd chunks, flush every 0.5 s)", ["messages", "seconds", "msg/s"],
+          [(100_000, f"{dt:.2f}", f"{100_000 / dt:.0f}")])
+
+
+def bench_analyze():
+    from fleet.analysis import analyze
+    from fleet.recording import write_sim_result
+    from fleet.sim import simulate
+
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for dur in (600.0, 1800.0):
+            exp = experiment(5, duration_s=dur, record={"truth_hz": 20.0})
+            res = simulate(exp)
+            path = write_sim_result(res, Path(d) / f"long{dur:.0f}.mcap")
+            t0 = time.perf_counter()
+            s = analyze(path)
+            dt = time.perf_counter() - t0
+            rows.append((f"{dur:.0f}", s["samples"] * 5, f"{path.stat().st_size / 1e6:.1f}", f"{dt:.2f}"))
+    table("fleet analyze on long recordings (5 robots, truth at 20 Hz)",
+          ["sim seconds", "truth messages", "file [MB]", "analyze [s]"], rows)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("which", nargs="*", default=["all"])
+    args = p.parse_args()
+    print(f"machine: {platform.processor() or platform.machine()}, {platform.system()} {platform.release()}, "
+          f"python {platform.python_version()}, {__import__('os').cpu_count()} cores")
+    todo = {"tracker": bench_tracker, "latency": bench_latency, "agent": bench_agent, "recorder": bench_recorder,
+            "analyze": bench_analyze}
+    for name in (todo if "all" in args.which else args.which):
+        todo[name]()
+
+
+if __name__ == "__main__":
+    main()
