@@ -74,33 +74,36 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
               ["ingress", "egress"], [everything]),
     ])
     robot_keys = [keys.all_robots(run, t) for t in ("pose", "position", "truth")]
+    cmds = keys.all_robots(run, "cmd")
     grant(TRACKER, [
-        _rule("tracker-publish", ["put", "declare_subscriber"], ["ingress", "egress"],
-              robot_keys + [keys.clock(run), keys.events(run)]),
-        _rule("tracker-cmd", ["declare_subscriber", "put"], ["ingress", "egress"], [keys.all_robots(run, "cmd")]),
-        _rule("tracker-config", ["query", "reply", "declare_queryable"], ["ingress", "egress"], [keys.tracker_config(run)]),
+        # publish poses, positions, truth, clock and events
+        _rule("tracker-publish", ["put"], ["ingress"], robot_keys + [keys.clock(run), keys.events(run)]),
+        # receive every robot's command
+        _rule("tracker-cmd-sub", ["declare_subscriber"], ["ingress"], [cmds]),
+        _rule("tracker-cmd-in", ["put"], ["egress"], [cmds]),
+        _rule("tracker-config", ["query"], ["ingress"], [keys.tracker_config(run)]),
+        _rule("tracker-config-reply", ["reply"], ["egress"], [keys.tracker_config(run)]),
         _rule("tracker-presence", ["liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
               ["ingress", "egress"], [keys.all_robots(run, "alive"), keys.tracker_alive(run)]),
     ])
     for rid in ids:
         user = robot_user(rid)
-        seen = [keys.position(run, j) for j in neighbours[rid]]
-        own_in = [keys.pose(run, rid)] + seen
+        receive = [keys.pose(run, rid)] + [keys.position(run, j) for j in neighbours[rid]]
         grant(user, [
-            # receive own pose and neighbours' positions
-            _rule(f"{user}-receive", ["declare_subscriber", "put"], ["ingress", "egress"], own_in),
-            # publish own cmd (and events), nothing else
-            _rule(f"{user}-cmd", ["put", "declare_subscriber"], ["ingress", "egress"], [keys.cmd(run, rid)]),
-            _rule(f"{user}-events", ["put"], ["ingress"], [keys.events(run)]),
-            _rule(f"{user}-events-w", ["declare_subscriber"], ["egress"], [keys.events(run)]),
+            # receive own pose and neighbours' positions: subscribe in, data out; never publish them
+            _rule(f"{user}-subscribe", ["declare_subscriber"], ["ingress"], receive),
+            _rule(f"{user}-receive", ["put"], ["egress"], receive),
+            # publish own cmd and events, nothing else
+            _rule(f"{user}-publish", ["put"], ["ingress"], [keys.cmd(run, rid), keys.events(run)]),
             # fetch own config
-            _rule(f"{user}-config", ["query", "reply", "declare_queryable"], ["ingress", "egress"],
-                  [keys.agent_config(run, rid)]),
+            _rule(f"{user}-config", ["query"], ["ingress"], [keys.agent_config(run, rid)]),
+            _rule(f"{user}-config-reply", ["reply"], ["egress"], [keys.agent_config(run, rid)]),
             # own liveliness token only
-            _rule(f"{user}-alive", ["liveliness_token"], ["ingress", "egress"], [keys.alive(run, rid)]),
+            _rule(f"{user}-alive", ["liveliness_token"], ["ingress"], [keys.alive(run, rid)]),
             # see whether the tracker is up (agents leave when the run is over)
-            _rule(f"{user}-tracker", ["liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
-                  ["ingress", "egress"], [keys.tracker_alive(run)]),
+            _rule(f"{user}-tracker", ["declare_liveliness_subscriber", "liveliness_query"], ["ingress"],
+                  [keys.tracker_alive(run)]),
+            _rule(f"{user}-tracker-token", ["liveliness_token"], ["egress"], [keys.tracker_alive(run)]),
         ])
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}

@@ -179,3 +179,22 @@ def test_lockstep_same_seed_gives_byte_identical_truth(tmp_path):
         truths.append(rows)
     assert len(truths[0]) == 4 * 201
     assert truths[0] == truths[1]
+
+
+def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
+    cfg = quick(tmp_path, duration_s=8.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
+    proc = _start(tmp_path, cfg)
+    try:
+        assert "are alive" in _wait_line(proc, "are alive")
+        pids = json.loads((tmp_path / "run" / "pids.json").read_text())
+        import os
+
+        os.kill(pids["agent-r2"], signal.SIGKILL)
+        rest, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, rest
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["died"] == {"agent-r2": -9}
+    assert summary["tracker_counts"]["watchdog_stops"] >= 1
