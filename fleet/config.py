@@ -9,6 +9,7 @@ fully explicit and is what the recording stores as ``fleet.config``.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from pathlib import Path
@@ -320,8 +321,6 @@ def resolve(exp: Experiment) -> Experiment:
 
 def config_metadata(exp: Experiment) -> dict[str, str]:
     """The MCAP ``fleet.config`` metadata record: resolved config as JSON, plus version."""
-    import json
-
     exp = resolve(exp)
     g = exp.graph()
     doc = {
@@ -335,7 +334,5 @@ def config_metadata(exp: Experiment) -> dict[str, str]:
 
 def experiment_from_metadata(meta: dict[str, str]) -> Experiment:
     """Inverse of config_metadata (the resolved experiment)."""
-    import json
-
     doc = json.loads(meta["json"])
     return parse_experiment(doc["experiment"], "fleet.config metadata")

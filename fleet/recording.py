@@ -119,14 +119,21 @@ def write_sim_result(result, path, yaml_text: bytes | None = None) -> Path:
 
 
 def _iter_raw(path):
-    """(channel topic, message, schema) of every intact message, tolerating a cut-short file."""
+    """(channel topic, message) of every intact message, tolerating a cut-short file.
+
+    A finished file is read through its index; one without a readable summary (killed
+    writer) is streamed record by record up to the cut.
+    """
     with open(path, "rb") as f:
         try:
             reader = make_reader(f)
-            yield from ((c.topic, m) for _s, c, m in reader.iter_messages(log_time_order=False))
-            return
+            summary = reader.get_summary()
         except Exception:  # noqa: BLE001 - a truncated file fails with many error types
-            pass
+            summary = None
+        if summary is not None:
+            for _s, c, m in reader.iter_messages(log_time_order=False):
+                yield c.topic, m
+            return
     with open(path, "rb") as f:
         reader = NonSeekingReader(f)
         try:

@@ -30,14 +30,14 @@ def _base(mode: str, config_file: str | None) -> zenoh.Config:
 
 
 def client_config(connect=None, credentials: Credentials | None = None, config_file: str | None = None,
-                  timeout_ms: int = 10000) -> zenoh.Config:
+                  timeout_ms: int = 10000, listen=None) -> zenoh.Config:
     """A client of the fleet router."""
     cfg = _base("client", config_file)
     endpoints = list(connect or [DEFAULT_ENDPOINT])
     cfg.insert_json5("connect/endpoints", json.dumps(endpoints))
     cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
     cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}))
-    cfg.insert_json5("listen/endpoints", "[]")
+    cfg.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
     if credentials is not None:
         cfg.insert_json5("transport/auth/usrpwd", json.dumps({"user": credentials.user, "password": credentials.password}))
     return cfg
@@ -60,7 +60,8 @@ def router_config(listen=None, dictionary_file: str | None = None, acl: dict | N
 def open_client(args, credentials_file: str | None = None) -> zenoh.Session:
     """Open a client session from the shared CLI flags (--connect, --zenoh-config)."""
     creds = read_credentials(credentials_file) if credentials_file else None
-    cfg = client_config(getattr(args, "connect", None), creds, getattr(args, "zenoh_config", None))
+    cfg = client_config(getattr(args, "connect", None), creds, getattr(args, "zenoh_config", None),
+                        listen=getattr(args, "listen", None))
     try:
         return zenoh.open(cfg)
     except zenoh.ZError as exc:

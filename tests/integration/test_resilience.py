@@ -73,3 +73,35 @@ def test_credentials_files_are_private(stack):
     for f in stack.secrets.iterdir():
         assert (f.stat().st_mode & 0o777) == 0o600, f
     assert stack.secrets.stat().st_mode & 0o077 == 0  # and the folder is the owner's only
+
+
+def test_agent_stops_its_robot_when_its_own_pose_goes_stale_and_exits_0_on_sigterm(stack):
+    from fleet.messages import Pose, Position, encode
+
+    sup = stack.open("supervisor")
+    svc = ConfigService(sup, load_experiment(stack.config), RUN)  # realtime, stale_s 0.5 s
+    agent = stack.start("agent-r1", "agents", "--run", RUN, "--id", "r1", "--credentials",
+                        str(stack.cred("robot-r1")), "--connect", stack.endpoint)
+    tr = stack.open("tracker")
+    tokens = Collector()
+    tr.liveliness().declare_subscriber(keys.alive(RUN, "r1"), tokens, history=True)
+    assert tokens.wait(lambda it: len(it) >= 1, 20), stack.logs()
+    cmds = Collector()
+    tr.declare_subscriber(keys.cmd(RUN, "r1"), cmds)
+    pose_pub = tr.declare_publisher(keys.pose(RUN, "r1"))
+    pos_pubs = {j: tr.declare_publisher(keys.position(RUN, j)) for j in ("r2", "r5")}
+    for k in range(5):
+        t = k * 0.05
+        for j, p in pos_pubs.items():
+            p.put(encode(Position(seq=k, t=t, x=1.0 if j == "r2" else -1.0, y=0.5)))
+        pose_pub.put(encode(Pose(seq=k, t=t, x=0.0, y=0.0, theta=0.0)))
+        assert cmds.wait(lambda it, k=k: len(it) >= k + 1, 10)
+    first = json.loads(cmds.items[0][1])
+    assert first["seq"] == 0 and first["v"] == 0.2 and not first["safe"]
+    # no more poses: after stale_s the agent publishes one safe stop
+    assert cmds.wait(lambda it: any(json.loads(p)["safe"] for _k, p in it), 10)
+    stop = next(json.loads(p) for _k, p in cmds.items if json.loads(p)["safe"])
+    assert stop["v"] == 0.0 and stop["omega"] == 0.0
+    agent.proc.send_signal(signal.SIGTERM)
+    assert agent.proc.wait(timeout=10) == 0
+    svc.close()
