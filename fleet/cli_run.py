@@ -17,7 +17,8 @@ def _cmd_run(args) -> int:
         exp = exp.model_copy(update={"duration_s": args.duration})
     opts = RunOptions(out=Path(args.out) if args.out else None, listen=args.listen, advertise=args.advertise,
                       deploy=args.deploy, external=set(args.external or []),
-                      startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet)
+                      startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet,
+                      zenoh_config=args.zenoh_config)
     code = Supervisor(exp, Path(args.config).read_bytes(), opts).execute()
     return code
 

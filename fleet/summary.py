@@ -53,9 +53,9 @@ def evaluate(exp: Experiment, t, xy, theta) -> dict:
     out["min_neighbour_distance_overall"] = float(np.min(s["min_neighbour_distance"])) if len(t) else math.inf
     pot = s.get("potential")
     if pot is not None and len(pot) > 1:
-        inc = np.diff(pot)
-        out["potential_max_rise"] = float(max(0.0, inc.max()))
-        out["potential_monotone"] = bool(np.all(inc <= 1e-6 * max(1.0, abs(pot[0]))))
+        # the largest climb of f over any interval (Fig. 9's peak), and strict monotonicity
+        out["potential_max_rise"] = float(np.max(pot - np.minimum.accumulate(pot)))
+        out["potential_monotone"] = bool(np.all(np.diff(pot) <= 1e-6 * max(1.0, abs(pot[0]))))
     if strict is not None:
         settle = M.settling_time(t, strict)
         out["settling_time"] = settle
@@ -98,6 +98,6 @@ def format_summary(summary: dict) -> str:
                      f"loose {'%.1f s' % sl if sl is not None else 'not reached'}")
     if "potential_monotone" in summary:
         lines.append(f"potential  {'monotone decrease' if summary['potential_monotone'] else 'not monotone'}"
-                     f" (largest rise {summary['potential_max_rise']:.3g})")
+                     f" (largest climb {summary['potential_max_rise']:.3g})")
     lines.append(f"criterion  {summary['criterion']}: {'PASSED' if summary['passed'] else 'FAILED'}")
     return "\n".join(lines)

@@ -44,6 +44,7 @@ class RunOptions:
     startup_timeout_s: float = 30.0
     grace_s: float = 5.0
     quiet: bool = False
+    zenoh_config: str | None = None  # passed to the router and every child process
 
 
 def run_id(exp: Experiment) -> str:
@@ -90,6 +91,7 @@ class Supervisor:
         args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
         for ep in listen:
             args += ["--listen", ep]
+        args += self._zenoh_flags()
         child = spawn("router", python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
         self.children.append(child)
         line = LineReader(child).wait_for("READY ", self.opts.startup_timeout_s)
@@ -99,6 +101,9 @@ class Supervisor:
         if not locators:
             raise StartupError("the router reported no locators")
         return locators
+
+    def _zenoh_flags(self) -> list[str]:
+        return ["--zenoh-config", self.opts.zenoh_config] if self.opts.zenoh_config else []
 
     def commands_for_hosts(self, endpoint: str) -> list[str]:
         cmds = []
@@ -117,11 +122,12 @@ class Supervisor:
             if rid not in self.external:
                 cred = self.secrets / f"{acl.robot_user(rid)}.cred.json"
                 self.children.append(spawn(f"agent-{rid}", python_argv(
-                    "agents", "--run", self.run, "--id", rid, "--credentials", str(cred), "--connect", endpoint), logs))
+                    "agents", "--run", self.run, "--id", rid, "--credentials", str(cred), "--connect", endpoint,
+                    *self._zenoh_flags()), logs))
         if "tracker" not in self.external:
             self.children.append(spawn("tracker", python_argv(
                 "tracker_sim", "--run", self.run, "--credentials", str(self.secrets / "tracker.cred.json"),
-                "--connect", endpoint, "--wait-agents", str(self.opts.startup_timeout_s)), logs))
+                "--connect", endpoint, "--wait-agents", str(self.opts.startup_timeout_s), *self._zenoh_flags()), logs))
         (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
 
     def child(self, name: str) -> Child | None:
@@ -191,7 +197,7 @@ class Supervisor:
             locators = self.start_router(resolved)
             endpoint = locators[0]
             creds = acl.read_credentials(self.secrets / "supervisor.cred.json")
-            session = zenoh.open(transport.client_config([endpoint], creds))
+            session = zenoh.open(transport.client_config([endpoint], creds, self.opts.zenoh_config))
             try:
                 progress = Progress(self.exp, self.run)
                 recorder = Recorder(session, self.run, mcap_path, config_metadata(self.exp),
