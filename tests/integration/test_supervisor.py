@@ -182,10 +182,11 @@ def test_lockstep_same_seed_gives_byte_identical_truth(tmp_path):
 
 
 def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
-    cfg = quick(tmp_path, duration_s=8.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
+    cfg = quick(tmp_path, duration_s=15.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
     proc = _start(tmp_path, cfg)
     try:
         assert "are alive" in _wait_line(proc, "are alive")
+        assert "t=" in _wait_line(proc, "t=")  # ticks (and so commands) are flowing
         pids = json.loads((tmp_path / "run" / "pids.json").read_text())
         import os
 
