@@ -112,21 +112,50 @@ def circle_ok(fit: CircleFit, center_tol, radius_tol, spacing_tol) -> bool:
     return fit.spread <= center_tol and fit.radius_error <= radius_tol and fit.spacing_error <= spacing_tol
 
 
-def snapshot(xy, theta, speed, omega0, edges, d0) -> dict:
-    """All scalar metrics of one instant, as plain floats (JSON-ready)."""
+def series(xy, theta, speed, omega0, edges, d0) -> dict[str, np.ndarray]:
+    """Every scalar metric at every sample, vectorised: xy (T, n, 2), theta (T, n).
+
+    Keys: R, heading_spread, min_distance, min_neighbour_distance, potential and, for a
+    circling formation (omega0 != 0), centre_spread, radius, radius_error, spacing_error.
+    Equal to the per-instant functions above (tests/unit/test_metrics.py).
+    """
+    xy = np.asarray(xy, float)
+    theta = np.asarray(theta, float)
+    T, n = theta.shape
+    z = np.exp(1j * theta)
+    mean = z.mean(axis=1)
     out = {
-        "R": order_parameter(theta),
-        "heading_spread": heading_spread(theta),
-        "min_distance": min_distance(xy),
-        "min_neighbour_distance": min_distance(xy, edges),
-        "potential": potential(xy, edges, d0),
+        "R": np.abs(mean),
+        "heading_spread": np.max(np.abs(wrap_angle(theta - np.angle(mean)[:, None])), axis=1),
     }
+    dist = np.linalg.norm(xy[:, :, None, :] - xy[:, None, :, :], axis=-1)
+    iu = np.triu_indices(n, 1)
+    out["min_distance"] = dist[:, iu[0], iu[1]].min(axis=1) if n > 1 else np.full(T, math.inf)
+    if len(edges):
+        ei = np.array(edges)
+        el = dist[:, ei[:, 0], ei[:, 1]]
+        out["min_neighbour_distance"] = el.min(axis=1)
+        out["potential"] = 2.0 * pair_potential(el, d0).sum(axis=1)
+    else:
+        out["min_neighbour_distance"] = np.full(T, math.inf)
+        out["potential"] = np.zeros(T)
     if omega0:
-        fit = circle_fit(xy, theta, speed, omega0)
+        c = xy + (speed / omega0) * perp(unit(theta))
+        centre = c.mean(axis=1, keepdims=True)
+        rel = xy - centre
+        d = np.linalg.norm(rel, axis=-1)
+        ph = np.sort(np.mod(np.arctan2(rel[..., 1], rel[..., 0]), 2 * math.pi), axis=1)
+        gaps = np.diff(np.concatenate([ph, ph[:, :1] + 2 * math.pi], axis=1), axis=1)
         out.update(
-            centre_spread=fit.spread,
-            radius=fit.radius,
-            radius_error=fit.radius_error,
-            spacing_error=fit.spacing_error,
+            centre_spread=np.linalg.norm(c - centre, axis=-1).max(axis=1),
+            radius=d.mean(axis=1),
+            radius_error=np.abs(d - speed / abs(omega0)).max(axis=1),
+            spacing_error=np.abs(gaps - 2 * math.pi / n).max(axis=1) if n > 1 else np.zeros(T),
         )
     return out
+
+
+def snapshot(xy, theta, speed, omega0, edges, d0) -> dict:
+    """All scalar metrics of one instant, as plain floats (JSON-ready)."""
+    s = series(np.asarray(xy, float)[None], np.asarray(theta, float)[None], speed, omega0, edges, d0)
+    return {k: float(v[0]) for k, v in s.items()}

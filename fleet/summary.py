@@ -18,12 +18,9 @@ SERIES = ("R", "heading_spread", "min_distance", "min_neighbour_distance", "pote
 
 
 def series(exp: Experiment, xy, theta) -> dict[str, np.ndarray]:
-    """Each metric of metrics.snapshot over the samples (T, n, ...)."""
-    edges = exp.graph().edges
+    """Each metric over the samples (T, n, ...) (metrics.series with the experiment's values)."""
     omega0 = exp.law.omega0 if exp.law.name.startswith("circular") else 0.0
-    rows = [M.snapshot(xy[k], theta[k], exp.robots.speed, omega0, edges, exp.avoidance.d0) for k in range(len(xy))]
-    keys = rows[0].keys() if rows else ()
-    return {k: np.array([r[k] for r in rows]) for k in keys}
+    return M.series(xy, theta, exp.robots.speed, omega0, exp.graph().edges, exp.avoidance.d0)
 
 
 def criterion_mask(exp: Experiment, s: dict[str, np.ndarray]):

@@ -105,3 +105,14 @@ def test_agent_stops_its_robot_when_its_own_pose_goes_stale_and_exits_0_on_sigte
     agent.proc.send_signal(signal.SIGTERM)
     assert agent.proc.wait(timeout=10) == 0
     svc.close()
+
+
+def test_agent_and_tracker_without_a_config_service_fail_clearly_with_exit_2(stack):
+    for name, module, args in [
+        ("agent-r1", "agents", ["--id", "r1", "--credentials", str(stack.cred("robot-r1"))]),
+        ("tracker-noconf", "tracker_sim", ["--credentials", str(stack.cred("tracker"))]),
+    ]:
+        child = stack.start(name, module, "--run", RUN, *args, "--connect", stack.endpoint, "--config-timeout", "1")
+        assert child.proc.wait(timeout=30) == 2
+        log = child.log.read_text()
+        assert "no config" in log and "Traceback" not in log, log

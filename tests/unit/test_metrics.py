@@ -54,3 +54,22 @@ def test_settling_time_is_last_entry():
     assert M.settling_time(t, [0, 1, 0, 1, 1, 1]) == 3.0
     assert M.settling_time(t, [1, 1, 1, 1, 1, 1]) == 0.0
     assert M.settling_time(t, [1, 1, 1, 1, 1, 0]) is None
+
+
+def test_vectorised_series_equals_the_per_instant_functions():
+    rng = np.random.default_rng(5)
+    xy = rng.uniform(-2, 2, (30, 6, 2))
+    th = rng.uniform(-math.pi, math.pi, (30, 6))
+    edges = [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0)]
+    s = M.series(xy, th, 0.2, 0.2, edges, 0.7)
+    for k in range(30):
+        fit = M.circle_fit(xy[k], th[k], 0.2, 0.2)
+        assert s["R"][k] == pytest.approx(M.order_parameter(th[k]))
+        assert s["heading_spread"][k] == pytest.approx(M.heading_spread(th[k]))
+        assert s["min_distance"][k] == pytest.approx(M.min_distance(xy[k]))
+        assert s["min_neighbour_distance"][k] == pytest.approx(M.min_distance(xy[k], edges))
+        assert s["potential"][k] == pytest.approx(M.potential(xy[k], edges, 0.7))
+        assert s["centre_spread"][k] == pytest.approx(fit.spread)
+        assert s["radius"][k] == pytest.approx(fit.radius)
+        assert s["radius_error"][k] == pytest.approx(fit.radius_error)
+        assert s["spacing_error"][k] == pytest.approx(fit.spacing_error)
