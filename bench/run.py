@@ -193,10 +193,7 @@ with zenoh.open(transport.client_config(["{sock}"])) as s:
 """], stdout=subprocess.PIPE, text=True)
                 sent = int(pub_proc.stdout.readline())
                 pub_proc.wait()
-                end = time.monotonic() + 10
-                while rec.received < sent and time.monotonic() < end:
-                    time.sleep(0.05)
-                t0 = time.perf_counter()
+                rec.wait_received(sent, 10)
                 path = rec.close()
                 size = path.stat().st_size
                 rows.append((n, sent, rec.received, sent - rec.received, rec.max_backlog,

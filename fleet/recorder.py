@@ -35,6 +35,7 @@ class Recorder:
         self.q: queue.SimpleQueue = queue.SimpleQueue()
         self.received = 0
         self.max_backlog = 0
+        self._progress = threading.Condition()
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
         self.sub = session.declare_subscriber(keys.everything(run), self._on_sample)
@@ -53,12 +54,25 @@ class Recorder:
                 return
             key, payload, log_ns, pub_ns = item
             self.writer.write(key, payload, log_ns, pub_ns)
-            self.received += 1
+            with self._progress:
+                self.received += 1
+                self._progress.notify_all()
             backlog = self.q.qsize()
             if backlog > self.max_backlog:
                 self.max_backlog = backlog
             if self.on_message is not None:
                 self.on_message(key, payload)
+
+    def wait_received(self, n: int, timeout_s: float) -> bool:
+        """Block until n samples have been written (or the deadline passes)."""
+        end = time.monotonic() + timeout_s
+        with self._progress:
+            while self.received < n:
+                left = end - time.monotonic()
+                if left <= 0:
+                    return False
+                self._progress.wait(left)
+            return True
 
     @property
     def counts(self) -> dict[str, int]:
