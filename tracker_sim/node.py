@@ -23,6 +23,7 @@ from fleet.transport import TokenWatch
 from tracker_sim.core import TrackerCore
 
 COUNT_EVERY_S = 1.0  # sim seconds between 'counts' events
+WARN_FIRST = 10  # malformed commands reported one by one; the rest are counted
 
 
 class TrackerNode:
@@ -71,7 +72,8 @@ class TrackerNode:
             return p.robot, decode(Cmd, payload)
         except MessageError as exc:
             self.counts["cmd_malformed"] += 1
-            self.event("warning", f"dropped cmd from {p.robot}: {exc}")
+            if self.counts["cmd_malformed"] <= WARN_FIRST:  # then only in the periodic counts
+                self.event("warning", f"dropped cmd from {p.robot}: {exc}")
             return None
 
     def event(self, kind: str, detail: str = "", counts=None) -> None:

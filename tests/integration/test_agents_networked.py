@@ -1,11 +1,9 @@
 """Five real agent processes, a tracker and a router reproduce the paper's formations."""
 
 import json
-import math
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -16,7 +14,7 @@ from fleet import acl, keys, transport
 from fleet.analysis import load
 from fleet.config import load_experiment, parse_experiment
 from fleet.sim import simulate
-from tests.integration.conftest import ROOT, Collector, fleet_run, wait_gone
+from tests.integration.conftest import ROOT, Collector, fleet_run
 
 PAPER = ROOT / "configs" / "paper"
 

@@ -1,7 +1,6 @@
 """Router restarts and LAN-style deployment, with real processes."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -1,13 +1,12 @@
 """fleet run end to end: recording contract, crash safety, startup failures, analysis."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
 import time
 
-import pytest
-import yaml
 from mcap.reader import make_reader
 
 from fleet.analysis import analyze, plot
@@ -188,8 +187,6 @@ def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
         assert "are alive" in _wait_line(proc, "are alive")
         assert "t=" in _wait_line(proc, "t=")  # ticks (and so commands) are flowing
         pids = json.loads((tmp_path / "run" / "pids.json").read_text())
-        import os
-
         os.kill(pids["agent-r2"], signal.SIGKILL)
         rest, _ = proc.communicate(timeout=60)
     finally:
