@@ -60,17 +60,19 @@ def test_spoofed_command_is_blocked_and_own_command_passes(stack):
     r3 = stack.open("robot-r3")
     fake = Collector()
     r3.declare_subscriber(keys.position(RUN, "r2"), fake)
-    r1.liveliness().declare_token(keys.alive(RUN, "r2"))
+    spoof_token = r1.liveliness().declare_token(keys.alive(RUN, "r2"))  # kept: a dropped token is undeclared
     for _ in range(20):
         r1.put(keys.position(RUN, "r2"), b'{"seq": 0, "t": 0, "x": 9, "y": 9}')
         r1.put(keys.pose(RUN, "r1"), b"{}")
     tokens = Collector()
     sup.liveliness().declare_subscriber(keys.all_robots(RUN, "alive"), tokens, history=True)
-    r1.liveliness().declare_token(keys.alive(RUN, "r1"))
+    own_token = r1.liveliness().declare_token(keys.alive(RUN, "r1"))
     assert tokens.wait(lambda it: any(k == keys.alive(RUN, "r1") for k, _ in it), 10)
     assert tokens.keys() == {keys.alive(RUN, "r1")}
     assert fake.wait(lambda it: len(it) >= 10, 10)  # the tracker's real positions of r2 arrive
     assert all(b'"x": 9' not in p and b'"x":9' not in p for _k, p in fake.items)
+    own_token.undeclare()
+    spoof_token.undeclare()
 
 
 def test_config_query_of_another_robot_gets_nothing(stack):
