@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet import metrics as M
-from fleet.config import load_experiment
+from fleet.config import load_experiment, with_overrides
 from fleet.sim import simulate
 from fleet.summary import evaluate
 
@@ -24,7 +24,7 @@ def sweep(config: Path, seeds: int, **over):
     exp0 = load_experiment(config)
     times, polys, mins, passed, mono = [], Counter(), [], 0, 0
     for seed in range(seeds):
-        exp = exp0.model_copy(update={"seed": seed, **over})
+        exp = with_overrides(exp0, seed=seed, **over)
         r = simulate(exp)
         s = evaluate(r.exp, r.t, r.xy, r.theta)
         passed += bool(s["passed"])

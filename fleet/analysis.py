@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fleet import keys
 from fleet.config import Experiment, experiment_from_metadata
 from fleet.errors import RecordingError
 from fleet.recording import iter_messages, read_metadata
@@ -51,7 +52,7 @@ def load(path) -> RunData:
     for topic, _log, data in iter_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
         if topic.endswith("/truth"):
-            rid = topic.split("/")[-2]
+            rid = keys.parse(topic).robot
             if rid in index:
                 m = json.loads(data)
                 by_t.setdefault(float(m["t"]), {})[index[rid]] = (m["x"], m["y"], m["theta"])

@@ -24,14 +24,14 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_sim(args) -> int:
-    from fleet.config import load_experiment
+    from fleet.config import load_experiment, with_overrides
     from fleet.recording import write_sim_result
     from fleet.sim import simulate
     from fleet.summary import evaluate, format_summary
 
     exp = load_experiment(args.config)
     if args.duration is not None:
-        exp = exp.model_copy(update={"duration_s": args.duration})
+        exp = with_overrides(exp, "--duration", duration_s=args.duration)
     result = simulate(exp)
     summary = evaluate(result.exp, result.t, result.xy, result.theta)
     summary["counts"] = result.counts

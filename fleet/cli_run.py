@@ -9,12 +9,12 @@ from fleet.cliargs import add_zenoh_arguments
 
 
 def _cmd_run(args) -> int:
-    from fleet.config import load_experiment
+    from fleet.config import load_experiment, with_overrides
     from fleet.supervisor import RunOptions, Supervisor
 
     exp = load_experiment(args.config)
     if args.duration is not None:
-        exp = exp.model_copy(update={"duration_s": args.duration})
+        exp = with_overrides(exp, "--duration", duration_s=args.duration)
     opts = RunOptions(out=Path(args.out) if args.out else None, listen=args.listen, advertise=args.advertise,
                       deploy=args.deploy, external=set(args.external or []),
                       startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet,

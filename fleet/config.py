@@ -25,7 +25,6 @@ from fleet.graph import Graph, make_graph
 
 ID_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 LAWS = ("parallel-heading", "parallel-normalized", "parallel-vision", "circular-heading", "circular-vision")
-VISION_LAWS = ("parallel-vision", "circular-vision")
 
 
 class Strict(BaseModel):
@@ -196,7 +195,6 @@ class Agent(Strict):
     stale_s: float = Field(0.5, gt=0, description="drop a neighbour whose newest position is older than this [s]")
     derivative_window_s: float = Field(
         0.5, gt=0, description="least-squares window of the flow/loom estimator [s]; velocity lag = half of it")
-    config_timeout_s: float = Field(20.0, gt=0, description="how long an agent waits for its config [s]")
 
 
 class Record(Strict):
@@ -274,6 +272,11 @@ def parse_experiment(data, source: str = "<config>") -> Experiment:
         msg = err["msg"].removeprefix("Value error, ")
         extra = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
         raise ConfigError(f"{source}: {_format_loc(err['loc'])}: {msg}{extra}") from None
+
+
+def with_overrides(exp: Experiment, source: str = "override", **fields) -> Experiment:
+    """A copy with some top-level fields replaced, validated again (model_copy would not)."""
+    return parse_experiment({**exp.model_dump(mode="json"), **fields}, source)
 
 
 def load_experiment(path) -> Experiment:

@@ -24,7 +24,7 @@ class ConfigService:
         }
         self.payloads[keys.tracker_config(run)] = exp.model_dump_json().encode()
         self.served: dict[str, int] = {k: 0 for k in self.payloads}
-        self._q = session.declare_queryable(f"{keys.root(run)}/config/**", self._on_query, complete=True)
+        self._q = session.declare_queryable(keys.all_configs(run), self._on_query, complete=True)
 
     def _on_query(self, query: zenoh.Query) -> None:
         key = str(query.key_expr)

@@ -1,25 +1,8 @@
-"""Small value types and angle helpers (SI units: m, rad)."""
+"""Angle and planar-vector helpers (SI units: m, rad)."""
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
-
-
-class Pose2D(NamedTuple):
-    """Planar pose: position x, y [m] and heading theta [rad], world frame."""
-
-    x: float
-    y: float
-    theta: float
-
-
-class Twist2D(NamedTuple):
-    """Unicycle command: forward speed v [m/s] and turn rate omega [rad/s]."""
-
-    v: float
-    omega: float
 
 
 def wrap_angle(a):

@@ -71,8 +71,9 @@ def agent_config(run: str, rid: str) -> str:
     return f"{root(run)}/config/robot/{check_id(rid)}"
 
 
-def all_agent_configs(run: str) -> str:
-    return f"{root(run)}/config/robot/*"
+def all_configs(run: str) -> str:
+    """Every config key of a run (the supervisor's queryable)."""
+    return f"{root(run)}/config/**"
 
 
 def tracker_config(run: str) -> str:

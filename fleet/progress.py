@@ -9,8 +9,10 @@ import threading
 
 import numpy as np
 
+from fleet import keys
 from fleet import metrics as M
 from fleet.config import Experiment
+from fleet.errors import KeyError_
 
 
 class Progress:
@@ -18,8 +20,6 @@ class Progress:
         self.exp = exp
         self.ids = exp.robots.id_list()
         self.index = {rid: k for k, rid in enumerate(self.ids)}
-        self.prefix = f"fleet/{run}/robot/"
-        self.events_key = f"fleet/{run}/events"
         self._lock = threading.Lock()
         self._rows: dict[float, dict[int, tuple[float, float, float]]] = {}
         self.latest_t: float | None = None
@@ -28,23 +28,24 @@ class Progress:
         self.agent_counts: dict[str, dict[str, int]] = {}
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
-        self.truth_samples = 0
 
     def on_message(self, key: str, payload: bytes) -> None:
         """Called by the recorder thread for every recorded sample."""
-        if key.startswith(self.prefix) and key.endswith("/truth"):
-            rid = key[len(self.prefix):-len("/truth")]
-            k = self.index.get(rid)
+        try:
+            p = keys.parse(key)
+        except KeyError_:
+            return
+        if p.kind == "robot" and p.topic == "truth":
+            k = self.index.get(p.robot)
             if k is None:
                 return
             m = json.loads(payload)
             with self._lock:
-                self.truth_samples += 1
                 row = self._rows.setdefault(m["t"], {})
                 row[k] = (m["x"], m["y"], m["theta"])
                 if len(row) == len(self.ids):
                     self._complete(m["t"], row)
-        elif key == self.events_key:
+        elif p.kind == "events":
             ev = json.loads(payload)
             with self._lock:
                 if ev.get("source") == "tracker":

@@ -8,7 +8,6 @@ YAML attached. Writing is crash-safe: zstd chunks, ``flush()`` at least every
 
 from __future__ import annotations
 
-import json
 import os
 import threading
 import time
@@ -174,13 +173,6 @@ def iter_messages(path):
     """Yield (topic, log_time_ns, payload bytes) of every intact message, in file order."""
     for topic, m in _iter_raw(path):
         yield topic, m.log_time, m.data
-
-
-def iter_decoded(path, suffix: str | None = None):
-    """Yield (topic, log_time_ns, dict) for JSON messages whose topic ends with suffix."""
-    for topic, t, data in iter_messages(path):
-        if suffix is None or topic.endswith(suffix):
-            yield topic, t, json.loads(data)
 
 
 def recover(src, dst) -> dict:

@@ -13,9 +13,6 @@ from fleet.config import Experiment
 LOOSE_P = 0.05  # |p| below this: phases balanced (the visual impression of a balanced circle)
 LOOSE_R = 0.99  # R above this: headings roughly aligned
 
-SERIES = ("R", "heading_spread", "min_distance", "min_neighbour_distance", "potential",
-          "centre_spread", "radius_error", "spacing_error")
-
 
 def series(exp: Experiment, xy, theta) -> dict[str, np.ndarray]:
     """Each metric over the samples (T, n, ...) (metrics.series with the experiment's values)."""

@@ -178,7 +178,7 @@ class Supervisor:
                                 detail=f"{c.name} exited with code {c.proc.returncode}")))
             if self.exp.criterion.stop_on_pass and progress.passed_and_held():
                 return "passed"
-            alive = len([k for k in agents.snapshot() if k.endswith("/alive")])
+            alive = len(agents.snapshot())
             now = time.monotonic()
             if tty:
                 print("\r" + progress.line(alive).ljust(110), end="", file=self.out, flush=True)

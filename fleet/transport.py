@@ -77,7 +77,6 @@ class TokenWatch:
     def __init__(self, session: zenoh.Session, key_expr: str):
         self._cond = threading.Condition()
         self.alive: set[str] = set()
-        self.lost: list[str] = []
         self._sub = session.liveliness().declare_subscriber(key_expr, self._on, history=True)
 
     def _on(self, sample: zenoh.Sample) -> None:
@@ -87,7 +86,6 @@ class TokenWatch:
                 self.alive.add(key)
             else:
                 self.alive.discard(key)
-                self.lost.append(key)
             self._cond.notify_all()
 
     def wait_for(self, wanted, timeout_s: float) -> set[str]:
@@ -101,16 +99,6 @@ class TokenWatch:
                     break
                 self._cond.wait(left)
             return wanted - self.alive
-
-    def wait_gone(self, key: str, timeout_s: float) -> bool:
-        end = time.monotonic() + timeout_s
-        with self._cond:
-            while key in self.alive:
-                left = end - time.monotonic()
-                if left <= 0:
-                    return False
-                self._cond.wait(left)
-            return True
 
     def snapshot(self) -> set[str]:
         with self._cond:

@@ -12,7 +12,7 @@ import zenoh
 
 from fleet import acl, keys, transport
 from fleet.analysis import load
-from fleet.config import load_experiment, parse_experiment
+from fleet.config import load_experiment, with_overrides
 from fleet.sim import simulate
 from tests.integration.conftest import ROOT, Collector, fleet_run
 
@@ -30,8 +30,7 @@ def variant(tmp_path, name, **over):
 
 def sim_reference(cfg_path, truth_hz):
     exp = load_experiment(cfg_path)
-    exp = parse_experiment({**exp.model_dump(mode="json"), "integrator": "zoh", "dt_s": 1.0 / exp.tracker.pose_hz,
-                            "record": {"truth_hz": truth_hz}})
+    exp = with_overrides(exp, integrator="zoh", dt_s=1.0 / exp.tracker.pose_hz, record={"truth_hz": truth_hz})
     return simulate(exp)
 
 
