@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleet.geometry import wrap_angle
+from fleet.control.geometry import wrap_angle
 
 MAX_SAMPLES = 256
 

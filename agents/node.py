@@ -18,12 +18,11 @@ import zenoh
 
 from agents.estimator import VisualEstimator
 from agents.policy import Decision, decide, stop as stop_decision
-from fleet import keys
-from fleet.config_service import fetch
+from fleet.wire import keys
 from fleet.errors import MessageError, StartupError
-from fleet.lifecycle import stop_event
-from fleet.messages import AgentConfig, Cmd, Event, Pose, Position, decode, encode
-from fleet.transport import TokenWatch, open_client
+from fleet.wire.lifecycle import stop_event
+from fleet.wire.messages import AgentConfig, Cmd, Event, Pose, Position, decode, encode
+from fleet.wire.transport import TokenWatch, fetch, open_client
 
 TRACKER_GRACE_S = 5.0
 

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fleet.control import laws
-from fleet.messages import AgentConfig
+from fleet.wire.messages import AgentConfig
 
 
 class Decision(NamedTuple):

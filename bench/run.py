@@ -45,7 +45,7 @@ def experiment(n, **over):
 
 
 def bench_tracker():
-    from fleet.messages import Pose, Position, Truth, encode
+    from fleet.wire.messages import Pose, Position, Truth, encode
     from tracker_sim.core import TrackerCore
 
     rows = []
@@ -74,18 +74,18 @@ def bench_tracker():
 def bench_latency():
     import zenoh
 
-    from fleet import transport
+    from fleet.wire import transport
 
     sock = f"unixsock-stream//tmp/fleet-bench-{time.time_ns()}.sock"
     tcp = None
     results = []
     router = subprocess.Popen([sys.executable, "-c", f"""
 import json, sys, zenoh
-from fleet import transport
+from fleet.wire import transport
 cfg = transport.router_config(["tcp/127.0.0.1:0", "{sock}"])
 cfg.insert_json5("adminspace", json.dumps({{"enabled": True, "permissions": {{"read": True, "write": False}}}}))
 with zenoh.open(cfg) as s:
-    from fleet.router import locators
+    from fleet.run.router import locators
     print(json.dumps(locators(s)), flush=True)
     sys.stdin.read()
 """], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -94,7 +94,7 @@ with zenoh.open(cfg) as s:
         tcp = next(loc for loc in locs if loc.startswith("tcp/"))
         echo = subprocess.Popen([sys.executable, "-c", f"""
 import sys, zenoh
-from fleet import transport
+from fleet.wire import transport
 with zenoh.open(transport.client_config(["{tcp}"])) as s:
     pub = s.declare_publisher("bench/cmd", congestion_control=zenoh.CongestionControl.BLOCK)
     sub = s.declare_subscriber("bench/pose", lambda smp: pub.put(smp.payload))
@@ -133,7 +133,7 @@ with zenoh.open(transport.client_config(["{tcp}"])) as s:
 def bench_agent():
     from agents.estimator import VisualEstimator
     from agents.policy import decide
-    from fleet.messages import agent_config_for
+    from fleet.wire.messages import agent_config_for
 
     rows = []
     for k in (2, 4, 10, 49):
@@ -162,8 +162,8 @@ def bench_agent():
 def bench_recorder():
     import zenoh
 
-    from fleet import transport
-    from fleet.recorder import Recorder
+    from fleet.wire import transport
+    from fleet.run.recorder import Recorder
 
     rows = []
     for n in (5, 20, 50):
@@ -174,8 +174,8 @@ def bench_recorder():
                 rec = Recorder(rs, "bench", Path(d) / "r.mcap", {"json": "{}", "version": "bench"})
                 pub_proc = subprocess.Popen([sys.executable, "-c", f"""
 import json, time, zenoh
-from fleet import transport
-from fleet.messages import Pose, encode
+from fleet.wire import transport
+from fleet.wire.messages import Pose, encode
 with zenoh.open(transport.client_config(["{sock}"])) as s:
     pubs = [s.declare_publisher(f"fleet/bench/robot/r{{i}}/{{k}}", congestion_control=zenoh.CongestionControl.BLOCK)
             for i in range({n}) for k in ("pose", "position", "truth")]
@@ -202,7 +202,7 @@ with zenoh.open(transport.client_config(["{sock}"])) as s:
     table("recorder at the pose rate (20 Hz, pose+position+truth per robot, 10 s)",
           ["robots", "sent", "recorded", "lost", "max backlog", "msg/s", "file [MB]"], rows)
     # raw writer throughput (no network)
-    from fleet.recording import RecordingWriter
+    from fleet.analysis.recording import RecordingWriter
 
     with tempfile.TemporaryDirectory() as d:
         w = RecordingWriter(Path(d) / "w.mcap", {"json": "{}", "version": "b"})
@@ -217,8 +217,8 @@ with zenoh.open(transport.client_config(["{sock}"])) as s:
 
 
 def bench_analyze():
-    from fleet.analysis import analyze
-    from fleet.recording import write_sim_result
+    from fleet.analysis.report import analyze
+    from fleet.analysis.recording import write_sim_result
     from fleet.sim import simulate
 
     rows = []

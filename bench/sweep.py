@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet import metrics as M
+from fleet.analysis import metrics as M
 from fleet.config import load_experiment, with_overrides
 from fleet.sim import simulate
-from fleet.summary import evaluate
+from fleet.analysis.summary import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 

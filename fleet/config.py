@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from fleet import __version__
 from fleet.errors import ConfigError
-from fleet.graph import Graph, make_graph
+from fleet.control.graph import Graph, make_graph
 
 ID_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 LAWS = ("parallel-heading", "parallel-normalized", "parallel-vision", "circular-heading", "circular-vision")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.config import Experiment, resolve
-from fleet.kinematics import arc_step
+from fleet.control.kinematics import arc_step
 from tracker_sim import ekf
 from tracker_sim.sensors import Camera, Odometry
 

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.geometry import wrap_angle
-from fleet.kinematics import arc_step
+from fleet.control.geometry import wrap_angle
+from fleet.control.kinematics import arc_step
 
 X, Y, TH = 0, 1, 2  # state indices
 GATE_CHI2_3DOF = 16.27  # 99.9 % quantile of chi-square with 3 degrees of freedom

@@ -15,11 +15,11 @@ import time
 
 import zenoh
 
-from fleet import keys
+from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
-from fleet.messages import Clock, Cmd, Event, Pose, Position, Truth, decode, encode
-from fleet.transport import TokenWatch
+from fleet.wire.messages import Clock, Cmd, Event, Pose, Position, Truth, decode, encode
+from fleet.wire.transport import TokenWatch
 from tracker_sim.core import TrackerCore
 
 COUNT_EVERY_S = 1.0  # sim seconds between 'counts' events

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleet.geometry import wrap_angle
+from fleet.control.geometry import wrap_angle
 
 OUTLIER_OFFSET_M = 0.5
 

@@ -1,1 +1,2 @@
-"""Pure maths of the paper: visual measurements and control laws (no I/O)."""
+"""The paper's maths, pure (no I/O, no middleware): control laws, visual measurements,
+unicycle kinematics, planar geometry and sensing graphs."""

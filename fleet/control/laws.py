@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fleet.geometry import unit, perp
+from fleet.control.geometry import unit, perp
 
 
 def _wsum(values, weights):

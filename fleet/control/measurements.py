@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fleet.geometry import unit, wrap_angle
+from fleet.control.geometry import unit, wrap_angle
 
 
 class Visual(NamedTuple):

@@ -14,8 +14,8 @@ import pytest
 import yaml
 import zenoh
 
-from fleet import acl, transport
-from fleet.children import Child, LineReader, python_argv, spawn, stop_all
+from fleet.wire import acl, transport
+from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[2]

@@ -5,8 +5,8 @@ import json
 import pytest
 import zenoh
 
-from fleet import keys
-from fleet.messages import Cmd, encode
+from fleet.wire import keys
+from fleet.wire.messages import Cmd, encode
 from tests.integration.conftest import Collector
 
 RUN = "it"
@@ -77,7 +77,7 @@ def test_spoofed_command_is_blocked_and_own_command_passes(stack):
 
 def test_config_query_of_another_robot_gets_nothing(stack):
     from fleet.config import load_experiment
-    from fleet.config_service import ConfigService, fetch
+    from fleet.run.config_service import ConfigService, fetch
 
     sup = stack.open("supervisor")
     svc = ConfigService(sup, load_experiment(stack.config), RUN)

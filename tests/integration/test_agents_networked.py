@@ -10,8 +10,8 @@ import pytest
 import yaml
 import zenoh
 
-from fleet import acl, keys, transport
-from fleet.analysis import load
+from fleet.wire import acl, keys, transport
+from fleet.analysis.report import load
 from fleet.config import load_experiment, with_overrides
 from fleet.sim import simulate
 from tests.integration.conftest import ROOT, Collector, fleet_run

@@ -4,8 +4,8 @@ import time
 
 from mcap.reader import make_reader
 
-from fleet import keys
-from fleet.recorder import Recorder
+from fleet.wire import keys
+from fleet.run.recorder import Recorder
 
 RUN = "it"
 

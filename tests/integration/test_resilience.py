@@ -6,9 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from fleet import keys
+from fleet.wire import keys
 from fleet.config import load_experiment
-from fleet.config_service import ConfigService
+from fleet.run.config_service import ConfigService
 from tests.integration.conftest import ROOT, Collector, small_experiment, write_config
 
 RUN = "it"
@@ -75,7 +75,7 @@ def test_credentials_files_are_private(stack):
 
 
 def test_agent_stops_its_robot_when_its_own_pose_goes_stale_and_exits_0_on_sigterm(stack):
-    from fleet.messages import Pose, Position, encode
+    from fleet.wire.messages import Pose, Position, encode
 
     sup = stack.open("supervisor")
     svc = ConfigService(sup, load_experiment(stack.config), RUN)  # realtime, stale_s 0.5 s

@@ -9,9 +9,10 @@ import time
 
 from mcap.reader import make_reader
 
-from fleet.analysis import analyze, plot
+from fleet.analysis.plots import plot
+from fleet.analysis.report import analyze
 from fleet.config import experiment_from_metadata, load_experiment, resolve
-from fleet.recording import iter_messages, read_metadata
+from fleet.analysis.recording import iter_messages, read_metadata
 from tests.integration.conftest import ROOT, fleet_run, pids_alive, small_experiment, wait_gone, write_config
 
 

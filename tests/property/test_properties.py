@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from fleet.config import config_metadata, experiment_from_metadata, parse_experiment, resolve
 from fleet.control import laws
 from fleet.control.measurements import all_pairs
-from fleet.graph import make_graph
-from fleet.messages import Cmd, decode, encode
+from fleet.control.graph import make_graph
+from fleet.wire.messages import Cmd, decode, encode
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 

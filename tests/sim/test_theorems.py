@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from fleet import metrics as M
+from fleet.analysis import metrics as M
 from fleet.config import parse_experiment
 from fleet.sim import simulate
-from fleet.summary import evaluate
+from fleet.analysis.summary import evaluate
 from tests.conftest import experiment
 
 AREA = {"area": [-1, 1, -1, 1], "min_separation": 0.3}

@@ -1,7 +1,7 @@
 """The generated access control follows the graph (pure; the networked proof is in
 tests/integration/test_access_control.py)."""
 
-from fleet import acl, keys
+from fleet.wire import acl, keys
 
 
 def rules_of(cfg, user):

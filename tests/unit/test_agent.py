@@ -9,8 +9,8 @@ from agents.estimator import Track, VisualEstimator
 from agents.policy import decide
 from fleet.config import parse_experiment
 from fleet.control.measurements import relative
-from fleet.formation import formation_omega
-from fleet.messages import agent_config_for
+from fleet.sim import formation_omega
+from fleet.wire.messages import agent_config_for
 from fleet.sim import simulate
 from tests.conftest import experiment
 

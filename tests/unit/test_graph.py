@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from fleet.graph import Graph, make_graph
+from fleet.control.graph import Graph, make_graph
 
 
 @pytest.mark.parametrize("kind,n,m", [("complete", 5, 10), ("ring", 5, 5), ("path", 5, 4), ("star", 5, 4)])

@@ -7,7 +7,7 @@ import pytest
 
 from fleet.control import laws
 from fleet.control.measurements import all_pairs, relative
-from fleet.graph import make_graph
+from fleet.control.graph import make_graph
 
 
 def random_state(rng, n):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fleet.control.measurements import all_pairs, relative
-from fleet.kinematics import arc_step
+from fleet.control.kinematics import arc_step
 
 
 def test_bearing_points_from_i_to_j():

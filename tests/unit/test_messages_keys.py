@@ -2,9 +2,9 @@ import json
 
 import pytest
 
-from fleet import keys
+from fleet.wire import keys
 from fleet.errors import KeyError_, MessageError
-from fleet.messages import Cmd, Pose, Position, Truth, decode, encode, model_for_topic, schema_for
+from fleet.wire.messages import Cmd, Pose, Position, Truth, decode, encode, model_for_topic, schema_for
 
 
 def test_keys_spelled_as_design():

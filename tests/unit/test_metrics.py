@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from fleet import metrics as M
+from fleet.analysis import metrics as M
 
 
 def polygon(n, d=1, r=1.0, centre=(0.3, -0.2), ccw=True):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fleet.config import parse_experiment
-from fleet.kinematics import arc_step
+from fleet.control.kinematics import arc_step
 from tests.conftest import experiment
 from tracker_sim import ekf
 from tracker_sim.core import TrackerCore

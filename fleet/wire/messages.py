@@ -14,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from fleet.config import Avoidance, Experiment, Law
 from fleet.errors import KeyError_, MessageError
-from fleet.keys import parse
+from fleet.wire.keys import parse
 
 VERSION = 1
 

@@ -3,16 +3,11 @@ the tracker's experiment (fleet/<run>/config/**). Replies are small; the callbac
 
 from __future__ import annotations
 
-import threading
-
 import zenoh
 
-from fleet import keys
+from fleet.wire import keys
 from fleet.config import Experiment, resolve
-from fleet.messages import agent_config_for
-
-
-_NEVER = threading.Event()
+from fleet.wire.messages import agent_config_for
 
 
 class ConfigService:
@@ -35,20 +30,3 @@ class ConfigService:
 
     def close(self) -> None:
         self._q.undeclare()
-
-
-def fetch(session: zenoh.Session, key: str, timeout_s: float, stop=None) -> bytes | None:
-    """Get one reply for key, retrying until a deadline (the service may come up later)."""
-    import time
-
-    end = time.monotonic() + timeout_s
-    wait = 0.05
-    while time.monotonic() < end and not (stop is not None and stop.is_set()):
-        for reply in session.get(key, timeout=min(2.0, max(0.1, end - time.monotonic()))):
-            if reply.ok is not None:
-                return reply.ok.payload.to_bytes()
-        # no replier yet: back off (bounded by the deadline), then ask again
-        (stop or _NEVER).wait(wait)
-        wait = min(wait * 2, 1.0)
-    return None
-

@@ -13,8 +13,8 @@ import time
 
 import zenoh
 
-from fleet import keys
-from fleet.recording import RecordingWriter
+from fleet.wire import keys
+from fleet.analysis.recording import RecordingWriter
 
 _STOP = object()
 

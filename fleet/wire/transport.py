@@ -13,7 +13,7 @@ import time
 
 import zenoh
 
-from fleet.acl import Credentials, read_credentials
+from fleet.wire.acl import Credentials, read_credentials
 from fleet.errors import StartupError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -106,3 +106,21 @@ class TokenWatch:
 
     def close(self) -> None:
         self._sub.undeclare()
+
+
+_NEVER = threading.Event()
+
+
+def fetch(session: zenoh.Session, key: str, timeout_s: float, stop=None) -> bytes | None:
+    """Get one reply for key, retrying until a deadline (the service may come up later)."""
+    end = time.monotonic() + timeout_s
+    wait = 0.05
+    while time.monotonic() < end and not (stop is not None and stop.is_set()):
+        for reply in session.get(key, timeout=min(2.0, max(0.1, end - time.monotonic()))):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        # no replier yet: back off (bounded by the deadline), then ask again
+        (stop or _NEVER).wait(wait)
+        wait = min(wait * 2, 1.0)
+    return None
+

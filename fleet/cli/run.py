@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from fleet.cliargs import add_zenoh_arguments
+from fleet.cli.args import add_zenoh_arguments
 
 
 def _cmd_run(args) -> int:
     from fleet.config import load_experiment, with_overrides
-    from fleet.supervisor import RunOptions, Supervisor
+    from fleet.run.supervisor import RunOptions, Supervisor
 
     exp = load_experiment(args.config)
     if args.duration is not None:
@@ -24,8 +24,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_analyze(args) -> int:
-    from fleet.analysis import analyze, compare, plot
-    from fleet.summary import format_summary
+    from fleet.analysis.plots import compare, plot
+    from fleet.analysis.report import analyze
+    from fleet.analysis.summary import format_summary
 
     if args.compare:
         a, b = args.compare
@@ -47,7 +48,7 @@ def _cmd_analyze(args) -> int:
 
 
 def _cmd_recover(args) -> int:
-    from fleet.recording import recover
+    from fleet.analysis.recording import recover
 
     src = Path(args.file)
     dst = Path(args.out) if args.out else src.with_name(src.name.removesuffix(".part").removesuffix(".mcap") + ".recovered.mcap")
@@ -58,7 +59,7 @@ def _cmd_recover(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from fleet.reproduce import reproduce
+    from fleet.analysis.reproduce import reproduce
 
     print(reproduce(Path(args.configs), Path(args.out)))
     return 0

@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from fleet.lifecycle import EXIT_WITH_PARENT
+from fleet.wire.lifecycle import EXIT_WITH_PARENT
 
 
 @dataclass

@@ -20,18 +20,18 @@ from pathlib import Path
 
 import zenoh
 
-from fleet import acl, keys, transport
-from fleet.analysis import analyze
-from fleet.children import Child, LineReader, python_argv, spawn, stop_all
+from fleet.wire import acl, keys, transport
+from fleet.analysis.report import analyze
+from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
 from fleet.config import Experiment, config_metadata, resolve
-from fleet.config_service import ConfigService
+from fleet.run.config_service import ConfigService
 from fleet.errors import RecordingError, StartupError
-from fleet.lifecycle import stop_event
-from fleet.messages import Event, encode
-from fleet.progress import Progress
-from fleet.recorder import Recorder
-from fleet.router import ensure_secrets
-from fleet.summary import format_summary
+from fleet.wire.lifecycle import stop_event
+from fleet.wire.messages import Event, encode
+from fleet.run.progress import Progress
+from fleet.run.recorder import Recorder
+from fleet.run.router import ensure_secrets
+from fleet.analysis.summary import format_summary
 
 
 @dataclass

@@ -8,7 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from fleet.analysis import analyze, compare, plot
+from fleet.analysis.plots import compare, plot
+from fleet.analysis.report import analyze
 
 PAPER = {
     "fig08_circle_complete.yaml": ("Fig. 8", "balanced circle r = 1 m at ~25 s"),

@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fleet.control.laws import pair_potential
-from fleet.geometry import perp, unit, wrap_angle
+from fleet.control.geometry import perp, unit, wrap_angle
 
 
 def order_parameter(theta) -> float:

@@ -1,79 +1,15 @@
-"""fleet analyze: metrics over time, settling times and plots, from a recording alone.
-
-Reads only what the MCAP contract promises: the truth channels (t, x, y, theta) and the
-fleet.config metadata. Works on recordings of fleet sim and fleet run alike, and on files cut
-short by a kill.
-"""
+"""fleet analyze's plots: trajectories with the graph at chosen moments, metrics against time,
+potential energy, and two runs overlaid. Reads recordings through fleet.analysis.report."""
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from fleet import keys
-from fleet.config import Experiment, experiment_from_metadata
-from fleet.errors import RecordingError
-from fleet.recording import iter_messages, read_metadata
-from fleet.summary import evaluate, series
-
-
-TRAIL_S = 30.0  # seconds of path drawn behind each robot in the snapshot panels
-
-
-@dataclass
-class RunData:
-    exp: Experiment
-    ids: list[str]
-    edges: list[tuple[int, int]]
-    t: np.ndarray  # (T,)
-    xy: np.ndarray  # (T, n, 2)
-    theta: np.ndarray  # (T, n)
-    counts: dict[str, int]  # messages per topic
-    events: list[dict]
-
-
-def load(path) -> RunData:
-    """Truth samples of every robot, aligned on their stamps (incomplete stamps dropped)."""
-    meta = read_metadata(path)
-    try:
-        doc = json.loads(meta["json"])
-        exp = experiment_from_metadata(meta)
-    except (KeyError, ValueError) as exc:
-        raise RecordingError(f"{path}: unreadable fleet.config metadata: {exc}") from None
-    ids = list(doc["ids"])
-    index = {rid: k for k, rid in enumerate(ids)}
-    by_t: dict[float, dict[int, tuple[float, float, float]]] = {}
-    counts: dict[str, int] = {}
-    events = []
-    for topic, _log, data in iter_messages(path):
-        counts[topic] = counts.get(topic, 0) + 1
-        if topic.endswith("/truth"):
-            rid = keys.parse(topic).robot
-            if rid in index:
-                m = json.loads(data)
-                by_t.setdefault(float(m["t"]), {})[index[rid]] = (m["x"], m["y"], m["theta"])
-        elif topic.endswith("/events"):
-            events.append(json.loads(data))
-    stamps = sorted(t for t, row in by_t.items() if len(row) == len(ids))
-    if not stamps:
-        raise RecordingError(f"{path}: no complete truth sample of all {len(ids)} robots")
-    arr = np.array([[by_t[t][k] for k in range(len(ids))] for t in stamps], float)
-    return RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
-                   counts, events)
-
-
-def analyze(path) -> dict:
-    """The same summary schema as fleet sim and fleet run print."""
-    run = load(path)
-    out = evaluate(run.exp, run.t, run.xy, run.theta)
-    out["file"] = str(path)
-    out["robots"] = run.ids
-    out["messages"] = sum(run.counts.values())
-    return out
+from fleet.analysis.report import TRAIL_S, load
+from fleet.analysis.summary import series
 
 
 def _moments(t, k=4):

@@ -9,8 +9,8 @@ import threading
 
 import numpy as np
 
-from fleet import keys
-from fleet import metrics as M
+from fleet.wire import keys
+from fleet.analysis import metrics as M
 from fleet.config import Experiment
 from fleet.errors import KeyError_
 

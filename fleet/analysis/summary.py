@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from fleet import metrics as M
+from fleet.analysis import metrics as M
 from fleet.config import Experiment
 
 LOOSE_P = 0.05  # |p| below this: phases balanced (the visual impression of a balanced circle)

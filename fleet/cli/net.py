@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 
-from fleet.cliargs import add_zenoh_arguments
+from fleet.cli.args import add_zenoh_arguments
 from fleet.errors import ConfigError, StartupError
 
 
 def _cmd_router(args) -> int:
     from fleet.config import load_experiment
-    from fleet.router import serve
+    from fleet.run.router import serve
 
     exp = load_experiment(args.config)
     if not args.open and not args.secrets:
@@ -19,10 +19,10 @@ def _cmd_router(args) -> int:
 
 
 def _load_tracker_experiment(args, session, stop):
-    from fleet import keys
+    from fleet.wire import keys
     from fleet.config import load_experiment, parse_experiment
-    from fleet.config_service import fetch
-
+    from fleet.wire.transport import fetch
+    
     if args.config:
         return load_experiment(args.config)
     data = fetch(session, keys.tracker_config(args.run), args.config_timeout, stop)
@@ -33,8 +33,8 @@ def _load_tracker_experiment(args, session, stop):
 
 
 def _cmd_tracker(args) -> int:
-    from fleet.lifecycle import stop_event
-    from fleet.transport import open_client
+    from fleet.wire.lifecycle import stop_event
+    from fleet.wire.transport import open_client
     from tracker_sim.node import TrackerNode
 
     stop = stop_event()
@@ -90,7 +90,7 @@ def add_commands(sub) -> None:
     add_agent_arguments(s)
     s.set_defaults(func=_cmd_agent)
 
-    from fleet import cli_run
+    from fleet.cli import run as cli_run
 
     cli_run.add_commands(sub)
 

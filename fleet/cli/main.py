@@ -25,9 +25,9 @@ def _cmd_validate(args) -> int:
 
 def _cmd_sim(args) -> int:
     from fleet.config import load_experiment, with_overrides
-    from fleet.recording import write_sim_result
+    from fleet.analysis.recording import write_sim_result
     from fleet.sim import simulate
-    from fleet.summary import evaluate, format_summary
+    from fleet.analysis.summary import evaluate, format_summary
 
     exp = load_experiment(args.config)
     if args.duration is not None:
@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(func=_cmd_sim)
 
-    from fleet import cli_net
+    from fleet.cli import net as cli_net
 
     cli_net.add_commands(sub)
     return p

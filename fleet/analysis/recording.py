@@ -17,7 +17,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 
 from fleet.errors import RecordingError
-from fleet.messages import model_for_topic, schema_for
+from fleet.wire.messages import model_for_topic, schema_for
 
 
 class RecordingWriter:
@@ -98,9 +98,9 @@ class RecordingWriter:
 
 def write_sim_result(result, path, yaml_text: bytes | None = None) -> Path:
     """Record a fleet sim result: truth channels (sim time as log time) and fleet.config."""
-    from fleet import keys
+    from fleet.wire import keys
     from fleet.config import config_metadata
-    from fleet.messages import Truth, encode
+    from fleet.wire.messages import Truth, encode
 
     exp = result.exp
     ids = exp.robots.id_list()

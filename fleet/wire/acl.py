@@ -16,7 +16,7 @@ import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
-from fleet import keys
+from fleet.wire import keys
 
 SUPERVISOR = "supervisor"
 TRACKER = "tracker"

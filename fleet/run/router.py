@@ -13,10 +13,10 @@ from pathlib import Path
 
 import zenoh
 
-from fleet import acl, transport
+from fleet.wire import acl, transport
 from fleet.config import Experiment, resolve
 from fleet.errors import StartupError
-from fleet.lifecycle import stop_event
+from fleet.wire.lifecycle import stop_event
 
 
 def run_users(exp: Experiment) -> list[str]:
