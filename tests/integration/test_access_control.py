@@ -77,7 +77,8 @@ def test_spoofed_command_is_blocked_and_own_command_passes(stack):
 
 def test_config_query_of_another_robot_gets_nothing(stack):
     from fleet.config import load_experiment
-    from fleet.run.config_service import ConfigService, fetch
+    from fleet.run.config_service import ConfigService
+    from fleet.wire.transport import fetch
 
     sup = stack.open("supervisor")
     svc = ConfigService(sup, load_experiment(stack.config), RUN)

@@ -60,7 +60,7 @@ def test_shared_packages_never_import_the_supervisor_side():
 
 def test_loading_the_agent_and_tracker_loads_no_supervisor_module():
     # the import graph as Python really walks it (lazy imports in the CLI entry included)
-    code = ("import sys, agents.node, tracker_sim.node, agents.__main__, tracker_sim.__main__; "
+    code = ("import sys, agents.node, tracker_sim.node, fleet.cli.main as m; m.build_parser(); "
             "print('\\n'.join(m for m in sys.modules if m.startswith(('fleet.run', 'fleet.analysis', 'fleet.sim'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert out.returncode == 0, out.stderr
