@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from pathlib import Path
 from typing import Literal
 
@@ -20,15 +19,23 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fleet import __version__
-from fleet.errors import ConfigError
 from fleet.control.graph import Graph, make_graph
+from fleet.errors import ConfigError
+from fleet.wire.keys import ID_PATTERN, is_id
 
-ID_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 LAWS = ("parallel-heading", "parallel-normalized", "parallel-vision", "circular-heading", "circular-vision")
+# laws that need what no robot measures (neighbour headings, shape variables): fleet sim only
+SIM_ONLY_LAWS = {
+    "parallel-heading": "(4) needs the neighbours' headings, which no robot measures",
+    "parallel-normalized": "(12) needs the neighbours' headings, which no robot measures",
+    "circular-heading": "(6) needs the shape variables (neighbours' headings), which no robot measures",
+}
+MAX_CONFIG_BYTES = 1 << 20
+MAX_TICKS = 10_000_000  # duration x rate bound of one run (fleet sim steps, tracker ticks)
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class PoseSpec(Strict):
@@ -41,7 +48,7 @@ class RandomInit(Strict):
     area: tuple[float, float, float, float] = Field(
         (-1.5, 1.5, -1.5, 1.5), description="xmin, xmax, ymin, ymax [m] of the uniform draw"
     )
-    min_separation: float = Field(0.4, ge=0.0, description="minimum distance between robots [m]")
+    min_separation: float = Field(0.4, ge=0.0, le=100.0, description="minimum distance between robots [m]")
     heading: tuple[float, float] = Field(
         (-math.pi, math.pi), description="range of the uniform heading draw [rad]"
     )
@@ -58,9 +65,9 @@ class RandomInit(Strict):
 
 class Robots(Strict):
     count: int | None = Field(None, ge=1, le=500, description="number of robots; ids become r1..rN")
-    ids: list[str] | None = Field(None, description="explicit robot ids, [A-Za-z0-9_-]+")
-    speed: float = Field(0.2, gt=0.0, description="forward speed v [m/s] (Scarab: 0.2)")
-    omega_max: float = Field(1.5, gt=0.0, description="turn-rate limit [rad/s] (Scarab: 1.5)")
+    ids: list[str] | None = Field(None, max_length=500, description=f"explicit robot ids, {ID_PATTERN}")
+    speed: float = Field(0.2, gt=0.0, le=10.0, description="forward speed v [m/s] (Scarab: 0.2)")
+    omega_max: float = Field(1.5, gt=0.0, le=100.0, description="turn-rate limit [rad/s] (Scarab: 1.5)")
     poses: list[PoseSpec] | None = Field(None, description="explicit initial poses, one per robot")
     random: RandomInit | None = Field(None, description="seeded random initial poses (default if no poses)")
 
@@ -70,8 +77,8 @@ class Robots(Strict):
         if ids is None:
             return ids
         for rid in ids:
-            if not ID_RE.match(rid):
-                raise ValueError(f"robot id {rid!r} must match [A-Za-z0-9_-]+")
+            if not is_id(rid):
+                raise ValueError(f"robot id {rid!r} must match {ID_PATTERN}")
         if len(set(ids)) != len(ids):
             raise ValueError("robot ids must be unique")
         return ids
@@ -86,6 +93,8 @@ class Robots(Strict):
             raise ValueError(f"{len(self.poses)} poses given for {self.n} robots")
         if self.poses is not None and self.random is not None:
             raise ValueError("give either poses or random, not both")
+        if self.poses is None:
+            check_fits(self.random or RandomInit(), self.n)
         return self
 
     @property
@@ -134,10 +143,14 @@ class Law(Strict):
         if self.name.startswith("parallel") and not self.kappa < 0:
             raise ValueError(f"kappa must be < 0 for {self.name} (got {self.kappa})")
         if self.name.startswith("circular"):
-            if not self.kappa > 0:
-                raise ValueError(f"kappa must be > 0 for {self.name} (got {self.kappa})")
             if self.omega0 == 0:
                 raise ValueError(f"omega0 must be non-zero for {self.name}")
+            # the balanced circle is stable for kappa * omega0 > 0 (Sec. III-B): a clockwise
+            # circle (omega0 < 0) needs kappa < 0; the opposite sign drives the centres apart
+            if not self.kappa * self.omega0 > 0:
+                want = "> 0" if self.omega0 > 0 else "< 0"
+                raise ValueError(f"kappa must have the sign of omega0 ({want} for omega0 = {self.omega0:g}) "
+                                 f"for {self.name} (got {self.kappa:g})")
         return self
 
 
@@ -160,12 +173,12 @@ class Criterion(Strict):
 
 
 class Camera(Strict):
-    rate_hz: float = Field(30.0, gt=0, description="overhead camera fix rate [Hz]")
+    rate_hz: float = Field(30.0, gt=0, le=1000.0, description="overhead camera fix rate [Hz]")
     sigma_xy: float = Field(0.02, ge=0, description="position noise sigma [m] (paper: 2 cm)")
     sigma_theta_deg: float = Field(5.0, ge=0, description="heading noise sigma [deg] (paper: 5 deg)")
     dropout: float = Field(0.05, ge=0, le=1, description="probability a fix is lost")
     outlier: float = Field(0.0, ge=0, le=1, description="probability a fix is a gross outlier (0.5 m off)")
-    latency_s: float = Field(0.0, ge=0, description="delay of a fix [s]")
+    latency_s: float = Field(0.0, ge=0, le=5.0, description="delay of a fix [s]")
 
 
 class Odometry(Strict):
@@ -181,14 +194,16 @@ class Noise(Strict):
 
 class Clock(Strict):
     mode: Literal["lockstep", "realtime"] = Field("lockstep", description="lockstep: deterministic; realtime: wall clock")
-    time_scale: float = Field(1.0, gt=0, description="realtime: sim seconds per wall second")
-    tick_timeout_s: float = Field(2.0, gt=0, description="lockstep: wall time to wait for each robot's command [s]")
+    time_scale: float = Field(1.0, ge=0.01, le=1000.0, description="realtime: sim seconds per wall second")
+    tick_timeout_s: float = Field(2.0, gt=0, le=600.0,
+                                  description="lockstep: wall time to wait for each robot's command [s]")
 
 
 class Tracker(Strict):
-    pose_hz: float = Field(20.0, gt=0, description="rate of pose/position publication and control ticks [Hz]")
-    physics_substeps: int = Field(5, ge=1, description="plant integration steps per pose tick")
-    watchdog_s: float = Field(0.5, gt=0, description="stop a robot whose command is older than this (sim time) [s]")
+    pose_hz: float = Field(20.0, gt=0, le=1000.0, description="rate of pose/position publication and control ticks [Hz]")
+    physics_substeps: int = Field(5, ge=1, le=100, description="plant integration steps per pose tick")
+    watchdog_s: float = Field(0.5, gt=0, le=60.0,
+                              description="stop a robot whose command is older than this (sim time) [s]")
 
 
 class Agent(Strict):
@@ -198,14 +213,14 @@ class Agent(Strict):
 
 
 class Record(Strict):
-    truth_hz: float = Field(10.0, gt=0, description="fleet sim: truth channel rate [Hz]")
+    truth_hz: float = Field(10.0, gt=0, le=1000.0, description="fleet sim: truth channel rate [Hz]")
 
 
 class Experiment(Strict):
-    name: str = Field(description="experiment name, [A-Za-z0-9_-]+; used in run ids")
-    description: str = Field("", description="free text")
-    seed: int = Field(0, ge=0, description="seed of initial poses and noise")
-    duration_s: float = Field(60.0, gt=0, description="simulated duration [s]")
+    name: str = Field(max_length=64, description=f"experiment name, {ID_PATTERN}; used in run ids")
+    description: str = Field("", max_length=10_000, description="free text")
+    seed: int = Field(0, ge=0, lt=2**63, description="seed of initial poses and noise")
+    duration_s: float = Field(60.0, gt=0, le=1e6, description="simulated duration [s] (at most 1e6 s, 11.6 days)")
     dt_s: float = Field(0.05, gt=0, le=1.0, description="fleet sim step [s] (control at every step)")
     integrator: Literal["rk4", "zoh"] = Field(
         "rk4", description="fleet sim: rk4 = continuous law, RK4; zoh = law held over dt, exact arcs (as the tracker)"
@@ -224,9 +239,17 @@ class Experiment(Strict):
     @field_validator("name")
     @classmethod
     def _name(cls, v):
-        if not ID_RE.match(v):
-            raise ValueError(f"name {v!r} must match [A-Za-z0-9_-]+")
+        if not is_id(v):
+            raise ValueError(f"name {v!r} must match {ID_PATTERN}")
         return v
+
+    @model_validator(mode="after")
+    def _bounded(self):
+        for what, rate in (("tracker.pose_hz", self.tracker.pose_hz), ("dt_s", 1.0 / self.dt_s)):
+            if self.duration_s * rate > MAX_TICKS:
+                raise ValueError(f"duration_s x {what}: {self.duration_s:g} s at {rate:g} Hz is more than "
+                                 f"{MAX_TICKS:,} steps")
+        return self
 
     @model_validator(mode="after")
     def _topology(self):
@@ -262,16 +285,26 @@ def _format_loc(loc) -> str:
 
 
 def parse_experiment(data, source: str = "<config>") -> Experiment:
-    """Validate a mapping as an Experiment; ConfigError names source and field on failure."""
+    """Validate a mapping as an Experiment; ConfigError names source and field on failure,
+    one line per error."""
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
     try:
         return Experiment.model_validate(data)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        msg = err["msg"].removeprefix("Value error, ")
-        extra = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
-        raise ConfigError(f"{source}: {_format_loc(err['loc'])}: {msg}{extra}") from None
+        lines = []
+        for err in exc.errors():
+            msg = err["msg"].removeprefix("Value error, ")
+            lines.append(f"{source}: {_format_loc(err['loc'])}: {msg}")
+        raise ConfigError("\n".join(dict.fromkeys(lines))) from None
+
+
+def check_runnable(exp: Experiment, source: str = "<config>") -> None:
+    """fleet run runs only the vision laws: the heading laws need what no robot measures."""
+    why = SIM_ONLY_LAWS.get(exp.law.name)
+    if why is not None:
+        raise ConfigError(f"{source}: law.name: {exp.law.name} is for fleet sim only: {why}; "
+                          f"fleet run takes parallel-vision (18) or circular-vision (19)")
 
 
 def with_overrides(exp: Experiment, source: str = "override", **fields) -> Experiment:
@@ -279,32 +312,87 @@ def with_overrides(exp: Experiment, source: str = "override", **fields) -> Exper
     return parse_experiment({**exp.model_dump(mode="json"), **fields}, source)
 
 
+class _Loader(yaml.SafeLoader):
+    """safe_load that refuses duplicate keys and aliases (no silent override, no alias bombs)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.constructor.ConstructorError(None, None, "YAML aliases (*name) are not allowed",
+                                                    event.start_mark)
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key: let the base class say so
+                break
+            if duplicate:
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def load_experiment(path) -> Experiment:
-    """Read and validate a YAML experiment file."""
+    """Read and validate a YAML experiment file (UTF-8 text, at most 1 MiB)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as f:
+            raw = f.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: larger than {MAX_CONFIG_BYTES} bytes: not an experiment file")
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}): an experiment is a YAML text file") from None
+    if "\x00" in text:
+        raise ConfigError(f"{path}: binary data (a NUL byte): an experiment is a YAML text file")
+    try:
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}: not valid YAML{where}") from None
+        problem = getattr(exc, "problem", None)
+        raise ConfigError(f"{path}: not valid YAML{where}" + (f": {problem}" if problem else "")) from None
+    except RecursionError:
+        raise ConfigError(f"{path}: YAML nested too deeply") from None
     return parse_experiment(data, str(path))
+
+
+# random sequential placement jams at about 54.7 % of the plane covered by the discs of
+# diameter min_separation (2D random sequential adsorption): past that it can never finish
+JAMMING = 0.547
+
+
+def check_fits(rnd: "RandomInit", n: int) -> None:
+    x0, x1, y0, y1 = rnd.area
+    s = rnd.min_separation
+    if n <= 1 or s == 0:
+        return
+    capacity = JAMMING * (x1 - x0 + s) * (y1 - y0 + s) / (math.pi * s * s / 4)
+    if n > capacity:
+        raise ValueError(f"random: {n} robots {s:g} m apart do not fit in area {list(rnd.area)} "
+                         f"(random placement fits about {int(capacity)}); enlarge the area")
 
 
 def draw_poses(rnd: RandomInit, n: int, seed: int) -> list[PoseSpec]:
     """Seeded uniform poses in the area with a minimum separation (rejection sampling)."""
     rng = np.random.default_rng(seed)
     x0, x1, y0, y1 = rnd.area
-    pts: list[np.ndarray] = []
+    pts = np.empty((n, 2))
+    m = 0
+    s2 = rnd.min_separation ** 2
     for _ in range(200000):
         p = rng.uniform([x0, y0], [x1, y1])
-        if all(np.hypot(*(p - q)) >= rnd.min_separation for q in pts):
-            pts.append(p)
-            if len(pts) == n:
+        if m == 0 or np.min(np.sum((pts[:m] - p) ** 2, axis=1)) >= s2:
+            pts[m] = p
+            m += 1
+            if m == n:
                 break
     else:
         raise ConfigError(f"robots.random: cannot place {n} robots {rnd.min_separation} m apart in {rnd.area}")

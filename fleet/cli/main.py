@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from fleet.errors import ConfigError, FleetError, RecordingError, StartupError
+from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, StartupError
 
 
 def _cmd_validate(args) -> int:
@@ -72,8 +72,9 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, StartupError, RecordingError) as exc:
-        print(f"fleet: error: {exc}", file=sys.stderr)
+    except (ConfigError, StartupError, RecordingError, KeyError_) as exc:
+        for line in str(exc).splitlines():  # several errors: one a line
+            print(f"fleet: error: {line}", file=sys.stderr)
         return 2
     except FleetError as exc:
         print(f"fleet: error: {exc}", file=sys.stderr)

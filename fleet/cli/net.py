@@ -6,12 +6,15 @@ import json
 
 from fleet.cli.args import add_zenoh_arguments
 from fleet.errors import ConfigError, StartupError
+from fleet.wire import keys
 
 
 def _cmd_router(args) -> int:
     from fleet.config import load_experiment
     from fleet.run.router import serve
 
+    if args.run is not None:
+        keys.check_id(args.run, "run id")
     exp = load_experiment(args.config)
     if not args.open and not args.secrets:
         raise ConfigError("fleet router: give --secrets DIR (credentials) or --open (no access control)")
@@ -19,7 +22,6 @@ def _cmd_router(args) -> int:
 
 
 def _load_tracker_experiment(args, session, stop):
-    from fleet.wire import keys
     from fleet.config import load_experiment, parse_experiment
     from fleet.wire.transport import fetch
     
@@ -37,6 +39,8 @@ def _cmd_tracker(args) -> int:
     from fleet.wire.transport import open_client
     from tracker_sim.node import TrackerNode
 
+    if args.run is not None:
+        keys.check_id(args.run, "run id")
     stop = stop_event()
     session = open_client(args, args.credentials)
     try:

@@ -9,16 +9,17 @@ from fleet.cli.args import add_zenoh_arguments
 
 
 def _cmd_run(args) -> int:
-    from fleet.config import load_experiment, with_overrides
+    from fleet.config import check_runnable, load_experiment, with_overrides
     from fleet.run.supervisor import RunOptions, Supervisor
 
     exp = load_experiment(args.config)
+    check_runnable(exp, args.config)
     if args.duration is not None:
         exp = with_overrides(exp, "--duration", duration_s=args.duration)
     opts = RunOptions(out=Path(args.out) if args.out else None, listen=args.listen, advertise=args.advertise,
                       deploy=args.deploy, external=set(args.external or []),
                       startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet,
-                      zenoh_config=args.zenoh_config)
+                      zenoh_config=args.zenoh_config, router_restarts=args.router_restarts)
     code = Supervisor(exp, Path(args.config).read_bytes(), opts).execute()
     return code
 
@@ -82,6 +83,8 @@ def add_commands(sub) -> None:
                    help="do not start this robot's agent (or 'tracker'): it runs on another host")
     s.add_argument("--startup-timeout", type=float, default=30.0, help="deadline for every process to come up [s]")
     s.add_argument("--grace", type=float, default=5.0, help="SIGINT to SIGKILL grace period [s]")
+    s.add_argument("--router-restarts", type=int, default=3, metavar="N",
+                   help="restart a router that dies on the same endpoint up to N times (0: a dead router ends the run)")
     s.add_argument("--quiet", action="store_true")
     add_zenoh_arguments(s)
     s.set_defaults(func=_cmd_run)

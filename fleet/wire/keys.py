@@ -1,10 +1,12 @@
 """Every Zenoh key expression of a run, spelled in one place (DESIGN.md, "Keys").
 
-    fleet/<run>/robot/<id>/{pose,position,truth,cmd,alive}
+    fleet/<run>/robot/<id>/{pose,position,truth,cmd,alive,events}
     fleet/<run>/config/robot/<id>, fleet/<run>/config/tracker
-    fleet/<run>/tracker/alive
+    fleet/<run>/tracker/{alive,events}
+    fleet/<run>/supervisor/events
     fleet/<run>/clock
-    fleet/<run>/events
+
+Events have one key per source (DESIGN.md, Trust): provenance is the key, never the payload.
 """
 
 from __future__ import annotations
@@ -14,14 +16,21 @@ from typing import NamedTuple
 
 from fleet.errors import KeyError_
 
-ID_RE = re.compile(r"^[A-Za-z0-9_-]+$")
-ROBOT_TOPICS = ("pose", "position", "truth", "cmd", "alive")
+# An id is one key chunk: no wildcard, no separator, no trailing newline (fullmatch, not "$"),
+# and no leading "-" (it would read as an option on a child's command line).
+ID_PATTERN = "[A-Za-z0-9_][A-Za-z0-9_-]*"
+ID_RE = re.compile(ID_PATTERN)
+ROBOT_TOPICS = ("pose", "position", "truth", "cmd", "alive", "events")
+
+
+def is_id(value) -> bool:
+    return isinstance(value, str) and ID_RE.fullmatch(value) is not None
 
 
 def check_id(value: str, what: str = "robot id") -> str:
-    """Return value if it is a valid id chunk ([A-Za-z0-9_-]+), else raise KeyError_."""
-    if not isinstance(value, str) or not ID_RE.match(value):
-        raise KeyError_(f"invalid {what} {value!r}: must match [A-Za-z0-9_-]+")
+    """Return value if it is a valid id chunk (ID_PATTERN), else raise KeyError_."""
+    if not is_id(value):
+        raise KeyError_(f"invalid {what} {value!r}: must match {ID_PATTERN}")
     return value
 
 
@@ -84,8 +93,18 @@ def clock(run: str) -> str:
     return f"{root(run)}/clock"
 
 
-def events(run: str) -> str:
-    return f"{root(run)}/events"
+def robot_events(run: str, rid: str) -> str:
+    """Agent <rid>'s lifecycle, warnings and counts (only robot-<rid> may put here)."""
+    return robot(run, rid, "events")
+
+
+def tracker_events(run: str) -> str:
+    """The run's lifecycle (started, finished), faults and counts: the tracker's only."""
+    return f"{root(run)}/tracker/events"
+
+
+def supervisor_events(run: str) -> str:
+    return f"{root(run)}/supervisor/events"
 
 
 def tracker_alive(run: str) -> str:
@@ -94,25 +113,31 @@ def tracker_alive(run: str) -> str:
 
 class Parsed(NamedTuple):
     run: str
-    kind: str  # 'robot', 'config', 'clock', 'events', 'tracker'
+    kind: str  # 'robot', 'config', 'clock', 'tracker', 'supervisor'
     robot: str | None
-    topic: str | None
+    topic: str | None  # robot topic; 'alive' or 'events' for tracker/supervisor; 'tracker' for its config
+
+    @property
+    def is_events(self) -> bool:
+        return self.topic == "events"
 
 
 def parse(key: str) -> Parsed:
     """Split a fleet key into its parts; raise KeyError_ for anything else."""
     parts = str(key).split("/")
-    if len(parts) < 3 or parts[0] != "fleet" or not ID_RE.match(parts[1]):
+    if len(parts) < 3 or parts[0] != "fleet" or not is_id(parts[1]):
         raise KeyError_(f"not a fleet key: {key!r}")
     run, rest = parts[1], parts[2:]
-    if len(rest) == 3 and rest[0] == "robot" and ID_RE.match(rest[1]) and rest[2] in ROBOT_TOPICS:
+    if len(rest) == 3 and rest[0] == "robot" and is_id(rest[1]) and rest[2] in ROBOT_TOPICS:
         return Parsed(run, "robot", rest[1], rest[2])
-    if len(rest) == 3 and rest[:2] == ["config", "robot"] and ID_RE.match(rest[2]):
+    if len(rest) == 3 and rest[:2] == ["config", "robot"] and is_id(rest[2]):
         return Parsed(run, "config", rest[2], None)
-    if rest in (["clock"], ["events"]):
-        return Parsed(run, rest[0], None, None)
+    if rest == ["clock"]:
+        return Parsed(run, "clock", None, None)
     if rest == ["config", "tracker"]:
         return Parsed(run, "config", None, "tracker")
-    if rest == ["tracker", "alive"]:
-        return Parsed(run, "tracker", None, "alive")
+    if rest in (["tracker", "alive"], ["tracker", "events"]):
+        return Parsed(run, "tracker", None, rest[1])
+    if rest == ["supervisor", "events"]:
+        return Parsed(run, "supervisor", None, "events")
     raise KeyError_(f"not a fleet key: {key!r}")

@@ -34,7 +34,8 @@ def write(tmp_path, data) -> Path:
 @pytest.mark.parametrize(
     "over,match",
     [
-        ({"law": {"name": "circular-vision", "kappa": -0.1, "omega0": 0.2}}, r"law: kappa must be > 0 for circular-vision"),
+        ({"law": {"name": "circular-vision", "kappa": -0.1, "omega0": 0.2}}, r"law: kappa must have the sign of omega0 \(> 0 for omega0 = 0.2\)"),
+        ({"law": {"name": "circular-vision", "kappa": 0.05, "omega0": -0.2}}, r"law: kappa must have the sign of omega0 \(< 0 for omega0 = -0.2\)"),
         ({"law": {"name": "parallel-vision", "kappa": 0.5}}, r"law: kappa must be < 0 for parallel-vision"),
         ({"law": {"name": "circular-vision", "kappa": 0.1, "omega0": 0.0}}, r"omega0 must be non-zero"),
         ({"law": {"name": "eq99", "kappa": 1}}, r"law\.name: Input should be"),
@@ -47,7 +48,7 @@ def write(tmp_path, data) -> Path:
         ({"robots": {"ids": ["a", "b b"]}}, r"must match"),
         ({"avoidance": {"enabled": True, "kappa_p": -1}}, r"avoidance\.kappa_p: Input should be greater than 0"),
         ({"duration_s": "long"}, r"duration_s: Input should be a valid number"),
-        ({"robots": {"count": 5, "random": {"area": [0, 0.1, 0, 0.1], "min_separation": 1.0}}}, r"cannot place 5 robots"),
+        ({"robots": {"count": 5, "random": {"area": [0, 0.1, 0, 0.1], "min_separation": 1.0}}}, r"5 robots 1 m apart do not fit"),
     ],
 )
 def test_bad_configs_name_file_and_field(tmp_path, over, match):
@@ -73,6 +74,11 @@ def test_cli_bad_config_exits_2_with_one_line_and_no_traceback(tmp_path):
     assert "Traceback" not in out.stderr
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and str(p) in lines[0] and "law" in lines[0] and "kappa" in lines[0]
+
+
+def test_a_clockwise_circle_takes_a_negative_kappa():
+    exp = parse_experiment(experiment(law={"name": "circular-vision", "kappa": -0.05, "omega0": -0.2}))
+    assert exp.law.kappa < 0 and exp.law.omega0 < 0
 
 
 def test_resolution_is_seeded_and_respects_separation():
