@@ -36,11 +36,12 @@ class AgentNode:
         run, rid = cfg.run, cfg.id
         self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s)
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
-        self.counts = {"poses": 0, "positions": 0, "malformed": 0, "commands": 0, "safe_commands": 0,
-                       "singular": 0, "skipped_ticks": 0, "partial_ticks": 0, "stale_pose_stops": 0}
+        self.counts = {"poses": 0, "positions": 0, "malformed": 0, "off_clock": 0, "commands": 0,
+                       "safe_commands": 0, "singular": 0, "skipped_ticks": 0, "partial_ticks": 0,
+                       "stale_pose_stops": 0, "replayed_answers": 0}
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.cmd_pub = session.declare_publisher(keys.cmd(run, rid), **pub)
-        self.events_pub = session.declare_publisher(keys.events(run), **pub)
+        self.events_pub = session.declare_publisher(keys.robot_events(run, rid), **pub)
         self.subs = [session.declare_subscriber(keys.pose(run, rid), lambda s: self.inbox.put(("pose", None, s.payload.to_bytes())))]
         for j in cfg.neighbours:
             self.subs.append(session.declare_subscriber(
@@ -56,6 +57,15 @@ class AgentNode:
         self.last_pose_wall = time.monotonic()
         self.stale_set: tuple[str, ...] = ()
         self.stopped_for_stale = False
+        self.last_seq = 0  # tick of the newest own pose
+        self.last_cmd: bytes | None = None  # the answer to tick last_answered, as sent
+        self.last_answered = -1
+
+    def on_clock(self, seq: int, t: float) -> bool:
+        """A stamp the tracker could have made: t = seq / pose_hz, within the run. A pose from
+        far in the future would make this agent answer with a command from the future."""
+        dt = 1.0 / self.cfg.pose_hz
+        return 0.0 <= t <= self.cfg.duration_s + dt and abs(t - seq * dt) <= 1e-6 * max(1.0, t)
 
     @property
     def wait_s(self) -> float:
@@ -65,7 +75,7 @@ class AgentNode:
         return 0.5 / (self.cfg.pose_hz * self.cfg.time_scale)
 
     def event(self, kind: str, detail: str = "", t=None) -> None:
-        self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail,
+        self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail[:2000],
                                          counts={**self.counts, **self.est.counts})))
 
     def handle(self, kind: str, rid: str | None, payload: bytes) -> None:
@@ -73,21 +83,33 @@ class AgentNode:
             if kind == "pose":
                 p = decode(Pose, payload)
                 self.counts["poses"] += 1
+                if not self.on_clock(p.seq, p.t):
+                    self.counts["off_clock"] += 1
+                    return
                 if self.est.add_own(p.t, p.x, p.y, p.theta):
                     self.last_pose_wall = time.monotonic()
+                    self.last_seq = p.seq
                     self.stopped_for_stale = False
                     if self.pending is not None and p.t > self.pending[1]:
                         self.counts["skipped_ticks"] += 1
                     if self.pending is None or p.t > self.pending[1]:
                         self.pending = (p.seq, p.t)
                         self.pending_since = time.monotonic()
+                elif p.seq == self.last_answered and self.last_cmd is not None:
+                    # the tracker replays a tick after a router outage: the same answer again
+                    self.cmd_pub.put(self.last_cmd)
+                    self.counts["replayed_answers"] += 1
             else:
                 q = decode(Position, payload)
                 self.counts["positions"] += 1
+                if not self.on_clock(q.seq, q.t):
+                    self.counts["off_clock"] += 1
+                    return
                 self.est.add_neighbour(rid, q.t, q.x, q.y)
         except MessageError as exc:
             self.counts["malformed"] += 1
-            self.log(f"dropped {kind}: {exc}")
+            if self.counts["malformed"] <= 10:  # then only counted
+                self.log(f"dropped {kind}: {exc}")
 
     def maybe_act(self) -> None:
         if self.pending is None:
@@ -108,7 +130,9 @@ class AgentNode:
         self.publish(seq, t, d)
 
     def publish(self, seq: int, t: float, d: Decision) -> None:
-        self.cmd_pub.put(encode(Cmd(t=t, seq=seq, v=d.v, omega=d.omega, safe=d.safe)))
+        self.last_cmd = encode(Cmd(t=t, seq=seq, v=d.v, omega=d.omega, safe=d.safe))
+        self.last_answered = seq
+        self.cmd_pub.put(self.last_cmd)
         self.counts["commands"] += 1
         self.counts["safe_commands"] += int(d.safe)
         self.counts["singular"] += int(d.singular)
@@ -120,7 +144,7 @@ class AgentNode:
             return
         if time.monotonic() - self.last_pose_wall > self.cfg.stale_s / self.cfg.time_scale:
             last_t = self.est.own.newest()
-            self.publish(0, last_t, stop_decision("own pose stale"))
+            self.publish(self.last_seq, last_t, stop_decision("own pose stale"))
             self.counts["stale_pose_stops"] += 1
             self.stopped_for_stale = True
             self.event("warning", "own pose stale: stop published", last_t)
@@ -182,6 +206,7 @@ def fetch_config(session: zenoh.Session, run: str, rid: str, timeout_s: float, s
 
 
 def main(args) -> int:
+    keys.check_id(args.run, "run id")
     keys.check_id(args.id)
     stop = stop_event()
     session = open_client(args, args.credentials)

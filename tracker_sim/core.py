@@ -38,7 +38,7 @@ class TrackerCore:
         self.state = np.array([[p.x, p.y, p.theta] for p in poses], float)
         self.v = np.zeros(n)  # applied (saturated) command
         self.omega = np.zeros(n)
-        self.cmd_t = np.full(n, -math.inf)  # sim time of the newest valid command
+        self.cmd_t = np.full(n, -math.inf)  # sim time the newest valid command was received
         self.t = 0.0
         self.tick = 0
         self.dt = 1.0 / exp.tracker.pose_hz
@@ -53,16 +53,17 @@ class TrackerCore:
         self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0}
         self._stopped = np.zeros(n, bool)
 
-    def set_command(self, rid: str, v: float, omega: float, t_cmd: float) -> bool:
-        """Hold a new command for robot rid (answering the pose of time t_cmd). False if refused."""
+    def set_command(self, rid: str, v: float, omega: float, t_received: float) -> bool:
+        """Hold a new command for robot rid, received at sim time t_received (the tracker's own
+        clock: the watchdog ages it from there, never from a stamp the sender chose)."""
         k = self.index.get(rid)
-        if k is None or not (math.isfinite(v) and math.isfinite(omega) and math.isfinite(t_cmd)):
+        if k is None or not (math.isfinite(v) and math.isfinite(omega) and math.isfinite(t_received)):
             self.counts["commands_rejected"] += 1
             return False
         lim = self.exp.robots
         self.v[k] = min(max(v, 0.0), lim.speed)
         self.omega[k] = min(max(omega, -lim.omega_max), lim.omega_max)
-        self.cmd_t[k] = t_cmd
+        self.cmd_t[k] = t_received
         self.counts["commands"] += 1
         return True
 

@@ -2,8 +2,15 @@
 applies commands. Thin shell around tracker_sim.core.TrackerCore.
 
 lockstep: publish tick k, wait until every live agent (liveliness token) has answered tick k
-or tick_timeout_s passes (late/missing counted), then step. realtime: step against the wall
-clock times time_scale, applying the newest command of each robot.
+or tick_timeout_s passes (late/missing counted), then step. It never steps while it has no
+router: if the link went away during a tick, it waits for the reconnect, for the agents and
+the recorder to be back, and publishes the same tick again (counted as a replay).
+realtime: step against the wall clock times time_scale, applying the newest command of each
+robot.
+
+One clock per run, the tracker's (DESIGN.md, Trust): a command must answer the current tick
+(lockstep) or a tick within the last stale_s (realtime); one from the future is rejected and
+counted; the watchdog ages a command by the tracker's own time of receipt.
 """
 
 from __future__ import annotations
@@ -39,7 +46,7 @@ class TrackerNode:
         self.ids = self.core.ids
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.counts = {"cmd_malformed": 0, "cmd_foreign": 0, "cmd_late": 0, "cmd_missing": 0, "ticks": 0,
-                       "cmd_duplicate": 0}
+                       "cmd_duplicate": 0, "cmd_future": 0, "ticks_replayed": 0, "link_lost": 0}
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.pubs = {
             rid: (session.declare_publisher(keys.position(run, rid), **pub),
@@ -48,7 +55,7 @@ class TrackerNode:
             for rid in self.ids
         }
         self.clock_pub = session.declare_publisher(keys.clock(run), **pub)
-        self.events_pub = session.declare_publisher(keys.events(run), **pub)
+        self.events_pub = session.declare_publisher(keys.tracker_events(run), **pub)
         self.agents = TokenWatch(session, keys.all_robots(run, "alive"))
         self.alive_keys = {keys.alive(run, rid): rid for rid in self.ids}
         self.sub = session.declare_subscriber(keys.all_robots(run, "cmd"), self._on_cmd)
@@ -77,13 +84,13 @@ class TrackerNode:
             return None
 
     def event(self, kind: str, detail: str = "", counts=None) -> None:
-        msg = Event(source="tracker", kind=kind, t=self.core.t, detail=detail, counts=counts or {})
+        msg = Event(source="tracker", kind=kind, t=self.core.t, detail=detail[:2000], counts=counts or {})
         self.events_pub.put(encode(msg))
 
     def all_counts(self) -> dict[str, int]:
         return {**self.counts, **self.core.counts}
 
-    def publish_tick(self) -> None:
+    def publish_tick(self, replay: bool = False) -> None:
         c = self.core
         seq, t = c.tick, c.t
         for rid in self.ids:
@@ -94,17 +101,56 @@ class TrackerNode:
             p_pose.put(encode(Pose(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov))))
             p_truth.put(encode(Truth(t=t, x=x, y=y, theta=th, v=v, omega=om)))
         self.clock_pub.put(encode(Clock(seq=seq, t=t)))
-        self.counts["ticks"] += 1
+        self.counts["ticks_replayed" if replay else "ticks"] += 1
 
     def live_robots(self) -> set[str]:
         return {self.alive_keys[k] for k in self.agents.snapshot() if k in self.alive_keys}
 
     def _apply(self, rid: str, cmd: Cmd, tick: int | None) -> bool:
-        """Apply a command; in lockstep only one answering the current tick. True if it did."""
-        if tick is not None and cmd.seq != tick:
+        """Apply a command if it answers the tracker's clock; True if it did.
+
+        lockstep (tick given): it must answer exactly the current tick (seq and t). realtime:
+        its tick must not be in the future, nor older than stale_s (a stop is always taken)."""
+        c = self.core
+        if cmd.seq > c.tick or cmd.t > c.t + 1e-9:
+            self.counts["cmd_future"] += 1
+            return False
+        if tick is not None:
+            if cmd.seq != tick or abs(cmd.t - c.t) > 1e-9:
+                self.counts["cmd_late"] += 1
+                return False
+        elif cmd.t < c.t - self.exp.agent.stale_s and not (cmd.v == 0.0 and cmd.omega == 0.0):
             self.counts["cmd_late"] += 1
             return False
-        return self.core.set_command(rid, cmd.v, cmd.omega, cmd.t)
+        return c.set_command(rid, cmd.v, cmd.omega, c.t)  # aged from its receipt, by our clock
+
+    # -- the link to the router (lockstep must not step without it)
+    def link(self) -> tuple[str, ...]:
+        """The routers this session is connected to now (empty while the link is down)."""
+        return tuple(str(z) for z in self.s.info.routers_zid())
+
+    def wait_link(self, expect_agents: set[str], recorder_seen: bool) -> tuple[str, ...]:
+        """Block (stop-aware) until a router is back; then give the agents that were alive and
+        the recorder up to wait_agents_s to re-declare. Returns the new link."""
+        announced = False
+        while not self.link() and not self.stop.is_set():
+            if not announced:
+                self.counts["link_lost"] += 1
+                self.log(f"lost the router at tick {self.core.tick}: waiting (not stepping)")
+                announced = True
+            self.stop.wait(0.05)  # polling the session's link state: zenoh has no event for it
+        end = time.monotonic() + self.wait_agents_s
+        wanted = {k for k, rid in self.alive_keys.items() if rid in expect_agents}
+        self.agents.wait_for(wanted, max(0.0, end - time.monotonic()))
+        truth_pub = self.pubs[self.ids[0]][2]
+        while recorder_seen and not truth_pub.matching_status.matching and not self.stop.is_set():
+            if time.monotonic() > end:
+                self.log("the recorder did not come back after the reconnect")
+                break
+            self.stop.wait(0.02)
+        if announced:
+            self.event("warning", f"router link back at tick {self.core.tick}; replaying the tick")
+        return self.link()
 
     def wait_for_agents(self) -> None:
         wanted = set(self.alive_keys)
@@ -117,38 +163,57 @@ class TrackerNode:
     def run_lockstep(self) -> None:
         steps = int(round(self.exp.duration_s / self.core.dt))
         timeout = self.exp.clock.tick_timeout_s
+        link = self.link()
         for _ in range(steps + 1):
             if self.stop.is_set():
                 break
             k = self.core.tick
-            self.publish_tick()
-            if k == steps:
-                break
-            pending = self.live_robots()
             answered: set[str] = set()
-            end = time.monotonic() + timeout
-            while pending - answered and not self.stop.is_set():
-                left = end - time.monotonic()
-                if left <= 0:
+            expected = self.live_robots()
+            replay = False
+            while not self.stop.is_set():
+                recorder_seen = self.pubs[self.ids[0]][2].matching_status.matching
+                if not self.link():
+                    link = self.wait_link(expected, recorder_seen)
+                self.publish_tick(replay)
+                if k == steps:
                     break
-                try:
-                    key, payload = self.inbox.get(timeout=min(left, 0.1))
-                except queue.Empty:
-                    pending = self.live_robots() | answered  # a dead agent is not waited for
-                    continue
-                got = self._decode(key, payload)
-                if got is None:
-                    continue
-                rid, cmd = got
-                if rid in answered and cmd.seq == k:
-                    self.counts["cmd_duplicate"] += 1
-                    continue
-                if self._apply(rid, cmd, k):
-                    answered.add(rid)
-            missing = pending - answered
+                missing = self._collect(k, answered, timeout)
+                if self.link() == link:
+                    break
+                # the router went away (or was replaced) during this tick: what we sent may be
+                # lost; do not step on it
+                link = self.wait_link(expected | answered, recorder_seen)
+                replay = True
+            if k == steps or self.stop.is_set():
+                break
             self.counts["cmd_missing"] += len(missing)
             self.core.step()
             self._maybe_counts()
+
+    def _collect(self, k: int, answered: set[str], timeout: float) -> set[str]:
+        """Wait for every live agent's answer to tick k (adding to answered); the missing ones."""
+        pending = self.live_robots() | answered
+        end = time.monotonic() + timeout
+        while pending - answered and not self.stop.is_set():
+            left = end - time.monotonic()
+            if left <= 0 or not self.link():
+                break
+            try:
+                key, payload = self.inbox.get(timeout=min(left, 0.1))
+            except queue.Empty:
+                pending = self.live_robots() | answered  # a dead agent is not waited for
+                continue
+            got = self._decode(key, payload)
+            if got is None:
+                continue
+            rid, cmd = got
+            if rid in answered and cmd.seq == k:
+                self.counts["cmd_duplicate"] += 1
+                continue
+            if self._apply(rid, cmd, k):
+                answered.add(rid)
+        return pending - answered
 
     def run_realtime(self) -> None:
         steps = int(round(self.exp.duration_s / self.core.dt))

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from fleet.wire import keys
+from fleet.wire.messages import Event, Truth, decode
 from fleet.config import Experiment, experiment_from_metadata
-from fleet.errors import RecordingError
+from fleet.errors import KeyError_, MessageError, RecordingError
 from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate, series
 
@@ -32,7 +33,8 @@ class RunData:
     xy: np.ndarray  # (T, n, 2)
     theta: np.ndarray  # (T, n)
     counts: dict[str, int]  # messages per topic
-    events: list[dict]
+    events: list[dict]  # valid events, each with the key it came on
+    malformed: int = 0  # recorded payloads that fail their model (kept in the file, not used)
 
 
 def load(path) -> RunData:
@@ -48,21 +50,28 @@ def load(path) -> RunData:
     by_t: dict[float, dict[int, tuple[float, float, float]]] = {}
     counts: dict[str, int] = {}
     events = []
+    malformed = 0
     for topic, _log, data in iter_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
-        if topic.endswith("/truth"):
-            rid = keys.parse(topic).robot
-            if rid in index:
-                m = json.loads(data)
-                by_t.setdefault(float(m["t"]), {})[index[rid]] = (m["x"], m["y"], m["theta"])
-        elif topic.endswith("/events"):
-            events.append(json.loads(data))
+        try:
+            p = keys.parse(topic)
+        except KeyError_:
+            continue  # a viewer channel or a foreign topic
+        try:
+            if p.kind == "robot" and p.topic == "truth" and p.robot in index:
+                m = decode(Truth, data)
+                by_t.setdefault(m.t, {})[index[p.robot]] = (m.x, m.y, m.theta)
+            elif p.is_events:
+                events.append({"key": topic, **decode(Event, data).model_dump()})
+        except MessageError:
+            malformed += 1  # recorded as it came (forensics); never trusted
+
     stamps = sorted(t for t, row in by_t.items() if len(row) == len(ids))
     if not stamps:
         raise RecordingError(f"{path}: no complete truth sample of all {len(ids)} robots")
     arr = np.array([[by_t[t][k] for k in range(len(ids))] for t in stamps], float)
     return RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
-                   counts, events)
+                   counts, events, malformed)
 
 
 def analyze(path) -> dict:
@@ -72,4 +81,5 @@ def analyze(path) -> dict:
     out["file"] = str(path)
     out["robots"] = run.ids
     out["messages"] = sum(run.counts.values())
+    out["malformed_messages"] = run.malformed
     return out

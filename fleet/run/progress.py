@@ -1,60 +1,95 @@
-"""Live view of a run for the supervisor: latest truth of every robot, tracker counts,
-formation metrics and the stop-on-pass criterion (pure apart from json decoding)."""
+"""Live view of a run for the supervisor: latest truth of every robot, the ticks recorded,
+tracker and agent counts, formation metrics and the stop-on-pass criterion.
+
+Fed by the recorder thread with every recorded sample. Provenance is the key (DESIGN.md,
+Trust): the run's lifecycle and the tracker's counts are taken from tracker/events only, an
+agent's counts from its own robot/<id>/events key only, and every payload is decoded with its
+model first; one that fails is counted and ignored. Nothing here may raise into the recorder.
+"""
 
 from __future__ import annotations
 
-import json
 import math
 import threading
 
 import numpy as np
 
-from fleet.wire import keys
 from fleet.analysis import metrics as M
 from fleet.config import Experiment
-from fleet.errors import KeyError_
+from fleet.errors import KeyError_, MessageError
+from fleet.wire import keys
+from fleet.wire.messages import Clock, Event, Truth, decode
 
 
 class Progress:
     def __init__(self, exp: Experiment, run: str):
         self.exp = exp
+        self.run = run
         self.ids = exp.robots.id_list()
         self.index = {rid: k for k, rid in enumerate(self.ids)}
         self._lock = threading.Lock()
         self._rows: dict[float, dict[int, tuple[float, float, float]]] = {}
+        self._parsed: dict[str, keys.Parsed | None] = {}  # keys parsed once per channel
         self.latest_t: float | None = None
         self.xy = self.theta = None
         self.tracker_counts: dict[str, int] = {}
+        self.tracker_final: dict[str, int] | None = None  # counts of the tracker's last event
         self.agent_counts: dict[str, dict[str, int]] = {}
+        self.ticks_recorded: set[int] = set()
+        self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
 
+    def _parse(self, key: str) -> keys.Parsed | None:
+        p = self._parsed.get(key, False)
+        if p is False:
+            try:
+                p = keys.parse(key)
+            except KeyError_:
+                p = None
+            if p is not None and p.run != self.run:
+                p = None
+            self._parsed[key] = p
+        return p
+
     def on_message(self, key: str, payload: bytes) -> None:
-        """Called by the recorder thread for every recorded sample."""
-        try:
-            p = keys.parse(key)
-        except KeyError_:
+        """Called by the recorder thread for every recorded sample; never raises on a payload."""
+        p = self._parse(key)
+        if p is None:
             return
-        if p.kind == "robot" and p.topic == "truth":
-            k = self.index.get(p.robot)
-            if k is None:
-                return
-            m = json.loads(payload)
+        try:
+            if p.kind == "robot" and p.topic == "truth":
+                self._on_truth(p.robot, decode(Truth, payload))
+            elif p.kind == "clock":
+                seq = decode(Clock, payload).seq
+                with self._lock:
+                    self.ticks_recorded.add(seq)
+            elif p.is_events:
+                self._on_event(p, decode(Event, payload))
+        except MessageError:
             with self._lock:
-                row = self._rows.setdefault(m["t"], {})
-                row[k] = (m["x"], m["y"], m["theta"])
-                if len(row) == len(self.ids):
-                    self._complete(m["t"], row)
-        elif p.kind == "events":
-            ev = json.loads(payload)
-            with self._lock:
-                if ev.get("source") == "tracker":
-                    if ev.get("counts"):
-                        self.tracker_counts = ev["counts"]
-                    if ev.get("kind") in ("finished", "stopped"):
-                        self.tracker_done.set()
-                elif str(ev.get("source", "")).startswith("agent/") and ev.get("counts"):
-                    self.agent_counts[ev["source"][6:]] = ev["counts"]
+                self.malformed[key] = self.malformed.get(key, 0) + 1
+
+    def _on_truth(self, rid: str, m: Truth) -> None:
+        k = self.index.get(rid)
+        if k is None:
+            return
+        with self._lock:
+            row = self._rows.setdefault(m.t, {})
+            row[k] = (m.x, m.y, m.theta)
+            if len(row) == len(self.ids):
+                self._complete(m.t, row)
+
+    def _on_event(self, p: keys.Parsed, ev: Event) -> None:
+        with self._lock:
+            if p.kind == "tracker":
+                if ev.counts:
+                    self.tracker_counts = dict(ev.counts)
+                if ev.kind in ("finished", "stopped"):
+                    self.tracker_final = dict(ev.counts)
+                    self.tracker_done.set()
+            elif p.kind == "robot" and p.robot in self.index and ev.counts:
+                self.agent_counts[p.robot] = dict(ev.counts)
 
     def _complete(self, t: float, row) -> None:
         for old in [s for s in self._rows if s <= t]:
@@ -82,14 +117,17 @@ class Progress:
             return (self.held_since is not None and self.latest_t is not None
                     and self.latest_t - self.held_since >= self.exp.criterion.hold_s)
 
+    def recorded(self) -> int:
+        with self._lock:
+            return len(self.ticks_recorded)
+
     def line(self, alive: int) -> str:
         with self._lock:
             if self.latest_t is None:
                 return f"waiting for the first tick ... robots alive {alive}/{len(self.ids)}"
             t, xy, th = self.latest_t, self.xy, self.theta
             counts = dict(self.tracker_counts)
-        parts = [f"t={t:6.1f}/{self.exp.duration_s:g} s", f"R={M.order_parameter(th):.3f}",
-                 f"|p|={M.order_parameter(th):.3f}"]
+        parts = [f"t={t:6.1f}/{self.exp.duration_s:g} s", f"|p|={M.order_parameter(th):.3f}"]
         if self.exp.law.name.startswith("circular"):
             fit = M.circle_fit(xy, th, self.exp.robots.speed, self.exp.law.omega0)
             parts.append(f"centre spread={fit.spread * 100:5.1f} cm")

@@ -3,6 +3,8 @@
 The Zenoh callback only queues (key, payload, receive time, source stamp); one writer thread
 owns the MCAP writer, so a slow disk or a burst grows the queue instead of losing samples or
 stalling the session. The writer flushes at least every flush_s seconds, even when idle.
+No payload can stop it: what the live view makes of a sample (on_message) is guarded, and
+only a failing writer (a full disk) ends the thread, which the supervisor then reports.
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ class Recorder:
         self.q: queue.SimpleQueue = queue.SimpleQueue()
         self.received = 0
         self.max_backlog = 0
+        self.callback_errors = 0
+        self.failure: str | None = None
         self._progress = threading.Condition()
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
@@ -44,6 +48,12 @@ class Recorder:
         self.q.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(), _source_ns(sample)))
 
     def _drain(self) -> None:
+        try:
+            self._write_all()
+        except Exception as exc:  # the writer itself failed: the run is no longer observed
+            self.failure = f"{type(exc).__name__}: {exc}"
+
+    def _write_all(self) -> None:
         while True:
             try:
                 item = self.q.get(timeout=self.flush_s)
@@ -61,7 +71,13 @@ class Recorder:
             if backlog > self.max_backlog:
                 self.max_backlog = backlog
             if self.on_message is not None:
-                self.on_message(key, payload)
+                try:
+                    self.on_message(key, payload)
+                except Exception:  # a bug in the live view must not silence the recording
+                    self.callback_errors += 1
+
+    def alive(self) -> bool:
+        return self._thread.is_alive()
 
     def wait_received(self, n: int, timeout_s: float) -> bool:
         """Block until n samples have been written (or the deadline passes)."""
@@ -83,4 +99,6 @@ class Recorder:
         self.sub.undeclare()
         self.q.put(_STOP)
         self._thread.join()
+        if self.failure is not None:
+            return None
         return self.writer.finish()

@@ -23,12 +23,24 @@ def run_users(exp: Experiment) -> list[str]:
     return [acl.SUPERVISOR, acl.TRACKER] + [acl.robot_user(r) for r in exp.robots.id_list()]
 
 
+def make_secrets(exp: Experiment, folder: Path) -> Path:
+    """Fresh credentials of every user of the run in a new private folder (refused if it exists)."""
+    acl.write_run_secrets(folder, acl.make_credentials(run_users(exp)))
+    return Path(folder) / acl.DICTIONARY
+
+
 def ensure_secrets(exp: Experiment, folder: Path) -> Path:
-    """The usrpwd dictionary of the run in folder, created with fresh credentials if absent."""
+    """The usrpwd dictionary in folder: made fresh if the folder is absent or empty, used only
+    if it is private to us (0700 folder, 0600 files, ours): a planted folder is refused."""
     folder = Path(folder)
-    dictionary = folder / "router-users.txt"
-    if not dictionary.exists():
-        acl.write_run_secrets(folder, acl.make_credentials(run_users(exp)))
+    if not folder.exists() or (folder.is_dir() and not any(folder.iterdir())):
+        if folder.exists():
+            folder.rmdir()
+        return make_secrets(exp, folder)
+    acl.check_private(folder)
+    dictionary = folder / acl.DICTIONARY
+    if not dictionary.is_file():
+        raise StartupError(f"{folder}: holds no {acl.DICTIONARY}: not a run's secrets folder")
     return dictionary
 
 
@@ -43,8 +55,10 @@ def build_config(exp: Experiment, run: str, listen, secrets: Path | None, open_m
         cfg = transport.router_config(listen, config_file=config_file)
     else:
         dictionary = ensure_secrets(exp, secrets)
-        cfg = transport.router_config(listen, str(dictionary), acl.acl_config(run, exp.robots.id_list(), neighbours_of(exp)),
-                                      config_file=config_file)
+        ids = exp.robots.id_list()
+        cfg = transport.router_config(listen, str(dictionary), acl.acl_config(run, ids, neighbours_of(exp)),
+                                      config_file=config_file, low_pass_filter=acl.payload_limits(run, ids),
+                                      downsampling=acl.rate_limits(run, ids))
     # read access to our own admin space, to report the bound locators (port 0)
     cfg.insert_json5("adminspace", json.dumps({"enabled": True, "permissions": {"read": True, "write": False}}))
     return cfg

@@ -1,11 +1,16 @@
 """fleet run: one experiment over real processes and Zenoh, recorded to MCAP.
 
-Order of things: resolve the config and make the run folder; generate credentials and ACL;
-start the router (port 0 on loopback unless told otherwise) and read its locators; open the
-supervisor session; serve configs; start the recorder; start the tracker and one agent per
-robot (or print their commands for other hosts); wait for every liveliness token; run until
-the tracker finishes (or the criterion has held, with stop_on_pass); stop children (SIGINT,
-then SIGKILL), finish the recording, write summary.json.
+Order of things: resolve the config and make a new run folder (one that already holds a run
+is refused); generate fresh credentials in a new private folder; start the router (port 0 on
+loopback unless told otherwise) and read its locators; open the supervisor session; serve
+configs; start the recorder; start the tracker and one agent per robot (or print their
+commands for other hosts); wait for every liveliness token; run until the tracker finishes
+(or the criterion has held, with stop_on_pass); stop children (SIGINT, then SIGKILL), finish
+the recording, remove the secrets, write summary.json.
+
+A run that was not observed did not pass (DESIGN.md, Trust): a router that dies is restarted
+on the same endpoint (up to --router-restarts times) and reported; a dead tracker or recorder,
+or a recording that misses ticks the tracker ran, fails the run and says which, with counts.
 """
 
 from __future__ import annotations
@@ -20,18 +25,22 @@ from pathlib import Path
 
 import zenoh
 
-from fleet.wire import acl, keys, transport
 from fleet.analysis.report import analyze
-from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
+from fleet.analysis.summary import format_summary
 from fleet.config import Experiment, config_metadata, resolve
-from fleet.run.config_service import ConfigService
 from fleet.errors import RecordingError, StartupError
-from fleet.wire.lifecycle import stop_event
-from fleet.wire.messages import Event, encode
+from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
+from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
-from fleet.run.router import ensure_secrets
-from fleet.analysis.summary import format_summary
+from fleet.run.router import make_secrets
+from fleet.wire import acl, keys, transport
+from fleet.wire.lifecycle import stop_event
+from fleet.wire.messages import Event, encode
+
+# what a run folder holds once a run has used it: such a folder is never reused
+RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
+             "secrets", "logs", "pids.json")
 
 
 @dataclass
@@ -45,10 +54,21 @@ class RunOptions:
     grace_s: float = 5.0
     quiet: bool = False
     zenoh_config: str | None = None  # passed to the router and every child process
+    router_restarts: int = 3  # a router that dies is restarted on the same endpoint this often
 
 
 def run_id(exp: Experiment) -> str:
     return f"{exp.name}-{datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')}"
+
+
+def check_run_folder(folder: Path) -> None:
+    """Refuse (StartupError) a folder that already holds a run: its files, and above all its
+    secrets, are never trusted or reused."""
+    if folder.exists() and not folder.is_dir():
+        raise StartupError(f"--out {folder}: exists and is not a folder")
+    found = [name for name in RUN_FILES if (folder / name).exists() or (folder / name).is_symlink()]
+    if found:
+        raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
 
 
 class Supervisor:
@@ -57,11 +77,12 @@ class Supervisor:
         self.opts = opts
         self.run = run_id(self.exp)
         self.folder = Path(opts.out) if opts.out else Path("runs") / self.run
-        self.folder.mkdir(parents=True, exist_ok=True)
+        check_run_folder(self.folder)
         self.secrets = self.folder / "secrets"
-        self.secrets.mkdir(mode=0o700, exist_ok=True)
         self.config_text = config_text
         self.children: list[Child] = []
+        self.router: Child | None = None
+        self.endpoint: str | None = None
         self.ids = self.exp.robots.id_list()
         if opts.deploy == "lan":
             self.external = set(self.ids) | {"tracker"}
@@ -73,6 +94,8 @@ class Supervisor:
         self.stop = stop_event()
         self.out = sys.stdout
         self.died: dict[str, int] = {}
+        self.faults: list[str] = []
+        self.router_restarts = 0
 
     def say(self, msg: str) -> None:
         if not self.opts.quiet:
@@ -80,20 +103,22 @@ class Supervisor:
 
     # -- set up
     def write_run_files(self) -> Path:
+        self.folder.mkdir(parents=True, exist_ok=True)
         (self.folder / "experiment.yaml").write_bytes(self.config_text)
         resolved = self.folder / "resolved.json"
         resolved.write_text(self.exp.model_dump_json(indent=2))
-        ensure_secrets(self.exp, self.secrets)
+        make_secrets(self.exp, self.secrets)
         return resolved
 
-    def start_router(self, resolved: Path) -> list[str]:
-        listen = self.opts.listen or ["tcp/127.0.0.1:0"]
+    def start_router(self, resolved: Path, listen: list[str]) -> list[str]:
         args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
         for ep in listen:
-            args += ["--listen", ep]
+            args.append(f"--listen={ep}")
         args += self._zenoh_flags()
-        child = spawn("router", python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
+        name = "router" if self.router is None else f"router-{self.router_restarts}"
+        child = spawn(name, python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
         self.children.append(child)
+        self.router = child
         line = LineReader(child).wait_for("READY ", self.opts.startup_timeout_s)
         if line is None:
             raise StartupError(f"the router did not start (see {child.log}): {child.tail(3)}")
@@ -102,8 +127,20 @@ class Supervisor:
             raise StartupError("the router reported no locators")
         return locators
 
+    def restart_router(self, resolved: Path) -> bool:
+        """The router died: start it again on the endpoint the clients know. True if it is up."""
+        self.router_restarts += 1
+        if self.endpoint.startswith("unixsock-stream/"):
+            Path(self.endpoint.split("/", 1)[1]).unlink(missing_ok=True)  # the dead router's socket
+        try:
+            self.start_router(resolved, [self.endpoint])
+        except StartupError as exc:
+            self.faults.append(f"router restart {self.router_restarts} failed: {exc}")
+            return False
+        return True
+
     def _zenoh_flags(self) -> list[str]:
-        return ["--zenoh-config", self.opts.zenoh_config] if self.opts.zenoh_config else []
+        return [f"--zenoh-config={self.opts.zenoh_config}"] if self.opts.zenoh_config else []
 
     def commands_for_hosts(self, endpoint: str) -> list[str]:
         cmds = []
@@ -122,12 +159,12 @@ class Supervisor:
             if rid not in self.external:
                 cred = self.secrets / f"{acl.robot_user(rid)}.cred.json"
                 self.children.append(spawn(f"agent-{rid}", python_argv(
-                    "agents", "--run", self.run, "--id", rid, "--credentials", str(cred), "--connect", endpoint,
+                    "agents", f"--run={self.run}", f"--id={rid}", f"--credentials={cred}", f"--connect={endpoint}",
                     *self._zenoh_flags()), logs))
         if "tracker" not in self.external:
             self.children.append(spawn("tracker", python_argv(
-                "tracker_sim", "--run", self.run, "--credentials", str(self.secrets / "tracker.cred.json"),
-                "--connect", endpoint, "--wait-agents", str(self.opts.startup_timeout_s), *self._zenoh_flags()), logs))
+                "tracker_sim", f"--run={self.run}", f"--credentials={self.secrets / 'tracker.cred.json'}",
+                f"--connect={endpoint}", f"--wait-agents={self.opts.startup_timeout_s}", *self._zenoh_flags()), logs))
         (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
 
     def child(self, name: str) -> Child | None:
@@ -154,9 +191,14 @@ class Supervisor:
             c = self.child("tracker")
             raise StartupError("the tracker did not come up" + (f" (see {c.log}): {c.tail(2)}" if c else ""))
 
+    def event(self, session: zenoh.Session, kind: str, detail: str = "") -> None:
+        session.put(keys.supervisor_events(self.run), encode(Event(source="supervisor", kind=kind, detail=detail)))
+
     # -- run
-    def watch(self, progress: Progress, agents: transport.TokenWatch, session: zenoh.Session) -> str:
-        """Wait for the end; return why: finished | passed | interrupted | tracker-died."""
+    def watch(self, progress: Progress, agents: transport.TokenWatch, session: zenoh.Session,
+              recorder: Recorder, resolved: Path) -> str:
+        """Wait for the end; return why: finished | passed | interrupted | tracker-died |
+        router-died | recorder-died."""
         tty = self.out.isatty()
         last_print = 0.0
         seen_dead: set[str] = set()
@@ -166,6 +208,19 @@ class Supervisor:
             tr = self.child("tracker")
             if progress.tracker_done.is_set():
                 return "finished"
+            if not recorder.alive():
+                self.faults.append(f"the recorder stopped: {recorder.failure}")
+                return "recorder-died"
+            if self.router is not None and not self.router.alive():
+                code = self.router.proc.returncode
+                self.faults.append(f"the router died (exit code {code})")
+                if tty:
+                    print(file=self.out)
+                self.say(f"the router died (exit code {code})"
+                         + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
+                if self.router_restarts >= self.opts.router_restarts or not self.restart_router(resolved):
+                    return "router-died"
+                self.event(session, "fault", f"router died (exit code {code}); restarted on {self.endpoint}")
             if tr is not None and not tr.alive():
                 # the tracker has exited: its last samples are in flight; give them a moment
                 progress.tracker_done.wait(3.0)
@@ -174,8 +229,7 @@ class Supervisor:
                 if c.name.startswith("agent-") and not c.alive() and c.name not in seen_dead:
                     seen_dead.add(c.name)
                     self.died[c.name] = c.proc.returncode
-                    session.put(keys.events(self.run), encode(Event(source="supervisor", kind="fault",
-                                detail=f"{c.name} exited with code {c.proc.returncode}")))
+                    self.event(session, "fault", f"{c.name} exited with code {c.proc.returncode}")
             if self.exp.criterion.stop_on_pass and progress.passed_and_held():
                 return "passed"
             alive = len(agents.snapshot())
@@ -187,75 +241,124 @@ class Supervisor:
                 last_print = now
 
     def execute(self) -> int:
-        resolved = self.write_run_files()
-        self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.name}"
-                 f"{' + avoidance' if self.exp.avoidance.enabled else ''}, {self.exp.clock.mode}, "
-                 f"{self.exp.duration_s:g} s -> {self.folder}")
-        mcap_path = self.folder / "run.mcap"
         reason = "not started"
+        progress = Progress(self.exp, self.run)
+        mcap_path = self.folder / "run.mcap"
         try:
-            locators = self.start_router(resolved)
-            endpoint = locators[0]
-            creds = acl.read_credentials(self.secrets / "supervisor.cred.json")
-            session = zenoh.open(transport.client_config([endpoint], creds, self.opts.zenoh_config))
-            try:
-                progress = Progress(self.exp, self.run)
-                recorder = Recorder(session, self.run, mcap_path, config_metadata(self.exp),
-                                    ("experiment.yaml", self.config_text), on_message=progress.on_message)
-                service = ConfigService(session, self.exp, self.run)
-                agents = transport.TokenWatch(session, keys.all_robots(self.run, "alive"))
-                tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))
-                try:
-                    if self.external:
-                        advertised = self.opts.advertise or endpoint
-                        self.say(f"router listening on {locators}; start these on their hosts "
-                                 f"(copy the credentials files there, mode 0600):")
-                        for cmd in self.commands_for_hosts(advertised):
-                            self.say("  " + cmd)
-                    self.start_processes(endpoint)
-                    self.wait_tokens(agents, tracker)
-                    session.put(keys.events(self.run), encode(Event(source="supervisor", kind="started",
-                                                                    detail=f"all {len(self.ids)} robots alive")))
-                    self.say(f"all {len(self.ids)} agents and the tracker are alive")
-                    reason = self.watch(progress, agents, session)
-                    if self.out.isatty():
-                        print(file=self.out)
-                finally:
-                    stop_all([c for c in self.children if c.name != "router"], self.opts.grace_s)
-                    session.put(keys.events(self.run), encode(Event(source="supervisor", kind="stopped", detail=reason)))
-                    agents.close()
-                    tracker.close()
-                    service.close()
-                    recorder.close()
-            finally:
-                session.close()
+            resolved = self.write_run_files()
+            self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.name}"
+                     f"{' + avoidance' if self.exp.avoidance.enabled else ''}, {self.exp.clock.mode}, "
+                     f"{self.exp.duration_s:g} s -> {self.folder}")
+            reason = self._execute(resolved, progress)
         finally:
-            stop_all(self.children, self.opts.grace_s)
-            if not self.external:
-                shutil.rmtree(self.secrets, ignore_errors=True)  # per-run secrets are of no use later
+            try:
+                stop_all(self.children, self.opts.grace_s)
+            finally:
+                # per-run secrets are of no use once the run is over, wherever it ended
+                shutil.rmtree(self.secrets, ignore_errors=True)
         return self.report(mcap_path, reason, progress)
 
+    def _execute(self, resolved: Path, progress: Progress) -> str:
+        locators = self.start_router(resolved, self.opts.listen or ["tcp/127.0.0.1:0"])
+        self.endpoint = locators[0]
+        (self.folder / "run.json").write_text(json.dumps({"run": self.run, "endpoints": locators}))
+        creds = acl.read_credentials(self.secrets / "supervisor.cred.json")
+        session = zenoh.open(transport.client_config([self.endpoint], creds, self.opts.zenoh_config))
+        reason = "not started"
+        try:
+            recorder = Recorder(session, self.run, self.folder / "run.mcap", config_metadata(self.exp),
+                                ("experiment.yaml", self.config_text), on_message=progress.on_message)
+            service = ConfigService(session, self.exp, self.run)
+            agents = transport.TokenWatch(session, keys.all_robots(self.run, "alive"))
+            tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))
+            try:
+                if self.external:
+                    advertised = self.opts.advertise or self.endpoint
+                    self.say(f"router listening on {locators}; start these on their hosts "
+                             f"(copy the credentials files there, mode 0600):")
+                    for cmd in self.commands_for_hosts(advertised):
+                        self.say("  " + cmd)
+                self.start_processes(self.endpoint)
+                self.wait_tokens(agents, tracker)
+                self.event(session, "started", f"all {len(self.ids)} robots alive")
+                self.say(f"all {len(self.ids)} agents and the tracker are alive")
+                reason = self.watch(progress, agents, session, recorder, resolved)
+                if self.out.isatty():
+                    print(file=self.out)
+            finally:
+                stop_all([c for c in self.children if not c.name.startswith("router")], self.opts.grace_s)
+                # the tracker's last event closes the record of its ticks; let it land
+                progress.tracker_done.wait(2.0 if reason in ("finished", "passed", "interrupted") else 0.0)
+                self.event(session, "stopped", reason)
+                agents.close()
+                tracker.close()
+                service.close()
+                recorder.close()
+                if recorder.failure and reason != "recorder-died":
+                    self.faults.append(f"the recorder stopped: {recorder.failure}")
+        finally:
+            session.close()
+        return reason
+
+    def tracker_ticks(self, progress: Progress) -> int | None:
+        """Ticks the tracker ran, by its own account: its exit line (a local tracker's log) or
+        its last event on tracker/events."""
+        tr = self.child("tracker")
+        if tr is not None:
+            for line in reversed(tr.log.read_text(errors="replace").splitlines()[-5:]):
+                if line.startswith("{"):
+                    try:
+                        return int(json.loads(line)["ticks"])
+                    except (ValueError, KeyError, TypeError):
+                        break
+        final = progress.tracker_final
+        return final.get("ticks") if final else None
+
+    def verdict(self, reason: str, progress: Progress) -> dict:
+        """Was the run observed? Which of router, tracker, recorder failed, and how many ticks
+        the recording misses."""
+        ran = self.tracker_ticks(progress)
+        recorded = progress.recorded()
+        failures = []
+        if reason in ("router-died", "tracker-died", "recorder-died"):
+            failures.append(reason.replace("-", " "))
+        if ran is None and reason != "interrupted":
+            failures.append("the tracker's tick count never arrived")
+        elif ran is not None and recorded < ran:
+            failures.append(f"the recording misses {ran - recorded} of the {ran} ticks the tracker ran")
+        return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
+                "faults": self.faults, "failures": failures}
+
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
+        observed = self.verdict(reason, progress)
         try:
             summary = analyze(mcap_path)
         except RecordingError as exc:
             tr = self.child("tracker")
-            (self.folder / "summary.json").write_text(json.dumps({"run": self.run, "reason": reason, "error": str(exc)}))
+            (self.folder / "summary.json").write_text(json.dumps(
+                {"run": self.run, "reason": reason, "error": str(exc), **observed}, indent=2))
             self.say(f"run {self.run} recorded no formation ({reason}): {exc}"
                      + (f"\ntracker log {tr.log}:\n{tr.tail(4)}" if tr is not None else ""))
+            for f in observed["failures"]:
+                self.say(f"FAILED     {f}")
             return 130 if reason == "interrupted" else 1
         summary.update(run=self.run, reason=reason, tracker_counts=progress.tracker_counts,
-                       agent_counts=progress.agent_counts, died=self.died,
-                       exit_codes={c.name: c.proc.returncode for c in self.children})
+                       agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
+                       exit_codes={c.name: c.proc.returncode for c in self.children}, **observed)
         (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
         tc = progress.tracker_counts
         self.say(f"recorded {summary['messages']} messages to {mcap_path}")
-        self.say(f"counts     ticks {tc.get('ticks', 0)}, missing cmds {tc.get('cmd_missing', 0)}, "
-                 f"late {tc.get('cmd_late', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
+        self.say(f"ticks      {observed['ticks_recorded']} recorded of {observed['ticks_run']} run")
+        self.say(f"counts     missing cmds {tc.get('cmd_missing', 0)}, late {tc.get('cmd_late', 0)}, "
+                 f"from the future {tc.get('cmd_future', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
                  f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}")
+        for f in self.faults:
+            self.say(f"fault      {f}")
         self.say(format_summary(summary))
+        for f in observed["failures"]:
+            self.say(f"FAILED     {f}")
         if reason == "interrupted":
             return 130
-        if self.died or reason == "tracker-died" or not summary["passed"]:
+        if self.died or observed["failures"] or not summary["passed"]:
             return 1
         return 0

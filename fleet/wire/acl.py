@@ -77,7 +77,7 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
     cmds = keys.all_robots(run, "cmd")
     grant(TRACKER, [
         # publish poses, positions, truth, clock and events
-        _rule("tracker-publish", ["put"], ["ingress"], robot_keys + [keys.clock(run), keys.events(run)]),
+        _rule("tracker-publish", ["put"], ["ingress"], robot_keys + [keys.clock(run), keys.tracker_events(run)]),
         # receive every robot's command
         _rule("tracker-cmd-sub", ["declare_subscriber"], ["ingress"], [cmds]),
         _rule("tracker-cmd-in", ["put"], ["egress"], [cmds]),
@@ -94,7 +94,7 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
             _rule(f"{user}-subscribe", ["declare_subscriber"], ["ingress"], receive),
             _rule(f"{user}-receive", ["put"], ["egress"], receive),
             # publish own cmd and events, nothing else
-            _rule(f"{user}-publish", ["put"], ["ingress"], [keys.cmd(run, rid), keys.events(run)]),
+            _rule(f"{user}-publish", ["put"], ["ingress"], [keys.cmd(run, rid), keys.robot_events(run, rid)]),
             # fetch own config
             _rule(f"{user}-config", ["query"], ["ingress"], [keys.agent_config(run, rid)]),
             _rule(f"{user}-config-reply", ["reply"], ["egress"], [keys.agent_config(run, rid)]),
@@ -109,24 +109,71 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
             "policies": policies}
 
 
+# Router-side caps on what a participant can push into a run (and so into its recording).
+EVENT_HZ = 20.0  # per robot events key: lifecycle and warnings, a few a second at most
+CMD_HZ = 1000.0  # per robot cmd key: one per tick; bounds a flooding robot, not a real agent
+
+
+def payload_limits(run: str, ids) -> list[dict]:
+    """The router's low_pass_filter: puts larger than a key's bound are dropped at ingress."""
+    from fleet.wire.messages import MAX_BYTES, MAX_EVENT_BYTES
+
+    data = [keys.all_robots(run, t) for t in ("pose", "position", "truth", "cmd")] + [keys.clock(run)]
+    events = [keys.all_robots(run, "events"), keys.tracker_events(run), keys.supervisor_events(run)]
+    return [
+        {"id": "size-data", "messages": ["put"], "flows": ["ingress"], "key_exprs": data, "size_limit": MAX_BYTES},
+        {"id": "size-events", "messages": ["put"], "flows": ["ingress"], "key_exprs": events,
+         "size_limit": MAX_EVENT_BYTES},
+    ]
+
+
+def rate_limits(run: str, ids) -> list[dict]:
+    """The router's downsampling: each robot's events and cmd keys capped at ingress, one rule
+    per key (so one robot's flood never eats another's budget)."""
+    rules = []
+    for rid in ids:
+        rules.append({"key_expr": keys.robot_events(run, rid), "freq": EVENT_HZ})
+        rules.append({"key_expr": keys.cmd(run, rid), "freq": CMD_HZ})
+    return [{"id": "rate-robots", "messages": ["put"], "flows": ["ingress"], "rules": rules}]
+
+
+DICTIONARY = "router-users.txt"
+
+
 def write_secret(path: Path, text: str) -> Path:
-    """Write a file readable by its owner only (0600), created with that mode."""
+    """Write a file readable by its owner only (0600), created with that mode (never reused)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.exists():
-        path.unlink()
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o600)
     with os.fdopen(fd, "w") as f:
         f.write(text)
     return path
 
 
-def write_run_secrets(folder: Path, creds: dict[str, Credentials]) -> tuple[Path, dict[str, Path]]:
-    """The router's usrpwd dictionary and one credentials file per user (all 0600)."""
+def check_private(folder: Path) -> None:
+    """Refuse a secrets folder anyone but us could have written or read (StartupError)."""
+    from fleet.errors import StartupError
+
     folder = Path(folder)
-    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-    folder.chmod(0o700)
-    dictionary = write_secret(folder / "router-users.txt", "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
+    st = folder.lstat()
+    if folder.is_symlink() or not folder.is_dir():
+        raise StartupError(f"{folder}: secrets folder is not a plain folder")
+    if st.st_uid != os.geteuid() or st.st_mode & 0o077:
+        raise StartupError(f"{folder}: secrets folder is not private (mode {st.st_mode & 0o777:o}, "
+                           f"owner uid {st.st_uid}); refusing credentials planted there")
+    for f in folder.iterdir():
+        fs = f.lstat()
+        if f.is_symlink() or fs.st_uid != os.geteuid() or fs.st_mode & 0o077:
+            raise StartupError(f"{f}: credentials file is not private (mode {fs.st_mode & 0o777:o}); refusing it")
+
+
+def write_run_secrets(folder: Path, creds: dict[str, Credentials]) -> tuple[Path, dict[str, Path]]:
+    """The router's usrpwd dictionary and one credentials file per user (all 0600) in a new
+    0700 folder: a folder that already exists is refused (FileExistsError), never reused."""
+    folder = Path(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    os.mkdir(folder, 0o700)
+    folder.chmod(0o700)  # whatever the umask
+    dictionary = write_secret(folder / DICTIONARY, "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
     files = {u: write_secret(folder / f"{u}.cred.json", c.to_json()) for u, c in creds.items()}
     return dictionary, files
 

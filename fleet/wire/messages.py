@@ -1,8 +1,10 @@
 """Wire payloads: one pydantic model per key kind (JSON, extra fields refused, finite floats).
 
-Every model carries ``ver`` (the schema version, now 1). ``decode`` raises MessageError on
-anything malformed, so nodes can drop and count bad samples. The same models give the MCAP
-channel schemas (``schema_for_topic``).
+Every model carries ``ver`` (the schema version, now 1). Models are strict: no coercion
+(``"0.1"`` is not a float, ``"yes"`` not a bool, ``true`` not a number). ``decode`` also refuses
+payloads over a size bound, duplicate JSON keys and NaN/Infinity tokens, and raises
+MessageError on anything malformed, so nodes can drop and count bad samples. The same models
+give the MCAP channel schemas (``schema_for``).
 """
 
 from __future__ import annotations
@@ -19,8 +21,12 @@ from fleet.wire.keys import parse
 VERSION = 1
 
 
+MAX_BYTES = 4096  # a pose with covariance is ~350 bytes; anything this large is not ours
+MAX_EVENT_BYTES = 8192  # the router caps puts on events keys at the same size
+
+
 class Wire(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
     ver: Literal[1] = VERSION
 
 
@@ -72,11 +78,14 @@ class Clock(Wire):
 
 
 class Event(Wire):
-    source: str
-    kind: str = Field(description="e.g. started, stopped, fault, warning, counts")
+    """A lifecycle step, warning, fault or counts report. Who sent it is the key it came on
+    (fleet/<run>/robot/<id>/events, tracker/events, supervisor/events), never ``source``."""
+
+    source: str = Field(max_length=64, description="informative only; provenance is the key")
+    kind: Literal["started", "stopped", "finished", "fault", "warning", "recovered", "counts"]
     t: float | None = Field(None, description="sim time [s], if known")
-    detail: str = ""
-    counts: dict[str, int] = Field(default_factory=dict)
+    detail: str = Field("", max_length=2000)
+    counts: dict[str, int] = Field(default_factory=dict, max_length=64)
 
 
 class AgentConfig(Wire):
@@ -90,6 +99,7 @@ class AgentConfig(Wire):
     speed: float = Field(gt=0, description="[m/s]")
     omega_max: float = Field(gt=0, description="[rad/s]")
     pose_hz: float = Field(gt=0)
+    duration_s: float = Field(gt=0, description="the run's length: no pose is stamped later [s]")
     clock: Literal["lockstep", "realtime"]
     time_scale: float = Field(gt=0)
     tick_timeout_s: float = Field(gt=0)
@@ -104,22 +114,46 @@ def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
     k = ids.index(rid)
     return AgentConfig(run=run, id=rid, neighbours=[ids[j] for j in g.neighbours(k)], law=exp.law,
                        avoidance=exp.avoidance, speed=exp.robots.speed, omega_max=exp.robots.omega_max,
-                       pose_hz=exp.tracker.pose_hz, clock=exp.clock.mode, time_scale=exp.clock.time_scale,
+                       pose_hz=exp.tracker.pose_hz, duration_s=exp.duration_s, clock=exp.clock.mode, time_scale=exp.clock.time_scale,
                        tick_timeout_s=exp.clock.tick_timeout_s, stale_s=exp.agent.stale_s,
                        derivative_window_s=exp.agent.derivative_window_s)
 
 
-MODELS = {"pose": Pose, "position": Position, "truth": Truth, "cmd": Cmd, "clock": Clock, "events": Event}
+MODELS = {"pose": Pose, "position": Position, "truth": Truth, "cmd": Cmd, "clock": Clock}
 
 
 def encode(msg: Wire) -> bytes:
     return msg.model_dump_json().encode()
 
 
-def decode(model: type[Wire], payload: bytes | bytearray | memoryview) -> Wire:
-    """Parse and validate a payload; MessageError on bad JSON, unknown fields or non-finite floats."""
+def _unique_keys(pairs):
+    obj = {}
+    for k, v in pairs:
+        if k in obj:
+            raise ValueError(f"duplicate key {k!r}")
+        obj[k] = v
+    return obj
+
+
+def _no_constant(name):
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def decode(model: type[Wire], payload: bytes | bytearray | memoryview, max_bytes: int | None = None) -> Wire:
+    """Parse and validate a payload; MessageError on anything but one strict, finite JSON object
+    of that model (too large, bad UTF-8 or JSON, duplicate keys, unknown fields, wrong types)."""
+    data = bytes(payload)
+    limit = max_bytes or (MAX_EVENT_BYTES if model is Event else MAX_BYTES)
+    if len(data) > limit:
+        raise MessageError(f"bad {model.__name__}: {len(data)} bytes, more than {limit}")
     try:
-        return model.model_validate_json(bytes(payload))
+        obj = json.loads(data, object_pairs_hook=_unique_keys, parse_constant=_no_constant)
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise MessageError(f"bad {model.__name__}: not JSON: {str(exc)[:120]}") from None
+    if not isinstance(obj, dict):
+        raise MessageError(f"bad {model.__name__}: expected a JSON object, got {type(obj).__name__}")
+    try:
+        return model.model_validate(obj)
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err["loc"]) or "payload"
@@ -132,6 +166,8 @@ def model_for_topic(key: str) -> type[Wire] | None:
         p = parse(key)
     except KeyError_:
         return None
+    if p.is_events:
+        return Event
     if p.kind == "robot":
         return MODELS.get(p.topic)
     return MODELS.get(p.kind)

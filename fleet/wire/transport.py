@@ -43,17 +43,30 @@ def client_config(connect=None, credentials: Credentials | None = None, config_f
     return cfg
 
 
+ACCEPT_TIMEOUT_MS = 3000  # a link must finish its handshake (auth included) within this
+ACCEPT_PENDING = 1000  # half-open links held at once (zenoh's default of 100 is a lock-out)
+
+
 def router_config(listen=None, dictionary_file: str | None = None, acl: dict | None = None,
-                  config_file: str | None = None) -> zenoh.Config:
-    """The fleet router: listen endpoints, and (unless open) usrpwd + access control."""
+                  config_file: str | None = None, low_pass_filter: list | None = None,
+                  downsampling: list | None = None) -> zenoh.Config:
+    """The fleet router: listen endpoints, bounded half-open links, and (unless open) usrpwd,
+    access control and per-key size and rate caps."""
     cfg = _base("router", config_file)
     cfg.insert_json5("listen/endpoints", json.dumps(list(listen or [DEFAULT_ENDPOINT])))
     cfg.insert_json5("connect/endpoints", "[]")
     cfg.insert_json5("scouting/gossip/enabled", "false")
+    # unauthenticated sockets must not keep legitimate clients out (ZENOH.md, router defences)
+    cfg.insert_json5("transport/unicast/accept_timeout", str(ACCEPT_TIMEOUT_MS))
+    cfg.insert_json5("transport/unicast/accept_pending", str(ACCEPT_PENDING))
     if dictionary_file:
         cfg.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": str(dictionary_file)}))
     if acl is not None:
         cfg.insert_json5("access_control", json.dumps(acl))
+    if low_pass_filter:
+        cfg.insert_json5("low_pass_filter", json.dumps(low_pass_filter))
+    if downsampling:
+        cfg.insert_json5("downsampling", json.dumps(downsampling))
     return cfg
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -57,7 +58,9 @@ class Stack:
         child = spawn("router", python_argv("fleet", "router", str(self.config), "--run", self.run, "--secrets",
                                             str(self.secrets), "--listen", self.endpoint), self.folder, stdout_pipe=True)
         self.children.append(child)
-        assert LineReader(child).wait_for("READY", 20), child.tail()
+        line = LineReader(child).wait_for("READY", 20)
+        assert line, child.tail()
+        self.locators = json.loads(line[len("READY "):])
         return child
 
     def cred(self, user: str) -> Path:

@@ -98,13 +98,17 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
     tracker = stack.start_tracker("--wait-agents", "0")
     sup = stack.open("supervisor")
     events, clock = Collector(), Collector()
-    sup.declare_subscriber(keys.events(RUN), events)
+    sup.declare_subscriber(keys.tracker_events(RUN), events)
     sup.declare_subscriber(keys.clock(RUN), clock)
     assert clock.wait(lambda it: len(it) >= 2, 20), stack.logs()
     r1 = stack.open("robot-r1")
     pub = r1.declare_publisher(keys.cmd(RUN, "r1"))
     bad = [b"garbage", b'{"t": 0, "seq": 0, "v": NaN, "omega": 0}', b'{"t": 0, "seq": 0, "v": 0.1}',
-           b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "extra": 1}', b"\xff\xfe"]
+           b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "extra": 1}', b"\xff\xfe",
+           # lax types are malformed too: no coercion, no duplicate keys
+           b'{"t": 0, "seq": 0, "v": "0.1", "omega": 0.2}', b'{"t": 0, "seq": 0, "v": true, "omega": 0.2}',
+           b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "safe": "yes"}',
+           b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "omega": 1.5}']
 
     def malformed(items):
         for _k, payload in items:

@@ -50,12 +50,18 @@ def test_fleet_run_end_to_end_recording_follows_the_contract(tmp_path):
                 assert s.schemas[ch.schema_id].encoding == "jsonschema"
                 assert counts[ch.id] == ticks  # every tick recorded
             assert counts[topics[f"fleet/{run}/robot/{rid}/cmd"].id] == ticks  # one answer per tick
-        assert f"fleet/{run}/clock" in topics and f"fleet/{run}/events" in topics
+        # one events key per source (provenance is the key)
+        for key in [f"fleet/{run}/clock", f"fleet/{run}/tracker/events", f"fleet/{run}/supervisor/events",
+                    *(f"fleet/{run}/robot/{rid}/events" for rid in ("r1", "r2", "r3", "r4"))]:
+            assert key in topics, key
+        assert f"fleet/{run}/events" not in topics
         names = [a.name for a in reader.iter_attachments()]
         assert names == ["experiment.yaml"]
     meta = read_metadata(mcap)
     assert experiment_from_metadata(meta) == resolve(load_experiment(cfg))
     assert summary["passed"] and summary["shape"].startswith("parallel")
+    assert summary["ticks_run"] == summary["ticks_recorded"] == ticks and summary["failures"] == []
+    assert "401 recorded of 401 run" in out.stdout
     # no secrets left behind for a local run
     assert not (folder / "secrets").exists()
 
@@ -71,13 +77,14 @@ def test_agent_that_never_comes_up_fails_fast_naming_it(tmp_path):
     assert "Traceback" not in out.stderr
     pids = json.loads((tmp_path / "run" / "pids.json").read_text())
     assert wait_gone(pids.values(), 10) == []
+    assert not (tmp_path / "run" / "secrets").exists()  # a failed start leaves no credentials
 
 
 def test_bad_config_exits_2_before_starting_anything(tmp_path):
     data = small_experiment("bad", law={"name": "circular-vision", "kappa": -0.1, "omega0": 0.2})
     cfg = write_config(tmp_path, data)
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run")], timeout=60)
-    assert out.returncode == 2 and "kappa must be > 0" in out.stderr and str(cfg) in out.stderr
+    assert out.returncode == 2 and "kappa must have the sign of omega0" in out.stderr and str(cfg) in out.stderr
     assert not (tmp_path / "run").exists()
 
 
@@ -117,6 +124,7 @@ def test_sigint_finishes_the_file_and_leaves_no_child(tmp_path):
         assert make_reader(f).get_summary().statistics.message_count > 0  # finished, indexed
     pids = json.loads((folder / "pids.json").read_text())
     assert pids_alive(pids.values()) == []
+    assert not (folder / "secrets").exists()  # removed on this exit path too
 
 
 def test_sigkill_of_the_supervisor_recoverable_file_and_no_orphans(tmp_path):
@@ -148,6 +156,11 @@ def test_sigkill_of_the_supervisor_recoverable_file_and_no_orphans(tmp_path):
     with open(folder / "rec.mcap", "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count > 0
     assert analyze(folder / "rec.mcap")["samples"] > 100
+    # the killed run's secrets are still there: the next run into the folder must not reuse them
+    assert (folder / "secrets").exists()
+    again = fleet_run([str(_realtime(tmp_path)), "--out", str(folder)], timeout=60)
+    assert again.returncode == 2 and "already holds a run" in again.stderr, again.stderr
+    assert len(again.stderr.strip().splitlines()) == 1 and "Traceback" not in again.stderr
 
 
 def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):
@@ -197,3 +210,37 @@ def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["died"] == {"agent-r2": -9}
     assert summary["tracker_counts"]["watchdog_stops"] >= 1
+
+
+def test_a_planted_secrets_folder_is_refused_before_anything_starts(tmp_path):
+    cfg = quick(tmp_path)
+    folder = tmp_path / "run"
+    planted = folder / "secrets"
+    planted.mkdir(parents=True)
+    planted.chmod(0o777)
+    (planted / "router-users.txt").write_text("robot-r1:known\nsupervisor:known\n")
+    (planted / "robot-r1.cred.json").write_text('{"user": "robot-r1", "password": "known"}')
+    out = fleet_run([str(cfg), "--out", str(folder)], timeout=60)
+    assert out.returncode == 2 and "already holds a run (secrets)" in out.stderr, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
+    assert not (folder / "logs").exists()
+    # the router alone refuses a folder anyone could have written
+    router = subprocess.run([sys.executable, "-m", "fleet", "router", str(cfg), "--run", "x", "--secrets",
+                             str(planted), "--listen", "tcp/127.0.0.1:0"], capture_output=True, text=True,
+                            cwd=ROOT, timeout=60)
+    assert router.returncode == 2 and "not private" in router.stderr and "Traceback" not in router.stderr
+    # a dictionary planted alone: a clean refusal too, not a FileNotFoundError
+    (planted / "robot-r1.cred.json").unlink()
+    out = fleet_run([str(cfg), "--out", str(folder)], timeout=60)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+
+
+def test_a_folder_that_holds_a_run_is_refused(tmp_path):
+    cfg = quick(tmp_path, duration_s=3.0)
+    folder = tmp_path / "run"
+    assert fleet_run([str(cfg), "--out", str(folder), "--quiet"]).returncode == 0
+    out = fleet_run([str(cfg), "--out", str(folder)], timeout=60)
+    assert out.returncode == 2 and "already holds a run" in out.stderr and "summary.json" in out.stderr
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert fleet_run([str(cfg), "--out", str(empty), "--quiet"]).returncode == 0  # an empty folder is fine

@@ -19,7 +19,11 @@ def test_robot_rules_follow_its_neighbours():
     assert cfg["default_permission"] == "deny" and cfg["enabled"]
     # what robot a may receive and send
     assert allowed(cfg, "robot-a", "put", "egress") == {keys.pose("x", "a"), keys.position("x", "b")}
-    assert allowed(cfg, "robot-a", "put", "ingress") == {keys.cmd("x", "a"), keys.events("x")}
+    # its own cmd and its own events key: no other source's events (provenance is the key)
+    assert allowed(cfg, "robot-a", "put", "ingress") == {keys.cmd("x", "a"), keys.robot_events("x", "a")}
+    assert keys.tracker_events("x") in allowed(cfg, "tracker", "put", "ingress")
+    assert not any(k.endswith("/events") and k != keys.tracker_events("x")
+                   for k in allowed(cfg, "tracker", "put", "ingress"))
     assert allowed(cfg, "robot-a", "liveliness_token", "ingress") == {keys.alive("x", "a")}
     assert allowed(cfg, "robot-a", "query", "ingress") == {keys.agent_config("x", "a")}
     assert keys.position("x", "c") not in allowed(cfg, "robot-a", "declare_subscriber", "ingress")
@@ -31,3 +35,15 @@ def test_robot_rules_follow_its_neighbours():
 def test_credentials_are_random_per_user():
     c = acl.make_credentials(["u", "v"])
     assert c["u"].password != c["v"].password and len(c["u"].password) >= 20
+
+
+def test_router_caps_cover_every_published_key_and_each_robot_separately():
+    lpf = acl.payload_limits("x", ["a", "b"])
+    capped = {k for f in lpf for k in f["key_exprs"]}
+    for k in (keys.all_robots("x", "cmd"), keys.all_robots("x", "events"), keys.tracker_events("x"),
+              keys.supervisor_events("x"), keys.clock("x")):
+        assert k in capped
+    assert all(f["flows"] == ["ingress"] and f["messages"] == ["put"] for f in lpf)
+    rules = acl.rate_limits("x", ["a", "b"])[0]["rules"]
+    assert {r["key_expr"] for r in rules} == {keys.robot_events("x", "a"), keys.robot_events("x", "b"),
+                                              keys.cmd("x", "a"), keys.cmd("x", "b")}

@@ -4,7 +4,7 @@ import pytest
 
 from fleet.wire import keys
 from fleet.errors import KeyError_, MessageError
-from fleet.wire.messages import Cmd, Pose, Position, Truth, decode, encode, model_for_topic, schema_for
+from fleet.wire.messages import Cmd, Event, Pose, Position, Truth, decode, encode, model_for_topic, schema_for
 
 
 def test_keys_spelled_as_design():
@@ -15,7 +15,7 @@ def test_keys_spelled_as_design():
     assert keys.everything("run1") == "fleet/run1/**"
 
 
-@pytest.mark.parametrize("bad", ["a/b", "r 1", "", "*", "**"])
+@pytest.mark.parametrize("bad", ["a/b", "r 1", "", "*", "**", "r1\n", "-x", "r1$", "é"])
 def test_invalid_ids_refused(bad):
     with pytest.raises(KeyError_):
         keys.pose("run", bad)
@@ -24,7 +24,13 @@ def test_invalid_ids_refused(bad):
 def test_parse_round_trip():
     p = keys.parse(keys.cmd("x", "r-2"))
     assert (p.run, p.kind, p.robot, p.topic) == ("x", "robot", "r-2", "cmd")
-    assert keys.parse(keys.events("x")).kind == "events"
+    for key, kind in ((keys.robot_events("x", "r1"), "robot"), (keys.tracker_events("x"), "tracker"),
+                      (keys.supervisor_events("x"), "supervisor")):
+        p = keys.parse(key)
+        assert p.kind == kind and p.is_events and model_for_topic(key) is Event
+    assert keys.parse(keys.robot_events("x", "r1")).robot == "r1"
+    with pytest.raises(KeyError_):
+        keys.parse("fleet/x/events")  # the shared events key is gone: one key per source
     with pytest.raises(KeyError_):
         keys.parse("fleet/x/robot/r1/heading")
 
@@ -40,8 +46,19 @@ def test_round_trip_and_schema():
 @pytest.mark.parametrize("payload,match", [
     (b"not json", "bad Cmd"),
     (b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.1, "heading": 1}', "heading"),
-    (b'{"t": 0, "seq": 0, "v": NaN, "omega": 0.1}', "v"),
-    (b'{"t": 0, "seq": 0, "v": 0.1, "omega": Infinity}', "omega"),
+    (b'{"t": 0, "seq": 0, "v": NaN, "omega": 0.1}', "NaN"),
+    (b'{"t": 0, "seq": 0, "v": 0.1, "omega": Infinity}', "Infinity"),
+    (b'{"t": 0, "seq": 0, "v": 1e999, "omega": 0.1}', "v"),  # parses as inf
+    # strict types: nothing is coerced
+    (b'{"t": 0, "seq": 0, "v": "0.1", "omega": 0.1}', "v"),
+    (b'{"t": 0, "seq": 0, "v": true, "omega": 0.1}', "v"),
+    (b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.1, "safe": "yes"}', "safe"),
+    (b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.1, "safe": 1}', "safe"),
+    (b'{"t": 0, "seq": 1.0, "v": 0.1, "omega": 0.1}', "seq"),
+    (b'{"t": 0, "seq": 0, "v": 0.1, "v": 0.2, "omega": 0.1}', "duplicate key 'v'"),
+    (b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.1}' + b" " * 1_000_000, "bytes, more than"),
+    (b"[1, 2, 3]", "expected a JSON object"),
+    (b"\xff\xfe\x00junk", "not JSON"),
     (b'{"t": 0, "seq": -1, "v": 0.1, "omega": 0.1}', "seq"),
     (b'{"ver": 2, "t": 0, "seq": 0, "v": 0.1, "omega": 0.1}', "ver"),
 ])
@@ -52,3 +69,12 @@ def test_malformed_payloads_raise_message_error(payload, match):
 
 def test_position_carries_no_heading():
     assert "theta" not in Position.model_fields
+
+
+def test_integers_are_numbers_and_events_have_known_kinds_only():
+    assert decode(Cmd, b'{"t": 0, "seq": 0, "v": 0, "omega": 1}').v == 0.0  # JSON has one number type
+    assert decode(Event, b'{"source": "x", "kind": "finished"}').kind == "finished"
+    with pytest.raises(MessageError, match="kind"):
+        decode(Event, b'{"source": "x", "kind": "exploded"}')
+    with pytest.raises(MessageError, match="counts"):
+        decode(Event, b'{"source": "x", "kind": "counts", "counts": {"ticks": "many"}}')
