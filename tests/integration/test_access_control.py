@@ -1,6 +1,7 @@
 """A real fleet router and tracker process; clients with generated credentials (issue: ACL)."""
 
 import json
+import threading
 
 import pytest
 import zenoh
@@ -117,8 +118,10 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
                 return True
         return False
 
+    pace = threading.Event()
     for b in bad:
         pub.put(b)
+        pace.wait(0.005)  # the sender's rate, under the router's 1 kHz cap per cmd key (not a synchronisation)
     assert events.wait(malformed, 15), events.items[-3:]
     n = len(clock.items)
     assert clock.wait(lambda it: len(it) >= n + 10, 10)  # still ticking

@@ -236,7 +236,7 @@ def test_a_planted_secrets_folder_is_refused_before_anything_starts(tmp_path):
 
 
 def test_a_folder_that_holds_a_run_is_refused(tmp_path):
-    cfg = quick(tmp_path, duration_s=3.0)
+    cfg = quick(tmp_path, duration_s=3.0, criterion={"kind": "none"})
     folder = tmp_path / "run"
     assert fleet_run([str(cfg), "--out", str(folder), "--quiet"]).returncode == 0
     out = fleet_run([str(cfg), "--out", str(folder)], timeout=60)
