@@ -112,12 +112,14 @@ def circle_ok(fit: CircleFit, center_tol, radius_tol, spacing_tol) -> bool:
     return fit.spread <= center_tol and fit.radius_error <= radius_tol and fit.spacing_error <= spacing_tol
 
 
-def series(xy, theta, speed, omega0, edges, d0) -> dict[str, np.ndarray]:
+def series(xy, theta, speed, omega0, edges, d0, radius=None) -> dict[str, np.ndarray]:
     """Every scalar metric at every sample, vectorised: xy (T, n, 2), theta (T, n).
 
     Keys: R, heading_spread, min_distance, min_neighbour_distance, potential and, for a
-    circling formation (omega0 != 0), centre_spread, radius, radius_error, spacing_error.
-    Equal to the per-instant functions above (tests/unit/test_metrics.py).
+    circling formation (omega0 != 0), centre_spread, radius, radius_error, spacing_error and
+    target_radius. The circle expected has radius v/|omega0| unless radius (a scalar or one
+    per sample) says otherwise (under avoidance: fleet.control.equilibria). Equal to the
+    per-instant functions above (tests/unit/test_metrics.py).
     """
     xy = np.asarray(xy, float)
     theta = np.asarray(theta, float)
@@ -140,7 +142,9 @@ def series(xy, theta, speed, omega0, edges, d0) -> dict[str, np.ndarray]:
         out["min_neighbour_distance"] = np.full(T, math.inf)
         out["potential"] = np.zeros(T)
     if omega0:
-        c = xy + (speed / omega0) * perp(unit(theta))
+        target = np.broadcast_to(np.asarray(speed / abs(omega0) if radius is None else radius, float), (T,))
+        # each robot's centre of rotation if it turns on the target circle (Fig. 2)
+        c = xy + (math.copysign(1.0, omega0) * target)[:, None, None] * perp(unit(theta))
         centre = c.mean(axis=1, keepdims=True)
         rel = xy - centre
         d = np.linalg.norm(rel, axis=-1)
@@ -149,7 +153,8 @@ def series(xy, theta, speed, omega0, edges, d0) -> dict[str, np.ndarray]:
         out.update(
             centre_spread=np.linalg.norm(c - centre, axis=-1).max(axis=1),
             radius=d.mean(axis=1),
-            radius_error=np.abs(d - speed / abs(omega0)).max(axis=1),
+            radius_error=np.abs(d - target[:, None]).max(axis=1),
+            target_radius=np.array(target),
             spacing_error=np.abs(gaps - 2 * math.pi / n).max(axis=1) if n > 1 else np.zeros(T),
         )
     return out

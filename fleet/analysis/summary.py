@@ -9,15 +9,38 @@ import numpy as np
 
 from fleet.analysis import metrics as M
 from fleet.config import Experiment
+from fleet.control.equilibria import radius_from
 
 LOOSE_P = 0.05  # |p| below this: phases balanced (the visual impression of a balanced circle)
 LOOSE_R = 0.99  # R above this: headings roughly aligned
 
 
+def target_radius(exp: Experiment, xy) -> float | np.ndarray:
+    """The radius of the balanced circle the experiment should reach [m]: v/|omega0| for (19),
+    and under avoidance (24) the closed form of fleet.control.equilibria for the polygon the
+    robots are in at each sample (xy (T, n, 2); the neighbour separations are read from the
+    phases about the centroid, rounded to multiples of 2 pi / n)."""
+    v, w = exp.robots.speed, exp.law.omega0
+    if not exp.avoidance.enabled:
+        return v / abs(w)
+    xy = np.asarray(xy, float)
+    n = xy.shape[-2]
+    rel = xy - xy.mean(axis=-2, keepdims=True)
+    ph = np.arctan2(rel[..., 1], rel[..., 0])
+    gap = np.abs(np.angle(np.exp(1j * (ph[..., None, :] - ph[..., :, None]))))  # (T, n, n)
+    k = np.clip(np.rint(gap * n / (2 * math.pi)), 1, n // 2)
+    a = exp.graph().adjacency()
+    big_s = np.sum(a / np.sin(math.pi * k / n), axis=-1)
+    av = exp.avoidance
+    return np.mean(radius_from(a.sum(axis=1), big_s, v, w, av.kappa_p, av.d0), axis=-1)
+
+
 def series(exp: Experiment, xy, theta) -> dict[str, np.ndarray]:
     """Each metric over the samples (T, n, ...) (metrics.series with the experiment's values)."""
-    omega0 = exp.law.omega0 if exp.law.name.startswith("circular") else 0.0
-    return M.series(xy, theta, exp.robots.speed, omega0, exp.graph().edges, exp.avoidance.d0)
+    circling = exp.law.name.startswith("circular")
+    omega0 = exp.law.omega0 if circling else 0.0
+    radius = target_radius(exp, xy) if circling else None
+    return M.series(xy, theta, exp.robots.speed, omega0, exp.graph().edges, exp.avoidance.d0, radius)
 
 
 def criterion_mask(exp: Experiment, s: dict[str, np.ndarray]):
@@ -40,7 +63,7 @@ def evaluate(exp: Experiment, t, xy, theta) -> dict:
     theta = np.asarray(theta, float)
     s = series(exp, xy, theta)
     strict, loose = criterion_mask(exp, s)
-    out: dict = {"criterion": exp.criterion_kind(), "samples": int(len(t)),
+    out: dict = {"criterion": exp.criterion_kind(), "samples": int(len(t)), "avoidance": exp.avoidance.enabled,
                  "t_end": float(t[-1]) if len(t) else 0.0}
     out["final"] = {k: float(v[-1]) for k, v in s.items()} if len(t) else {}
     out["min_distance_overall"] = float(np.min(s["min_distance"])) if len(t) else math.inf
@@ -82,8 +105,13 @@ def format_summary(summary: dict) -> str:
     """Human-readable lines of a summary."""
     f = summary.get("final", {})
     lines = [f"shape      {summary['shape']}"]
-    lines.append(f"final      R={f.get('R', float('nan')):.4f}  |p|={f.get('R', float('nan')):.4f}"
-                 + (f"  centre spread={f['centre_spread'] * 100:.1f} cm" if "centre_spread" in f else ""))
+    lines.append(f"final      |p|={f.get('R', float('nan')):.4f}"
+                 + (f"  centre spread={f['centre_spread'] * 100:.1f} cm" if "centre_spread" in f else "")
+                 + (f"  radius={f['radius']:.3f} m" if "radius" in f else ""))
+    if "target_radius" in f:
+        lines.append(f"circle     target radius {f['target_radius']:.3f} m"
+                     + (" (balanced polygon under avoidance (22): fleet.control.equilibria)"
+                        if summary.get("avoidance") else " (v/|omega0|)"))
     lines.append(f"distance   min over all pairs {summary['min_distance_overall']:.3f} m, "
                  f"over neighbours {summary['min_neighbour_distance_overall']:.3f} m")
     if summary["criterion"] != "none":
@@ -93,5 +121,8 @@ def format_summary(summary: dict) -> str:
     if "potential_monotone" in summary:
         lines.append(f"potential  {'monotone decrease' if summary['potential_monotone'] else 'not monotone'}"
                      f" (largest climb {summary['potential_max_rise']:.3g})")
-    lines.append(f"criterion  {summary['criterion']}: {'PASSED' if summary['passed'] else 'FAILED'}")
+    if summary["criterion"] == "none":
+        lines.append("criterion  none: no criterion to pass (criterion.kind: none)")
+    else:
+        lines.append(f"criterion  {summary['criterion']}: {'PASSED' if summary['passed'] else 'FAILED'}")
     return "\n".join(lines)

@@ -9,12 +9,12 @@ model first; one that fails is counted and ignored. Nothing here may raise into 
 
 from __future__ import annotations
 
-import math
 import threading
 
 import numpy as np
 
 from fleet.analysis import metrics as M
+from fleet.analysis.summary import criterion_mask, series
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
 from fleet.wire import keys
@@ -103,14 +103,9 @@ class Progress:
             self.held_since = None
 
     def criterion_holds(self) -> bool:
-        kind = self.exp.criterion_kind()
-        c = self.exp.criterion
-        if kind == "circle":
-            fit = M.circle_fit(self.xy, self.theta, self.exp.robots.speed, self.exp.law.omega0)
-            return M.circle_ok(fit, c.center_tol, c.radius_tol, math.radians(c.spacing_tol_deg))
-        if kind == "parallel":
-            return M.heading_spread(self.theta) <= math.radians(c.heading_tol_deg)
-        return False
+        """The experiment's strict criterion at the newest sample (the same code as the summary)."""
+        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None]))
+        return bool(strict is not None and strict[0])
 
     def passed_and_held(self) -> bool:
         with self._lock:
@@ -129,8 +124,8 @@ class Progress:
             counts = dict(self.tracker_counts)
         parts = [f"t={t:6.1f}/{self.exp.duration_s:g} s", f"|p|={M.order_parameter(th):.3f}"]
         if self.exp.law.name.startswith("circular"):
-            fit = M.circle_fit(xy, th, self.exp.robots.speed, self.exp.law.omega0)
-            parts.append(f"centre spread={fit.spread * 100:5.1f} cm")
+            s = series(self.exp, xy[None], th[None])
+            parts.append(f"centre spread={s['centre_spread'][0] * 100:5.1f} cm")
         parts.append(f"min dist={M.min_distance(xy):.2f} m")
         parts.append(f"alive {alive}/{len(self.ids)}")
         parts.append(f"missed {counts.get('cmd_missing', 0)}")
