@@ -49,7 +49,10 @@ class TrackerCore:
         self.cameras = [Camera(cam.rate_hz, cam.sigma_xy, math.radians(cam.sigma_theta_deg), cam.dropout,
                                cam.outlier, cam.latency_s) for _ in range(n)]
         self.odometry = Odometry(noise.odometry.wheel_base, noise.odometry.sigma_wheel)
-        self.filters = [ekf.init(self.state[k], cam.sigma_xy, math.radians(cam.sigma_theta_deg)) for k in range(n)]
+        # fixes come latency_s late: each filter keeps that much history to fuse them in place
+        horizon = cam.latency_s + 2.0 * self.dt / exp.tracker.physics_substeps
+        self.filters = [ekf.DelayedFilter(ekf.init(self.state[k], cam.sigma_xy, math.radians(cam.sigma_theta_deg)),
+                                          horizon) for k in range(n)]
         self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0}
         self._stopped = np.zeros(n, bool)
 
@@ -95,15 +98,13 @@ class TrackerCore:
         q = self.odometry.input_cov()
         for k, cam in enumerate(self.cameras):
             vm, wm = self.odometry.measure(v[k], om[k], self.rng)
-            f = ekf.predict(self.filters[k], vm, wm, h, q)
+            f = self.filters[k]
+            f.predict(vm, wm, h, q)
             cam.sample(self.t, self.state[k], self.rng)
-            for z in cam.arrived(self.t):
+            for captured, z in cam.arrived(self.t):
                 self.counts["fixes"] += 1
-                c = ekf.correct(f, z, cam.measurement_cov())
-                if not c.accepted:
+                if not f.fuse(z, cam.measurement_cov(), captured).accepted:
                     self.counts["fixes_gated"] += 1
-                f = c.state
-            self.filters[k] = f
 
     def estimate(self, rid: str) -> Estimate:
         """The fused pose published to the robot (ground truth when noise is off)."""
@@ -111,7 +112,7 @@ class TrackerCore:
         if not self.noisy:
             x, y, th = self.state[k]
             return Estimate(float(x), float(y), float(th), (0.0,) * 9)
-        f = self.filters[k]
+        f = self.filters[k].state
         return Estimate(float(f.x[0]), float(f.x[1]), float(f.x[2]), tuple(float(c) for c in f.P.ravel()))
 
     def truth(self, rid: str) -> tuple[float, float, float, float, float]:

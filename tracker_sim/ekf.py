@@ -4,11 +4,16 @@ predict: unicycle motion (exact arc) with odometry (v, omega) over dt; the odome
 the input Jacobian G. correct: a camera fix of the full pose (H = I), angle-wrapped
 innovation, Mahalanobis gate, Joseph-form covariance update. Time is always an argument;
 nothing here reads a clock. Non-finite inputs are refused (the filter is left unchanged).
+
+DelayedFilter fuses fixes that arrive late (camera latency): it keeps the last few steps'
+priors, inputs and fixes, applies a late fix at its capture time and re-predicts to now
+(re-filtering, exact for a linearised filter: the same result as if the fix had come in time).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -74,3 +79,66 @@ def correct(s: EkfState, z, R, gate: float = GATE_CHI2_3DOF) -> Correction:
     IK = np.eye(3) - K
     P = IK @ s.P @ IK.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
     return Correction(EkfState(x, 0.5 * (P + P.T), s.t), True, d2)
+
+
+@dataclass
+class _Step:
+    t: float  # time of this step's prior
+    prior: EkfState  # the estimate at t before the fixes captured at t
+    fixes: list = field(default_factory=list)  # (z, R) captured at t, in fusion order
+    u: tuple | None = None  # (v, omega, dt, q_input) from t to the next step
+
+
+class DelayedFilter:
+    """An EKF that fuses a fix at the time it was captured, up to horizon_s in the past."""
+
+    def __init__(self, state: EkfState, horizon_s: float, gate: float = GATE_CHI2_3DOF):
+        self.state = state
+        self.horizon_s = horizon_s
+        self.gate = gate
+        self.steps: deque[_Step] = deque([_Step(state.t, state)])
+
+    def predict(self, v: float, omega: float, dt: float, q_input) -> EkfState:
+        self.steps[-1].u = (v, omega, dt, q_input)
+        self.state = predict(self.state, v, omega, dt, q_input)
+        self.steps.append(_Step(self.state.t, self.state))
+        while len(self.steps) > 1 and self.steps[1].t < self.state.t - self.horizon_s - 1e-9:
+            self.steps.popleft()
+        return self.state
+
+    def fuse(self, z, R, t_capture: float) -> Correction:
+        """Fuse a fix of the pose at t_capture; returns the correction made at that time."""
+        k = self._index(t_capture)
+        step = self.steps[k]
+        latest = k == len(self.steps) - 1
+        c = correct(self.state if latest else self._posterior_before(step), z, R, self.gate)
+        if c.accepted:
+            step.fixes.append((np.asarray(z, float), np.asarray(R, float)))
+            if latest:  # in time: the ordinary update
+                self.state = c.state
+            else:
+                self._replay(k)
+        return c
+
+    def _index(self, t: float) -> int:
+        for k in range(len(self.steps) - 1, -1, -1):
+            if self.steps[k].t <= t + 1e-9:
+                return k
+        return 0  # older than the horizon: fused at the oldest step kept
+
+    @staticmethod
+    def _posterior_before(step: _Step) -> EkfState:
+        s = step.prior
+        for z, R in step.fixes:
+            s = correct(s, z, R, gate=np.inf).state
+        return s
+
+    def _replay(self, k: int) -> None:
+        s = self._posterior_before(self.steps[k])
+        for j in range(k, len(self.steps) - 1):
+            v, omega, dt, q = self.steps[j].u
+            s = predict(s, v, omega, dt, q)
+            nxt = self.steps[j + 1]
+            nxt.prior = s
+            s = self._posterior_before(nxt)
+        self.state = s

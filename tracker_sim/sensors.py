@@ -45,13 +45,15 @@ class Camera:
                 ang = rng.uniform(0, 2 * math.pi)
                 z[:2] += OUTLIER_OFFSET_M * np.array([math.cos(ang), math.sin(ang)])
             z[2] = wrap_angle(z[2])
-            self.queue.append((stamp + self.latency_s, z))
+            # the fix shows the pose at t (the frame's exposure); it is delivered latency_s later
+            self.queue.append((t + self.latency_s, t, z))
 
-    def arrived(self, t: float) -> list[np.ndarray]:
-        """Fixes whose delivery time has come by t."""
+    def arrived(self, t: float) -> list[tuple[float, np.ndarray]]:
+        """(capture time, fix) of the fixes whose delivery time has come by t."""
         out = []
         while self.queue and self.queue[0][0] <= t + 1e-12:
-            out.append(self.queue.popleft()[1])
+            _deliver, captured, z = self.queue.popleft()
+            out.append((captured, z))
         return out
 
 

@@ -95,42 +95,62 @@ def test_ekf_gates_an_outlier_and_refuses_nan():
         ekf.predict(s, float("inf"), 0, 0.1, np.eye(2))
 
 
-def _run_filter(seed, steps=600):
-    """A robot driving an arc; returns per-step (error, P) after each camera fix."""
+def _run_filter(seed, steps=600, latency_s=0.0):
+    """A robot driving an arc; returns per-step (error, P) after each camera fix. With a latency,
+    each fix arrives latency_s after its capture and the delayed filter fuses it in place."""
     rng = np.random.default_rng(seed)
-    cam = Camera(30.0, 0.02, math.radians(5), dropout=0.05)
+    cam = Camera(30.0, 0.02, math.radians(5), dropout=0.05, latency_s=latency_s)
     odo = Odometry(0.21, 0.01)
     truth = np.array([0.0, 0.0, 0.3])
-    f = ekf.init(truth + rng.normal(size=3) * [0.02, 0.02, math.radians(5)], 0.02, math.radians(5))
     h, t = 0.01, 0.0
+    f = ekf.DelayedFilter(ekf.init(truth + rng.normal(size=3) * [0.02, 0.02, math.radians(5)], 0.02,
+                                   math.radians(5)), latency_s + 2 * h)
     errs, raw = [], []
     for _ in range(steps):
         v, om = 0.2, 0.3 * math.sin(t)
         x, y, th = arc_step(*truth, v, om, h)
         truth = np.array([float(x), float(y), float(th)])
         t += h
-        f = ekf.predict(f, *odo.measure(v, om, rng), h, odo.input_cov())
+        f.predict(*odo.measure(v, om, rng), h, odo.input_cov())
         cam.sample(t, truth, rng)
-        for z in cam.arrived(t):
+        for captured, z in cam.arrived(t):
             raw.append(np.hypot(*(z[:2] - truth[:2])))
-            f = ekf.correct(f, z, cam.measurement_cov()).state
-        e = f.x - truth
+            f.fuse(z, cam.measurement_cov(), captured)
+        e = f.state.x - truth
         e[2] = math.remainder(e[2], 2 * math.pi)
-        errs.append((e, f.P))
+        errs.append((e, f.state.P))
     return errs, raw
 
 
-def test_ekf_is_consistent_nees_within_chi_square_bounds():
+@pytest.mark.parametrize("latency_s", [0.0, 0.05, 0.1])
+def test_ekf_is_consistent_nees_within_chi_square_bounds(latency_s):
     # NEES e^T P^-1 e at one instant over independent runs (errors at nearby instants of one
     # run are strongly correlated, so they are not pooled): its mean over N runs is
-    # chi-square(3N)/N for a consistent filter; 99 % two-sided bounds.
+    # chi-square(3N)/N for a consistent filter; 99 % two-sided bounds. Late fixes fused as if
+    # current gave mean NEES 17-27 at 50 ms and 58-95 at 100 ms.
     runs = 150
-    trials = [_run_filter(seed, steps=400)[0] for seed in range(runs)]
+    trials = [_run_filter(seed, steps=400, latency_s=latency_s)[0] for seed in range(runs)]
     half = 2.576 * math.sqrt(2 * 3 * runs)
     lo, hi = (3 * runs - half) / runs, (3 * runs + half) / runs
     for k in (199, 399):
         nees = [e @ np.linalg.solve(P, e) for e, P in (errs[k] for errs in trials)]
         assert lo < float(np.mean(nees)) < hi, (k, np.mean(nees))
+
+
+def test_a_late_fix_fused_in_place_equals_the_same_fix_fused_in_time():
+    # re-filtering is exact: predict, fix at t1, predict, predict == predict, predict, predict, late fix at t1
+    q = np.diag([1e-4, 1e-3])
+    z, R = np.array([0.03, -0.01, 0.02]), np.diag([4e-4, 4e-4, 7e-3])
+    a = ekf.DelayedFilter(ekf.init([0, 0, 0], 0.02, 0.1), 1.0)
+    b = ekf.DelayedFilter(ekf.init([0, 0, 0], 0.02, 0.1), 1.0)
+    a.predict(0.2, 0.1, 0.01, q)
+    a.fuse(z, R, a.state.t)
+    for _ in range(2):
+        a.predict(0.2, 0.1, 0.01, q)
+    for _ in range(3):
+        b.predict(0.2, 0.1, 0.01, q)
+    b.fuse(z, R, 0.01)
+    assert np.allclose(a.state.x, b.state.x, atol=1e-15) and np.allclose(a.state.P, b.state.P, atol=1e-15)
 
 
 def test_fused_position_error_is_smaller_than_the_camera_error():
