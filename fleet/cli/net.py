@@ -18,7 +18,9 @@ def _cmd_router(args) -> int:
     exp = load_experiment(args.config)
     if not args.open and not args.secrets:
         raise ConfigError("fleet router: give --secrets DIR (credentials) or --open (no access control)")
-    return serve(exp, args.run or exp.name, args.listen, args.secrets, args.open, args.ready_file, args.zenoh_config)
+    listen = args.listen or [("tls" if args.tls else "tcp") + "/127.0.0.1:7447"]
+    return serve(exp, args.run or exp.name, listen, args.secrets, args.open, args.ready_file, args.zenoh_config,
+                 args.tls)
 
 
 def _load_tracker_experiment(args, session, stop):
@@ -66,25 +68,28 @@ def _cmd_agent(args) -> int:
 def add_agent_arguments(s) -> None:
     s.add_argument("--run", required=True, help="run id (the fleet/<run>/ prefix)")
     s.add_argument("--id", required=True, help="this robot's id")
-    s.add_argument("--credentials", help="credentials file of robot-<id> (JSON, mode 0600)")
+    s.add_argument("--credentials", help="robot-<id>'s identity: a credentials file (usrpwd JSON) or a TLS "
+                                        "bundle folder (key.pem, cert.pem, ca.pem), mode 0600")
     s.add_argument("--config-timeout", type=float, default=20.0, help="wait this long for the config [s]")
     add_zenoh_arguments(s)
 
 
 def add_commands(sub) -> None:
     s = sub.add_parser("router", help="the fleet router (Zenoh router with per-run ACL)")
-    s.add_argument("config")
+    s.add_argument("config", metavar="CONFIG.yaml", help="the experiment (its graph gives the ACL)")
     s.add_argument("--run", help="run id (default: the experiment name)")
     s.add_argument("--secrets", help="folder for the usrpwd dictionary and credentials files")
     s.add_argument("--open", action="store_true", help="no access control, no authentication (development only)")
     s.add_argument("--ready-file", help="write the bound locators (JSON) here once listening")
+    s.add_argument("--tls", action="store_true",
+                   help="mutual TLS: listen on tls/ endpoints, ACL subjects by certificate common name")
     add_zenoh_arguments(s)
     s.set_defaults(func=_cmd_router)
 
     s = sub.add_parser("tracker", help="the tracker emulator (plant, camera, odometry, EKF)")
     s.add_argument("--run", help="run id (default: the experiment name, with --config)")
     s.add_argument("--config", help="experiment YAML; without it the config is fetched from the supervisor")
-    s.add_argument("--credentials", help="credentials file of the tracker user")
+    s.add_argument("--credentials", help="the tracker's identity: credentials file or TLS bundle folder")
     s.add_argument("--wait-agents", type=float, default=30.0, help="wait this long for every agent token [s]")
     s.add_argument("--config-timeout", type=float, default=20.0, help="wait this long for the config [s]")
     add_zenoh_arguments(s)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from fleet.cli.args import add_zenoh_arguments
+from fleet.errors import ConfigError
 
 
 def _cmd_run(args) -> int:
@@ -16,10 +18,17 @@ def _cmd_run(args) -> int:
     check_runnable(exp, args.config)
     if args.duration is not None:
         exp = with_overrides(exp, "--duration", duration_s=args.duration)
+    across_hosts = args.deploy == "lan" or bool(args.external)
+    if args.tls and args.insecure:
+        raise ConfigError("--tls and --insecure contradict each other")
+    tls = args.tls or (across_hosts and not args.insecure)
+    if args.insecure and across_hosts:
+        print("fleet run: WARNING: --insecure: plain TCP across hosts; every key, pose and command can be read "
+              "(and the link tampered with) on the network; usrpwd only authenticates", file=sys.stderr, flush=True)
     opts = RunOptions(out=Path(args.out) if args.out else None, listen=args.listen, advertise=args.advertise,
                       deploy=args.deploy, external=set(args.external or []),
                       startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet,
-                      zenoh_config=args.zenoh_config, router_restarts=args.router_restarts)
+                      zenoh_config=args.zenoh_config, router_restarts=args.router_restarts, tls=tls)
     code = Supervisor(exp, Path(args.config).read_bytes(), opts).execute()
     return code
 
@@ -68,13 +77,13 @@ def _cmd_reproduce(args) -> int:
 
 def add_commands(sub) -> None:
     s = sub.add_parser("reproduce", help="run every paper experiment with fleet sim and fleet run; table + plots")
-    s.add_argument("--configs", default="configs/paper")
-    s.add_argument("--out", default="docs/paper")
+    s.add_argument("--configs", default="configs/paper", help="folder of the paper's experiments")
+    s.add_argument("--out", default="docs/paper", help="folder for the table and the plots")
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("run", help="run an experiment over real processes and Zenoh, recorded to MCAP")
-    s.add_argument("config")
-    s.add_argument("--out", help="run folder (default runs/<name>-<stamp>)")
+    s.add_argument("config", metavar="CONFIG.yaml", help="the experiment")
+    s.add_argument("--out", help="run folder, new or empty (default runs/<name>-<stamp>)")
     s.add_argument("--duration", type=float, help="override duration_s [s]")
     s.add_argument("--deploy", choices=["local", "lan"], default="local",
                    help="lan: start only router, recorder and config service here; print the other hosts' commands")
@@ -83,21 +92,25 @@ def add_commands(sub) -> None:
                    help="do not start this robot's agent (or 'tracker'): it runs on another host")
     s.add_argument("--startup-timeout", type=float, default=30.0, help="deadline for every process to come up [s]")
     s.add_argument("--grace", type=float, default=5.0, help="SIGINT to SIGKILL grace period [s]")
+    s.add_argument("--tls", action="store_true",
+                   help="mutual TLS even on loopback (the default across hosts: --deploy lan, --external)")
+    s.add_argument("--insecure", action="store_true",
+                   help="across hosts, plain TCP with usrpwd instead of mutual TLS (says so loudly)")
     s.add_argument("--router-restarts", type=int, default=3, metavar="N",
                    help="restart a router that dies on the same endpoint up to N times (0: a dead router ends the run)")
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--quiet", action="store_true", help="print nothing but errors")
     add_zenoh_arguments(s)
     s.set_defaults(func=_cmd_run)
 
     s = sub.add_parser("analyze", help="metrics and plots from a recording")
-    s.add_argument("recording", nargs="?")
-    s.add_argument("--json", action="store_true")
+    s.add_argument("recording", nargs="?", metavar="RUN.mcap", help="a recording of fleet run or fleet sim")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--plots", help="folder for the PNG plots (default: beside the recording)")
-    s.add_argument("--no-plots", action="store_true")
+    s.add_argument("--no-plots", action="store_true", help="metrics only")
     s.add_argument("--compare", nargs=2, metavar=("A.mcap", "B.mcap"), help="overlay two runs")
     s.set_defaults(func=_cmd_analyze)
 
     s = sub.add_parser("recover", help="make a valid, indexed MCAP from a file cut short by a kill")
-    s.add_argument("file")
-    s.add_argument("--out")
+    s.add_argument("file", metavar="FILE.mcap[.part]", help="a recording cut short by a kill")
+    s.add_argument("--out", help="the recovered file (default FILE.recovered.mcap)")
     s.set_defaults(func=_cmd_recover)

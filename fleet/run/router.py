@@ -1,7 +1,9 @@
 """The fleet router: a Zenoh router in a Python process, with per-run credentials and ACL.
 
-``fleet router CONFIG.yaml --run RUN --secrets DIR`` generates (or reuses) the run's usrpwd
-dictionary and credentials files in DIR, derives the access control from the graph, listens,
+``fleet router CONFIG.yaml --run RUN --secrets DIR [--tls]`` generates the run's identities in
+DIR when it is absent (usrpwd credentials, or with --tls a CA and one certificate bundle per
+process), uses them when DIR is private to it and refuses it otherwise, derives the access
+control from the graph (subjects by username, or by certificate common name), listens,
 prints ``READY <locators as JSON>`` on stdout and serves until SIGINT/SIGTERM.
 """
 
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import zenoh
 
-from fleet.wire import acl, transport
+from fleet.wire import acl, certs, transport
 from fleet.config import Experiment, resolve
 from fleet.errors import StartupError
 from fleet.wire.lifecycle import stop_event
@@ -23,25 +25,46 @@ def run_users(exp: Experiment) -> list[str]:
     return [acl.SUPERVISOR, acl.TRACKER] + [acl.robot_user(r) for r in exp.robots.id_list()]
 
 
-def make_secrets(exp: Experiment, folder: Path) -> Path:
-    """Fresh credentials of every user of the run in a new private folder (refused if it exists)."""
-    acl.write_run_secrets(folder, acl.make_credentials(run_users(exp)))
-    return Path(folder) / acl.DICTIONARY
+WILDCARDS = ("0.0.0.0", "::", "[::]", "")
+TLS_SCHEMES = ("tls/", "quic/")  # both carry mutual TLS (QUIC: TLS 1.3 over UDP, no TCP head-of-line stall)
 
 
-def ensure_secrets(exp: Experiment, folder: Path) -> Path:
-    """The usrpwd dictionary in folder: made fresh if the folder is absent or empty, used only
+def endpoint_host(endpoint: str) -> str:
+    """The host of tcp/HOST:PORT or tls/[V6]:PORT."""
+    addr = endpoint.split("/", 1)[-1].split("#", 1)[0]
+    host = addr.rsplit(":", 1)[0]
+    return host[1:-1] if host.startswith("[") and host.endswith("]") else host
+
+
+def make_secrets(exp: Experiment, folder: Path, tls: bool = False, hosts=()) -> Path:
+    """Fresh identities of every user of the run in a new private folder (refused if it exists):
+    usrpwd credentials, or with tls a per-run CA and one bundle per process (the router's
+    certificate names hosts). Returns the folder."""
+    folder = Path(folder)
+    if tls:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(mode=0o700)
+        folder.chmod(0o700)
+        certs.write_bundles(folder, exp.name, run_users(exp), [h for h in hosts if h not in WILDCARDS])
+    else:
+        acl.write_run_secrets(folder, acl.make_credentials(run_users(exp)))
+    return folder
+
+
+def ensure_secrets(exp: Experiment, folder: Path, tls: bool = False, hosts=()) -> Path:
+    """The run's identities in folder: made fresh if the folder is absent or empty, used only
     if it is private to us (0700 folder, 0600 files, ours): a planted folder is refused."""
     folder = Path(folder)
     if not folder.exists() or (folder.is_dir() and not any(folder.iterdir())):
         if folder.exists():
             folder.rmdir()
-        return make_secrets(exp, folder)
+        return make_secrets(exp, folder, tls, hosts)
     acl.check_private(folder)
-    dictionary = folder / acl.DICTIONARY
-    if not dictionary.is_file():
-        raise StartupError(f"{folder}: holds no {acl.DICTIONARY}: not a run's secrets folder")
-    return dictionary
+    needed = folder / "router" / certs.KEY if tls else folder / acl.DICTIONARY
+    if not needed.is_file():
+        raise StartupError(f"{folder}: holds no {needed.relative_to(folder)}: not a run's "
+                           f"{'TLS' if tls else 'usrpwd'} secrets folder")
+    return folder
 
 
 def neighbours_of(exp: Experiment) -> dict[str, list[str]]:
@@ -50,15 +73,20 @@ def neighbours_of(exp: Experiment) -> dict[str, list[str]]:
     return {rid: [ids[j] for j in g.neighbours(k)] for k, rid in enumerate(ids)}
 
 
-def build_config(exp: Experiment, run: str, listen, secrets: Path | None, open_mode: bool, config_file=None):
+def build_config(exp: Experiment, run: str, listen, secrets: Path | None, open_mode: bool, config_file=None,
+                 tls: bool = False):
     if open_mode:
         cfg = transport.router_config(listen, config_file=config_file)
     else:
-        dictionary = ensure_secrets(exp, secrets)
+        if tls and any(not ep.startswith(TLS_SCHEMES) for ep in listen or []):
+            raise StartupError(f"--tls: every listen endpoint must be tls/HOST:PORT or quic/HOST:PORT (got {listen})")
+        folder = ensure_secrets(exp, secrets, tls, [endpoint_host(ep) for ep in listen or []])
         ids = exp.robots.id_list()
-        cfg = transport.router_config(listen, str(dictionary), acl.acl_config(run, ids, neighbours_of(exp)),
+        rules = acl.acl_config(run, ids, neighbours_of(exp), "cert_common_names" if tls else "usernames")
+        cfg = transport.router_config(listen, None if tls else str(folder / acl.DICTIONARY), rules,
                                       config_file=config_file, low_pass_filter=acl.payload_limits(run, ids),
-                                      downsampling=acl.rate_limits(run, ids))
+                                      downsampling=acl.rate_limits(run, ids),
+                                      tls=certs.Bundle(folder / "router") if tls else None)
     # read access to our own admin space, to report the bound locators (port 0)
     cfg.insert_json5("adminspace", json.dumps({"enabled": True, "permissions": {"read": True, "write": False}}))
     return cfg
@@ -71,13 +99,14 @@ def locators(session: zenoh.Session) -> list[str]:
     raise StartupError("the router did not report its locators")
 
 
-def serve(exp: Experiment, run: str, listen, secrets, open_mode: bool, ready_file=None, config_file=None) -> int:
+def serve(exp: Experiment, run: str, listen, secrets, open_mode: bool, ready_file=None, config_file=None,
+          tls: bool = False) -> int:
     exp = resolve(exp)
     if open_mode:
         print("fleet router: WARNING: --open: NO ACCESS CONTROL, NO AUTHENTICATION; every client sees "
               "everything (development only)", file=sys.stderr, flush=True)
     stop = stop_event()
-    cfg = build_config(exp, run, listen, Path(secrets) if secrets else None, open_mode, config_file)
+    cfg = build_config(exp, run, listen, Path(secrets) if secrets else None, open_mode, config_file, tls)
     try:
         session = zenoh.open(cfg)
     except zenoh.ZError as exc:

@@ -33,7 +33,7 @@ from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
-from fleet.run.router import make_secrets
+from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
 from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
@@ -55,6 +55,7 @@ class RunOptions:
     quiet: bool = False
     zenoh_config: str | None = None  # passed to the router and every child process
     router_restarts: int = 3  # a router that dies is restarted on the same endpoint this often
+    tls: bool = False  # mutual TLS (per-run CA, a certificate per process) instead of usrpwd
 
 
 def run_id(exp: Experiment) -> str:
@@ -91,11 +92,27 @@ class Supervisor:
         unknown = self.external - set(self.ids) - {"tracker"}
         if unknown:
             raise StartupError(f"--external names unknown robots {sorted(unknown)}")
+        self.listen = [self._scheme(ep) for ep in (opts.listen or ["tcp/127.0.0.1:0"])]
+        self.advertise = self._scheme(opts.advertise) if opts.advertise else None
+        if opts.tls and self.external and self.advertise is None and any(
+                endpoint_host(ep) in WILDCARDS for ep in self.listen):
+            raise StartupError("mutual TLS across hosts: give --advertise tls/HOST:PORT, the address the other "
+                               "hosts dial (it goes in the router's certificate)")
         self.stop = stop_event()
         self.out = sys.stdout
         self.died: dict[str, int] = {}
         self.faults: list[str] = []
         self.router_restarts = 0
+
+    def _scheme(self, endpoint: str) -> str:
+        """tcp/ endpoints become tls/ ones when the run uses mutual TLS."""
+        if self.opts.tls and endpoint.startswith("tcp/"):
+            return "tls/" + endpoint[4:]
+        return endpoint
+
+    def cred(self, user: str) -> Path:
+        """Where a user's identity is: a TLS bundle folder, or a usrpwd credentials file."""
+        return self.secrets / user if self.opts.tls else self.secrets / f"{user}.cred.json"
 
     def say(self, msg: str) -> None:
         if not self.opts.quiet:
@@ -107,11 +124,14 @@ class Supervisor:
         (self.folder / "experiment.yaml").write_bytes(self.config_text)
         resolved = self.folder / "resolved.json"
         resolved.write_text(self.exp.model_dump_json(indent=2))
-        make_secrets(self.exp, self.secrets)
+        hosts = [endpoint_host(ep) for ep in self.listen + ([self.advertise] if self.advertise else [])]
+        make_secrets(self.exp, self.secrets, self.opts.tls, hosts)
         return resolved
 
     def start_router(self, resolved: Path, listen: list[str]) -> list[str]:
         args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
+        if self.opts.tls:
+            args.append("--tls")
         for ep in listen:
             args.append(f"--listen={ep}")
         args += self._zenoh_flags()
@@ -139,31 +159,42 @@ class Supervisor:
             return False
         return True
 
+    def _connectable(self, locators: list[str]) -> str:
+        """The endpoint this host's processes dial: a locator the router's certificate names
+        (with TLS, loopback is always named), else the first one."""
+        if self.opts.tls:
+            for loc in locators:
+                if endpoint_host(loc) in ("127.0.0.1", "localhost"):
+                    return loc
+            if self.advertise:
+                return self.advertise
+        return locators[0]
+
     def _zenoh_flags(self) -> list[str]:
         return [f"--zenoh-config={self.opts.zenoh_config}"] if self.opts.zenoh_config else []
 
     def commands_for_hosts(self, endpoint: str) -> list[str]:
         cmds = []
         if "tracker" in self.external:
-            cmds.append(f"fleet tracker --run {self.run} --credentials {self.secrets / 'tracker.cred.json'} "
+            cmds.append(f"fleet tracker --run {self.run} --credentials {self.cred(acl.TRACKER)} "
                         f"--connect {endpoint}")
         for rid in self.ids:
             if rid in self.external:
                 cmds.append(f"fleet agent --run {self.run} --id {rid} --credentials "
-                            f"{self.secrets / (acl.robot_user(rid) + '.cred.json')} --connect {endpoint}")
+                            f"{self.cred(acl.robot_user(rid))} --connect {endpoint}")
         return cmds
 
     def start_processes(self, endpoint: str) -> None:
         logs = self.folder / "logs"
         for rid in self.ids:
             if rid not in self.external:
-                cred = self.secrets / f"{acl.robot_user(rid)}.cred.json"
+                cred = self.cred(acl.robot_user(rid))
                 self.children.append(spawn(f"agent-{rid}", python_argv(
                     "agents", f"--run={self.run}", f"--id={rid}", f"--credentials={cred}", f"--connect={endpoint}",
                     *self._zenoh_flags()), logs))
         if "tracker" not in self.external:
             self.children.append(spawn("tracker", python_argv(
-                "tracker_sim", f"--run={self.run}", f"--credentials={self.secrets / 'tracker.cred.json'}",
+                "tracker_sim", f"--run={self.run}", f"--credentials={self.cred(acl.TRACKER)}",
                 f"--connect={endpoint}", f"--wait-agents={self.opts.startup_timeout_s}", *self._zenoh_flags()), logs))
         (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
 
@@ -259,11 +290,12 @@ class Supervisor:
         return self.report(mcap_path, reason, progress)
 
     def _execute(self, resolved: Path, progress: Progress) -> str:
-        locators = self.start_router(resolved, self.opts.listen or ["tcp/127.0.0.1:0"])
-        self.endpoint = locators[0]
-        (self.folder / "run.json").write_text(json.dumps({"run": self.run, "endpoints": locators}))
-        creds = acl.read_credentials(self.secrets / "supervisor.cred.json")
-        session = zenoh.open(transport.client_config([self.endpoint], creds, self.opts.zenoh_config))
+        locators = self.start_router(resolved, self.listen)
+        self.endpoint = self._connectable(locators)
+        (self.folder / "run.json").write_text(json.dumps({"run": self.run, "endpoints": locators,
+                                                          "tls": self.opts.tls}))
+        ident = transport.load_identity(self.cred(acl.SUPERVISOR))
+        session = zenoh.open(transport.client_config([self.endpoint], ident, self.opts.zenoh_config))
         reason = "not started"
         try:
             recorder = Recorder(session, self.run, self.folder / "run.mcap", config_metadata(self.exp),
@@ -273,9 +305,11 @@ class Supervisor:
             tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))
             try:
                 if self.external:
-                    advertised = self.opts.advertise or self.endpoint
+                    advertised = self.advertise or self.endpoint
+                    what = ("its TLS bundle folder (key, cert and CA of this run)" if self.opts.tls
+                            else "its credentials file")
                     self.say(f"router listening on {locators}; start these on their hosts "
-                             f"(copy the credentials files there, mode 0600):")
+                             f"(copy each one {what} first, keeping mode 0600):")
                     for cmd in self.commands_for_hosts(advertised):
                         self.say("  " + cmd)
                 self.start_processes(self.endpoint)
@@ -327,7 +361,8 @@ class Supervisor:
         elif ran is not None and recorded < ran:
             failures.append(f"the recording misses {ran - recorded} of the {ran} ticks the tracker ran")
         return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
-                "faults": self.faults, "failures": failures}
+                "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s), "faults": self.faults,
+                "failures": failures}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
         observed = self.verdict(reason, progress)
@@ -350,10 +385,14 @@ class Supervisor:
         self.say(f"recorded {summary['messages']} messages to {mcap_path}")
         self.say(f"ticks      {observed['ticks_recorded']} recorded of {observed['ticks_run']} run")
         self.say(f"counts     missing cmds {tc.get('cmd_missing', 0)}, late {tc.get('cmd_late', 0)}, "
+                 f"stale {tc.get('cmd_stale', 0)}, overrun ticks {tc.get('ticks_overrun', 0)}, "
                  f"from the future {tc.get('cmd_future', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
                  f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}")
         for f in self.faults:
             self.say(f"fault      {f}")
+        for rid, gap in observed["link_gaps_s"].items():
+            self.say(f"link gap   {rid}: {gap:.1f} s of sim time without a command (watchdog "
+                     f"{self.exp.tracker.watchdog_s:g} s)")
         self.say(format_summary(summary))
         for f in observed["failures"]:
             self.say(f"FAILED     {f}")

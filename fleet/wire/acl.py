@@ -45,11 +45,14 @@ def _rule(rid: str, messages, flows, key_exprs) -> dict:
             "key_exprs": sorted(set(key_exprs))}
 
 
-def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
+def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "usernames") -> dict:
     """The router's access_control section for one run.
 
-    neighbours maps each robot id to the ids it may see (its graph neighbours).
+    neighbours maps each robot id to the ids it may see (its graph neighbours). match says how
+    a subject is recognised: "usernames" (usrpwd) or "cert_common_names" (mutual TLS, CN).
     """
+    if match not in ("usernames", "cert_common_names"):
+        raise ValueError(f"unknown subject match {match!r}")
     rules, subjects, policies = [], [], []
 
     # Writer-side filtering: a publisher only sends if it has been told of a matching
@@ -60,7 +63,7 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]]) -> dict:
     rules.append(know_subscribers)
 
     def grant(subject: str, rule_list):
-        subjects.append({"id": subject, "usernames": [subject]})
+        subjects.append({"id": subject, match: [subject]})
         rule_list = [*rule_list]
         policies_rules = [know_subscribers["id"]]
         rules.extend(rule_list)
@@ -160,7 +163,7 @@ def check_private(folder: Path) -> None:
     if st.st_uid != os.geteuid() or st.st_mode & 0o077:
         raise StartupError(f"{folder}: secrets folder is not private (mode {st.st_mode & 0o777:o}, "
                            f"owner uid {st.st_uid}); refusing credentials planted there")
-    for f in folder.iterdir():
+    for f in folder.rglob("*"):
         fs = f.lstat()
         if f.is_symlink() or fs.st_uid != os.geteuid() or fs.st_mode & 0o077:
             raise StartupError(f"{f}: credentials file is not private (mode {fs.st_mode & 0o777:o}); refusing it")

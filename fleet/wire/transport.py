@@ -2,6 +2,8 @@
 
 Clients: explicit connect endpoints, connect timeout with retry, a short lease, timestamping,
 multicast scouting off. Routers: listen endpoints, optional usrpwd and access control.
+Identity is either usrpwd credentials (loopback) or a TLS bundle (mutual TLS across hosts:
+the ACL subject is the certificate's common name).
 See ../shared/ZENOH.md for the measured facts behind each setting.
 """
 
@@ -13,8 +15,9 @@ import time
 
 import zenoh
 
-from fleet.wire.acl import Credentials, read_credentials
 from fleet.errors import StartupError
+from fleet.wire.acl import Credentials, read_credentials
+from fleet.wire.certs import Bundle
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 LEASE_MS = 3000
@@ -38,9 +41,29 @@ def client_config(connect=None, credentials: Credentials | None = None, config_f
     cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
     cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}))
     cfg.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
-    if credentials is not None:
+    if isinstance(credentials, Bundle):
+        cfg.insert_json5("transport/link/tls", json.dumps({
+            "root_ca_certificate": str(credentials.ca), "connect_private_key": str(credentials.key),
+            "connect_certificate": str(credentials.cert), "enable_mtls": True}))
+    elif credentials is not None:
         cfg.insert_json5("transport/auth/usrpwd", json.dumps({"user": credentials.user, "password": credentials.password}))
     return cfg
+
+
+def load_identity(path) -> Credentials | Bundle:
+    """A credentials file (usrpwd JSON) or a TLS bundle folder (key.pem, cert.pem, ca.pem)."""
+    from pathlib import Path
+
+    path = Path(path)
+    if path.is_dir():
+        bundle = Bundle(path)
+        if not bundle.exists():
+            raise StartupError(f"{path}: not a TLS bundle (key.pem, cert.pem and ca.pem)")
+        return bundle
+    try:
+        return read_credentials(path)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise StartupError(f"{path}: unreadable credentials ({type(exc).__name__})") from None
 
 
 ACCEPT_TIMEOUT_MS = 3000  # a link must finish its handshake (auth included) within this
@@ -49,7 +72,7 @@ ACCEPT_PENDING = 1000  # half-open links held at once (zenoh's default of 100 is
 
 def router_config(listen=None, dictionary_file: str | None = None, acl: dict | None = None,
                   config_file: str | None = None, low_pass_filter: list | None = None,
-                  downsampling: list | None = None) -> zenoh.Config:
+                  downsampling: list | None = None, tls: Bundle | None = None) -> zenoh.Config:
     """The fleet router: listen endpoints, bounded half-open links, and (unless open) usrpwd,
     access control and per-key size and rate caps."""
     cfg = _base("router", config_file)
@@ -61,6 +84,10 @@ def router_config(listen=None, dictionary_file: str | None = None, acl: dict | N
     cfg.insert_json5("transport/unicast/accept_pending", str(ACCEPT_PENDING))
     if dictionary_file:
         cfg.insert_json5("transport/auth/usrpwd", json.dumps({"dictionary_file": str(dictionary_file)}))
+    if tls is not None:  # mutual TLS: a client without a certificate of this run's CA is refused
+        cfg.insert_json5("transport/link/tls", json.dumps({
+            "root_ca_certificate": str(tls.ca), "listen_private_key": str(tls.key),
+            "listen_certificate": str(tls.cert), "enable_mtls": True}))
     if acl is not None:
         cfg.insert_json5("access_control", json.dumps(acl))
     if low_pass_filter:
@@ -72,7 +99,7 @@ def router_config(listen=None, dictionary_file: str | None = None, acl: dict | N
 
 def open_client(args, credentials_file: str | None = None) -> zenoh.Session:
     """Open a client session from the shared CLI flags (--connect, --zenoh-config)."""
-    creds = read_credentials(credentials_file) if credentials_file else None
+    creds = load_identity(credentials_file) if credentials_file else None
     cfg = client_config(getattr(args, "connect", None), creds, getattr(args, "zenoh_config", None),
                         listen=getattr(args, "listen", None))
     try:
