@@ -24,7 +24,7 @@ from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import AgentConfig, Cmd, Event, Pose, Position, decode, encode
 from fleet.wire.transport import TokenWatch, fetch, open_client
 
-TRACKER_GRACE_S = 5.0
+TRACKER_GRACE_S = 10.0  # longer than a Wi-Fi drop the link survives (lease 3 s + reconnect)
 
 
 class AgentNode:
@@ -71,7 +71,9 @@ class AgentNode:
     def wait_s(self) -> float:
         """How long to wait for the neighbours' positions of a tick (wall seconds)."""
         if self.cfg.clock == "lockstep":
-            return min(0.5 * self.cfg.tick_timeout_s, 1.0)
+            # every position of the tick is on its way (the tracker sent them all before waiting):
+            # wait for them, whatever the link delays, or lockstep would not be deterministic
+            return 0.5 * self.cfg.tick_timeout_s
         return 0.5 / (self.cfg.pose_hz * self.cfg.time_scale)
 
     def event(self, kind: str, detail: str = "", t=None) -> None:

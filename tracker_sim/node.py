@@ -46,7 +46,9 @@ class TrackerNode:
         self.ids = self.core.ids
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.counts = {"cmd_malformed": 0, "cmd_foreign": 0, "cmd_late": 0, "cmd_missing": 0, "ticks": 0,
-                       "cmd_duplicate": 0, "cmd_future": 0, "ticks_replayed": 0, "link_lost": 0}
+                       "cmd_duplicate": 0, "cmd_future": 0, "cmd_stale": 0, "ticks_replayed": 0, "link_lost": 0,
+                       "ticks_overrun": 0}
+        self.answered: dict[str, int] = {}  # realtime: newest tick each robot has answered
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.pubs = {
             rid: (session.declare_publisher(keys.position(run, rid), **pub),
@@ -120,7 +122,7 @@ class TrackerNode:
                 self.counts["cmd_late"] += 1
                 return False
         elif cmd.t < c.t - self.exp.agent.stale_s and not (cmd.v == 0.0 and cmd.omega == 0.0):
-            self.counts["cmd_late"] += 1
+            self.counts["cmd_stale"] += 1
             return False
         return c.set_command(rid, cmd.v, cmd.omega, c.t)  # aged from its receipt, by our clock
 
@@ -216,6 +218,9 @@ class TrackerNode:
         return pending - answered
 
     def run_realtime(self) -> None:
+        """Step on the wall clock's schedule; count, per tick, the live robots whose answer to
+        the previous tick had not arrived (missing), answers that came later than that (late),
+        and ticks whose work overran the next tick's start."""
         steps = int(round(self.exp.duration_s / self.core.dt))
         period = self.core.dt / self.exp.clock.time_scale
         start = time.monotonic()
@@ -229,14 +234,22 @@ class TrackerNode:
                     break
                 got = self._decode(key, payload)
                 if got is not None:
-                    self._apply(got[0], got[1], None)
+                    if got[1].seq < self.core.tick - 1:
+                        self.counts["cmd_late"] += 1
+                    if self._apply(got[0], got[1], None):
+                        self.answered[got[0]] = max(self.answered.get(got[0], -1), got[1].seq)
+            if k > 0:
+                self.counts["cmd_missing"] += sum(self.answered.get(r, -1) < k - 1 for r in self.live_robots())
             self.publish_tick()
             if k == steps:
                 break
             self.core.step()
             self._maybe_counts()
             # pace against the wall clock (not a synchronisation: the schedule itself)
-            self.stop.wait(max(0.0, start + (k + 1) * period - time.monotonic()))
+            left = start + (k + 1) * period - time.monotonic()
+            if left < 0:
+                self.counts["ticks_overrun"] += 1
+            self.stop.wait(max(0.0, left))
 
     def _maybe_counts(self) -> None:
         every = max(1, int(round(COUNT_EVERY_S / self.core.dt)))

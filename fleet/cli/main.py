@@ -47,16 +47,29 @@ def _cmd_sim(args) -> int:
     return 0 if summary["passed"] else 1
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="fleet", description=__doc__.splitlines()[0])
-    sub = p.add_subparsers(dest="command", required=True)
+EPILOG = """exit codes:
+  0    ran, and the experiment's criterion passed (or it has none)
+  1    ran but failed: criterion not met, a process died, the recording misses ticks
+  2    bad input or could not start: config, arguments, credentials, a folder holding a run
+  130  interrupted (SIGINT)
+"""
 
-    s = sub.add_parser("validate", help="check experiment YAML files")
-    s.add_argument("configs", nargs="+")
+
+def build_parser() -> argparse.ArgumentParser:
+    from fleet import __version__
+
+    p = argparse.ArgumentParser(prog="fleet", description="Vision-based distributed formation control of unicycle "
+                                "robots over Zenoh, recorded to MCAP.", epilog=EPILOG,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"fleet {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("validate", help="check experiment YAML files (nothing runs)")
+    s.add_argument("configs", nargs="+", metavar="CONFIG.yaml", help="experiment files to check")
     s.set_defaults(func=_cmd_validate)
 
     s = sub.add_parser("sim", help="reference simulation in one process (no network)")
-    s.add_argument("config")
+    s.add_argument("config", metavar="CONFIG.yaml", help="the experiment")
     s.add_argument("--out", help="write the run to this MCAP file")
     s.add_argument("--duration", type=float, help="override duration_s [s]")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")

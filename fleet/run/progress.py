@@ -18,7 +18,7 @@ from fleet.analysis.summary import criterion_mask, series
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
 from fleet.wire import keys
-from fleet.wire.messages import Clock, Event, Truth, decode
+from fleet.wire.messages import Clock, Cmd, Event, Truth, decode
 
 
 class Progress:
@@ -37,6 +37,8 @@ class Progress:
         self.agent_counts: dict[str, dict[str, int]] = {}
         self.ticks_recorded: set[int] = set()
         self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
+        self._last_cmd_t: dict[str, float] = {}
+        self.cmd_gap_s: dict[str, float] = {}
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
 
@@ -60,6 +62,8 @@ class Progress:
         try:
             if p.kind == "robot" and p.topic == "truth":
                 self._on_truth(p.robot, decode(Truth, payload))
+            elif p.kind == "robot" and p.topic == "cmd" and p.robot in self.index:
+                self._on_cmd(p.robot, decode(Cmd, payload).t)
             elif p.kind == "clock":
                 seq = decode(Clock, payload).seq
                 with self._lock:
@@ -79,6 +83,19 @@ class Progress:
             row[k] = (m.x, m.y, m.theta)
             if len(row) == len(self.ids):
                 self._complete(m.t, row)
+
+    def _on_cmd(self, rid: str, t: float) -> None:
+        """The longest stretch of sim time without a command from each robot (a link gap)."""
+        with self._lock:
+            last = self._last_cmd_t.get(rid)
+            if last is not None and t > last:
+                self.cmd_gap_s[rid] = max(self.cmd_gap_s.get(rid, 0.0), t - last)
+            if last is None or t > last:
+                self._last_cmd_t[rid] = t
+
+    def gaps(self, longer_than_s: float) -> dict[str, float]:
+        with self._lock:
+            return {r: round(g, 3) for r, g in sorted(self.cmd_gap_s.items()) if g > longer_than_s}
 
     def _on_event(self, p: keys.Parsed, ev: Event) -> None:
         with self._lock:
