@@ -4,13 +4,14 @@ import json
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 import zenoh
 
-from fleet.wire import acl, keys, transport
+from fleet.wire import keys, transport
 from fleet.analysis.report import load
 from fleet.config import load_experiment, with_overrides
 from fleet.sim import simulate
@@ -83,16 +84,16 @@ def test_killed_agent_is_stopped_by_watchdog_others_go_on_and_restart_rejoins(tm
                 parts = line.split()
                 endpoint = parts[parts.index("--connect") + 1]
                 run = parts[parts.index("--run") + 1]
+                cred = Path(parts[parts.index("--credentials") + 1])  # a TLS bundle: --external is across hosts
                 break
-        assert endpoint, "supervisor printed no agent command"
-        cred = folder / "secrets" / "robot-r3.cred.json"
+        assert endpoint and endpoint.startswith("tls/"), "supervisor printed no TLS agent command"
 
         def start_agent():
             return subprocess.Popen([sys.executable, "-m", "agents", "--run", run, "--id", "r3", "--credentials",
                                      str(cred), "--connect", endpoint], cwd=ROOT)
 
         agent = start_agent()
-        creds = acl.read_credentials(folder / "secrets" / "supervisor.cred.json")
+        creds = transport.load_identity(folder / "secrets" / "supervisor")
         with zenoh.open(transport.client_config([endpoint], creds)) as s:
             truth = Collector()
             s.declare_subscriber(keys.all_robots(run, "truth"), truth)
