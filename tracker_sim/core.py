@@ -16,7 +16,7 @@ import numpy as np
 from fleet.config import Experiment, resolve
 from fleet.control.kinematics import arc_step
 from tracker_sim import ekf
-from tracker_sim.sensors import Camera, Odometry
+from tracker_sim.sensors import Camera, Odometry, Slip
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,16 @@ class TrackerCore:
         noise = exp.noise
         cam = noise.camera
         self.noisy = noise.enabled
+        # each robot's constant tracker bias, drawn once from its own stream (seeded)
+        brng = np.random.default_rng([exp.seed, 0xB1A5])
+        bias = brng.normal(size=(n, 3)) * [cam.bias_xy, cam.bias_xy, math.radians(cam.bias_theta_deg)]
         self.cameras = [Camera(cam.rate_hz, cam.sigma_xy, math.radians(cam.sigma_theta_deg), cam.dropout,
-                               cam.outlier, cam.latency_s) for _ in range(n)]
-        self.odometry = Odometry(noise.odometry.wheel_base, noise.odometry.sigma_wheel)
+                               cam.outlier, cam.latency_s, bias=tuple(bias[k]), corr_xy=cam.correlated_xy,
+                               corr_theta=math.radians(cam.correlated_theta_deg), corr_s=cam.correlation_s,
+                               lost_rate_hz=cam.lost_rate_hz, lost_s=cam.lost_s) for k in range(n)]
+        odo = noise.odometry
+        self.odometry = Odometry(odo.wheel_base, odo.sigma_wheel)
+        self.slips = [Slip(odo.slip_rate_hz, odo.slip_s, odo.slip_fraction) for _ in range(n)]
         # fixes come latency_s late: each filter keeps that much history to fuse them in place
         horizon = cam.latency_s + 2.0 * self.dt / exp.tracker.physics_substeps
         self.filters = [ekf.DelayedFilter(ekf.init(self.state[k], cam.sigma_xy, math.radians(cam.sigma_theta_deg)),
@@ -97,7 +104,7 @@ class TrackerCore:
     def _sense(self, v, om, h) -> None:
         q = self.odometry.input_cov()
         for k, cam in enumerate(self.cameras):
-            vm, wm = self.odometry.measure(v[k], om[k], self.rng)
+            vm, wm = self.odometry.measure(v[k], om[k], self.rng, self.slips[k].step(self.t, h, self.rng))
             f = self.filters[k]
             f.predict(vm, wm, h, q)
             cam.sample(self.t, self.state[k], self.rng)

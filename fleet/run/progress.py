@@ -9,6 +9,7 @@ model first; one that fails is counted and ignored. Nothing here may raise into 
 
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
@@ -18,7 +19,7 @@ from fleet.analysis.summary import criterion_mask, series
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
 from fleet.wire import keys
-from fleet.wire.messages import Clock, Cmd, Event, Truth, decode
+from fleet.wire.messages import Clock, Cmd, Event, Pose, Truth, decode
 
 
 class Progress:
@@ -38,6 +39,9 @@ class Progress:
         self.ticks_recorded: set[int] = set()
         self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
         self._last_cmd_t: dict[str, float] = {}
+        self._pose: dict[str, tuple[float, float, float, float]] = {}
+        self._err_xy = self._err_th = 0.0
+        self._err_n = 0
         self.cmd_gap_s: dict[str, float] = {}
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
@@ -62,6 +66,10 @@ class Progress:
         try:
             if p.kind == "robot" and p.topic == "truth":
                 self._on_truth(p.robot, decode(Truth, payload))
+            elif p.kind == "robot" and p.topic == "pose" and p.robot in self.index:
+                m = decode(Pose, payload)
+                with self._lock:
+                    self._pose[p.robot] = (m.t, m.x, m.y, m.theta)
             elif p.kind == "robot" and p.topic == "cmd" and p.robot in self.index:
                 self._on_cmd(p.robot, decode(Cmd, payload).t)
             elif p.kind == "clock":
@@ -79,6 +87,11 @@ class Progress:
         if k is None:
             return
         with self._lock:
+            est = self._pose.get(rid)
+            if est is not None and est[0] == m.t:  # the fused pose of the same tick: the tracker's error
+                self._err_xy += (est[1] - m.x) ** 2 + (est[2] - m.y) ** 2
+                self._err_th += math.remainder(est[3] - m.theta, 2 * math.pi) ** 2
+                self._err_n += 1
             row = self._rows.setdefault(m.t, {})
             row[k] = (m.x, m.y, m.theta)
             if len(row) == len(self.ids):
@@ -92,6 +105,15 @@ class Progress:
                 self.cmd_gap_s[rid] = max(self.cmd_gap_s.get(rid, 0.0), t - last)
             if last is None or t > last:
                 self._last_cmd_t[rid] = t
+
+    def tracking_error(self) -> dict:
+        """RMS of fused pose minus ground truth over every recorded tick (what the robots saw)."""
+        with self._lock:
+            n = self._err_n
+            if not n:
+                return {"samples": 0}
+            return {"samples": n, "rms_xy_m": math.sqrt(self._err_xy / n),
+                    "rms_theta_deg": math.degrees(math.sqrt(self._err_th / n))}
 
     def gaps(self, longer_than_s: float) -> dict[str, float]:
         with self._lock:

@@ -361,7 +361,8 @@ class Supervisor:
         elif ran is not None and recorded < ran:
             failures.append(f"the recording misses {ran - recorded} of the {ran} ticks the tracker ran")
         return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
-                "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s), "faults": self.faults,
+                "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s),
+                "tracking_error": progress.tracking_error(), "faults": self.faults,
                 "failures": failures}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
@@ -388,6 +389,9 @@ class Supervisor:
                  f"stale {tc.get('cmd_stale', 0)}, overrun ticks {tc.get('ticks_overrun', 0)}, "
                  f"from the future {tc.get('cmd_future', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
                  f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}")
+        te = observed["tracking_error"]
+        if te.get("samples"):
+            self.say(f"tracker    fused pose error {te['rms_xy_m'] * 100:.2f} cm, {te['rms_theta_deg']:.2f} deg RMS")
         for f in self.faults:
             self.say(f"fault      {f}")
         for rid, gap in observed["link_gaps_s"].items():

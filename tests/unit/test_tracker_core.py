@@ -1,6 +1,7 @@
 """Plant, sensors and EKF of the tracker emulator, against closed forms and statistics."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,3 +171,58 @@ def test_tracker_core_is_deterministic_for_a_seed():
             c.step()
     assert np.array_equal(a.state, b.state)
     assert a.estimate("r3") == b.estimate("r3")
+
+
+def _fused_rms(seed=0, noise=None):
+    """RMS fused error (cm, deg) of five robots driving arcs for 55 s."""
+    from fleet.config import parse_experiment
+    from tests.conftest import experiment
+
+    e = parse_experiment(experiment(seed=seed, duration_s=60, noise=noise or {"enabled": True}))
+    c = TrackerCore(e)
+    ex, et = [], []
+    for k in range(1200):
+        for i, rid in enumerate(c.ids):
+            c.set_command(rid, 0.2, 0.2 + 0.1 * math.sin(0.05 * k + i), c.t)
+        c.step()
+        if k > 100:
+            for rid in c.ids:
+                est, (x, y, th, _v, _w) = c.estimate(rid), c.truth(rid)
+                ex.append(math.hypot(est.x - x, est.y - y))
+                et.append(abs(math.remainder(est.theta - th, 2 * math.pi)))
+    return 100 * math.sqrt(np.mean(np.square(ex))), math.degrees(math.sqrt(np.mean(np.square(et))))
+
+
+def test_the_tracker_noise_config_gives_a_real_trackers_fused_error():
+    import yaml
+
+    # white noise alone (the default, the paper's stated sigma) is kind: ~0.35 cm and ~0.5 deg
+    white = _fused_rms()
+    assert white[0] < 0.6 and white[1] < 1.0, white
+    # bias and correlated error the EKF cannot average away: a few cm and degrees, as real trackers
+    shipped = Path(__file__).resolve().parents[2] / "configs" / "fig08_tracker_noise.yaml"
+    noise = yaml.safe_load(shipped.read_text())["noise"]
+    for seed in range(3):
+        cm, deg = _fused_rms(seed, noise)
+        assert 1.0 < cm < 4.0 and 1.0 < deg < 4.0, (seed, cm, deg)
+
+
+def test_lost_tracks_last_a_second_or_more_and_slips_bend_the_odometry():
+    rng = np.random.default_rng(3)
+    cam = Camera(30.0, 0.0, 0.0, lost_rate_hz=0.5, lost_s=1.5)
+    fixes, t = [], 0.0
+    for _ in range(6000):  # 60 s at 100 Hz
+        t += 0.01
+        cam.sample(t, (0.0, 0.0, 0.0), rng)
+        fixes += [c for c, _z in cam.arrived(t)]
+    gaps = np.diff(fixes)
+    long = gaps[gaps > 0.1]
+    assert len(long) >= 5 and np.all(long >= 1.0 - 1.5 / 30)  # each loss is >= 1 s of frames
+    from tracker_sim.sensors import Slip
+
+    slip = Slip(rate_hz=100.0, length_s=0.5, fraction=0.3)
+    factors = slip.step(0.0, 0.01, rng)
+    assert factors != (1.0, 1.0) and all(0.7 <= f <= 1.3 for f in factors)
+    odo = Odometry(0.21, 0.0)
+    v, w = odo.measure(0.2, 0.0, rng, factors)
+    assert w != 0.0  # a slipping wheel reads as a turn that did not happen
