@@ -35,9 +35,15 @@ def sim_reference(cfg_path, truth_hz):
     return simulate(exp)
 
 
-@pytest.mark.parametrize("fig,expect", [("fig11_ring_avoidance.yaml", "ring polygon {5/"),
-                                        ("fig08_circle_complete.yaml", "circle r=1.0")])
-def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, expect):
+@pytest.mark.parametrize("fig,expect,tol", [
+    # the bearing-only laws (19), (24) see exactly what fleet sim computes: equal to rounding
+    ("fig11_ring_avoidance.yaml", "ring polygon {5/", 1e-9),
+    ("fig08_circle_complete.yaml", "circle r=1.0", 1e-9),
+    # (18) needs optical flow and loom, which agents estimate from positions (least squares over
+    # a window): close to fleet sim's exact values, not equal
+    ("fig12_parallel_vision.yaml", "parallel", 0.05),
+])
+def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, expect, tol):
     cfg = variant(tmp_path, fig, noise={"enabled": False})
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
@@ -50,7 +56,8 @@ def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fi
     ref = sim_reference(cfg, 20.0)
     assert np.array_equal(run.t, ref.t)
     err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
-    assert err < 0.05, err  # stated tolerance 5 cm over the whole run; measured ~1e-13 m
+    assert err < tol, err
+    print(f"{fig}: largest distance from fleet sim over the run {err:.3g} m")
 
 
 def test_with_default_noise_the_circle_still_forms(tmp_path):

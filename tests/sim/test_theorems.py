@@ -84,23 +84,32 @@ def test_avoidance_keeps_neighbours_apart():
     assert worst[True] > 2 * worst[False]
 
 
-def test_theorem4_energy_decreases_under_eq23():
-    # w = -kappa1/2 <v, L v> + kappa_p sum_i f_i (eq. 38) along (23)
-    kappa1, kp, d0 = -0.5, 0.1, 0.6
+def _energy_rises(kappa1, kp, d0, topology, seed):
+    """Does w = -kappa1/2 <v, L v> + kappa_p sum_i f_i (eq. 38) ever rise along (23)?"""
+    exp = parse_experiment(experiment(seed=seed, duration_s=30, dt_s=0.01, topology=topology,
+                                      robots={"count": 5, "random": HALF, "omega_max": 100.0},
+                                      law={"name": "parallel-heading", "kappa": kappa1},
+                                      avoidance={"enabled": True, "kappa_p": kp, "d0": d0}))
+    r = simulate(exp)
+    g = exp.graph()
+    lap = g.laplacian()
+    v = np.stack([np.cos(r.theta), np.sin(r.theta)], axis=-1)
+    w = -kappa1 / 2 * np.einsum("tik,ij,tjk->t", v, lap, v) + kp * np.array(
+        [M.potential(xy, g.edges, d0) for xy in r.xy])
+    return bool(np.any(np.diff(w) > 1e-9 * max(1.0, abs(w[0])))), w
+
+
+@pytest.mark.parametrize("topology", ["ring", "path"])
+def test_theorem4_energy_decreases_under_eq23_at_the_strong_alignment_gain(topology):
     for seed in range(3):
-        exp = parse_experiment(experiment(seed=seed, duration_s=30, dt_s=0.01, topology="ring",
-                                          robots={"count": 5, "random": HALF, "omega_max": 100.0},
-                                          law={"name": "parallel-heading", "kappa": kappa1},
-                                          avoidance={"enabled": True, "kappa_p": kp, "d0": d0}))
-        r = simulate(exp)
-        g = exp.graph()
-        lap = g.laplacian()
-        w = []
-        for k in range(len(r.t)):
-            v = np.stack([np.cos(r.theta[k]), np.sin(r.theta[k])], 1)
-            w.append(-kappa1 / 2 * np.einsum("ik,ij,jk->", v, lap, v) + kp * M.potential(r.xy[k], g.edges, d0))
-        assert np.all(np.diff(w) <= 1e-9)
-        assert w[-1] < w[0]
+        rises, w = _energy_rises(-0.5, 0.1, 0.6, topology, seed)
+        assert not rises and w[-1] < w[0]
+
+
+def test_theorem4_energy_is_not_monotone_at_every_gain():
+    # measured, as the proof's gap suggests (docs/paper-notes.md): kappa1 = -0.1, kappa_p = 0.05,
+    # d0 = 1 m rises in 4 of 10 ring runs (python -m bench.claims theorem4)
+    assert sum(_energy_rises(-0.1, 0.05, 1.0, "ring", seed)[0] for seed in range(10)) >= 2
 
 
 def test_fig9_potential_rises_less_with_avoidance():
