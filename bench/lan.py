@@ -32,7 +32,7 @@ def run_once(n: int, seconds: float, tls: bool) -> np.ndarray:
     try:
         with tempfile.TemporaryDirectory() as tmp:
             tmp = Path(tmp)
-            side = max(1.0, 0.4 * np.sqrt(n))
+            side = float(max(1.0, 0.4 * np.sqrt(n)))
             cfg = {"name": "benchlan", "seed": 1, "duration_s": seconds,
                    "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.3}},
                    "topology": "complete", "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},

@@ -22,6 +22,9 @@ from fleet.wire import keys
 from fleet.wire.messages import Clock, Cmd, Event, Pose, Truth, decode
 
 
+CHECK_EVERY_S = 0.2  # sim seconds between evaluations of the stop-on-pass criterion
+
+
 class Progress:
     def __init__(self, exp: Experiment, run: str):
         self.exp = exp
@@ -45,6 +48,7 @@ class Progress:
         self.cmd_gap_s: dict[str, float] = {}
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
+        self._checked_t: float | None = None
 
     def _parse(self, key: str) -> keys.Parsed | None:
         p = self._parsed.get(key, False)
@@ -135,6 +139,9 @@ class Progress:
             del self._rows[old]
         arr = np.array([row[k] for k in range(len(self.ids))])
         self.latest_t, self.xy, self.theta = t, arr[:, :2], arr[:, 2]
+        if self._checked_t is not None and t - self._checked_t < CHECK_EVERY_S:
+            return  # the criterion at a fixed low rate of sim time, not on every tick
+        self._checked_t = t
         if self.criterion_holds():
             if self.held_since is None:
                 self.held_since = t
