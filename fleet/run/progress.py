@@ -162,17 +162,34 @@ class Progress:
         with self._lock:
             return len(self.ticks_recorded)
 
-    def line(self, alive: int) -> str:
+    def line(self, alive: int, wall_s: float | None = None, width: int | None = None) -> str:
+        """One status line: sim time, wall time, speed, ETA, formation, criterion held, links.
+        Parts are dropped from the end to fit width (a terminal's columns)."""
         with self._lock:
             if self.latest_t is None:
-                return f"waiting for the first tick ... robots alive {alive}/{len(self.ids)}"
+                return f"waiting for the first tick ... robots alive {alive}/{len(self.ids)}"[:width]
             t, xy, th = self.latest_t, self.xy, self.theta
             counts = dict(self.tracker_counts)
-        parts = [f"t={t:6.1f}/{self.exp.duration_s:g} s", f"|p|={M.order_parameter(th):.3f}"]
+            held = None if self.held_since is None else t - self.held_since
+        dur = self.exp.duration_s
+        parts = [f"t={t:6.1f}/{dur:g} s"]
+        if wall_s:
+            speed = t / wall_s
+            parts.append(f"wall {wall_s:5.1f} s x{speed:4.1f}")
+            if speed > 0:
+                parts.append(f"ETA {max(0.0, dur - t) / speed:4.0f} s")
+        parts.append(f"|p|={M.order_parameter(th):.3f}")
         if self.exp.law.name.startswith("circular"):
             s = series(self.exp, xy[None], th[None])
             parts.append(f"centre spread={s['centre_spread'][0] * 100:5.1f} cm")
+        if self.exp.criterion_kind() != "none":
+            parts.append(f"held {held:4.1f}/{self.exp.criterion.hold_s:g} s" if held is not None else "not held")
         parts.append(f"min dist={M.min_distance(xy):.2f} m")
         parts.append(f"alive {alive}/{len(self.ids)}")
         parts.append(f"missed {counts.get('cmd_missing', 0)}")
-        return "  ".join(parts)
+        out = parts[0]
+        for part in parts[1:]:
+            if width is not None and len(out) + 2 + len(part) > width:
+                break
+            out += "  " + part
+        return out

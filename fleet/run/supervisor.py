@@ -232,6 +232,7 @@ class Supervisor:
         router-died | recorder-died."""
         tty = self.out.isatty()
         last_print = 0.0
+        started = time.monotonic()
         seen_dead: set[str] = set()
         while True:
             if self.stop.wait(0.25):  # refresh period of the progress line
@@ -265,10 +266,12 @@ class Supervisor:
                 return "passed"
             alive = len(agents.snapshot())
             now = time.monotonic()
+            wall = now - started
             if tty:
-                print("\r" + progress.line(alive).ljust(110), end="", file=self.out, flush=True)
+                cols = shutil.get_terminal_size((80, 24)).columns - 1  # never wrap: one line, redrawn
+                print("\r" + progress.line(alive, wall, cols).ljust(cols), end="", file=self.out, flush=True)
             elif now - last_print >= 5.0:
-                self.say(progress.line(alive))
+                self.say(progress.line(alive, wall))
                 last_print = now
 
     def execute(self) -> int:

@@ -41,3 +41,19 @@ def test_version(capsys):
     except SystemExit as exc:
         assert exc.code == 0
     assert capsys.readouterr().out.strip() == f"fleet {__version__}"
+
+
+def test_the_progress_line_fits_the_terminal_and_says_how_fast():
+    import numpy as np
+
+    from fleet.config import parse_experiment
+    from fleet.run.progress import Progress
+    from tests.conftest import experiment
+
+    pr = Progress(parse_experiment(experiment(criterion={"kind": "circle"}, duration_s=60.0)), "x")
+    assert pr.line(3, 1.0, 40).startswith("waiting for the first tick")
+    pr.latest_t, pr.xy, pr.theta = 12.0, np.random.default_rng(0).random((5, 2)), np.zeros(5)
+    for width in (40, 80, 200):
+        assert len(pr.line(5, 3.0, width)) <= width
+    full = pr.line(5, 3.0)
+    assert "t=  12.0/60 s" in full and "x 4.0" in full and "ETA   12 s" in full and "not held" in full
