@@ -3,9 +3,11 @@
 The router runs with ``default_permission: deny``. Flows are seen from the router: for a
 client to *receive* a key it needs ingress ``declare_subscriber`` and egress ``put`` on it; to
 *publish* it needs ingress ``put`` and egress ``declare_subscriber`` (writer-side filtering).
-Subjects are usrpwd usernames: ``robot-<id>``, ``tracker``, ``supervisor``. Every subject may
-learn of every subscription of the run (egress declare_subscriber on fleet/<run>/**), which
-writer-side filtering needs and which reveals no data.
+Subjects are ``robot-<id>``, ``tracker``, ``supervisor``: usrpwd usernames on loopback, the
+common names of their certificates with mutual TLS. Every subject may learn of every
+subscription of the run (egress declare_subscriber on fleet/<run>/**), which writer-side
+filtering needs and which reveals no data. The router also caps what a participant can push
+(payload_limits, rate_limits) and the credentials live in a fresh private folder per run.
 """
 
 from __future__ import annotations
