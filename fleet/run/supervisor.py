@@ -33,6 +33,7 @@ from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
+from fleet.run import verdict
 from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
 from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
@@ -337,39 +338,19 @@ class Supervisor:
             session.close()
         return reason
 
-    def tracker_ticks(self, progress: Progress) -> int | None:
-        """Ticks the tracker ran, by its own account: its exit line (a local tracker's log) or
-        its last event on tracker/events."""
-        tr = self.child("tracker")
-        if tr is not None:
-            for line in reversed(tr.log.read_text(errors="replace").splitlines()[-5:]):
-                if line.startswith("{"):
-                    try:
-                        return int(json.loads(line)["ticks"])
-                    except (ValueError, KeyError, TypeError):
-                        break
-        final = progress.tracker_final
-        return final.get("ticks") if final else None
-
-    def verdict(self, reason: str, progress: Progress) -> dict:
+    def observed(self, reason: str, progress: Progress) -> dict:
         """Was the run observed? Which of router, tracker, recorder failed, and how many ticks
         the recording misses."""
-        ran = self.tracker_ticks(progress)
+        tr = self.child("tracker")
+        ran = verdict.tracker_ticks(tr.log if tr is not None else None, progress.tracker_final)
         recorded = progress.recorded()
-        failures = []
-        if reason in ("router-died", "tracker-died", "recorder-died"):
-            failures.append(reason.replace("-", " "))
-        if ran is None and reason != "interrupted":
-            failures.append("the tracker's tick count never arrived")
-        elif ran is not None and recorded < ran:
-            failures.append(f"the recording misses {ran - recorded} of the {ran} ticks the tracker ran")
         return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
                 "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s),
                 "tracking_error": progress.tracking_error(), "faults": self.faults,
-                "failures": failures}
+                "failures": verdict.failures(reason, ran, recorded)}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
-        observed = self.verdict(reason, progress)
+        observed = self.observed(reason, progress)
         try:
             summary = analyze(mcap_path)
         except RecordingError as exc:
@@ -385,21 +366,9 @@ class Supervisor:
                        agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
                        exit_codes={c.name: c.proc.returncode for c in self.children}, **observed)
         (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
-        tc = progress.tracker_counts
         self.say(f"recorded {summary['messages']} messages to {mcap_path}")
-        self.say(f"ticks      {observed['ticks_recorded']} recorded of {observed['ticks_run']} run")
-        self.say(f"counts     missing cmds {tc.get('cmd_missing', 0)}, late {tc.get('cmd_late', 0)}, "
-                 f"stale {tc.get('cmd_stale', 0)}, overrun ticks {tc.get('ticks_overrun', 0)}, "
-                 f"from the future {tc.get('cmd_future', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
-                 f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}")
-        te = observed["tracking_error"]
-        if te.get("samples"):
-            self.say(f"tracker    fused pose error {te['rms_xy_m'] * 100:.2f} cm, {te['rms_theta_deg']:.2f} deg RMS")
-        for f in self.faults:
-            self.say(f"fault      {f}")
-        for rid, gap in observed["link_gaps_s"].items():
-            self.say(f"link gap   {rid}: {gap:.1f} s of sim time without a command (watchdog "
-                     f"{self.exp.tracker.watchdog_s:g} s)")
+        for line in verdict.report_lines(observed, progress.tracker_counts, self.exp.tracker.watchdog_s):
+            self.say(line)
         self.say(format_summary(summary))
         for f in observed["failures"]:
             self.say(f"FAILED     {f}")

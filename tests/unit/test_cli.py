@@ -57,3 +57,17 @@ def test_the_progress_line_fits_the_terminal_and_says_how_fast():
         assert len(pr.line(5, 3.0, width)) <= width
     full = pr.line(5, 3.0)
     assert "t=  12.0/60 s" in full and "x 4.0" in full and "ETA   12 s" in full and "not held" in full
+
+
+def test_a_run_not_fully_observed_fails_saying_what_is_missing(tmp_path):
+    from fleet.run import verdict
+
+    assert verdict.failures("finished", 801, 801) == []
+    assert verdict.failures("finished", 801, 700) == ["the recording misses 101 of the 801 ticks the tracker ran"]
+    assert verdict.failures("router-died", 100, 100) == ["router died"]
+    assert verdict.failures("finished", None, 50) == ["the tracker's tick count never arrived"]
+    assert verdict.failures("interrupted", None, 50) == []
+    log = tmp_path / "tracker.log"
+    log.write_text('tracker: something\n{"ticks": 4801, "cmd_missing": 0}\n')
+    assert verdict.tracker_ticks(log, {"ticks": 100}) == 4801  # its own exit line first
+    assert verdict.tracker_ticks(None, {"ticks": 100}) == 100

@@ -1,0 +1,54 @@
+"""Was a run observed, and what to say about it (pure: the supervisor does the I/O).
+
+A run that was not observed did not pass (DESIGN.md, Trust): a dead router, tracker or
+recorder, or a recording that misses ticks the tracker ran, is a failure with its count.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+DIED = ("router-died", "tracker-died", "recorder-died")
+
+
+def tracker_ticks(log: Path | None, final_counts: dict | None) -> int | None:
+    """Ticks the tracker ran, by its own account: the JSON exit line of a local tracker's log,
+    else the counts of its last event on tracker/events."""
+    if log is not None and log.exists():
+        for line in reversed(log.read_text(errors="replace").splitlines()[-5:]):
+            if line.startswith("{"):
+                try:
+                    return int(json.loads(line)["ticks"])
+                except (ValueError, KeyError, TypeError):
+                    break
+    return final_counts.get("ticks") if final_counts else None
+
+
+def failures(reason: str, ticks_run: int | None, ticks_recorded: int) -> list[str]:
+    out = []
+    if reason in DIED:
+        out.append(reason.replace("-", " "))
+    if ticks_run is None and reason != "interrupted":
+        out.append("the tracker's tick count never arrived")
+    elif ticks_run is not None and ticks_recorded < ticks_run:
+        out.append(f"the recording misses {ticks_run - ticks_recorded} of the {ticks_run} ticks the tracker ran")
+    return out
+
+
+def report_lines(observed: dict, tracker_counts: dict, watchdog_s: float) -> list[str]:
+    """The console lines about the run's observation: ticks, the tracker's counts, its error,
+    faults and link gaps (the formation's lines come from analysis.summary.format_summary)."""
+    tc = tracker_counts
+    lines = [f"ticks      {observed['ticks_recorded']} recorded of {observed['ticks_run']} run",
+             f"counts     missing cmds {tc.get('cmd_missing', 0)}, late {tc.get('cmd_late', 0)}, "
+             f"stale {tc.get('cmd_stale', 0)}, overrun ticks {tc.get('ticks_overrun', 0)}, "
+             f"from the future {tc.get('cmd_future', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
+             f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}"]
+    te = observed["tracking_error"]
+    if te.get("samples"):
+        lines.append(f"tracker    fused pose error {te['rms_xy_m'] * 100:.2f} cm, {te['rms_theta_deg']:.2f} deg RMS")
+    lines += [f"fault      {f}" for f in observed["faults"]]
+    lines += [f"link gap   {rid}: {gap:.1f} s of sim time without a command (watchdog {watchdog_s:g} s)"
+              for rid, gap in observed["link_gaps_s"].items()]
+    return lines
