@@ -21,7 +21,7 @@ from agents.policy import Decision, decide, stop as stop_decision
 from fleet.wire import keys
 from fleet.errors import MessageError, StartupError
 from fleet.wire.lifecycle import stop_event
-from fleet.wire.messages import AgentConfig, Cmd, Event, Pose, Position, decode, encode
+from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Position, decode, encode
 from fleet.wire.transport import TokenWatch, fetch, open_client
 
 TRACKER_GRACE_S = 10.0  # longer than a Wi-Fi drop the link survives (lease 3 s + reconnect)
@@ -77,7 +77,7 @@ class AgentNode:
         return 0.5 / (self.cfg.pose_hz * self.cfg.time_scale)
 
     def event(self, kind: str, detail: str = "", t=None) -> None:
-        self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail[:2000],
+        self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail[:MAX_DETAIL],
                                          counts={**self.counts, **self.est.counts})))
 
     def handle(self, kind: str, rid: str | None, payload: bytes) -> None:

@@ -25,7 +25,7 @@ import zenoh
 from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
-from fleet.wire.messages import Clock, Cmd, Event, Pose, Position, Truth, decode, encode
+from fleet.wire.messages import MAX_DETAIL, Clock, Cmd, Event, Pose, Position, Truth, decode, encode
 from fleet.wire.transport import TokenWatch
 from tracker_sim.core import TrackerCore
 
@@ -86,7 +86,7 @@ class TrackerNode:
             return None
 
     def event(self, kind: str, detail: str = "", counts=None) -> None:
-        msg = Event(source="tracker", kind=kind, t=self.core.t, detail=detail[:2000], counts=counts or {})
+        msg = Event(source="tracker", kind=kind, t=self.core.t, detail=detail[:MAX_DETAIL], counts=counts or {})
         self.events_pub.put(encode(msg))
 
     def all_counts(self) -> dict[str, int]:

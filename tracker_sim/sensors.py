@@ -49,7 +49,7 @@ class Camera:
             lost = rng.random() < self.dropout
             noise = rng.normal(size=3) * [self.sigma_xy, self.sigma_xy, self.sigma_theta]
             gross = rng.random() < self.outlier
-            lost = self._correlated(rng) or lost
+            lost = self._correlated(stamp, rng) or lost
             if lost:
                 continue
             z = np.asarray(truth, float) + noise + self.bias + self._corr
@@ -60,7 +60,7 @@ class Camera:
             # the fix shows the pose at t (the frame's exposure); it is delivered latency_s later
             self.queue.append((t + self.latency_s, t, z))
 
-    def _correlated(self, rng: np.random.Generator) -> bool:
+    def _correlated(self, stamp: float, rng: np.random.Generator) -> bool:
         """Advance the Gauss-Markov error and the lost-track state by one frame; True while the
         track is lost. Draws nothing when both are off (white-noise sequences stay as they were)."""
         dt = 1.0 / self.rate_hz
@@ -70,7 +70,6 @@ class Camera:
             self._corr = a * self._corr + math.sqrt(1 - a * a) * sig * rng.normal(size=3)
         if not self.lost_rate_hz:
             return False
-        stamp = self.next_t - dt
         if stamp < self._lost_until:
             return True
         if rng.random() < self.lost_rate_hz * dt:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -18,7 +17,7 @@ from fleet.wire.messages import Event, Truth, decode
 from fleet.config import Experiment, experiment_from_metadata
 from fleet.errors import KeyError_, MessageError, RecordingError
 from fleet.analysis.recording import iter_messages, read_metadata
-from fleet.analysis.summary import evaluate, series
+from fleet.analysis.summary import evaluate
 
 
 TRAIL_S = 30.0  # seconds of path drawn behind each robot in the snapshot panels

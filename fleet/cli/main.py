@@ -27,7 +27,7 @@ def _cmd_sim(args) -> int:
     from fleet.config import load_experiment, with_overrides
     from fleet.analysis.recording import write_sim_result
     from fleet.sim import simulate
-    from fleet.analysis.summary import evaluate, format_summary
+    from fleet.analysis.summary import evaluate
 
     exp = load_experiment(args.config)
     if args.duration is not None:
@@ -38,13 +38,22 @@ def _cmd_sim(args) -> int:
     if args.out:
         path = write_sim_result(result, args.out, Path(args.config).read_bytes())
         print(f"wrote {path}")
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(f"{exp.name}: fleet sim, {exp.robots.n} robots, {exp.topology.kind}, {exp.law.name}"
-              f"{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s")
-        print(format_summary(summary))
+    show_summary(summary, args.json, f"{exp.name}: fleet sim, {exp.robots.n} robots, {exp.topology.kind}, "
+                 f"{exp.law.name}{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s")
     return 0 if summary["passed"] else 1
+
+
+def show_summary(summary: dict, as_json: bool, header: str, extra=()) -> None:
+    """A summary as JSON, or as a header line, the summary's lines and any extra lines."""
+    from fleet.analysis.summary import format_summary
+
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    print(header)
+    print(format_summary(summary))
+    for line in extra:
+        print(line)
 
 
 EPILOG = """exit codes:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -36,7 +35,7 @@ def _cmd_run(args) -> int:
 def _cmd_analyze(args) -> int:
     from fleet.analysis.plots import compare, plot
     from fleet.analysis.report import analyze
-    from fleet.analysis.summary import format_summary
+    from fleet.cli.main import show_summary
 
     if args.compare:
         a, b = args.compare
@@ -46,14 +45,9 @@ def _cmd_analyze(args) -> int:
     summary = analyze(args.recording)
     if not args.no_plots:
         summary["plots"] = [str(p) for p in plot(args.recording, args.plots or Path(args.recording).parent)]
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(f"{args.recording}: {len(summary['robots'])} robots, {summary['samples']} truth samples, "
-              f"{summary['t_end']:.1f} s")
-        print(format_summary(summary))
-        for p in summary.get("plots", []):
-            print(f"plot       {p}")
+    show_summary(summary, args.json, f"{args.recording}: {len(summary['robots'])} robots, "
+                 f"{summary['samples']} truth samples, {summary['t_end']:.1f} s",
+                 [f"plot       {p}" for p in summary.get("plots", [])])
     return 0 if summary["passed"] else 1
 
 

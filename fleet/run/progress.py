@@ -57,8 +57,8 @@ class Progress:
                 p = keys.parse(key)
             except KeyError_:
                 p = None
-            if p is not None and p.run != self.run:
-                p = None
+            if p is not None and (p.run != self.run or (p.kind == "robot" and p.robot not in self.index)):
+                p = None  # not this run's, or a robot it does not have
             self._parsed[key] = p
         return p
 
@@ -70,11 +70,11 @@ class Progress:
         try:
             if p.kind == "robot" and p.topic == "truth":
                 self._on_truth(p.robot, decode(Truth, payload))
-            elif p.kind == "robot" and p.topic == "pose" and p.robot in self.index:
+            elif p.kind == "robot" and p.topic == "pose":
                 m = decode(Pose, payload)
                 with self._lock:
                     self._pose[p.robot] = (m.t, m.x, m.y, m.theta)
-            elif p.kind == "robot" and p.topic == "cmd" and p.robot in self.index:
+            elif p.kind == "robot" and p.topic == "cmd":
                 self._on_cmd(p.robot, decode(Cmd, payload).t)
             elif p.kind == "clock":
                 seq = decode(Clock, payload).seq
@@ -87,9 +87,7 @@ class Progress:
                 self.malformed[key] = self.malformed.get(key, 0) + 1
 
     def _on_truth(self, rid: str, m: Truth) -> None:
-        k = self.index.get(rid)
-        if k is None:
-            return
+        k = self.index[rid]
         with self._lock:
             est = self._pose.get(rid)
             if est is not None and est[0] == m.t:  # the fused pose of the same tick: the tracker's error
@@ -131,7 +129,7 @@ class Progress:
                 if ev.kind in ("finished", "stopped"):
                     self.tracker_final = dict(ev.counts)
                     self.tracker_done.set()
-            elif p.kind == "robot" and p.robot in self.index and ev.counts:
+            elif p.kind == "robot" and ev.counts:
                 self.agent_counts[p.robot] = dict(ev.counts)
 
     def _complete(self, t: float, row) -> None:

@@ -42,9 +42,7 @@ def make_secrets(exp: Experiment, folder: Path, tls: bool = False, hosts=()) -> 
     certificate names hosts). Returns the folder."""
     folder = Path(folder)
     if tls:
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        folder.mkdir(mode=0o700)
-        folder.chmod(0o700)
+        acl.make_private_dir(folder)
         certs.write_bundles(folder, exp.name, run_users(exp), [h for h in hosts if h not in WILDCARDS])
     else:
         acl.write_run_secrets(folder, acl.make_credentials(run_users(exp)))
@@ -84,7 +82,7 @@ def build_config(exp: Experiment, run: str, listen, secrets: Path | None, open_m
         ids = exp.robots.id_list()
         rules = acl.acl_config(run, ids, neighbours_of(exp), "cert_common_names" if tls else "usernames")
         cfg = transport.router_config(listen, None if tls else str(folder / acl.DICTIONARY), rules,
-                                      config_file=config_file, low_pass_filter=acl.payload_limits(run, ids),
+                                      config_file=config_file, low_pass_filter=acl.payload_limits(run),
                                       downsampling=acl.rate_limits(run, ids),
                                       tls=certs.Bundle(folder / "router") if tls else None)
     # read access to our own admin space, to report the bound locators (port 0)

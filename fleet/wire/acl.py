@@ -119,7 +119,7 @@ EVENT_HZ = 20.0  # per robot events key: lifecycle and warnings, a few a second 
 CMD_HZ = 1000.0  # per robot cmd key: one per tick; bounds a flooding robot, not a real agent
 
 
-def payload_limits(run: str, ids) -> list[dict]:
+def payload_limits(run: str) -> list[dict]:
     """The router's low_pass_filter: puts larger than a key's bound are dropped at ingress."""
     from fleet.wire.messages import MAX_BYTES, MAX_EVENT_BYTES
 
@@ -171,13 +171,20 @@ def check_private(folder: Path) -> None:
             raise StartupError(f"{f}: credentials file is not private (mode {fs.st_mode & 0o777:o}); refusing it")
 
 
-def write_run_secrets(folder: Path, creds: dict[str, Credentials]) -> tuple[Path, dict[str, Path]]:
-    """The router's usrpwd dictionary and one credentials file per user (all 0600) in a new
-    0700 folder: a folder that already exists is refused (FileExistsError), never reused."""
+def make_private_dir(folder: Path) -> Path:
+    """A new folder only its owner can enter (0700 whatever the umask); one that already
+    exists is refused (FileExistsError), never reused."""
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     os.mkdir(folder, 0o700)
-    folder.chmod(0o700)  # whatever the umask
+    folder.chmod(0o700)
+    return folder
+
+
+def write_run_secrets(folder: Path, creds: dict[str, Credentials]) -> tuple[Path, dict[str, Path]]:
+    """The router's usrpwd dictionary and one credentials file per user (all 0600) in a new
+    private folder (make_private_dir)."""
+    folder = make_private_dir(folder)
     dictionary = write_secret(folder / DICTIONARY, "".join(f"{c.user}:{c.password}\n" for c in creds.values()))
     files = {u: write_secret(folder / f"{u}.cred.json", c.to_json()) for u, c in creds.items()}
     return dictionary, files

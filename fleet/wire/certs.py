@@ -132,7 +132,7 @@ def pem_cert(cert) -> bytes:
 def write_bundles(folder: Path, run: str, subjects: list[str], router_hosts) -> dict[str, Bundle]:
     """A CA and one bundle per subject (plus 'router') under folder, all private. The CA key is
     dropped when this returns."""
-    from fleet.wire.acl import write_secret  # one place creates secret files (0600, O_EXCL)
+    from fleet.wire.acl import make_private_dir, write_secret  # one place makes secret files and folders
 
     ca_key, ca_cert = make_ca(run)
     ca_pem = pem_cert(ca_cert)
@@ -140,9 +140,7 @@ def write_bundles(folder: Path, run: str, subjects: list[str], router_hosts) -> 
     for subject in ["router", *subjects]:
         hosts = ["localhost", "127.0.0.1", *router_hosts] if subject == "router" else [subject]
         key, cert = make_leaf(subject, ca_key, ca_cert, hosts)
-        b = Bundle(Path(folder) / subject)
-        b.folder.mkdir(mode=0o700)
-        b.folder.chmod(0o700)
+        b = Bundle(make_private_dir(Path(folder) / subject))
         write_secret(b.key, pem_key(key).decode())
         write_secret(b.cert, pem_cert(cert).decode())
         write_secret(b.ca, ca_pem.decode())

@@ -23,6 +23,7 @@ VERSION = 1
 
 MAX_BYTES = 4096  # a pose with covariance is ~350 bytes; anything this large is not ours
 MAX_EVENT_BYTES = 8192  # the router caps puts on events keys at the same size
+MAX_DETAIL = 2000  # characters of an event's detail (senders cut longer text to this)
 
 
 class Wire(BaseModel):
@@ -84,7 +85,7 @@ class Event(Wire):
     source: str = Field(max_length=64, description="informative only; provenance is the key")
     kind: Literal["started", "stopped", "finished", "fault", "warning", "recovered", "counts"]
     t: float | None = Field(None, description="sim time [s], if known")
-    detail: str = Field("", max_length=2000)
+    detail: str = Field("", max_length=MAX_DETAIL)
     counts: dict[str, int] = Field(default_factory=dict, max_length=64)
 
 

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from mcap.reader import make_reader
 
 from fleet.analysis.recording import iter_messages
 from fleet.wire import acl, keys, transport

@@ -38,7 +38,7 @@ def test_credentials_are_random_per_user():
 
 
 def test_router_caps_cover_every_published_key_and_each_robot_separately():
-    lpf = acl.payload_limits("x", ["a", "b"])
+    lpf = acl.payload_limits("x")
     capped = {k for f in lpf for k in f["key_exprs"]}
     for k in (keys.all_robots("x", "cmd"), keys.all_robots("x", "events"), keys.tracker_events("x"),
               keys.supervisor_events("x"), keys.clock("x")):
