@@ -2,79 +2,165 @@
 
 Channel topic = Zenoh key, message encoding json, schema encoding jsonschema from the
 pydantic models; metadata ``fleet.config`` (keys ``json`` and ``version``); the experiment
-YAML attached. Writing is crash-safe: zstd chunks, ``flush()`` at least every
-``flush_s`` seconds, the file is written as ``<name>.part`` and renamed by ``finish()``.
+YAML attached; the viewer channels /tf, /scene, /log (fleet.view) beside them. Written with
+foxglove-sdk's MCAP writer (the same context feeds the live view); read with mcap.
+
+Log time is simulation time on the run's own timeline: the wall time the file was opened plus
+the sample's ``t`` (a 150 s experiment is 150 s long in any viewer). A sample without a usable
+``t`` is placed at the latest tick the tracker's keys announced. The wall time of receipt is
+kept too, batched on ``/fleet/receipts`` (``iter_received`` pairs it back with each message).
+
+Writing is crash-safe: zstd chunks, ``flush()`` at least every ``flush_s`` seconds, the file is
+written as ``<name>.part`` and renamed by ``finish()``.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import threading
 import time
+from collections import defaultdict, deque
 from pathlib import Path
 
-from mcap.reader import NonSeekingReader, make_reader
-from mcap.writer import CompressionType, Writer
+import foxglove
+from foxglove.mcap import MCAPWriteOptions
+from mcap.reader import make_reader
 
-from fleet.errors import RecordingError
+from fleet.errors import KeyError_, RecordingError
+from fleet.view.scan import scan_number
+from fleet.view.viewer import Viewer, ViewSpec
+from fleet.wire import keys
 from fleet.wire.messages import model_for_topic, schema_for
+
+RECEIPTS = "/fleet/receipts"
+_RECEIPTS_SCHEMA = json.dumps({
+    "title": "fleet.Receipts", "type": "object",
+    "description": "wall time of receipt [ns since the epoch] of each message written since the last "
+                   "flush, in write order; source_ns is the sample's Zenoh timestamp, when it had one",
+    "properties": {"topic": {"type": "array", "items": {"type": "string"}},
+                   "wall_ns": {"type": "array", "items": {"type": "integer"}},
+                   "source_ns": {"type": "array", "items": {"type": ["integer", "null"]}}},
+}).encode()
+_CLOCK_TOPICS = {"truth", "pose", "position"}  # tracker-only keys (ACL): they move the timeline
+
+
+class _Route:
+    """What one topic is, parsed once: its schema and its part in the timeline and the view."""
+
+    __slots__ = ("channel", "log", "clock", "view", "name")
+
+    def __init__(self, channel, clock: bool, view: str | None, name: str | None):
+        self.channel, self.clock, self.view, self.name = channel, clock, view, name
+        # Channel.log(bytes) forwards to base.log(bytes, log_time, sink): call it directly
+        # (the recorder's hot path; the wrapper only dispatches on the payload's type)
+        self.log = channel.base.log
 
 
 class RecordingWriter:
     """Thread-safe MCAP writer with one channel per topic, created on first use."""
 
     def __init__(self, path, metadata: dict[str, str], attachment: tuple[str, bytes] | None = None,
-                 flush_s: float = 0.5, chunk_size: int = 256 * 1024):
+                 flush_s: float = 0.5, chunk_size: int = 256 * 1024, view: ViewSpec | None = None,
+                 start_ns: int | None = None, max_t: float = 1e7, receipts: bool = True):
         self.path = Path(path)
         self.part = self.path.with_name(self.path.name + ".part")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.part, "wb")
-        self._writer = Writer(self._file, compression=CompressionType.ZSTD, chunk_size=chunk_size)
-        self._writer.start(profile="", library="fleet")
+        if self.part.exists():
+            self.part.unlink()
+        self.context = foxglove.Context()
+        self._writer = foxglove.open_mcap(self.part, context=self.context, writer_options=MCAPWriteOptions(
+            chunk_size=chunk_size, profile="", compression_threads=0))
         self._lock = threading.Lock()
-        self._schemas: dict[str, int] = {}
-        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, foxglove.Schema] = {}
+        self._routes: dict[str, _Route] = {}
         self.counts: dict[str, int] = {}
         self._flush_s = flush_s
         self._last_flush = time.monotonic()
         self._finished = False
-        self._writer.add_metadata("fleet.config", metadata)
+        self.start_ns = time.time_ns() if start_ns is None else start_ns
+        self._max_t = max_t
+        self._now_t = 0.0
+        self._rx: list[tuple[str, int, int | None]] = []  # receipts since the last flush
+        self._receipts = None if not receipts else foxglove.Channel(RECEIPTS, schema=foxglove.Schema(
+            name="fleet.Receipts", encoding="jsonschema", data=_RECEIPTS_SCHEMA), message_encoding="json",
+            context=self.context)
+        self.viewer = Viewer(view, self.context) if view is not None else None
+        self._writer.write_metadata("fleet.config", metadata)
         if attachment is not None:
             name, data = attachment
             now = time.time_ns()
-            self._writer.add_attachment(now, now, name, "application/yaml", data)
+            self._writer.attach(log_time=self.start_ns, create_time=now, name=name,
+                                media_type="application/yaml", data=data)
         self.flush()
 
-    def _channel(self, topic: str) -> int:
-        cid = self._channels.get(topic)
-        if cid is None:
+    def _route(self, topic: str) -> _Route:
+        r = self._routes.get(topic)
+        if r is None:
             model = model_for_topic(topic)
             sname = model.__name__ if model else "fleet.Raw"
-            sid = self._schemas.get(sname)
-            if sid is None:
+            schema = self._schemas.get(sname)
+            if schema is None:
                 data = schema_for(model) if model else b'{"type": "object"}'
-                sid = self._writer.register_schema(name=sname, encoding="jsonschema", data=data)
-                self._schemas[sname] = sid
-            cid = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-            self._channels[topic] = cid
+                schema = self._schemas[sname] = foxglove.Schema(name=sname, encoding="jsonschema", data=data)
+            channel = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self.context)
+            try:
+                p = keys.parse(topic)
+            except KeyError_:
+                p = None
+            clock = p is not None and (p.kind == "clock" or (p.kind == "robot" and p.topic in _CLOCK_TOPICS))
+            view, name = None, None
+            if p is not None and p.kind == "robot" and p.topic in ("truth", "pose"):
+                view, name = p.topic, p.robot
+            elif p is not None and p.is_events:
+                view, name = "events", p.robot if p.kind == "robot" else p.kind
+            r = self._routes[topic] = _Route(channel, clock, view, name)
             self.counts[topic] = 0
-        return cid
+        return r
 
-    def write(self, topic: str, payload: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
-        """Record one message with its payload bytes as received."""
+    def write(self, topic: str, payload: bytes, recv_ns: int | None = None, source_ns: int | None = None) -> None:
+        """Record one message with its payload bytes as received, at its sim time."""
+        if type(payload) is not bytes:
+            payload = bytes(payload)
         with self._lock:
             if self._finished:
                 return
-            cid = self._channel(topic)
-            self._writer.add_message(cid, log_time=log_time_ns, data=bytes(payload),
-                                     publish_time=publish_time_ns if publish_time_ns is not None else log_time_ns)
+            r = self._routes.get(topic) or self._route(topic)
+            t = scan_number(payload)
+            if t is None or not 0.0 <= t <= self._max_t:
+                t = self._now_t
+            elif r.clock and t > self._now_t:
+                self._now_t = t
+            ns = self.start_ns + round(t * 1e9)
+            r.log(payload, ns, None)
             self.counts[topic] += 1
+            if self._receipts is not None:
+                self._rx.append((topic, time.time_ns() if recv_ns is None else recv_ns, source_ns))
+            if r.view is not None and self.viewer is not None:
+                if r.view == "truth":
+                    self.viewer.on_truth(r.name, payload, ns)
+                elif r.view == "pose":
+                    self.viewer.on_estimate(r.name, payload)
+                else:
+                    self.viewer.on_event(r.name, payload, ns)
             if time.monotonic() - self._last_flush >= self._flush_s:
                 self._flush_locked()
 
+    def note(self, name: str, kind: str, detail: str, t: float) -> None:
+        """A line on /log that no events key carried (fleet sim's own start and end)."""
+        with self._lock:
+            if self.viewer is not None and not self._finished:
+                self.viewer.on_event(name, json.dumps({"kind": kind, "detail": detail}).encode(),
+                                     self.start_ns + round(t * 1e9))
+
     def _flush_locked(self) -> None:
+        if self._rx:
+            topic, wall, src = zip(*self._rx)
+            body = json.dumps({"topic": topic, "wall_ns": wall, "source_ns": src})
+            self._receipts.log(body.encode(), log_time=self.start_ns + round(self._now_t * 1e9))
+            self._rx = []
         self._writer.flush()
-        self._file.flush()
         self._last_flush = time.monotonic()
 
     def flush(self) -> None:
@@ -87,34 +173,58 @@ class RecordingWriter:
         """Write the summary and index, close, rename .part to the final name. Idempotent."""
         with self._lock:
             if not self._finished:
+                if self.viewer is not None:
+                    self.viewer.emit()
+                self._flush_locked()
                 self._finished = True
-                self._writer.finish()
-                self._file.flush()
-                os.fsync(self._file.fileno())
-                self._file.close()
+                self._writer.close()
+                fd = os.open(self.part, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
                 os.replace(self.part, self.path)
         return self.path
 
 
-def write_sim_result(result, path, yaml_text: bytes | None = None) -> Path:
-    """Record a fleet sim result: truth channels (sim time as log time) and fleet.config."""
-    from fleet.wire import keys
+def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pace: float | None = None) -> Path:
+    """Record a fleet sim result: truth channels at sim time, fleet.config, the viewer channels.
+
+    ``live`` (host, port) also serves them to Foxglove while writing; ``pace`` (sim seconds per
+    wall second) then spreads the writing over the experiment's time so it can be watched."""
     from fleet.config import config_metadata
+    from fleet.view.viewer import spec_for
+    from fleet.wire import keys
     from fleet.wire.messages import Truth, encode
 
     exp = result.exp
     ids = exp.robots.id_list()
-    run = exp.name
-    w = RecordingWriter(path, config_metadata(exp), ("experiment.yaml", yaml_text) if yaml_text else None)
-    topics = [keys.truth(run, rid) for rid in ids]
-    speed = exp.robots.speed
-    for k, t in enumerate(result.t):
-        t_ns = int(round(t * 1e9))
-        for i, topic in enumerate(topics):
-            msg = Truth(t=float(t), x=float(result.xy[k, i, 0]), y=float(result.xy[k, i, 1]),
-                        theta=float(result.theta[k, i]), v=speed, omega=float(result.omega[k, i]))
-            w.write(topic, encode(msg), t_ns)
-    return w.finish()
+    w = RecordingWriter(path, config_metadata(exp), ("experiment.yaml", yaml_text) if yaml_text else None,
+                        view=spec_for(exp), max_t=exp.duration_s + 1.0, receipts=False)
+    w.note("sim", "started", f"fleet sim: {len(ids)} robots, {exp.topology.kind} graph, {exp.law.name}"
+           f"{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s", 0.0)
+    server = None
+    if live is not None:
+        from fleet.view.live import serve
+
+        server = serve(w.context, *live)
+    try:
+        topics = [keys.truth(exp.name, rid) for rid in ids]
+        speed = exp.robots.speed
+        wall0 = time.monotonic()
+        for k, t in enumerate(result.t):
+            if pace:
+                time.sleep(max(0.0, wall0 + t / pace - time.monotonic()))  # a schedule, not a wait for state
+            for i, topic in enumerate(topics):
+                msg = Truth(t=float(t), x=float(result.xy[k, i, 0]), y=float(result.xy[k, i, 1]),
+                            theta=float(result.theta[k, i]), v=speed, omega=float(result.omega[k, i]))
+                w.write(topic, encode(msg))
+        counts = " ".join(f"{k}={v}" for k, v in sorted(result.counts.items()))
+        w.note("sim", "finished", counts, float(result.t[-1]))
+        return w.finish()
+    finally:
+        if server is not None:
+            server.stop()
 
 
 def _iter_raw(path):
@@ -133,11 +243,16 @@ def _iter_raw(path):
             for _s, c, m in reader.iter_messages(log_time_order=False):
                 yield c.topic, m
             return
+    from mcap.records import Channel, Message
+
+    topics: dict[int, str] = {}
     with open(path, "rb") as f:
-        reader = NonSeekingReader(f)
         try:
-            for _s, c, m in reader.iter_messages(log_time_order=False):
-                yield c.topic, m
+            for rec in _records(f):
+                if isinstance(rec, Channel):
+                    topics[rec.id] = rec.topic
+                elif isinstance(rec, Message) and rec.channel_id in topics:
+                    yield topics[rec.channel_id], rec
         except Exception:  # noqa: BLE001 - the stream ends at the cut
             return
 
@@ -169,15 +284,41 @@ def _records(f):
     yield from StreamReader(f, skip_magic=False, emit_chunks=False).records
 
 
-def iter_messages(path):
-    """Yield (topic, log_time_ns, payload bytes) of every intact message, in file order."""
+def iter_messages(path, viewer: bool = False):
+    """Yield (topic, log_time_ns, payload bytes) of every intact message, in file order:
+    the recorded Zenoh keys only, unless ``viewer`` (then /tf, /scene, /log and receipts too)."""
     for topic, m in _iter_raw(path):
-        yield topic, m.log_time, m.data
+        if viewer or not topic.startswith("/"):
+            yield topic, m.log_time, m.data
+
+
+def iter_received(path):
+    """Yield (topic, sim log_time_ns, receipt wall ns, payload) of every recorded message, in
+    write order, pairing each with its entry on /fleet/receipts (wall ns None past the last)."""
+    msgs: dict[str, deque] = defaultdict(deque)
+    receipts: list[tuple[str, int]] = []
+    order: list[str] = []
+    for topic, m in _iter_raw(path):
+        if topic == RECEIPTS:
+            r = json.loads(m.data)
+            receipts += zip(r["topic"], r["wall_ns"])
+        elif not topic.startswith("/"):
+            msgs[topic].append((m.log_time, m.data))
+            order.append(topic)
+    for topic, wall in receipts:
+        if msgs[topic]:
+            log, data = msgs[topic].popleft()
+            yield topic, log, wall, data
+    for topic in order:  # written after the last receipts batch (a killed writer)
+        if msgs[topic]:
+            log, data = msgs[topic].popleft()
+            yield topic, log, None, data
 
 
 def recover(src, dst) -> dict:
     """Re-write every intact record of a (possibly truncated) MCAP into a valid, indexed file."""
     from mcap.records import Attachment, Channel, Message, Metadata, Schema
+    from mcap.writer import CompressionType, Writer
 
     src, dst = Path(src), Path(dst)
     counts = {"messages": 0, "channels": 0, "metadata": 0, "attachments": 0}

@@ -14,3 +14,22 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
                    help="endpoint to listen on (router), e.g. tcp/0.0.0.0:7447 (repeatable)")
     g.add_argument("--zenoh-config", default=None, metavar="FILE.json5",
                    help="a Zenoh config file; the flags above are applied on top of it")
+
+
+def add_live_argument(s) -> None:
+    s.add_argument("--live", nargs="?", const="", default=None, metavar="HOST:PORT",
+                   help="serve the run to Foxglove over its WebSocket protocol while it goes "
+                        "(default 127.0.0.1:8765; port 0 picks a free one)")
+
+
+def live_address(text: str | None):
+    """--live's (host, port), or None without --live; a bad value is a ConfigError (exit 2)."""
+    if text is None:
+        return None
+    from fleet.errors import ConfigError
+    from fleet.view.live import parse_address
+
+    try:
+        return parse_address(text)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None

@@ -9,7 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
+
+from fleet.cli.args import add_live_argument, live_address
 
 from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, StartupError
 
@@ -35,8 +38,12 @@ def _cmd_sim(args) -> int:
     result = simulate(exp)
     summary = evaluate(result.exp, result.t, result.xy, result.theta)
     summary["counts"] = result.counts
+    live = live_address(args.live)
+    if live is not None and not args.out:
+        args.out = str(Path(tempfile.mkdtemp(prefix="fleet-sim-")) / f"{exp.name}.mcap")
     if args.out:
-        path = write_sim_result(result, args.out, Path(args.config).read_bytes())
+        path = write_sim_result(result, args.out, Path(args.config).read_bytes(), live=live,
+                                pace=exp.clock.time_scale if live is not None else None)
         print(f"wrote {path}")
     show_summary(summary, args.json, f"{exp.name}: fleet sim, {exp.robots.n} robots, {exp.topology.kind}, "
                  f"{exp.law.name}{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s")
@@ -82,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="write the run to this MCAP file")
     s.add_argument("--duration", type=float, help="override duration_s [s]")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_live_argument(s)
     s.set_defaults(func=_cmd_sim)
 
     from fleet.cli import net as cli_net

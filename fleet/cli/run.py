@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from fleet.cli.args import add_zenoh_arguments
+from fleet.cli.args import add_live_argument, add_zenoh_arguments, live_address
 from fleet.errors import ConfigError
 
 
@@ -27,7 +27,8 @@ def _cmd_run(args) -> int:
     opts = RunOptions(out=Path(args.out) if args.out else None, listen=args.listen, advertise=args.advertise,
                       deploy=args.deploy, external=set(args.external or []),
                       startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet,
-                      zenoh_config=args.zenoh_config, router_restarts=args.router_restarts, tls=tls)
+                      zenoh_config=args.zenoh_config, router_restarts=args.router_restarts, tls=tls,
+                      live=live_address(args.live))
     code = Supervisor(exp, Path(args.config).read_bytes(), opts).execute()
     return code
 
@@ -93,6 +94,7 @@ def add_commands(sub) -> None:
     s.add_argument("--router-restarts", type=int, default=3, metavar="N",
                    help="restart a router that dies on the same endpoint up to N times (0: a dead router ends the run)")
     s.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    add_live_argument(s)
     add_zenoh_arguments(s)
     s.set_defaults(func=_cmd_run)
 

@@ -3,8 +3,9 @@
 The Zenoh callback only queues (key, payload, receive time, source stamp); one writer thread
 owns the MCAP writer, so a slow disk or a burst grows the queue instead of losing samples or
 stalling the session. The writer flushes at least every flush_s seconds, even when idle.
-No payload can stop it: what the live view makes of a sample (on_message) is guarded, and
-only a failing writer (a full disk) ends the thread, which the supervisor then reports.
+No payload can stop it: what the progress view makes of a sample (on_message) is guarded, and
+only a failing writer (a full disk) ends the thread, which the supervisor then reports. The
+writer also derives the viewer channels, and its context is what ``--live`` serves.
 """
 
 from __future__ import annotations
@@ -17,12 +18,13 @@ import zenoh
 
 from fleet.wire import keys
 from fleet.analysis.recording import RecordingWriter
+from fleet.view.viewer import ViewSpec
 
 _STOP = object()
+BATCH = 256  # samples written per wake-up of the writer thread, at most
 
 
-def _source_ns(sample: zenoh.Sample) -> int | None:
-    ts = sample.timestamp
+def _source_ns(ts: zenoh.Timestamp | None) -> int | None:
     if ts is None:
         return None
     return int(ts.get_time().timestamp() * 1e9)
@@ -30,8 +32,9 @@ def _source_ns(sample: zenoh.Sample) -> int | None:
 
 class Recorder:
     def __init__(self, session: zenoh.Session, run: str, path, metadata: dict[str, str],
-                 attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float = 0.5):
-        self.writer = RecordingWriter(path, metadata, attachment, flush_s=flush_s)
+                 attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float = 0.5,
+                 view: ViewSpec | None = None, max_t: float = 1e7):
+        self.writer = RecordingWriter(path, metadata, attachment, flush_s=flush_s, view=view, max_t=max_t)
         self.flush_s = flush_s
         self.on_message = on_message
         self.q: queue.SimpleQueue = queue.SimpleQueue()
@@ -45,7 +48,8 @@ class Recorder:
         self.sub = session.declare_subscriber(keys.everything(run), self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        self.q.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(), _source_ns(sample)))
+        # short: the conversions wait for the writer thread
+        self.q.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(), sample.timestamp))
 
     def _drain(self) -> None:
         try:
@@ -56,25 +60,35 @@ class Recorder:
     def _write_all(self) -> None:
         while True:
             try:
-                item = self.q.get(timeout=self.flush_s)
+                batch = [self.q.get(timeout=self.flush_s)]
             except queue.Empty:
                 self.writer.flush()
                 continue
-            if item is _STOP:
-                return
-            key, payload, log_ns, pub_ns = item
-            self.writer.write(key, payload, log_ns, pub_ns)
-            with self._progress:
-                self.received += 1
-                self._progress.notify_all()
-            backlog = self.q.qsize()
+            try:  # take what has queued meanwhile: one wake-up and one notify per batch
+                while len(batch) < BATCH:
+                    batch.append(self.q.get_nowait())
+            except queue.Empty:
+                pass
+            backlog = self.q.qsize() + len(batch)
             if backlog > self.max_backlog:
                 self.max_backlog = backlog
-            if self.on_message is not None:
-                try:
-                    self.on_message(key, payload)
-                except Exception:  # a bug in the live view must not silence the recording
-                    self.callback_errors += 1
+            done = 0
+            for item in batch:
+                if item is _STOP:
+                    break
+                done += 1
+                key, payload, recv_ns, stamp = item
+                self.writer.write(key, payload, recv_ns, _source_ns(stamp))
+                if self.on_message is not None:
+                    try:
+                        self.on_message(key, payload)
+                    except Exception:  # a bug in the live view must not silence the recording
+                        self.callback_errors += 1
+            with self._progress:
+                self.received += done
+                self._progress.notify_all()
+            if done < len(batch):
+                return
 
     def alive(self) -> bool:
         return self._thread.is_alive()

@@ -33,6 +33,8 @@ from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
+from fleet.view.live import serve
+from fleet.view.viewer import spec_for
 from fleet.run import verdict
 from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
 from fleet.wire import acl, keys, transport
@@ -57,6 +59,7 @@ class RunOptions:
     zenoh_config: str | None = None  # passed to the router and every child process
     router_restarts: int = 3  # a router that dies is restarted on the same endpoint this often
     tls: bool = False  # mutual TLS (per-run CA, a certificate per process) instead of usrpwd
+    live: tuple[str, int] | None = None  # serve the viewer channels to Foxglove on (host, port)
 
 
 def run_id(exp: Experiment) -> str:
@@ -303,7 +306,9 @@ class Supervisor:
         reason = "not started"
         try:
             recorder = Recorder(session, self.run, self.folder / "run.mcap", config_metadata(self.exp),
-                                ("experiment.yaml", self.config_text), on_message=progress.on_message)
+                                ("experiment.yaml", self.config_text), on_message=progress.on_message,
+                                view=spec_for(self.exp), max_t=self.exp.duration_s + 1.0)
+            live = serve(recorder.writer.context, *self.opts.live) if self.opts.live else None
             service = ConfigService(session, self.exp, self.run)
             agents = transport.TokenWatch(session, keys.all_robots(self.run, "alive"))
             tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))
@@ -332,6 +337,8 @@ class Supervisor:
                 tracker.close()
                 service.close()
                 recorder.close()
+                if live is not None:
+                    live.stop()
                 if recorder.failure and reason != "recorder-died":
                     self.faults.append(f"the recorder stopped: {recorder.failure}")
         finally:

@@ -32,5 +32,5 @@ def test_burst_into_a_slow_writer_loses_nothing(stack, tmp_path):
     assert rec.max_backlog > 100  # the burst did queue up behind the slow writer
     path = rec.close()
     with open(path, "rb") as f:
-        got = [m.data for _s, _c, m in make_reader(f).iter_messages(log_time_order=False)]
+        got = [m.data for _s, c, m in make_reader(f).iter_messages(log_time_order=False) if not c.topic.startswith("/")]
     assert sorted(got) == sorted(payloads)

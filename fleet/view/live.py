@@ -1,0 +1,29 @@
+"""The live view: Foxglove's WebSocket server on the recording's own context, so a viewer
+sees exactly the channels being written (DESIGN.md, "Live")."""
+
+from __future__ import annotations
+
+import foxglove
+
+DEFAULT = ("127.0.0.1", 8765)
+
+
+def parse_address(text: str | None) -> tuple[str, int]:
+    """HOST:PORT, :PORT or HOST (default 127.0.0.1:8765); ValueError with the reason."""
+    if not text:
+        return DEFAULT
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = text, str(DEFAULT[1])
+    host = host.strip("[]") or DEFAULT[0]
+    if not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"--live {text!r}: the port must be a number from 0 to 65535")
+    return host, int(port)
+
+
+def serve(context: foxglove.Context, host: str, port: int, name: str = "fleet") -> foxglove.WebSocketServer:
+    """Start serving; prints where to point Foxglove. Port 0 picks a free port."""
+    server = foxglove.start_server(name=name, host=host, port=port, context=context)
+    url = f"ws://{host}:{server.port}"
+    print(f"live view: {url}  (Foxglove: Open connection -> Foxglove WebSocket -> {url})", flush=True)
+    return server

@@ -1,0 +1,96 @@
+"""Foxglove well-known messages from plain numbers (pure: no I/O, no channels).
+
+Frames: ``world`` is the arena (z up, metres); ``<id>`` is a robot's true pose and
+``<id>/est`` the tracker's fused estimate of it. Headings are yaw about z.
+"""
+
+from __future__ import annotations
+
+import math
+
+from foxglove.messages import (
+    ArrowPrimitive, Color, FrameTransform, FrameTransforms, LinePrimitive, LinePrimitiveLineType, Log,
+    LogLevel, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, TextPrimitive, Timestamp, Vector3,
+)
+
+WORLD = "world"
+# Tableau-like palette: one colour per robot, cycled.
+PALETTE = [(0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74),
+           (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.5, 0.5, 0.5), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81)]
+LEVELS = {"fault": LogLevel.Error, "warning": LogLevel.Warning}
+
+
+def stamp(ns: int) -> Timestamp:
+    return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
+
+
+def yaw(theta: float) -> Quaternion:
+    return Quaternion(x=0.0, y=0.0, z=math.sin(theta / 2), w=math.cos(theta / 2))
+
+
+def colour(i: int, alpha: float = 1.0) -> Color:
+    r, g, b = PALETTE[i % len(PALETTE)]
+    return Color(r=r, g=g, b=b, a=alpha)
+
+
+def transforms(ns: int, truth: dict[str, tuple[float, float, float]],
+               est: dict[str, tuple[float, float, float]]) -> FrameTransforms:
+    """world -> <id> from truth and world -> <id>/est from the fused pose."""
+    ts = stamp(ns)
+    out = [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=rid,
+                          translation=Vector3(x=x, y=y, z=0.0), rotation=yaw(th))
+           for rid, (x, y, th) in truth.items()]
+    out += [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=f"{rid}/est",
+                           translation=Vector3(x=x, y=y, z=0.0), rotation=yaw(th))
+            for rid, (x, y, th) in est.items()]
+    return FrameTransforms(transforms=out)
+
+
+def _arrow(c: Color, size: float) -> ArrowPrimitive:
+    return ArrowPrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=yaw(0.0)),
+                          shaft_length=0.6 * size, shaft_diameter=0.25 * size,
+                          head_length=0.4 * size, head_diameter=0.5 * size, color=c)
+
+
+def robots(ns: int, ids: list[str], with_estimate: bool, size: float = 0.2) -> SceneUpdate:
+    """Each robot as an arrow with its id, locked to its /tf frame (so it moves with /tf and
+    need not be re-sent each frame), and its fused estimate as a faint arrow on ``<id>/est``."""
+    ts = stamp(ns)
+    entities = []
+    for i, rid in enumerate(ids):
+        text = TextPrimitive(pose=Pose(position=Vector3(x=0.0, y=0.6 * size, z=0.05), orientation=yaw(0.0)),
+                             billboard=True, font_size=14.0, scale_invariant=True,
+                             color=Color(r=0.1, g=0.1, b=0.1, a=1.0), text=rid)
+        entities.append(SceneEntity(timestamp=ts, frame_id=rid, id=f"robot/{rid}", frame_locked=True,
+                                    arrows=[_arrow(colour(i), size)], texts=[text]))
+        if with_estimate:
+            entities.append(SceneEntity(timestamp=ts, frame_id=f"{rid}/est", id=f"estimate/{rid}",
+                                        frame_locked=True, arrows=[_arrow(colour(i, 0.35), 0.8 * size)]))
+    return SceneUpdate(entities=entities)
+
+
+def shapes(ns: int, xy: list[tuple[float, float]], edges: list[int],
+           circle: tuple[float, float, float] | None) -> SceneUpdate:
+    """The sensing graph's edges between the robots' true positions ``xy`` (``edges``: flat
+    index pairs into xy) and the target circle (cx, cy, R), if any."""
+    ts = stamp(ns)
+    pts = [Point3(x=x, y=y, z=0.0) for x, y in xy]
+    entities = [SceneEntity(timestamp=ts, frame_id=WORLD, id="graph", lines=[LinePrimitive(
+        type=LinePrimitiveLineType.LineList, thickness=1.5, scale_invariant=True, points=pts, indices=edges,
+        color=Color(r=0.4, g=0.4, b=0.4, a=0.6))])]
+    if circle is not None:
+        cx, cy, r = circle
+        ring = [Point3(x=cx + r * math.cos(a), y=cy + r * math.sin(a), z=0.0)
+                for a in (2 * math.pi * k / 72 for k in range(72))]
+        entities.append(SceneEntity(timestamp=ts, frame_id=WORLD, id="target", lines=[LinePrimitive(
+            type=LinePrimitiveLineType.LineLoop, thickness=1.0, scale_invariant=True, points=ring,
+            color=Color(r=0.2, g=0.6, b=0.2, a=0.8))]))
+    return SceneUpdate(entities=entities)
+
+
+def log(ns: int, name: str, kind: str, detail: str, counts: dict[str, int]) -> Log:
+    """One fleet event as a Foxglove Log line; the name is the source the key proves."""
+    text = kind if not detail else f"{kind}: {detail}"
+    if counts:
+        text += " " + " ".join(f"{k}={v}" for k, v in sorted(counts.items()))
+    return Log(timestamp=stamp(ns), level=LEVELS.get(kind, LogLevel.Info), message=text, name=name)

@@ -1,0 +1,125 @@
+"""The viewer channels of one recording (and its live view): /tf, /scene and /log.
+
+Fed with the payloads the recorder writes; it keeps the latest true and fused pose of each
+robot (as bytes: decoding waits until a frame is due) and emits /tf and /scene at most ``hz``
+times a second of sim time, when a tick is complete, which it knows when truth of a later
+tick arrives or the file ends. Derived data only: analysis never reads these channels, and a
+payload it cannot read is simply not drawn.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from typing import Callable
+
+import foxglove
+import numpy as np
+from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
+
+from fleet.view import scene as S
+
+TF, SCENE, LOG = "/tf", "/scene", "/log"
+ROBOTS_EVERY_NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class ViewSpec:
+    ids: tuple[str, ...]
+    edges: tuple[tuple[int, int], ...]
+    radius: Callable[[np.ndarray], float] | None = None  # target circle radius from positions (n, 2)
+    hz: float = 10.0  # frames per second of sim time
+
+
+def spec_for(exp) -> ViewSpec:
+    """What the viewer draws for an experiment: its robots, its graph, its target circle."""
+    radius = None
+    if exp.law.name.startswith("circular"):
+        from fleet.analysis.summary import target_radius
+
+        def radius(xy, exp=exp):
+            return float(np.asarray(target_radius(exp, xy[None])).reshape(-1)[0])
+    return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in exp.graph().edges), radius)
+
+
+_XYT = re.compile(rb'"x":(-?[0-9.eE+-]+),"y":(-?[0-9.eE+-]+),"theta":(-?[0-9.eE+-]+)[,}]')
+
+
+def _pose(payload: bytes) -> tuple[float, float, float] | None:
+    """x, y, theta of a pose or truth payload: matched in the wire models' compact form, or
+    parsed when it is not in that form; None unless all three are finite numbers."""
+    m = _XYT.search(payload)
+    try:
+        if m is not None:
+            p = (float(m[1]), float(m[2]), float(m[3]))
+        else:
+            obj = json.loads(payload)
+            p = (float(obj["x"]), float(obj["y"]), float(obj["theta"]))
+    except (ValueError, KeyError, TypeError):
+        return None
+    return p if all(math.isfinite(v) for v in p) else None
+
+
+class Viewer:
+    def __init__(self, spec: ViewSpec, context: foxglove.Context):
+        self.spec = spec
+        self.tf = FrameTransformsChannel(TF, context=context)
+        self.scene = SceneUpdateChannel(SCENE, context=context)
+        self.log = LogChannel(LOG, context=context)
+        self._truth: dict[str, bytes] = {}
+        self._est: dict[str, bytes] = {}
+        self._tick_ns: int | None = None
+        self._frame_ns: int | None = None
+        self._robots_ns: int | None = None
+        self._with_est = False
+        self._edges = [k for e in spec.edges for k in e]
+        self._dirty = False
+
+    def on_truth(self, rid: str, payload: bytes, ns: int) -> None:
+        if self._tick_ns is not None and ns > self._tick_ns:
+            if self._frame_ns is None or self._tick_ns - self._frame_ns >= 1e9 / self.spec.hz - 1e3:
+                self.emit()
+        self._tick_ns = ns if self._tick_ns is None else max(ns, self._tick_ns)
+        self._truth[rid] = payload
+        self._dirty = True
+
+    def on_estimate(self, rid: str, payload: bytes) -> None:
+        self._est[rid] = payload
+        self._dirty = True
+
+    def on_event(self, name: str, payload: bytes, ns: int) -> None:
+        try:
+            obj = json.loads(payload)
+        except ValueError:
+            return
+        if not isinstance(obj, dict):
+            return
+        counts = obj.get("counts") if isinstance(obj.get("counts"), dict) else {}
+        self.log.log(S.log(ns, name, str(obj.get("kind", "?")), str(obj.get("detail", ""))[:2000], counts),
+                     log_time=ns)
+
+    def emit(self) -> None:
+        """Publish the frame collected so far (once; again only after new samples)."""
+        if not self._dirty or self._tick_ns is None:
+            return
+        ns = self._frame_ns = self._tick_ns
+        self._dirty = False
+        truth = {r: p for r, p in ((r, _pose(b)) for r, b in self._truth.items()) if p is not None}
+        est = {r: p for r, p in ((r, _pose(b)) for r, b in self._est.items()) if p is not None}
+        self.tf.log(S.transforms(ns, truth, est), log_time=ns)
+        if self._robots_ns is None or ns - self._robots_ns >= ROBOTS_EVERY_NS or (est and not self._with_est):
+            # robot entities follow /tf by themselves; re-sent now and then for late viewers and seeks
+            self._robots_ns, self._with_est = ns, bool(est)
+            self.scene.log(S.robots(ns, list(self.spec.ids), bool(est)), log_time=ns)
+        if len(truth) < len(self.spec.ids):
+            return
+        xy = [truth[r][:2] for r in self.spec.ids]
+        circle = None
+        if self.spec.radius is not None:
+            c = np.mean(xy, axis=0)
+            r = self.spec.radius(np.array(xy))
+            if math.isfinite(r):
+                circle = (float(c[0]), float(c[1]), r)
+        self.scene.log(S.shapes(ns, xy, self._edges, circle), log_time=ns)
