@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_once(n: int, seconds: float, tls: bool) -> np.ndarray:
-    from fleet.analysis.recording import iter_messages
+    from fleet.analysis.recording import iter_received
     from tests.integration import netns
 
     netns.remove_stale()
@@ -60,9 +60,9 @@ def run_once(n: int, seconds: float, tls: bool) -> np.ndarray:
             for h in hosts:
                 h.wait(timeout=60)
             pose, cmd = {}, {}
-            for topic, log_ns, data in iter_messages(tmp / "run" / "run.mcap"):
+            for topic, _sim_ns, log_ns, data in iter_received(tmp / "run" / "run.mcap"):  # receipt wall time
                 parts = topic.split("/")
-                if len(parts) == 5 and parts[4] in ("pose", "cmd"):
+                if log_ns is not None and len(parts) == 5 and parts[4] in ("pose", "cmd"):
                     m = json.loads(data)
                     (pose if parts[4] == "pose" else cmd).setdefault((parts[3], m["seq"]), log_ns)
             lat = [cmd[k] - pose[k] for k in cmd if k in pose and cmd[k] >= pose[k]]

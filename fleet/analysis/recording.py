@@ -86,7 +86,7 @@ class RecordingWriter:
         self._receipts = None if not receipts else foxglove.Channel(RECEIPTS, schema=foxglove.Schema(
             name="fleet.Receipts", encoding="jsonschema", data=_RECEIPTS_SCHEMA), message_encoding="json",
             context=self.context)
-        self.viewer = Viewer(view, self.context) if view is not None else None
+        self.viewer = Viewer(view, self.context, self.start_ns) if view is not None else None
         self._writer.write_metadata("fleet.config", metadata)
         if attachment is not None:
             name, data = attachment

@@ -15,7 +15,7 @@ LOOSE_P = 0.05  # |p| below this: phases balanced (the visual impression of a ba
 LOOSE_R = 0.99  # R above this: headings roughly aligned
 
 
-def target_radius(exp: Experiment, xy) -> float | np.ndarray:
+def target_radius(exp: Experiment, xy, graph=None) -> float | np.ndarray:
     """The radius of the balanced circle the experiment should reach [m]: v/|omega0| for (19),
     and under avoidance (24) the closed form of fleet.control.equilibria for the polygon the
     robots are in at each sample (xy (T, n, 2); the neighbour separations are read from the
@@ -29,18 +29,20 @@ def target_radius(exp: Experiment, xy) -> float | np.ndarray:
     ph = np.arctan2(rel[..., 1], rel[..., 0])
     gap = np.abs(np.angle(np.exp(1j * (ph[..., None, :] - ph[..., :, None]))))  # (T, n, n)
     k = np.clip(np.rint(gap * n / (2 * math.pi)), 1, n // 2)
-    a = exp.graph().adjacency()
+    a = (graph or exp.graph()).adjacency()
     big_s = np.sum(a / np.sin(math.pi * k / n), axis=-1)
     av = exp.avoidance
     return np.mean(radius_from(a.sum(axis=1), big_s, v, w, av.kappa_p, av.d0), axis=-1)
 
 
-def series(exp: Experiment, xy, theta) -> dict[str, np.ndarray]:
-    """Each metric over the samples (T, n, ...) (metrics.series with the experiment's values)."""
+def series(exp: Experiment, xy, theta, graph=None) -> dict[str, np.ndarray]:
+    """Each metric over the samples (T, n, ...) (metrics.series with the experiment's values;
+    ``graph`` is exp.graph(), for a caller that asks sample by sample)."""
+    graph = graph or exp.graph()
     circling = exp.law.name.startswith("circular")
     omega0 = exp.law.omega0 if circling else 0.0
-    radius = target_radius(exp, xy) if circling else None
-    return M.series(xy, theta, exp.robots.speed, omega0, exp.graph().edges, exp.avoidance.d0, radius)
+    radius = target_radius(exp, xy, graph) if circling else None
+    return M.series(xy, theta, exp.robots.speed, omega0, graph.edges, exp.avoidance.d0, radius)
 
 
 def criterion_mask(exp: Experiment, s: dict[str, np.ndarray]):

@@ -16,10 +16,10 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
                    help="a Zenoh config file; the flags above are applied on top of it")
 
 
-def add_live_argument(s) -> None:
+def add_live_argument(s, more: str = "") -> None:
     s.add_argument("--live", nargs="?", const="", default=None, metavar="HOST:PORT",
                    help="serve the run to Foxglove over its WebSocket protocol while it goes "
-                        "(default 127.0.0.1:8765; port 0 picks a free one)")
+                        "(default 127.0.0.1:8765; port 0 picks a free one)" + more)
 
 
 def live_address(text: str | None):

@@ -1,4 +1,4 @@
-"""The fleet command line: fleet {sim,validate,run,router,tracker,agent,analyze,recover}.
+"""The fleet command line: fleet {validate,sim,layout,run,router,tracker,agent,analyze,recover,reproduce}.
 
 Exit codes: 0 ok (and the experiment's criterion passed), 1 ran but failed, 2 bad input or
 could not start. Config and startup errors print one line, never a traceback.
@@ -50,6 +50,18 @@ def _cmd_sim(args) -> int:
     return 0 if summary["passed"] else 1
 
 
+def _cmd_layout(args) -> int:
+    from fleet.view.layout import layout_json
+
+    text = layout_json()
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out} (Foxglove: Layouts -> Import from file)")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def show_summary(summary: dict, as_json: bool, header: str, extra=()) -> None:
     """A summary as JSON, or as a header line, the summary's lines and any extra lines."""
     from fleet.analysis.summary import format_summary
@@ -89,8 +101,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="write the run to this MCAP file")
     s.add_argument("--duration", type=float, help="override duration_s [s]")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
-    add_live_argument(s)
+    add_live_argument(s, " (fleet sim then paces itself at the experiment's clock.time_scale; without "
+                         "--out the file goes to a temporary folder)")
     s.set_defaults(func=_cmd_sim)
+
+    s = sub.add_parser("layout", help="write the Foxglove layout for fleet's viewer channels")
+    s.add_argument("--out", help="the layout JSON file (default: print it)")
+    s.set_defaults(func=_cmd_layout)
 
     from fleet.cli import net as cli_net
 

@@ -34,16 +34,23 @@ def colour(i: int, alpha: float = 1.0) -> Color:
 
 
 def transforms(ns: int, truth: dict[str, tuple[float, float, float]],
-               est: dict[str, tuple[float, float, float]]) -> FrameTransforms:
-    """world -> <id> from truth and world -> <id>/est from the fused pose."""
+               est: dict[str, tuple[float, float, float]], centroid: str | None = None) -> FrameTransforms:
+    """world -> <id> from truth and world -> <id>/est from the fused pose; world -> centroid
+    (unrotated) at the robots' mean position when a name is given."""
     ts = stamp(ns)
+    extra = []
+    if centroid is not None and truth:
+        cx = sum(p[0] for p in truth.values()) / len(truth)
+        cy = sum(p[1] for p in truth.values()) / len(truth)
+        extra = [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=centroid,
+                                translation=Vector3(x=cx, y=cy, z=0.0), rotation=yaw(0.0))]
     out = [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=rid,
                           translation=Vector3(x=x, y=y, z=0.0), rotation=yaw(th))
            for rid, (x, y, th) in truth.items()]
     out += [FrameTransform(timestamp=ts, parent_frame_id=WORLD, child_frame_id=f"{rid}/est",
                            translation=Vector3(x=x, y=y, z=0.0), rotation=yaw(th))
             for rid, (x, y, th) in est.items()]
-    return FrameTransforms(transforms=out)
+    return FrameTransforms(transforms=out + extra)
 
 
 def _arrow(c: Color, size: float) -> ArrowPrimitive:

@@ -20,8 +20,20 @@ import numpy as np
 from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
 
 from fleet.view import scene as S
+from fleet.view.scan import scan_number
 
-TF, SCENE, LOG = "/tf", "/scene", "/log"
+TF, SCENE, LOG, METRICS = "/tf", "/scene", "/log", "/metrics"
+FLEET_FRAME = "fleet"  # world -> fleet: the robots' centroid, for a view that follows them
+METRICS_SCHEMA = {
+    "title": "fleet.ViewMetrics", "type": "object",
+    "description": "formation metrics of one frame (fleet.analysis.summary.series on the true poses); "
+                   "null where a metric is not finite or not defined for the law",
+    "properties": {"t": {"type": "number", "description": "sim time [s]"},
+                   "ids": {"type": "array", "items": {"type": "string"}},
+                   "omega": {"type": "array", "items": {"type": ["number", "null"]},
+                             "description": "each robot's turn rate [rad/s], in ids order"},
+                   "metrics": {"type": "object", "additionalProperties": {"type": ["number", "null"]}}},
+}
 ROBOTS_EVERY_NS = 1_000_000_000
 
 
@@ -29,19 +41,23 @@ ROBOTS_EVERY_NS = 1_000_000_000
 class ViewSpec:
     ids: tuple[str, ...]
     edges: tuple[tuple[int, int], ...]
-    radius: Callable[[np.ndarray], float] | None = None  # target circle radius from positions (n, 2)
+    metrics: Callable[[np.ndarray, np.ndarray], dict[str, float]] | None = None  # (xy (n, 2), theta (n,))
+    turn: float = 0.0  # sign of omega0 for a circling law (draws the target circle), else 0
     hz: float = 10.0  # frames per second of sim time
 
 
 def spec_for(exp) -> ViewSpec:
-    """What the viewer draws for an experiment: its robots, its graph, its target circle."""
-    radius = None
-    if exp.law.name.startswith("circular"):
-        from fleet.analysis.summary import target_radius
+    """What the viewer draws for an experiment: its robots, its graph, its target circle, and
+    the formation metrics analysis computes (fleet.analysis.summary.series), per frame."""
+    from fleet.analysis.summary import series
 
-        def radius(xy, exp=exp):
-            return float(np.asarray(target_radius(exp, xy[None])).reshape(-1)[0])
-    return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in exp.graph().edges), radius)
+    graph = exp.graph()
+
+    def metrics(xy, theta):
+        return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph).items()}
+
+    turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
+    return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn)
 
 
 _XYT = re.compile(rb'"x":(-?[0-9.eE+-]+),"y":(-?[0-9.eE+-]+),"theta":(-?[0-9.eE+-]+)[,}]')
@@ -63,11 +79,13 @@ def _pose(payload: bytes) -> tuple[float, float, float] | None:
 
 
 class Viewer:
-    def __init__(self, spec: ViewSpec, context: foxglove.Context):
+    def __init__(self, spec: ViewSpec, context: foxglove.Context, start_ns: int):
         self.spec = spec
+        self.start_ns = start_ns
         self.tf = FrameTransformsChannel(TF, context=context)
         self.scene = SceneUpdateChannel(SCENE, context=context)
         self.log = LogChannel(LOG, context=context)
+        self.metrics = foxglove.Channel(METRICS, schema=METRICS_SCHEMA, context=context)
         self._truth: dict[str, bytes] = {}
         self._est: dict[str, bytes] = {}
         self._tick_ns: int | None = None
@@ -108,18 +126,23 @@ class Viewer:
         self._dirty = False
         truth = {r: p for r, p in ((r, _pose(b)) for r, b in self._truth.items()) if p is not None}
         est = {r: p for r, p in ((r, _pose(b)) for r, b in self._est.items()) if p is not None}
-        self.tf.log(S.transforms(ns, truth, est), log_time=ns)
+        self.tf.log(S.transforms(ns, truth, est, FLEET_FRAME), log_time=ns)
         if self._robots_ns is None or ns - self._robots_ns >= ROBOTS_EVERY_NS or (est and not self._with_est):
             # robot entities follow /tf by themselves; re-sent now and then for late viewers and seeks
             self._robots_ns, self._with_est = ns, bool(est)
             self.scene.log(S.robots(ns, list(self.spec.ids), bool(est)), log_time=ns)
         if len(truth) < len(self.spec.ids):
             return
-        xy = [truth[r][:2] for r in self.spec.ids]
+        xy = np.array([truth[r][:2] for r in self.spec.ids])
+        theta = np.array([truth[r][2] for r in self.spec.ids])
+        m = self.spec.metrics(xy, theta) if self.spec.metrics is not None else {}
         circle = None
-        if self.spec.radius is not None:
-            c = np.mean(xy, axis=0)
-            r = self.spec.radius(np.array(xy))
-            if math.isfinite(r):
-                circle = (float(c[0]), float(c[1]), r)
-        self.scene.log(S.shapes(ns, xy, self._edges, circle), log_time=ns)
+        target = m.get("target_radius")
+        if self.spec.turn and target is not None and math.isfinite(target):
+            # the circle the robots' rotation centres should share (Fig. 2), about their mean
+            c = (xy + self.spec.turn * target * np.stack([-np.sin(theta), np.cos(theta)], axis=1)).mean(axis=0)
+            circle = (float(c[0]), float(c[1]), target)
+        self.scene.log(S.shapes(ns, xy.tolist(), self._edges, circle), log_time=ns)
+        omega = [scan_number(self._truth[r], b'"omega":') for r in self.spec.ids]
+        self.metrics.log({"t": (ns - self.start_ns) / 1e9, "ids": list(self.spec.ids), "omega": omega,
+                          "metrics": {k: (v if math.isfinite(v) else None) for k, v in m.items()}}, log_time=ns)

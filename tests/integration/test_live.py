@@ -79,7 +79,7 @@ def assert_matches_truth(tf: list, path, robots: int) -> None:
         seen = {t.child_frame_id for t in frame.transforms}
         assert {f"r{k}" for k in range(1, robots + 1)} <= seen
         for t in frame.transforms:
-            if t.child_frame_id.endswith("/est"):
+            if t.child_frame_id.endswith("/est") or t.child_frame_id == "fleet":
                 continue
             rec = truth[(t.child_frame_id, log_time)]
             assert (t.translation.x, t.translation.y) == (rec["x"], rec["y"])

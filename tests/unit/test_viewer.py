@@ -1,0 +1,80 @@
+"""The viewer channels: the shipped Foxglove layout, what it plots exists in the files, and the
+scene draws what the run has (robots, graph edges, the target circle)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from fleet.analysis.recording import write_sim_result
+from fleet.config import parse_experiment
+from fleet.sim import simulate
+from fleet.view.layout import METRIC_SERIES, layout_json
+from tests.conftest import experiment
+from tests.foxglove_decode import message_class
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def panels(node):
+    if node.get("type") == "panel":
+        yield node
+    for item in node.get("items", []):
+        yield from panels(item["content"])
+
+
+def test_shipped_layout_is_the_generated_one():
+    assert (ROOT / "docs" / "foxglove" / "fleet-layout.json").read_text() == layout_json()
+    kinds = sorted(p["panelType"] for p in panels(json.loads(layout_json())["content"]))
+    assert kinds == ["Log", "Plot", "Plot", "ThreeDee"]
+
+
+@pytest.fixture(scope="module")
+def sim_file(tmp_path_factory):
+    exp = parse_experiment(experiment(duration_s=4.0, avoidance={"enabled": True, "kappa_p": 0.05, "d0": 1.0}))
+    return exp, write_sim_result(simulate(exp), tmp_path_factory.mktemp("v") / "run.mcap")
+
+
+def read(path, topic):
+    with open(path, "rb") as f:
+        for schema, _c, m in make_reader(f).iter_messages(topics=[topic]):
+            yield schema, m
+
+
+def test_every_plotted_path_is_in_the_file(sim_file):
+    exp, path = sim_file
+    msgs = [json.loads(m.data) for _s, m in read(path, "/metrics")]
+    assert msgs and all(len(m["omega"]) == exp.robots.n for m in msgs)
+    assert all(m["ids"] == exp.robots.id_list() for m in msgs)
+    for key, _label in METRIC_SERIES:
+        assert all(isinstance(m["metrics"][key], float) for m in msgs), key
+    # under avoidance the target is the closed-form radius, not v/omega0
+    assert msgs[-1]["metrics"]["target_radius"] != pytest.approx(1.0, abs=1e-3)
+
+
+def test_scene_draws_robots_edges_and_target_circle(sim_file):
+    exp, path = sim_file
+    cls = None
+    robots, shapes = [], []
+    for schema, m in read(path, "/scene"):
+        cls = cls or message_class(schema.name, schema.data)
+        u = cls.FromString(m.data)
+        ids = {e.id for e in u.entities}
+        (robots if any(i.startswith("robot/") for i in ids) else shapes).append(u)
+    assert robots and shapes
+    ents = {e.id: e for e in robots[0].entities}
+    for rid in exp.robots.id_list():
+        e = ents[f"robot/{rid}"]
+        assert e.frame_id == rid and e.frame_locked and e.texts[0].text == rid and len(e.arrows) == 1
+    last = {e.id: e for e in shapes[-1].entities}
+    graph = last["graph"].lines[0]
+    assert len(graph.indices) == 2 * len(exp.graph().edges) and len(graph.points) == exp.robots.n
+    ring = last["target"].lines[0].points
+    metrics = [json.loads(m.data) for _s, m in read(path, "/metrics")][-1]["metrics"]
+    cx = sum(p.x for p in ring) / len(ring)
+    cy = sum(p.y for p in ring) / len(ring)
+    assert math.hypot(ring[0].x - cx, ring[0].y - cy) == pytest.approx(metrics["target_radius"], rel=1e-6)
