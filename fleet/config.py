@@ -228,6 +228,19 @@ class Agent(Strict):
         0.5, gt=0, description="least-squares window of the flow/loom estimator [s]; velocity lag = half of it")
 
 
+class Plots(Strict):
+    at: list[float] | None = Field(
+        None, max_length=12, description="fleet analyze: the moments of the snapshot panels [s] (default: four "
+                                         "spread over the run), e.g. the paper's figure times")
+
+    @field_validator("at")
+    @classmethod
+    def _at(cls, v):
+        if v is not None and (not v or any(t < 0 for t in v)):
+            raise ValueError("plots.at: one or more times >= 0 [s]")
+        return v
+
+
 class Record(Strict):
     truth_hz: float = Field(10.0, gt=0, le=1000.0, description="fleet sim: truth channel rate [Hz]")
 
@@ -251,6 +264,7 @@ class Experiment(Strict):
     tracker: Tracker = Tracker()
     agent: Agent = Agent()
     record: Record = Record()
+    plots: Plots = Plots()
 
     @field_validator("name")
     @classmethod
@@ -265,6 +279,13 @@ class Experiment(Strict):
             if self.duration_s * rate > MAX_TICKS:
                 raise ValueError(f"duration_s x {what}: {self.duration_s:g} s at {rate:g} Hz is more than "
                                  f"{MAX_TICKS:,} steps")
+        return self
+
+    @model_validator(mode="after")
+    def _plot_times(self):
+        if self.plots.at is not None and max(self.plots.at) > self.duration_s:
+            raise ValueError(f"plots.at: {max(self.plots.at):g} s is after the end of the run "
+                             f"(duration_s {self.duration_s:g} s)")
         return self
 
     @model_validator(mode="after")

@@ -15,7 +15,7 @@ robots:
 topology: complete           # complete | ring | path | star | {edges: [[r1, r2], ...]}
 law:
   name: circular-vision      # eq. (19): omega = omega0 - kappa * sum cos(beta_ij)
-  kappa: 0.05                # > 0 for circular laws
+  kappa: 0.05                # sign(kappa) = sign(omega0) for circular laws
   omega0: 0.2                # [rad/s]; radius = speed / omega0 = 1 m
 avoidance:
   enabled: true             # add (22): alpha = kappa_p sum mu(l) sin(beta)
@@ -31,3 +31,5 @@ clock:
   mode: lockstep             # fleet run: deterministic, as fast as the network allows
 tracker:
   pose_hz: 20.0              # control ticks [Hz]
+plots:
+  at: [0, 8, 20, 36]            # [s] snapshot moments of the paper's Fig. 10(a)-(d)

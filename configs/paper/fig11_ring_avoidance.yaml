@@ -15,7 +15,7 @@ robots:
 topology: ring               # r1~r2~r3~r4~r5~r1
 law:
   name: circular-vision      # eq. (19): omega = omega0 - kappa * sum cos(beta_ij)
-  kappa: 0.1                 # > 0 for circular laws (0.1 settles a 5-ring fastest of 0.05-0.2)
+  kappa: 0.1                 # sign(kappa) = sign(omega0) for circular laws (0.1 settles a 5-ring fastest of 0.05-0.2)
   omega0: 0.2                # [rad/s]; radius = speed / omega0 = 1 m
 avoidance:
   enabled: true
@@ -31,3 +31,5 @@ clock:
   mode: lockstep             # fleet run: deterministic, as fast as the network allows
 tracker:
   pose_hz: 20.0              # control ticks [Hz]
+plots:
+  at: [0, 16, 40, 80]            # [s] snapshot moments of the paper's Fig. 11(a)-(d)

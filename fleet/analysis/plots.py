@@ -1,67 +1,118 @@
-"""fleet analyze's plots: trajectories with the graph at chosen moments, metrics against time,
-potential energy, and two runs overlaid. Reads recordings through fleet.analysis.report."""
+"""fleet analyze's plots: trajectories with the graph at chosen moments (the paper's figure
+times when the experiment names them), metrics against time with the settling times marked,
+potential energy, an animation, and two runs overlaid. Reads recordings through
+fleet.analysis.report. Every file is named after the run."""
 
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
 
-from fleet.analysis.report import TRAIL_S, load
-from fleet.analysis.summary import series
+from fleet.analysis.report import RunData, load
+from fleet.analysis.summary import evaluate, series
+from fleet.wire import keys
+
+ARROW = 0.18  # heading arrow length [m]
+WIDE = 2.2  # a formation this much wider than tall gets its panels stacked, not side by side
 
 
-def _moments(t, k=4):
-    """Four sample indices for snapshot panels: start, two intermediate, end (as Figs 8e-h)."""
-    n = len(t)
-    return sorted({0, n // 8, n // 3, n - 1}) if n > 4 else list(range(n))
-
-
-def plot(path, outdir) -> list[Path]:
-    """Trajectories with the graph at four moments, metrics against time, potential energy."""
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    run = load(path)
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    stem = Path(path).name.removesuffix(".mcap")
-    files = []
-    s = series(run.exp, run.xy, run.theta)
+    return plt
 
-    moments = _moments(run.t)
-    fig, axes = plt.subplots(1, len(moments), figsize=(4.2 * len(moments), 4.4), squeeze=False, sharex=True,
-                             sharey=True)
+
+def run_name(run: RunData, path) -> str:
+    """The run id of the recording's keys (fleet/<run>/...), else the file's stem."""
+    for topic in run.counts:
+        try:
+            return keys.parse(topic).run
+        except Exception:  # noqa: BLE001 - a viewer channel or foreign topic
+            continue
+    return Path(path).name.removesuffix(".mcap")
+
+
+def moments(run: RunData, at=None) -> list[int]:
+    """Sample indices of the snapshot panels: the times asked (or the experiment's plots.at),
+    each the nearest sample; by default start, 1/8, 1/3 and end (as Figs 8e-h)."""
+    at = at if at is not None else run.exp.plots.at
+    t = run.t
+    if at is None:
+        n = len(t)
+        return sorted({0, n // 8, n // 3, n - 1}) if n > 4 else list(range(n))
+    return [int(np.argmin(np.abs(t - a))) for a in at]
+
+
+def _box(xy, pad):
+    lo, hi = xy.reshape(-1, 2).min(axis=0) - pad, xy.reshape(-1, 2).max(axis=0) + pad
+    return lo, hi
+
+
+def _draw(ax, run: RunData, k: int, k0: int, colours, lo, hi) -> None:
+    """One panel: trails from sample k0 to k, each robot's heading arrow and id, the graph."""
+    for i, j in run.edges:
+        ax.plot(run.xy[k, [i, j], 0], run.xy[k, [i, j], 1], "k--", lw=0.6, alpha=0.5, zorder=1)
+    for i in range(len(run.ids)):
+        ax.plot(run.xy[k0: k + 1, i, 0], run.xy[k0: k + 1, i, 1], "-", color=colours[i], lw=0.8, alpha=0.6, zorder=2)
+        x, y, th = run.xy[k, i, 0], run.xy[k, i, 1], run.theta[k, i]
+        ax.annotate("", xy=(x + ARROW * math.cos(th), y + ARROW * math.sin(th)), xytext=(x, y), zorder=3,
+                    arrowprops=dict(arrowstyle="-|>", color=colours[i], lw=1.4, mutation_scale=10))
+        ax.annotate(run.ids[i], (x, y), textcoords="offset points", xytext=(4, -10), fontsize=7, zorder=4)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+
+
+def trajectories(run: RunData, name: str, outdir: Path, at=None, trail_s: float | None = None) -> Path:
+    """The snapshot panels, full trails by default (trail_s: only the last seconds)."""
+    plt = _pyplot()
+    ks = moments(run, at)
     colours = plt.cm.tab10(np.arange(len(run.ids)) % 10)
     rate = (len(run.t) - 1) / max(run.t[-1] - run.t[0], 1e-9)
-    trail = max(2, int(TRAIL_S * rate))
-    for ax, k in zip(axes[0], moments):
-        k0 = max(0, k - trail)  # the last TRAIL_S seconds of each path
-        for i in range(len(run.ids)):
-            ax.plot(run.xy[k0: k + 1, i, 0], run.xy[k0: k + 1, i, 1], "-", color=colours[i], lw=0.8, alpha=0.6)
-            x, y, th = run.xy[k, i, 0], run.xy[k, i, 1], run.theta[k, i]
-            ax.quiver(x, y, math.cos(th), math.sin(th), color=colours[i], scale=12, width=0.012)
-            ax.annotate(run.ids[i], (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        for i, j in run.edges:
-            ax.plot(run.xy[k, [i, j], 0], run.xy[k, [i, j], 1], "k--", lw=0.6, alpha=0.5)
-        ax.set_title(f"t = {run.t[k]:.0f} s")
-        ax.set_aspect("equal")
-        ax.grid(alpha=0.3)
-        ax.set_xlabel("x [m]")
-    axes[0][0].set_ylabel("y [m]")
-    fig.suptitle(f"{run.exp.name}: trajectories and connectivity graph")
-    fig.tight_layout()
-    files.append(outdir / f"{stem}-trajectories.png")
-    fig.savefig(files[-1], dpi=110)
+    lo, hi = _box(run.xy[: max(ks) + 1], ARROW + 0.25)  # everything drawn fits, arrows and labels too
+    w, h = hi - lo
+    stacked = w / h > WIDE
+    if stacked:  # a long strip (parallel motion): one panel a row, full width
+        fig, axes = plt.subplots(len(ks), 1, figsize=(11, min(3.2, 11 * h / w + 0.9) * len(ks) + 0.6),
+                                 squeeze=False, sharex=True, layout="constrained")
+        axes = axes[:, 0]
+    else:
+        side = 3.6 * min(1.6, max(1.0, w / h))
+        fig, axes = plt.subplots(1, len(ks), figsize=(side * len(ks) + 0.6, 3.6 * h / w * min(1.6, w / h) + 1.2),
+                                 squeeze=False, sharey=True, layout="constrained")
+        axes = axes[0]
+    for ax, k in zip(axes, ks):
+        k0 = 0 if trail_s is None else max(0, k - int(trail_s * rate))
+        _draw(ax, run, k, k0, colours, lo, hi)
+        ax.set_title(f"t = {run.t[k]:.0f} s", fontsize=10)
+        if stacked or ax is axes[0]:
+            ax.set_ylabel("y [m]")
+        if not stacked or ax is axes[-1]:
+            ax.set_xlabel("x [m]")
+    what = "full trails" if trail_s is None else f"last {trail_s:g} s of each path"
+    fig.suptitle(f"{name}: trajectories ({what}) and connectivity graph")
+    out = outdir / f"{name}-trajectories.png"
+    fig.savefig(out, dpi=110)
     plt.close(fig)
+    return out
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    axes[0].plot(run.t, s["R"], label="R = |p|")
-    axes[0].set_ylabel("order parameter")
-    axes[0].legend()
+
+def metrics(run: RunData, name: str, outdir: Path) -> Path:
+    """Order parameter, the criterion's shape errors, distances; settling times marked."""
+    plt = _pyplot()
+    s = series(run.exp, run.xy, run.theta)
+    summ = evaluate(run.exp, run.t, run.xy, run.theta)
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True, layout="constrained")
+    axes[0].plot(run.t, s["R"], label="|p| (order parameter)")
+    axes[0].set_ylabel("|p|")
+    axes[0].set_ylim(-0.02, 1.02)
     if "centre_spread" in s:
         axes[1].semilogy(run.t, np.maximum(s["centre_spread"], 1e-6), label="centre spread [m]")
         axes[1].semilogy(run.t, np.maximum(s["radius_error"], 1e-6), label="radius error [m]")
@@ -72,58 +123,116 @@ def plot(path, outdir) -> list[Path]:
     else:
         axes[1].semilogy(run.t, np.maximum(np.degrees(s["heading_spread"]), 1e-6), label="heading spread [deg]")
         axes[1].axhline(run.exp.criterion.heading_tol_deg, color="C0", ls=":", lw=0.8)
-    axes[1].legend(title="dotted: the criterion's tolerances", fontsize=8, title_fontsize=8)
+    axes[1].set_ylabel("shape error")
     axes[1].grid(alpha=0.3, which="both")
     axes[2].plot(run.t, s["min_distance"], label="all pairs")
     axes[2].plot(run.t, s["min_neighbour_distance"], label="neighbours")
     axes[2].set_ylabel("min distance [m]")
     axes[2].set_xlabel("t [s]")
-    axes[2].legend()
-    fig.suptitle(f"{run.exp.name}: formation metrics")
-    fig.tight_layout()
-    files.append(outdir / f"{stem}-metrics.png")
-    fig.savefig(files[-1], dpi=110)
+    for key, label, style in (("settling_time", "settled (strict)", "-"), ("settling_time_loose", "loose", "--")):
+        ts = summ.get(key)
+        if ts is not None:
+            for ax in axes:
+                ax.axvline(ts, color="k", ls=style, lw=0.9, alpha=0.7)
+            axes[0].annotate(f"{label} {ts:.1f} s", (ts, 0.04), textcoords="offset points", xytext=(3, 0),
+                             fontsize=7, rotation=90, va="bottom")
+    axes[0].legend(loc="lower right", fontsize=8)
+    axes[1].legend(title="dotted: the criterion's tolerances", fontsize=8, title_fontsize=8, loc="upper right")
+    axes[2].legend(fontsize=8, loc="lower right")
+    for ax in (axes[0], axes[2]):
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{name}: formation metrics")
+    out = outdir / f"{name}-metrics.png"
+    fig.savefig(out, dpi=110)
     plt.close(fig)
+    return out
 
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+
+def potential(run: RunData, name: str, outdir: Path) -> Path:
+    plt = _pyplot()
+    s = series(run.exp, run.xy, run.theta)
+    fig, ax = plt.subplots(figsize=(8.5, 3.6), layout="constrained")
     ax.plot(run.t, s["potential"])
     ax.set_xlabel("t [s]")
     ax.set_ylabel("f = sum_i f_i (eq. 20)")
-    ax.set_title(f"{run.exp.name}: potential energy (d0 = {run.exp.avoidance.d0} m)")
+    ax.set_title(f"{name}: potential energy (d0 = {run.exp.avoidance.d0} m)")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    files.append(outdir / f"{stem}-potential.png")
-    fig.savefig(files[-1], dpi=110)
+    out = outdir / f"{name}-potential.png"
+    fig.savefig(out, dpi=110)
     plt.close(fig)
+    return out
+
+
+def animate(run: RunData, name: str, outdir: Path, seconds: float = 12.0, fps: int = 12,
+            trail_s: float = 20.0) -> Path:
+    """The run as a video: the last ``trail_s`` of each path, heading arrows, the graph, the sim
+    clock. MP4 when ffmpeg is on the PATH, else GIF. ``seconds`` of video whatever the run's length."""
+    plt = _pyplot()
+    from matplotlib import animation
+
+    frames = np.unique(np.linspace(0, len(run.t) - 1, max(2, int(seconds * fps))).astype(int))
+    colours = plt.cm.tab10(np.arange(len(run.ids)) % 10)
+    lo, hi = _box(run.xy, ARROW + 0.25)
+    w, h = hi - lo
+    fig, ax = plt.subplots(figsize=(min(10.0, 5.0 * max(1.0, w / h)), 5.0 * min(1.0, max(0.35, h / w)) + 0.6),
+                           layout="constrained")
+
+    rate = (len(run.t) - 1) / max(run.t[-1] - run.t[0], 1e-9)
+
+    def draw(k):
+        ax.clear()
+        _draw(ax, run, k, max(0, k - int(trail_s * rate)), colours, lo, hi)
+        ax.set_title(f"{name}: t = {run.t[k]:5.1f} s", fontsize=10)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+
+    anim = animation.FuncAnimation(fig, draw, frames=frames, interval=1000 / fps)
+    if shutil.which("ffmpeg"):
+        out = outdir / f"{name}-animation.mp4"
+        anim.save(out, writer=animation.FFMpegWriter(fps=fps), dpi=90)
+    else:
+        out = outdir / f"{name}-animation.gif"
+        anim.save(out, writer=animation.PillowWriter(fps=fps), dpi=90)
+    plt.close(fig)
+    return out
+
+
+def plot(path, outdir, name: str | None = None, at=None, trail_s: float | None = None,
+         with_animation: bool = False) -> list[Path]:
+    """Every plot of one recording, files named ``<name>-<what>.png`` (name: the run id)."""
+    run = load(path)
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    name = name or run_name(run, path)
+    files = [trajectories(run, name, outdir, at, trail_s), metrics(run, name, outdir), potential(run, name, outdir)]
+    if with_animation:
+        files.append(animate(run, name, outdir))
     return files
 
 
 def compare(path_a, path_b, outdir) -> Path:
     """Overlay two runs' metrics and potential (e.g. with and without avoidance, Fig. 9)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     runs = [load(path_a), load(path_b)]
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True, layout="constrained")
+    names = []
     for run, p in zip(runs, (path_a, path_b)):
         s = series(run.exp, run.xy, run.theta)
-        label = f"{run.exp.name} ({Path(p).name})"
+        label = f"{run_name(run, p)} ({Path(p).name})"
+        names.append(run_name(run, p))
         axes[0].plot(run.t, s["R"], label=label)
         axes[1].plot(run.t, s["min_distance"], label=label)
         axes[2].plot(run.t, s["potential"], label=label)
-    axes[0].set_ylabel("R = |p|")
+    axes[0].set_ylabel("|p|")
     axes[1].set_ylabel("min distance [m]")
     axes[2].set_ylabel("potential f")
     axes[2].set_xlabel("t [s]")
     for ax in axes:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    out = outdir / "compare.png"
+    out = outdir / f"compare-{names[0]}-vs-{names[1]}.png"
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out

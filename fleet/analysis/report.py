@@ -20,7 +20,6 @@ from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate
 
 
-TRAIL_S = 30.0  # seconds of path drawn behind each robot in the snapshot panels
 
 
 @dataclass

@@ -28,7 +28,7 @@ def _cell(s: dict) -> str:
             f"{s['shape']}; min distance {s['min_distance_overall']:.2f} m")
 
 
-def reproduce(configs_dir: Path, out: Path) -> str:
+def reproduce(configs_dir: Path, out: Path, animate: bool = False) -> str:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     mcaps = {}
@@ -43,9 +43,8 @@ def reproduce(configs_dir: Path, out: Path) -> str:
         subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(run_dir), "--quiet"], check=False)
         run_path = run_dir / "run.mcap"
         s_sim, s_run = analyze(sim_path), analyze(run_path)
-        plot(sim_path, out)
-        for p in plot(run_path, out):
-            p.rename(out / p.name.replace("run-", f"{stem}-run-"))
+        plot(sim_path, out, name=f"{stem}-sim")
+        plot(run_path, out, name=f"{stem}-run", with_animation=animate)
         mcaps[stem] = (sim_path, run_path)
         rows.append(f"| {fig} | {claim} | {_cell(s_sim)} | {_cell(s_run)} |")
         (out / f"{stem}-summary.json").write_text(json.dumps({"sim": s_sim, "run": s_run}, indent=2))

@@ -45,11 +45,26 @@ def _cmd_analyze(args) -> int:
         return 0
     summary = analyze(args.recording)
     if not args.no_plots:
-        summary["plots"] = [str(p) for p in plot(args.recording, args.plots or Path(args.recording).parent)]
+        summary["plots"] = [str(p) for p in plot(args.recording, args.plots or Path(args.recording).parent,
+                                                 name=args.name, at=args.at, trail_s=args.trail,
+                                                 with_animation=args.animate)]
     show_summary(summary, args.json, f"{args.recording}: {len(summary['robots'])} robots, "
                  f"{summary['samples']} truth samples, {summary['t_end']:.1f} s",
                  [f"plot       {p}" for p in summary.get("plots", [])])
     return 0 if summary["passed"] else 1
+
+
+def _times(text: str) -> list[float]:
+    import argparse
+    import math
+
+    try:
+        out = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: times in seconds separated by commas, e.g. 0,2,11,25") from None
+    if not out or any(not math.isfinite(t) or t < 0 for t in out):
+        raise argparse.ArgumentTypeError(f"{text!r}: one or more finite times >= 0 [s]")
+    return out
 
 
 def _cmd_recover(args) -> int:
@@ -66,7 +81,7 @@ def _cmd_recover(args) -> int:
 def _cmd_reproduce(args) -> int:
     from fleet.analysis.reproduce import reproduce
 
-    print(reproduce(Path(args.configs), Path(args.out)))
+    print(reproduce(Path(args.configs), Path(args.out), animate=args.animate))
     return 0
 
 
@@ -74,6 +89,7 @@ def add_commands(sub) -> None:
     s = sub.add_parser("reproduce", help="run every paper experiment with fleet sim and fleet run; table + plots")
     s.add_argument("--configs", default="configs/paper", help="folder of the paper's experiments")
     s.add_argument("--out", default="docs/paper", help="folder for the table and the plots")
+    s.add_argument("--animate", action="store_true", help="also write each fleet run as a video")
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("run", help="run an experiment over real processes and Zenoh, recorded to MCAP")
@@ -103,6 +119,14 @@ def add_commands(sub) -> None:
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--plots", help="folder for the PNG plots (default: beside the recording)")
     s.add_argument("--no-plots", action="store_true", help="metrics only")
+    s.add_argument("--at", type=_times, metavar="T1,T2,...",
+                   help="moments of the snapshot panels [s] (default: the experiment's plots.at, else four "
+                        "spread over the run), e.g. --at 0,2,11,25 for the paper's Fig. 8")
+    s.add_argument("--trail", type=float, metavar="S", help="draw only the last S seconds of each path "
+                                                            "(default: the whole path)")
+    s.add_argument("--animate", action="store_true",
+                   help="also write the run as a video (MP4 when ffmpeg is installed, else GIF)")
+    s.add_argument("--name", help="plot file names start with this (default: the run id)")
     s.add_argument("--compare", nargs=2, metavar=("A.mcap", "B.mcap"), help="overlay two runs")
     s.set_defaults(func=_cmd_analyze)
 

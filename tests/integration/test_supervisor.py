@@ -176,7 +176,8 @@ def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):
     out = subprocess.run([sys.executable, "-m", "fleet", "analyze", "--compare", str(tmp_path / "sim.mcap"),
                           str(tmp_path / "run" / "run.mcap"), "--plots", str(tmp_path / "cmp")],
                          capture_output=True, text=True, cwd=ROOT)
-    assert out.returncode == 0 and (tmp_path / "cmp" / "compare.png").stat().st_size > 10_000
+    cmp = list((tmp_path / "cmp").glob("compare-*-vs-*.png"))
+    assert out.returncode == 0 and len(cmp) == 1 and cmp[0].stat().st_size > 10_000
     js = subprocess.run([sys.executable, "-m", "fleet", "analyze", str(tmp_path / "sim.mcap"), "--json", "--no-plots"],
                         capture_output=True, text=True, cwd=ROOT)
     assert json.loads(js.stdout)["passed"] is True
