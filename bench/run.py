@@ -201,19 +201,98 @@ with zenoh.open(transport.client_config(["{sock}"])) as s:
             router.close()
     table("recorder at the pose rate (20 Hz, pose+position+truth per robot, 10 s)",
           ["robots", "sent", "recorded", "lost", "max backlog", "msg/s", "file [MB]"], rows)
-    # raw writer throughput (no network)
-    from fleet.analysis.recording import RecordingWriter
+    bench_recorder_saturation()
+    bench_writer()
 
-    with tempfile.TemporaryDirectory() as d:
-        w = RecordingWriter(Path(d) / "w.mcap", {"json": "{}", "version": "b"})
-        payload = b'{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}'
-        t0 = time.perf_counter()
-        for k in range(100_000):
-            w.write(f"fleet/b/robot/r{k % 50}/pose", payload, k)
-        w.finish()
-        dt = time.perf_counter() - t0
-    table("MCAP writer alone (zstd chunks, flush every 0.5 s)", ["messages", "seconds", "msg/s"],
-          [(100_000, f"{dt:.2f}", f"{100_000 / dt:.0f}")])
+
+def _mix(ids, run, ticks):
+    """What a run records per tick: pose, position, truth and cmd of every robot, as encoded."""
+    from fleet.wire.messages import Cmd, Pose, Position, Truth, encode
+
+    out = []
+    for k in range(ticks):
+        t = k / 20
+        for i, r in enumerate(ids):
+            out += [(f"fleet/{run}/robot/{r}/pose", encode(Pose(seq=k, t=t, x=0.1 * i, y=0.2, theta=0.3))),
+                    (f"fleet/{run}/robot/{r}/position", encode(Position(seq=k, t=t, x=0.1 * i, y=0.2))),
+                    (f"fleet/{run}/robot/{r}/truth", encode(Truth(t=t, x=0.1 * i, y=0.2, theta=0.3, v=0.2, omega=0.1))),
+                    (f"fleet/{run}/robot/{r}/cmd", encode(Cmd(seq=k, t=t, v=0.2, omega=0.1)))]
+    return out
+
+
+def bench_recorder_saturation(n=20, ticks=1000):
+    """The whole recorder path of a run (Zenoh callback, queue, writer with the viewer channels,
+    the progress view) against a publisher process sending as fast as the router lets it."""
+    import zenoh
+
+    from fleet.run.progress import Progress
+    from fleet.run.recorder import Recorder
+    from fleet.view.viewer import spec_for
+    from fleet.wire import transport
+
+    exp = experiment(n)
+    rows = []
+    for rep in range(3):
+        sock = f"unixsock-stream//tmp/fleet-bench-rs-{time.time_ns()}.sock"
+        router = zenoh.open(transport.router_config([sock]))
+        try:
+            with tempfile.TemporaryDirectory() as d, zenoh.open(transport.client_config([sock])) as rs:
+                prog = Progress(exp, exp.name)
+                rec = Recorder(rs, exp.name, Path(d) / "r.mcap", {"json": "{}", "version": "bench"},
+                               on_message=prog.on_message, view=spec_for(exp))
+                pub = subprocess.Popen([sys.executable, "-c", f"""
+import sys, time, zenoh
+from bench.run import _mix
+from fleet.wire import transport
+msgs = _mix({exp.robots.id_list()!r}, {exp.name!r}, {ticks})
+with zenoh.open(transport.client_config(["{sock}"])) as s:
+    pubs = {{k: s.declare_publisher(k, congestion_control=zenoh.CongestionControl.BLOCK) for k, _ in msgs[:{4 * n}]}}
+    while not all(p.matching_status.matching for p in pubs.values()):
+        time.sleep(0.01)
+    print("ready", flush=True)
+    for k, p in msgs:
+        pubs[k].put(p)
+    print(len(msgs), flush=True)
+    sys.stdin.readline()  # the session stays open until everything was received
+"""], stdout=subprocess.PIPE, stdin=subprocess.PIPE, text=True, cwd=ROOT)
+                assert pub.stdout.readline().strip() == "ready"
+                t0 = time.perf_counter()
+                sent = int(pub.stdout.readline())
+                rec.wait_received(sent, 60)
+                dt = time.perf_counter() - t0
+                pub.stdin.write("done\n")
+                pub.stdin.flush()
+                pub.wait()
+                rec.close()
+                rows.append((rep + 1, sent, rec.received, f"{dt:.2f}", f"{rec.received / dt:.0f}", rec.max_backlog))
+        finally:
+            router.close()
+    table(f"recorder at saturation ({n} robots, pose+position+truth+cmd, publisher as fast as it can, "
+          "viewer channels and progress on)", ["rep", "sent", "recorded", "seconds", "msg/s", "max backlog"], rows)
+
+
+def bench_writer(n=20, ticks=1500):
+    """The MCAP writer alone (no network): the recorded channels only, and with the viewer
+    channels derived (10 frames per sim second)."""
+    from fleet.analysis.recording import RecordingWriter
+    from fleet.view.viewer import spec_for
+
+    exp = experiment(n)
+    msgs = _mix(exp.robots.id_list(), exp.name, ticks)
+    rows = []
+    for label, view in (("recorded channels only", None), ("with /tf /scene /log /metrics", spec_for(exp))):
+        best = 0.0
+        for _rep in range(3):
+            with tempfile.TemporaryDirectory() as d:
+                w = RecordingWriter(Path(d) / "w.mcap", {"json": "{}", "version": "b"}, view=view)
+                t0 = time.perf_counter()
+                for topic, payload in msgs:
+                    w.write(topic, payload, time.time_ns())
+                w.finish()
+                best = max(best, len(msgs) / (time.perf_counter() - t0))
+        rows.append((label, len(msgs), f"{best:.0f}"))
+    table(f"MCAP writer alone ({n} robots, zstd chunks, flush every 0.5 s, best of 3)",
+          ["channels", "messages", "msg/s"], rows)
 
 
 def bench_analyze():
