@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from mcap.reader import make_reader
 
 from fleet.analysis.plots import plot
@@ -171,6 +172,14 @@ def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):
     assert sim.returncode == 0, sim.stderr
     a, b = analyze(tmp_path / "run" / "run.mcap"), analyze(tmp_path / "sim.mcap")
     assert set(a) == set(b) and set(a["final"]) == set(b["final"])
+    for path in (tmp_path / "run" / "run.mcap", tmp_path / "sim.mcap"):  # both Foxglove-ready, sim-time timeline
+        with open(path, "rb") as f:
+            summary = make_reader(f, validate_crcs=True).get_summary()
+        schemas = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        assert {schemas["/tf"], schemas["/scene"], schemas["/log"]} == {
+            "foxglove.FrameTransforms", "foxglove.SceneUpdate", "foxglove.Log"}, path
+        st = summary.statistics
+        assert (st.message_end_time - st.message_start_time) / 1e9 == pytest.approx(20.0, abs=0.06), path
     files = plot(tmp_path / "sim.mcap", tmp_path / "plots")
     assert len(files) == 3 and all(p.stat().st_size > 10_000 for p in files)
     out = subprocess.run([sys.executable, "-m", "fleet", "analyze", "--compare", str(tmp_path / "sim.mcap"),
