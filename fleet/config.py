@@ -231,7 +231,8 @@ class Agent(Strict):
 class Plots(Strict):
     at: list[float] | None = Field(
         None, max_length=12, description="fleet analyze: the moments of the snapshot panels [s] (default: four "
-                                         "spread over the run), e.g. the paper's figure times")
+                                         "spread over the run), e.g. the paper's figure times; those "
+                                         "after the recording's end are left out")
 
     @field_validator("at")
     @classmethod
@@ -279,13 +280,6 @@ class Experiment(Strict):
             if self.duration_s * rate > MAX_TICKS:
                 raise ValueError(f"duration_s x {what}: {self.duration_s:g} s at {rate:g} Hz is more than "
                                  f"{MAX_TICKS:,} steps")
-        return self
-
-    @model_validator(mode="after")
-    def _plot_times(self):
-        if self.plots.at is not None and max(self.plots.at) > self.duration_s:
-            raise ValueError(f"plots.at: {max(self.plots.at):g} s is after the end of the run "
-                             f"(duration_s {self.duration_s:g} s)")
         return self
 
     @model_validator(mode="after")

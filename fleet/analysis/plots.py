@@ -40,9 +40,12 @@ def run_name(run: RunData, path) -> str:
 
 def moments(run: RunData, at=None) -> list[int]:
     """Sample indices of the snapshot panels: the times asked (or the experiment's plots.at),
-    each the nearest sample; by default start, 1/8, 1/3 and end (as Figs 8e-h)."""
+    each the nearest sample, leaving out those after the recording's end (a shortened run);
+    by default start, 1/8, 1/3 and end (as Figs 8e-h)."""
     at = at if at is not None else run.exp.plots.at
     t = run.t
+    if at is not None:
+        at = [a for a in at if a <= t[-1] + 1e-9] or None
     if at is None:
         n = len(t)
         return sorted({0, n // 8, n // 3, n - 1}) if n > 4 else list(range(n))

@@ -57,8 +57,7 @@ def test_bad_at_is_a_clear_error(sim_file):
     assert out.returncode == 2 and "--at" in out.stderr and "Traceback" not in out.stderr
 
 
-def test_plot_times_after_the_run_are_refused():
-    from fleet.errors import ConfigError
-
-    with pytest.raises(ConfigError, match="plots.at"):
-        parse_experiment(experiment(duration_s=10.0, plots={"at": [0, 20]}))
+def test_plot_times_after_the_end_are_left_out(sim_file):
+    run = load(sim_file)
+    assert [run.t[k] for k in plots.moments(run, [0, 11, 25, 80])] == pytest.approx([0, 11, 25])
+    assert len(plots.moments(run, [100])) == 4  # none inside: the default four
