@@ -47,7 +47,7 @@ class TrackerNode:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.counts = {"cmd_malformed": 0, "cmd_foreign": 0, "cmd_late": 0, "cmd_missing": 0, "ticks": 0,
                        "cmd_duplicate": 0, "cmd_future": 0, "cmd_stale": 0, "ticks_replayed": 0, "link_lost": 0,
-                       "ticks_overrun": 0}
+                       "ticks_overrun": 0, "lag_ms_max": 0}
         self.answered: dict[str, int] = {}  # realtime: newest tick each robot has answered
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.pubs = {
@@ -249,6 +249,13 @@ class TrackerNode:
             left = start + (k + 1) * period - time.monotonic()
             if left < 0:
                 self.counts["ticks_overrun"] += 1
+                lag_ms = int(-left * 1000)
+                if lag_ms > self.counts["lag_ms_max"]:
+                    bound_ms = self.exp.clock.max_lag_s * 1000
+                    if self.counts["lag_ms_max"] <= bound_ms < lag_ms:  # say it once, when it happens
+                        self.event("fault", f"realtime: {-left:.2f} s behind the wall clock at t = "
+                                            f"{self.core.t:.2f} s (clock.max_lag_s {self.exp.clock.max_lag_s:g} s)")
+                    self.counts["lag_ms_max"] = lag_ms
             self.stop.wait(max(0.0, left))
 
     def _maybe_counts(self) -> None:

@@ -354,7 +354,8 @@ class Supervisor:
         return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
                 "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s),
                 "tracking_error": progress.tracking_error(), "faults": self.faults,
-                "failures": verdict.failures(reason, ran, recorded)}
+                "failures": verdict.failures(reason, ran, recorded, progress.tracker_counts,
+                                             self.exp.clock.max_lag_s if self.exp.clock.mode == "realtime" else None)}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
         observed = self.observed(reason, progress)

@@ -25,8 +25,15 @@ def tracker_ticks(log: Path | None, final_counts: dict | None) -> int | None:
     return final_counts.get("ticks") if final_counts else None
 
 
-def failures(reason: str, ticks_run: int | None, ticks_recorded: int) -> list[str]:
+def failures(reason: str, ticks_run: int | None, ticks_recorded: int, tracker_counts: dict | None = None,
+             max_lag_s: float | None = None) -> list[str]:
+    """What makes the run fail however the formation did: a death, missing ticks, and in
+    realtime a tracker that fell more than max_lag_s behind its wall-clock schedule."""
     out = []
+    lag_ms = (tracker_counts or {}).get("lag_ms_max", 0)
+    if max_lag_s is not None and lag_ms > max_lag_s * 1000:
+        out.append(f"not real time: the tracker fell {lag_ms / 1000:.2f} s behind the wall clock "
+                   f"(clock.max_lag_s {max_lag_s:g} s)")
     if reason in DIED:
         out.append(reason.replace("-", " "))
     if ticks_run is None and reason != "interrupted":
@@ -44,6 +51,7 @@ def report_lines(observed: dict, tracker_counts: dict, watchdog_s: float) -> lis
              f"counts     missing cmds {tc.get('cmd_missing', 0)}, late {tc.get('cmd_late', 0)}, "
              f"stale {tc.get('cmd_stale', 0)}, overrun ticks {tc.get('ticks_overrun', 0)}, "
              f"from the future {tc.get('cmd_future', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
+             f"largest lag {tc.get('lag_ms_max', 0) / 1000:.2f} s, "
              f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}"]
     te = observed["tracking_error"]
     if te.get("samples"):

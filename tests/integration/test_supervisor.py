@@ -254,3 +254,15 @@ def test_a_folder_that_holds_a_run_is_refused(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     assert fleet_run([str(cfg), "--out", str(empty), "--quiet"]).returncode == 0  # an empty folder is fine
+
+
+def test_a_realtime_run_that_cannot_keep_up_says_so_and_fails(tmp_path):
+    # 400 ticks at 1000x real time is 20 ms of wall time: no tracker on this machine keeps that
+    cfg = quick(tmp_path, duration_s=20.0, clock={"mode": "realtime", "time_scale": 1000.0, "max_lag_s": 0.5},
+                criterion={"kind": "none"})
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run")], timeout=120)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert "FAILED     not real time: the tracker fell" in out.stdout
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["tracker_counts"]["lag_ms_max"] > 500 and summary["tracker_counts"]["ticks_overrun"] > 0
+    assert any("behind the wall clock" in f for f in summary["failures"])

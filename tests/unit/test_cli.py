@@ -67,6 +67,10 @@ def test_a_run_not_fully_observed_fails_saying_what_is_missing(tmp_path):
     assert verdict.failures("router-died", 100, 100) == ["router died"]
     assert verdict.failures("finished", None, 50) == ["the tracker's tick count never arrived"]
     assert verdict.failures("interrupted", None, 50) == []
+    assert verdict.failures("finished", 80, 80, {"lag_ms_max": 900}, 1.0) == []
+    assert verdict.failures("finished", 80, 80, {"lag_ms_max": 2500}, 1.0) == [
+        "not real time: the tracker fell 2.50 s behind the wall clock (clock.max_lag_s 1 s)"]
+    assert verdict.failures("finished", 80, 80, {"lag_ms_max": 2500}, None) == []  # lockstep: no schedule
     log = tmp_path / "tracker.log"
     log.write_text('tracker: something\n{"ticks": 4801, "cmd_missing": 0}\n')
     assert verdict.tracker_ticks(log, {"ticks": 100}) == 4801  # its own exit line first

@@ -1,0 +1,268 @@
+"""The performance table of issue 12: python -m bench.perf [--quick] [--largest]. Real fleet runs.
+
+Each row runs the real `fleet run` (router, tracker, one agent process per robot, supervisor,
+recorder) on loopback and reads what happened from the run's own files: the receipt wall time
+of every clock tick and command (`/fleet/receipts`), the tracker's counts in summary.json, and
+the supervisor's "alive" line. Beside it, in the same session, the middleware's ceiling: a
+minimal lockstep loop written directly on zenoh-python (a tracker process publishes 3 messages
+per robot, waits for one reply per robot) and one publisher to one subscriber, both through a
+router. Networked figures are reported as a fraction of that ceiling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from bench.run import table
+from fleet.analysis.recording import iter_received
+
+ROOT = Path(__file__).resolve().parents[1]
+TICKS = 401
+
+
+def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = TICKS) -> dict:
+    side = max(1.5, 0.45 * np.sqrt(n))
+    return {"name": f"perf-{mode}-{n}", "seed": 1, "duration_s": (ticks - 1) / hz,
+            "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.2}},
+            "topology": graph, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
+            "criterion": {"kind": "none"}, "noise": {"enabled": noise},
+            "clock": {"mode": mode}, "tracker": {"pose_hz": hz}}
+
+
+def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
+    """Run it; return wall time to all-alive, tick rate, the tracker's counts, pose->cmd latencies."""
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "exp.yaml"
+        path.write_text(yaml.safe_dump(cfg))
+        t0 = time.monotonic()
+        proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(path), "--out", str(Path(d) / "run")],
+                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        alive_s = None
+        lines = []
+        for line in proc.stdout:
+            lines.append(line)
+            if alive_s is None and "agents and the tracker are alive" in line:
+                alive_s = time.monotonic() - t0
+        proc.wait(timeout)
+        folder = Path(d) / "run"
+        if not (folder / "summary.json").exists():
+            return {"failed": "".join(lines[-5:]).strip()}
+        s = json.loads((folder / "summary.json").read_text())
+        clock, pose, lat = [], {}, []
+        for topic, _sim, wall, data in iter_received(folder / "run.mcap"):
+            parts = topic.split("/")
+            if wall is None:
+                continue
+            if parts[-1] == "clock":
+                clock.append(wall)
+            elif len(parts) == 5 and parts[4] in ("pose", "cmd"):
+                key = (parts[3], json.loads(data)["seq"])
+                if parts[4] == "pose":
+                    pose.setdefault(key, wall)
+                elif key in pose:
+                    lat.append((wall - pose[key]) / 1e6)
+    tc = s["tracker_counts"]
+    ticks = tc.get("ticks", 0)
+    span = (clock[-1] - clock[0]) / 1e9 if len(clock) > 1 else float("nan")
+    n = cfg["robots"]["count"]
+    expected = n * max(ticks - 1, 1)
+    return {"alive_s": alive_s, "rate": (len(clock) - 1) / span, "ticks": ticks, "passed": s["passed"],
+            "missing": tc.get("cmd_missing", 0), "late": tc.get("cmd_late", 0) + tc.get("cmd_stale", 0),
+            "bad_pct": 100.0 * (tc.get("cmd_missing", 0) + tc.get("cmd_late", 0) + tc.get("cmd_stale", 0)) / expected,
+            "overrun": tc.get("ticks_overrun", 0), "lat": np.array(lat), "reason": s.get("reason")}
+
+
+LOOP_TRACKER = """
+import sys, threading, time, zenoh
+n, ticks = {n}, {ticks}
+conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
+conf.insert_json5("scouting/multicast/enabled", "false")
+with zenoh.open(conf) as s:
+    pubs = [s.declare_publisher(f"loop/r{{i}}/{{k}}") for i in range(n) for k in ("pose", "position", "truth")]
+    got = [0]
+    cv = threading.Condition()
+    def reply(_smp):
+        with cv:
+            got[0] += 1
+            cv.notify()
+    sub = s.declare_subscriber("loop/*/cmd", reply)
+    while not all(p.matching_status.matching for p in pubs[::3]):
+        time.sleep(0.01)
+    payload = b'{{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}}'
+    per = []
+    for k in range(ticks):
+        t0 = time.perf_counter()
+        with cv:
+            got[0] = 0
+        for p in pubs:
+            p.put(payload)
+        with cv:
+            cv.wait_for(lambda: got[0] >= n, 5)
+        per.append(time.perf_counter() - t0)
+    per.sort()
+    print(ticks / sum(per), per[len(per) // 2], flush=True)
+"""
+
+LOOP_AGENT = """
+import sys, zenoh
+conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
+conf.insert_json5("scouting/multicast/enabled", "false")
+with zenoh.open(conf) as s:
+    pub = s.declare_publisher("loop/r{i}/cmd")
+    sub = s.declare_subscriber("loop/r{i}/pose", lambda smp: pub.put(b'{{"ver":1,"seq":1,"t":0.05,"v":0.2,"omega":0.1}}'))
+    print("ready", flush=True)
+    sys.stdin.read()
+"""
+
+THROUGHPUT = """
+import sys, threading, time, zenoh
+conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
+conf.insert_json5("scouting/multicast/enabled", "false")
+with zenoh.open(conf) as s:
+    if sys.argv[1] == "sub":
+        n = [0]
+        done = threading.Event()
+        def cb(_smp):
+            n[0] += 1
+            if n[0] == {count}:
+                done.set()
+        sub = s.declare_subscriber("tp/x", cb)
+        print("ready", flush=True)
+        t0 = None
+        sys.stdin.readline()
+        t0 = time.perf_counter()
+        done.wait(60)
+        print({count} / (time.perf_counter() - t0), flush=True)
+    else:
+        pub = s.declare_publisher("tp/x", congestion_control=zenoh.CongestionControl.BLOCK)
+        while not pub.matching_status.matching:
+            time.sleep(0.01)
+        for _ in range({count}):
+            pub.put(b'{{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2}}')
+        sys.stdin.readline()
+"""
+
+
+def _router():
+    sock = f"unixsock-stream//tmp/fleet-perf-{time.time_ns()}.sock"
+    proc = subprocess.Popen([sys.executable, "-c", f"""
+import sys, zenoh
+from fleet.wire import transport
+with zenoh.open(transport.router_config(["tcp/127.0.0.1:0", "{sock}"])) as s:
+    from fleet.run.router import locators
+    print([l for l in locators(s) if l.startswith("tcp/")][0], flush=True)
+    sys.stdin.read()
+"""], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    return proc, proc.stdout.readline().strip()
+
+
+def ceiling(n: int = 5, ticks: int = 2000) -> tuple[float, float, float]:
+    """(lockstep ticks/s, p50 tick [ms], pub->sub msg/s) of bare zenoh-python through a router."""
+    router, ep = _router()
+    try:
+        agents = [subprocess.Popen([sys.executable, "-c", LOOP_AGENT.format(ep=ep, i=i)], stdin=subprocess.PIPE,
+                                   stdout=subprocess.PIPE, text=True) for i in range(n)]
+        for a in agents:
+            a.stdout.readline()
+        out = subprocess.run([sys.executable, "-c", LOOP_TRACKER.format(ep=ep, n=n, ticks=ticks)],
+                             capture_output=True, text=True, timeout=600).stdout.split()
+        for a in agents:
+            a.stdin.close()
+            a.wait(10)
+        rate, p50 = float(out[0]), float(out[1]) * 1e3
+        count = 200_000
+        sub = subprocess.Popen([sys.executable, "-c", THROUGHPUT.format(ep=ep, count=count), "sub"],
+                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        sub.stdout.readline()
+        pub = subprocess.Popen([sys.executable, "-c", THROUGHPUT.format(ep=ep, count=count), "pub"],
+                               stdin=subprocess.PIPE, text=True)
+        sub.stdin.write("go\n")
+        sub.stdin.flush()
+        tput = float(sub.stdout.readline())
+        pub.stdin.close()
+        pub.wait(30)
+        sub.wait(30)
+        return rate, p50, tput
+    finally:
+        router.stdin.close()
+        router.wait(10)
+
+
+def sim_rate(n: int = 50, seconds: float = 20.0) -> float:
+    """fleet sim: agent-steps (robots x steps) per second of wall time."""
+    from fleet.config import parse_experiment
+    from fleet.sim import simulate
+
+    cfg = config(n, "complete", "lockstep", 20.0, False)
+    cfg["duration_s"] = seconds
+    exp = parse_experiment(cfg)
+    t0 = time.perf_counter()
+    r = simulate(exp)
+    return n * r.counts["steps"] / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="skip the 50-robot realtime and lockstep runs")
+    ap.add_argument("--largest", nargs="*", type=int, metavar="N", help="also try lockstep ring runs of these sizes")
+    args = ap.parse_args()
+    import os
+
+    print(f"machine: {platform.machine()}, {platform.system()} {platform.release()}, "
+          f"python {platform.python_version()}, {os.cpu_count()} cores")
+    rate, p50, tput = ceiling()
+    table("zenoh-python ceiling through a router (same session)", ["what", "figure"],
+          [("5-robot lockstep loop, ticks/s", f"{rate:.0f}"), ("its p50 tick [ms]", f"{p50:.2f}"),
+           ("1 publisher -> 1 subscriber, msg/s", f"{tput:.0f}")])
+    rows = []
+
+    def realtime(n, graph, hz):
+        r = fleet_run(config(n, graph, "realtime", hz, True))
+        if "failed" in r:
+            return (f"realtime, n = {n}, {graph}, {hz:g} Hz", "failed: " + r["failed"][-60:], "", "")
+        return (f"realtime, n = {n}, {graph}, {hz:g} Hz", f"{r['rate']:.1f} Hz achieved",
+                f"{r['bad_pct']:.1f} % missed or late ({r['missing']} / {r['late']}), {r['overrun']} overruns",
+                f"alive in {r['alive_s']:.1f} s")
+
+    def lockstep(n, graph, noise):
+        r = fleet_run(config(n, graph, "lockstep", 20.0, noise))
+        if "failed" in r:
+            return (f"lockstep, n = {n}, {graph}, noise {'on' if noise else 'off'}", "failed", "", "")
+        frac = f"{100 * r['rate'] / rate:.0f} % of the bare loop" if n == 5 else ""
+        return (f"lockstep, n = {n}, {graph}, noise {'on' if noise else 'off'}", f"{r['rate']:.1f} ticks/s", frac,
+                f"alive in {r['alive_s']:.1f} s")
+
+    cases = [lambda: realtime(20, "complete", 20.0), lambda: realtime(20, "complete", 30.0),
+             lambda: lockstep(5, "complete", False), lambda: lockstep(5, "complete", True)]
+    if not args.quick:
+        cases = [lambda: realtime(50, "complete", 20.0)] + cases + [
+            lambda: realtime(50, "ring", 30.0), lambda: lockstep(50, "complete", True),
+            lambda: lockstep(50, "ring", True)]
+    for case in cases:
+        rows.append(case())
+        print("  " + " | ".join(rows[-1]), flush=True)
+    r = fleet_run(config(10, "complete", "realtime", 20.0, True))
+    lat = r.get("lat", np.array([]))
+    if len(lat):
+        rows.append(("pose -> command, realtime n = 10, 20 Hz", f"p50 {np.percentile(lat, 50):.1f} ms",
+                     f"p99 {np.percentile(lat, 99):.1f} ms", f"{p50:.2f} ms bare loop tick"))
+    rows.append(("fleet sim, agent-steps/s, n = 50", f"{sim_rate():.0f}", "", ""))
+    for n in args.largest or []:
+        r = fleet_run(config(n, "ring", "lockstep", 20.0, True, ticks=101), timeout=3600)
+        rows.append((f"lockstep ring n = {n}, 101 ticks", "completes" if "failed" not in r and r["ticks"] >= 101
+                     else "fails", r.get("reason", r.get("failed", ""))[:60], f"alive in {r.get('alive_s') or 0:.1f} s"))
+    table("issue 12's cases (401 ticks each, fleet run on loopback)", ["case", "figure", "detail", "start-up"], rows)
+
+
+if __name__ == "__main__":
+    main()
