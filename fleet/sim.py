@@ -4,7 +4,8 @@ The state is (x, y, theta) per robot at constant speed v. integrator 'rk4' evalu
 law at every Runge-Kutta stage (the paper's continuous-time closed loop); 'zoh' holds the
 law over each step and integrates exact arcs, as the networked tracker does in lockstep.
 
-``formation_omega`` is the configured law evaluated for all robots at once from exact states.
+``formation_omega`` is the configured law evaluated for all robots at once from exact states;
+``simulate_batch`` runs many experiments of one structure (seeds, gains) as one array program.
 The agents evaluate the same law functions (fleet.control.laws) from estimated measurements,
 one robot at a time; this is the reference they are checked against.
 """
@@ -24,44 +25,79 @@ from fleet.control.measurements import all_pairs
 
 class Output(NamedTuple):
     omega: np.ndarray  # saturated turn rates [rad/s]
-    singular: int  # robots whose law (18) denominator vanished this step
-    saturated: int  # robots clipped to omega_max
+    singular: int | np.ndarray  # robots whose law (18) denominator vanished this step (per experiment)
+    saturated: int | np.ndarray  # robots clipped to omega_max (per experiment)
 
 
-def formation_omega(exp: Experiment, adjacency, xy, theta, omega_now) -> Output:
+class Params(NamedTuple):
+    """What formation_omega needs of a batch of experiments: shared structure, per-experiment
+    numbers as (B, 1) arrays, d0 (used per pair) as (B, 1, 1), or floats for one experiment."""
+
+    law: str
+    form: str
+    avoidance: bool
+    speed: np.ndarray | float
+    kappa: np.ndarray | float
+    omega0: np.ndarray | float
+    omega_max: np.ndarray | float
+    singular_eps: np.ndarray | float
+    kappa_p: np.ndarray | float
+    d0: np.ndarray | float
+
+    @classmethod
+    def of(cls, exps: list[Experiment]) -> "Params":
+        one = len(exps) == 1  # plain floats: the single-experiment arrays keep their shapes
+
+        def col(get, pairwise=False):  # (B, 1) against per-robot arrays, (B, 1, 1) against pairs
+            vals = [float(get(e)) for e in exps]
+            return vals[0] if one else np.array(vals).reshape((-1, 1, 1) if pairwise else (-1, 1))
+
+        e0 = exps[0]
+        return cls(e0.law.name, getattr(e0.law, "form", ""), e0.avoidance.enabled, col(lambda e: e.robots.speed),
+                   col(lambda e: e.law.kappa), col(lambda e: e.law.omega0), col(lambda e: e.robots.omega_max),
+                   col(lambda e: e.law.singular_eps), col(lambda e: e.avoidance.kappa_p),
+                   col(lambda e: e.avoidance.d0, pairwise=True))
+
+
+VISION = ("parallel-vision", "circular-vision", "parallel-normalized")
+
+
+def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
     """omega of every robot: formation law (+ avoidance term (22) if enabled), saturated.
 
     omega_now is the turn rate each robot is executing; it enters the optical flow the
-    vision laws measure.
+    vision laws measure. ``exp`` is an Experiment, or the Params of a batch (then xy is
+    (B, n, 2) and theta (B, n)).
     """
-    law = exp.law
-    speed = exp.robots.speed
-    singular = np.zeros(len(theta), bool)
-    need_vis = law.name in ("parallel-vision", "circular-vision", "parallel-normalized") or exp.avoidance.enabled
-    vis = all_pairs(xy, theta, speed, omega_now) if need_vis else None
-    if law.name == "parallel-heading":
-        om = laws.parallel_heading(theta, adjacency, law.kappa)
-    elif law.name == "parallel-normalized":
-        om = laws.parallel_normalized(theta, vis.range, adjacency, law.kappa)
-    elif law.name == "parallel-vision":
-        if law.form == "printed":
-            om, singular = laws.parallel_vision_printed(
-                vis.bearing, vis.flow, vis.loom, adjacency, law.kappa, exp.robots.omega_max, law.singular_eps
-            )
+    p = exp if isinstance(exp, Params) else Params.of([exp])
+    law = p.law
+    batch = np.ndim(theta) > 1
+    singular = np.zeros(np.shape(theta), bool)
+    vis = None
+    if law in VISION or p.avoidance:
+        vis = all_pairs(xy, theta, p.speed, omega_now, rates=law == "parallel-vision")
+    if law == "parallel-heading":
+        om = laws.parallel_heading(theta, adjacency, p.kappa)
+    elif law == "parallel-normalized":
+        om = laws.parallel_normalized(theta, vis.range, adjacency, p.kappa)
+    elif law == "parallel-vision":
+        if p.form == "printed":
+            om, singular = laws.parallel_vision_printed(vis.bearing, vis.flow, vis.loom, adjacency, p.kappa,
+                                                        p.omega_max, p.singular_eps)
         else:
-            om = laws.parallel_vision(vis.bearing, vis.flow, vis.loom, adjacency, law.kappa, omega_now)
-    elif law.name == "circular-heading":
-        om = laws.circular_heading(theta, adjacency, law.kappa, law.omega0)
-    elif law.name == "circular-vision":
-        om = laws.circular_vision(vis.bearing, adjacency, law.kappa, law.omega0)
+            om = laws.parallel_vision(vis.bearing, vis.flow, vis.loom, adjacency, p.kappa, omega_now)
+    elif law == "circular-heading":
+        om = laws.circular_heading(theta, adjacency, p.kappa, p.omega0)
+    elif law == "circular-vision":
+        om = laws.circular_vision(vis.bearing, adjacency, p.kappa, p.omega0)
     else:  # pragma: no cover - the config refuses other names
-        raise ValueError(law.name)
-    if exp.avoidance.enabled:
-        av = exp.avoidance
-        om = om + laws.avoidance(vis.bearing, vis.range, adjacency, av.kappa_p, av.d0)
-    bad = ~np.isfinite(om)
-    om = np.where(bad, 0.0, om)
-    clipped = np.clip(om, -exp.robots.omega_max, exp.robots.omega_max)
+        raise ValueError(law)
+    if p.avoidance:
+        om = om + laws.avoidance(vis.bearing, vis.range, adjacency, p.kappa_p, p.d0)
+    om = np.where(np.isfinite(om), om, 0.0)
+    clipped = np.clip(om, -p.omega_max, p.omega_max)
+    if batch:
+        return Output(clipped, singular.sum(axis=-1), np.sum(clipped != om, axis=-1))
     return Output(clipped, int(singular.sum()), int(np.sum(clipped != om)))
 
 
@@ -77,43 +113,71 @@ class SimResult:
     counts: dict = field(default_factory=dict)
 
 
+SHARED = ("n", "graph", "law", "form", "avoidance", "dt_s", "duration_s", "integrator", "truth_hz")
+
+
+def _shape(exp: Experiment) -> tuple:
+    """What experiments must share to run as one batch (their numbers may differ)."""
+    return (exp.robots.n, tuple(exp.graph().edges), exp.law.name, getattr(exp.law, "form", ""),
+            exp.avoidance.enabled, exp.dt_s, exp.duration_s, exp.integrator, exp.record.truth_hz)
+
+
 def simulate(exp: Experiment, progress=None) -> SimResult:
     """Run the experiment for duration_s with step dt_s; sample truth at record.truth_hz."""
-    exp = resolve(exp)
-    adj = exp.graph().adjacency()
-    poses = exp.robots.poses
-    n = len(poses)
-    speed = exp.robots.speed
-    state = np.array([[p.x, p.y, p.theta] for p in poses], float)
-    dt = exp.dt_s
-    steps = int(round(exp.duration_s / dt))
-    every = max(1, int(round(1.0 / (exp.record.truth_hz * dt))))
-    omega = np.zeros(n)
+    return simulate_batch([exp], progress)[0]
+
+
+def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
+    """Run experiments that differ only in their numbers (seed, initial poses, gains, speed,
+    limits) as one array program: state (B, n, 3). Each result equals simulate() of that
+    experiment alone (tests/sim/test_batch.py). ValueError if they differ in structure."""
+    exps = [resolve(e) for e in exps]
+    shapes = {_shape(e) for e in exps}
+    if len(shapes) != 1:
+        raise ValueError(f"simulate_batch: experiments must share {', '.join(SHARED)}")
+    e0 = exps[0]
+    single = len(exps) == 1
+    p = Params.of(exps)
+    adj = e0.graph().adjacency()
+    state = np.array([[[q.x, q.y, q.theta] for q in e.robots.poses] for e in exps], float)  # (B, n, 3)
+    if single:
+        state = state[0]
+    speed = p.speed
+    dt = e0.dt_s
+    steps = int(round(e0.duration_s / dt))
+    every = max(1, int(round(1.0 / (e0.record.truth_hz * dt))))
+    omega = np.zeros(state.shape[:-1])
     ts, xys, ths, oms = [], [], [], []
-    counts = {"steps": 0, "singular": 0, "saturated": 0}
+    singular = np.zeros(len(exps), int)
+    saturated = np.zeros(len(exps), int)
 
     def deriv(_t, s):
-        out = formation_omega(exp, adj, s[:, :2], s[:, 2], omega)
-        return np.stack([speed * np.cos(s[:, 2]), speed * np.sin(s[:, 2]), out.omega], axis=1)
+        out = formation_omega(p, adj, s[..., :2], s[..., 2], omega)
+        return np.stack([speed * np.cos(s[..., 2]), speed * np.sin(s[..., 2]), out.omega], axis=-1)
 
     for k in range(steps + 1):
-        out = formation_omega(exp, adj, state[:, :2], state[:, 2], omega)
+        out = formation_omega(p, adj, state[..., :2], state[..., 2], omega)
         omega = out.omega
         if k % every == 0:
             ts.append(k * dt)
-            xys.append(state[:, :2].copy())
-            ths.append(state[:, 2].copy())
+            xys.append(state[..., :2].copy())
+            ths.append(state[..., 2].copy())
             oms.append(omega.copy())
             if progress is not None:
                 progress(k * dt, state)
         if k == steps:
             break
-        counts["steps"] += 1
-        counts["singular"] += out.singular
-        counts["saturated"] += out.saturated
-        if exp.integrator == "zoh":
-            x, y, th = arc_step(state[:, 0], state[:, 1], state[:, 2], speed, omega, dt)
-            state = np.stack([x, y, th], axis=1)
+        singular += out.singular
+        saturated += out.saturated
+        if e0.integrator == "zoh":
+            x, y, th = arc_step(state[..., 0], state[..., 1], state[..., 2], speed, omega, dt)
+            state = np.stack([x, y, th], axis=-1)
         else:
             state = rk4_step(deriv, state, k * dt, dt)
-    return SimResult(exp, np.array(ts), np.array(xys), np.array(ths), np.array(oms), counts)
+    t = np.array(ts)
+    xy, th, om = np.array(xys), np.array(ths), np.array(oms)  # (T, [B,] n, ...)
+    if single:
+        xy, th, om = xy[:, None], th[:, None], om[:, None]
+    return [SimResult(e, t, xy[:, b], th[:, b], om[:, b],
+                      {"steps": steps, "singular": int(singular[b]), "saturated": int(saturated[b])})
+            for b, e in enumerate(exps)]

@@ -2,7 +2,8 @@
 
 Every function sums over the last axis, the neighbours: pass (k,) arrays for one robot with
 k neighbours, or (n, n) matrices with an adjacency ``weights`` matrix for all robots at once
-(entries with weight 0 are ignored even if NaN). Gains carry the paper's signs: kappa < 0 for
+(entries with weight 0 are ignored even if NaN), or (..., n, n) for a batch of experiments
+(gains then broadcast as (..., 1)). Gains carry the paper's signs: kappa < 0 for
 the parallel laws (4), (12), (18); kappa > 0 for the circular laws (6), (19); kappa_p > 0.
 Speeds are not unit here: with robot speed v, law (18) with gain kappa equals law (12) with
 gain kappa * v (see parallel_vision_printed).
@@ -30,7 +31,7 @@ def parallel_heading(theta, weights, kappa):
     theta: (n,) headings [rad]; weights: (n, n) adjacency.
     """
     theta = np.asarray(theta, float)
-    return kappa * _wsum(np.sin(theta[:, None] - theta[None, :]), weights)
+    return kappa * _wsum(np.sin(theta[..., :, None] - theta[..., None, :]), weights)
 
 
 def parallel_normalized(theta, ranges, weights, kappa):
@@ -39,7 +40,7 @@ def parallel_normalized(theta, ranges, weights, kappa):
     ranges: (n, n) distances l_ij [m].
     """
     theta = np.asarray(theta, float)
-    return kappa * _wsum(np.sin(theta[:, None] - theta[None, :]) / ranges, weights)
+    return kappa * _wsum(np.sin(theta[..., :, None] - theta[..., None, :]) / ranges, weights)
 
 
 def circular_heading(theta, weights, kappa, omega0):
@@ -51,10 +52,10 @@ def circular_heading(theta, weights, kappa, omega0):
     theta = np.asarray(theta, float)
     vel = unit(theta)
     z = -perp(vel)
-    zij = z[None, :, :] - z[:, None, :]
+    zij = z[..., None, :, :] - z[..., :, None, :]
     norm = np.linalg.norm(zij, axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
-        dots = np.einsum("ik,ijk->ij", vel, zij) / norm
+        dots = np.einsum("...ik,...ijk->...ij", vel, zij) / norm
     dots = np.where(norm > 1e-12, dots, 0.0)
     return omega0 - kappa * _wsum(dots, weights)
 

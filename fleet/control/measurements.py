@@ -29,35 +29,40 @@ class Visual(NamedTuple):
     loom: np.ndarray  # 1/tau_ij [1/s]
 
 
-def relative(xy_i, theta_i, v_i, omega_i, xy_j, v_j, theta_j):
+def relative(xy_i, theta_i, v_i, omega_i, xy_j, v_j, theta_j, rates: bool = True):
     """Exact measurements of j from i for broadcastable arrays (positions on the last axis).
 
-    xy_*: (..., 2) [m]; theta_*: [rad]; v_*: [m/s]; omega_i: [rad/s].
+    xy_*: (..., 2) [m]; theta_*: [rad]; v_*: [m/s]; omega_i: [rad/s]. With ``rates`` False the
+    flow and loom are not computed (None): the bearing-only laws do not need them.
     """
     xy_i = np.asarray(xy_i, float)
     xy_j = np.asarray(xy_j, float)
     r = xy_j - xy_i
-    rdot = np.asarray(v_j, float)[..., None] * unit(theta_j) - np.asarray(v_i, float)[..., None] * unit(theta_i)
-    l2 = np.einsum("...k,...k->...", r, r)
+    rx, ry = r[..., 0], r[..., 1]
+    l2 = rx * rx + ry * ry
     rng = np.sqrt(l2)
-    bearing = wrap_angle(np.arctan2(r[..., 1], r[..., 0]) - theta_i)
+    bearing = wrap_angle(np.arctan2(ry, rx) - theta_i)
+    if not rates:
+        return Visual(rng, bearing, None, None)
+    rdot = np.asarray(v_j, float)[..., None] * unit(theta_j) - np.asarray(v_i, float)[..., None] * unit(theta_i)
     with np.errstate(divide="ignore", invalid="ignore"):
-        world_rate = (r[..., 0] * rdot[..., 1] - r[..., 1] * rdot[..., 0]) / l2
-        loom = np.einsum("...k,...k->...", r, rdot) / l2
+        world_rate = (rx * rdot[..., 1] - ry * rdot[..., 0]) / l2
+        loom = (rx * rdot[..., 0] + ry * rdot[..., 1]) / l2
     flow = world_rate - np.asarray(omega_i, float)
     return Visual(rng, bearing, flow, loom)
 
 
-def all_pairs(xy, theta, v, omega) -> Visual:
-    """Exact (n, n) measurement matrices, entry [i, j] = j seen by i; diagonal is NaN."""
+def all_pairs(xy, theta, v, omega, rates: bool = True) -> Visual:
+    """Exact (..., n, n) measurement matrices, entry [..., i, j] = j seen by i; diagonal NaN.
+
+    xy (..., n, 2), theta (..., n): any leading axes are a batch (fleet.sim runs many
+    experiments at once)."""
     xy = np.asarray(xy, float)
     theta = np.asarray(theta, float)
     v = np.broadcast_to(np.asarray(v, float), theta.shape)
     omega = np.broadcast_to(np.asarray(omega, float), theta.shape)
     with np.errstate(divide="ignore", invalid="ignore"):
-        vis = relative(
-            xy[:, None, :], theta[:, None], v[:, None], omega[:, None], xy[None, :, :], v[None, :], theta[None, :]
-        )
-    n = len(theta)
-    eye = np.eye(n, dtype=bool)
-    return Visual(*(np.where(eye, np.nan, a) for a in vis))
+        vis = relative(xy[..., :, None, :], theta[..., :, None], v[..., :, None], omega[..., :, None],
+                       xy[..., None, :, :], v[..., None, :], theta[..., None, :], rates)
+    eye = np.eye(theta.shape[-1], dtype=bool)
+    return Visual(*(None if a is None else np.where(eye, np.nan, a) for a in vis))
