@@ -1,9 +1,10 @@
 """The agent's Zenoh node: its own pose and its neighbours' positions in, its command out.
 
 It subscribes to exactly fleet/<run>/robot/<id>/pose and fleet/<run>/robot/<j>/position for
-each neighbour j, nothing else. Callbacks only queue the raw sample; the main loop decodes,
-estimates and decides. A tick is answered once every neighbour's position of that stamp is
-in, or after a short wait with whatever is fresh.
+each neighbour j (transport 'keys'), or to fleet/<run>/robot/<id>/view alone (transport
+'view': the tick in one message), nothing else. Callbacks only queue the raw sample; the main
+loop decodes, estimates and decides. A tick is answered once every neighbour's position of
+that stamp is in, or after a short wait with whatever is fresh.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from agents.policy import Decision, decide, stop as stop_decision
 from fleet.wire import keys
 from fleet.errors import MessageError, StartupError
 from fleet.wire.lifecycle import stop_event
-from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Position, decode, encode
+from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Position, View, decode, encode, view_bytes
 from fleet.wire.transport import TokenWatch, fetch, open_client
 
 TRACKER_GRACE_S = 10.0  # longer than a Wi-Fi drop the link survives (lease 3 s + reconnect)
@@ -38,14 +39,21 @@ class AgentNode:
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.counts = {"poses": 0, "positions": 0, "malformed": 0, "off_clock": 0, "commands": 0,
                        "safe_commands": 0, "singular": 0, "skipped_ticks": 0, "partial_ticks": 0,
-                       "stale_pose_stops": 0, "replayed_answers": 0}
+                       "stale_pose_stops": 0, "replayed_answers": 0, "foreign_seen": 0}
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.cmd_pub = session.declare_publisher(keys.cmd(run, rid), **pub)
         self.events_pub = session.declare_publisher(keys.robot_events(run, rid), **pub)
-        self.subs = [session.declare_subscriber(keys.pose(run, rid), lambda s: self.inbox.put(("pose", None, s.payload.to_bytes())))]
-        for j in cfg.neighbours:
-            self.subs.append(session.declare_subscriber(
-                keys.position(run, j), lambda s, j=j: self.inbox.put(("position", j, s.payload.to_bytes()))))
+        if cfg.transport == "view":
+            self.view_bytes = view_bytes(len(cfg.neighbours))
+            self.neighbour_set = set(cfg.neighbours)
+            self.subs = [session.declare_subscriber(
+                keys.view(run, rid), lambda s: self.inbox.put(("view", None, s.payload.to_bytes())))]
+        else:
+            self.subs = [session.declare_subscriber(
+                keys.pose(run, rid), lambda s: self.inbox.put(("pose", None, s.payload.to_bytes())))]
+            for j in cfg.neighbours:
+                self.subs.append(session.declare_subscriber(
+                    keys.position(run, j), lambda s, j=j: self.inbox.put(("position", j, s.payload.to_bytes()))))
         self.tracker = TokenWatch(session, keys.tracker_alive(run))
         self.tracker_seen = False
         self.tracker_gone_since: float | None = None
@@ -82,25 +90,10 @@ class AgentNode:
 
     def handle(self, kind: str, rid: str | None, payload: bytes) -> None:
         try:
-            if kind == "pose":
-                p = decode(Pose, payload)
-                self.counts["poses"] += 1
-                if not self.on_clock(p.seq, p.t):
-                    self.counts["off_clock"] += 1
-                    return
-                if self.est.add_own(p.t, p.x, p.y, p.theta):
-                    self.last_pose_wall = time.monotonic()
-                    self.last_seq = p.seq
-                    self.stopped_for_stale = False
-                    if self.pending is not None and p.t > self.pending[1]:
-                        self.counts["skipped_ticks"] += 1
-                    if self.pending is None or p.t > self.pending[1]:
-                        self.pending = (p.seq, p.t)
-                        self.pending_since = time.monotonic()
-                elif p.seq == self.last_answered and self.last_cmd is not None:
-                    # the tracker replays a tick after a router outage: the same answer again
-                    self.cmd_pub.put(self.last_cmd)
-                    self.counts["replayed_answers"] += 1
+            if kind == "view":
+                self._on_view(decode(View, payload, self.view_bytes))
+            elif kind == "pose":
+                self._on_pose(decode(Pose, payload))
             else:
                 q = decode(Position, payload)
                 self.counts["positions"] += 1
@@ -112,6 +105,38 @@ class AgentNode:
             self.counts["malformed"] += 1
             if self.counts["malformed"] <= 10:  # then only counted
                 self.log(f"dropped {kind}: {exc}")
+
+    def _on_view(self, v: View) -> None:
+        """A whole tick in one message: the neighbours' positions, then the own pose."""
+        if not self.on_clock(v.seq, v.t):
+            self.counts["off_clock"] += 1
+            return
+        for s in v.seen:
+            if s.id in self.neighbour_set:
+                self.counts["positions"] += 1
+                self.est.add_neighbour(s.id, v.t, s.x, s.y)
+            else:  # not ours to see; the tracker never sends it
+                self.counts["foreign_seen"] += 1
+        self._on_pose(Pose(seq=v.seq, t=v.t, x=v.x, y=v.y, theta=v.theta, cov=v.cov))
+
+    def _on_pose(self, p: Pose) -> None:
+        self.counts["poses"] += 1
+        if not self.on_clock(p.seq, p.t):
+            self.counts["off_clock"] += 1
+            return
+        if self.est.add_own(p.t, p.x, p.y, p.theta):
+            self.last_pose_wall = time.monotonic()
+            self.last_seq = p.seq
+            self.stopped_for_stale = False
+            if self.pending is not None and p.t > self.pending[1]:
+                self.counts["skipped_ticks"] += 1
+            if self.pending is None or p.t > self.pending[1]:
+                self.pending = (p.seq, p.t)
+                self.pending_since = time.monotonic()
+        elif p.seq == self.last_answered and self.last_cmd is not None:
+            # the tracker replays a tick after a router outage: the same answer again
+            self.cmd_pub.put(self.last_cmd)
+            self.counts["replayed_answers"] += 1
 
     def maybe_act(self) -> None:
         if self.pending is None:

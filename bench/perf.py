@@ -198,17 +198,20 @@ def ceiling(n: int = 5, ticks: int = 2000) -> tuple[float, float, float]:
         router.wait(10)
 
 
-def sim_rate(n: int = 50, seconds: float = 20.0) -> float:
-    """fleet sim: agent-steps (robots x steps) per second of wall time."""
+def sim_rate(n: int = 50, seconds: float = 20.0, batch: int = 1, integrator: str = "rk4") -> float:
+    """fleet sim: agent-steps (robots x steps x experiments) per second of wall time, ``batch``
+    seeds of the experiment run as one array program (fleet.sim.simulate_batch)."""
     from fleet.config import parse_experiment
-    from fleet.sim import simulate
+    from fleet.sim import simulate_batch
 
-    cfg = config(n, "complete", "lockstep", 20.0, False)
-    cfg["duration_s"] = seconds
-    exp = parse_experiment(cfg)
+    exps = []
+    for seed in range(batch):
+        cfg = config(n, "complete", "lockstep", 20.0, False)
+        cfg.update(duration_s=seconds, seed=seed + 1, integrator=integrator)
+        exps.append(parse_experiment(cfg))
     t0 = time.perf_counter()
-    r = simulate(exp)
-    return n * r.counts["steps"] / (time.perf_counter() - t0)
+    r = simulate_batch(exps)
+    return batch * n * r[0].counts["steps"] / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -256,7 +259,10 @@ def main() -> None:
     if len(lat):
         rows.append(("pose -> command, realtime n = 10, 20 Hz", f"p50 {np.percentile(lat, 50):.1f} ms",
                      f"p99 {np.percentile(lat, 99):.1f} ms", f"{p50:.2f} ms bare loop tick"))
-    rows.append(("fleet sim, agent-steps/s, n = 50", f"{sim_rate():.0f}", "", ""))
+    rows.append(("fleet sim, agent-steps/s, n = 50", f"{sim_rate():.0f}", "one experiment, rk4", ""))
+    for n, b, integ in ((50, 16, "rk4"), (50, 16, "zoh"), (5, 512, "rk4"), (5, 512, "zoh")):
+        rows.append((f"fleet sim, agent-steps/s, n = {n}", f"{sim_rate(n, 5.0, b, integ):.0f}",
+                     f"{b} seeds as one batch, {integ}", ""))
     for n in args.largest or []:
         r = fleet_run(config(n, "ring", "lockstep", 20.0, True, ticks=101), timeout=3600)
         rows.append((f"lockstep ring n = {n}, 101 ticks", "completes" if "failed" not in r and r["ticks"] >= 101

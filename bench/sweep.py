@@ -1,5 +1,7 @@
 """Region-of-attraction sweeps over seeds with fleet sim: python -m bench.sweep [--seeds N].
 
+All seeds of an experiment run as one batch (fleet.sim.simulate_batch).
+
 Prints, per paper experiment, how many seeds reach the formation by the strict criterion,
 settling-time quantiles, which ring polygons {n/d} occur, and the closest approach.
 """
@@ -14,7 +16,7 @@ import numpy as np
 
 from fleet.analysis import metrics as M
 from fleet.config import load_experiment, with_overrides
-from fleet.sim import simulate
+from fleet.sim import simulate_batch
 from fleet.analysis.summary import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,9 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def sweep(config: Path, seeds: int, **over):
     exp0 = load_experiment(config)
     times, polys, mins, passed, mono = [], Counter(), [], 0, 0
-    for seed in range(seeds):
-        exp = with_overrides(exp0, seed=seed, **over)
-        r = simulate(exp)
+    exps = [with_overrides(exp0, seed=seed, **over) for seed in range(seeds)]
+    for exp, r in zip(exps, simulate_batch(exps)):  # every seed in one array program
         s = evaluate(r.exp, r.t, r.xy, r.theta)
         passed += bool(s["passed"])
         mono += bool(s.get("potential_monotone"))

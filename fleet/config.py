@@ -223,6 +223,11 @@ class Tracker(Strict):
     physics_substeps: int = Field(5, ge=1, le=100, description="plant integration steps per pose tick")
     watchdog_s: float = Field(0.5, gt=0, le=60.0,
                               description="stop a robot whose command is older than this (sim time) [s]")
+    transport: Literal["keys", "view"] = Field(
+        "keys", description="keys: each robot's pose and position on their own keys (each agent subscribes to its "
+                            "pose and one position key per neighbour); view: one message per robot per tick on "
+                            "robot/<id>/view with its pose and its neighbours' positions (one subscription per "
+                            "agent: cheaper on large graphs)")
 
 
 class Agent(Strict):

@@ -25,7 +25,7 @@ import zenoh
 from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
-from fleet.wire.messages import MAX_DETAIL, Clock, Cmd, Event, Pose, Position, Truth, decode, encode
+from fleet.wire.messages import MAX_DETAIL, Clock, Cmd, Event, Pose, Position, Seen, Truth, View, decode, encode
 from fleet.wire.transport import TokenWatch
 from tracker_sim.core import TrackerCore
 
@@ -50,12 +50,14 @@ class TrackerNode:
                        "ticks_overrun": 0, "lag_ms_max": 0}
         self.answered: dict[str, int] = {}  # realtime: newest tick each robot has answered
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
-        self.pubs = {
-            rid: (session.declare_publisher(keys.position(run, rid), **pub),
-                  session.declare_publisher(keys.pose(run, rid), **pub),
-                  session.declare_publisher(keys.truth(run, rid), **pub))
-            for rid in self.ids
-        }
+        self.views = self.exp.tracker.transport == "view"
+        # keys: pose and position keys per robot; view: one view per robot (its pose and what it sees)
+        own = (lambda rid: (session.declare_publisher(keys.view(run, rid), **pub),)) if self.views else (
+            lambda rid: (session.declare_publisher(keys.position(run, rid), **pub),
+                         session.declare_publisher(keys.pose(run, rid), **pub)))
+        self.pubs = {rid: (*own(rid), session.declare_publisher(keys.truth(run, rid), **pub)) for rid in self.ids}
+        g = self.exp.graph()
+        self.neighbours = {rid: [self.ids[j] for j in g.neighbours(k)] for k, rid in enumerate(self.ids)}
         self.clock_pub = session.declare_publisher(keys.clock(run), **pub)
         self.events_pub = session.declare_publisher(keys.tracker_events(run), **pub)
         self.agents = TokenWatch(session, keys.all_robots(run, "alive"))
@@ -95,12 +97,19 @@ class TrackerNode:
     def publish_tick(self, replay: bool = False) -> None:
         c = self.core
         seq, t = c.tick, c.t
+        ests = {rid: c.estimate(rid) for rid in self.ids}
         for rid in self.ids:
-            est = c.estimate(rid)
+            est = ests[rid]
             x, y, th, v, om = c.truth(rid)
-            p_pos, p_pose, p_truth = self.pubs[rid]
-            p_pos.put(encode(Position(seq=seq, t=t, x=est.x, y=est.y)))
-            p_pose.put(encode(Pose(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov))))
+            if self.views:
+                p_view, p_truth = self.pubs[rid]
+                seen = [Seen(id=j, x=ests[j].x, y=ests[j].y) for j in self.neighbours[rid]]
+                p_view.put(encode(View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov),
+                                       seen=seen)))
+            else:
+                p_pos, p_pose, p_truth = self.pubs[rid]
+                p_pos.put(encode(Position(seq=seq, t=t, x=est.x, y=est.y)))
+                p_pose.put(encode(Pose(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov))))
             p_truth.put(encode(Truth(t=t, x=x, y=y, theta=th, v=v, omega=om)))
         self.clock_pub.put(encode(Clock(seq=seq, t=t)))
         self.counts["ticks_replayed" if replay else "ticks"] += 1
@@ -144,7 +153,7 @@ class TrackerNode:
         end = time.monotonic() + self.wait_agents_s
         wanted = {k for k, rid in self.alive_keys.items() if rid in expect_agents}
         self.agents.wait_for(wanted, max(0.0, end - time.monotonic()))
-        truth_pub = self.pubs[self.ids[0]][2]
+        truth_pub = self.pubs[self.ids[0]][-1]
         while recorder_seen and not truth_pub.matching_status.matching and not self.stop.is_set():
             if time.monotonic() > end:
                 self.log("the recorder did not come back after the reconnect")
@@ -174,7 +183,7 @@ class TrackerNode:
             expected = self.live_robots()
             replay = False
             while not self.stop.is_set():
-                recorder_seen = self.pubs[self.ids[0]][2].matching_status.matching
+                recorder_seen = self.pubs[self.ids[0]][-1].matching_status.matching
                 if not self.link():
                     link = self.wait_link(expected, recorder_seen)
                 self.publish_tick(replay)

@@ -43,7 +43,7 @@ _RECEIPTS_SCHEMA = json.dumps({
                    "wall_ns": {"type": "array", "items": {"type": "integer"}},
                    "source_ns": {"type": "array", "items": {"type": ["integer", "null"]}}},
 }).encode()
-_CLOCK_TOPICS = {"truth", "pose", "position"}  # tracker-only keys (ACL): they move the timeline
+_CLOCK_TOPICS = {"truth", "pose", "position", "view"}  # tracker-only keys (ACL): they move the timeline
 
 
 class _Route:
@@ -111,8 +111,8 @@ class RecordingWriter:
                 p = None
             clock = p is not None and (p.kind == "clock" or (p.kind == "robot" and p.topic in _CLOCK_TOPICS))
             view, name = None, None
-            if p is not None and p.kind == "robot" and p.topic in ("truth", "pose"):
-                view, name = p.topic, p.robot
+            if p is not None and p.kind == "robot" and p.topic in ("truth", "pose", "view"):
+                view, name = ("pose" if p.topic == "view" else p.topic), p.robot  # a view starts with the pose
             elif p is not None and p.is_events:
                 view, name = "events", p.robot if p.kind == "robot" else p.kind
             r = self._routes[topic] = _Route(channel, clock, view, name)

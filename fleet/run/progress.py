@@ -19,7 +19,7 @@ from fleet.analysis.summary import criterion_mask, series
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
 from fleet.wire import keys
-from fleet.wire.messages import Clock, Cmd, Event, Pose, Truth, decode
+from fleet.wire.messages import Clock, Cmd, Event, Pose, Truth, View, decode, view_bytes
 
 
 CHECK_EVERY_S = 0.2  # sim seconds between evaluations of the stop-on-pass criterion
@@ -31,6 +31,7 @@ class Progress:
         self.run = run
         self.ids = exp.robots.id_list()
         self.index = {rid: k for k, rid in enumerate(self.ids)}
+        self._view_bytes = view_bytes(len(self.ids))
         self._lock = threading.Lock()
         self._rows: dict[float, dict[int, tuple[float, float, float]]] = {}
         self._parsed: dict[str, keys.Parsed | None] = {}  # keys parsed once per channel
@@ -70,8 +71,8 @@ class Progress:
         try:
             if p.kind == "robot" and p.topic == "truth":
                 self._on_truth(p.robot, decode(Truth, payload))
-            elif p.kind == "robot" and p.topic == "pose":
-                m = decode(Pose, payload)
+            elif p.kind == "robot" and p.topic in ("pose", "view"):  # the fused pose, either transport
+                m = decode(Pose, payload) if p.topic == "pose" else decode(View, payload, self._view_bytes)
                 with self._lock:
                     self._pose[p.robot] = (m.t, m.x, m.y, m.theta)
             elif p.kind == "robot" and p.topic == "cmd":

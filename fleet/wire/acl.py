@@ -78,10 +78,10 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
                                  "liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
               ["ingress", "egress"], [everything]),
     ])
-    robot_keys = [keys.all_robots(run, t) for t in ("pose", "position", "truth")]
+    robot_keys = [keys.all_robots(run, t) for t in ("pose", "position", "view", "truth")]
     cmds = keys.all_robots(run, "cmd")
     grant(TRACKER, [
-        # publish poses, positions, truth, clock and events
+        # publish poses, positions, views, truth, clock and events
         _rule("tracker-publish", ["put"], ["ingress"], robot_keys + [keys.clock(run), keys.tracker_events(run)]),
         # receive every robot's command
         _rule("tracker-cmd-sub", ["declare_subscriber"], ["ingress"], [cmds]),
@@ -93,9 +93,9 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
     ])
     for rid in ids:
         user = robot_user(rid)
-        receive = [keys.pose(run, rid)] + [keys.position(run, j) for j in neighbours[rid]]
+        receive = [keys.pose(run, rid), keys.view(run, rid)] + [keys.position(run, j) for j in neighbours[rid]]
         grant(user, [
-            # receive own pose and neighbours' positions: subscribe in, data out; never publish them
+            # receive own pose, own view and neighbours' positions: subscribe in, data out; never publish them
             _rule(f"{user}-subscribe", ["declare_subscriber"], ["ingress"], receive),
             _rule(f"{user}-receive", ["put"], ["egress"], receive),
             # publish own cmd and events, nothing else
@@ -119,14 +119,19 @@ EVENT_HZ = 20.0  # per robot events key: lifecycle and warnings, a few a second 
 CMD_HZ = 1000.0  # per robot cmd key: one per tick; bounds a flooding robot, not a real agent
 
 
+MAX_ROBOTS = 500  # robots.count's bound: a view lists at most this many neighbours
+
+
 def payload_limits(run: str) -> list[dict]:
     """The router's low_pass_filter: puts larger than a key's bound are dropped at ingress."""
-    from fleet.wire.messages import MAX_BYTES, MAX_EVENT_BYTES
+    from fleet.wire.messages import MAX_BYTES, MAX_EVENT_BYTES, view_bytes
 
     data = [keys.all_robots(run, t) for t in ("pose", "position", "truth", "cmd")] + [keys.clock(run)]
     events = [keys.all_robots(run, "events"), keys.tracker_events(run), keys.supervisor_events(run)]
     return [
         {"id": "size-data", "messages": ["put"], "flows": ["ingress"], "key_exprs": data, "size_limit": MAX_BYTES},
+        {"id": "size-views", "messages": ["put"], "flows": ["ingress"], "key_exprs": [keys.all_robots(run, "view")],
+         "size_limit": view_bytes(MAX_ROBOTS)},
         {"id": "size-events", "messages": ["put"], "flows": ["ingress"], "key_exprs": events,
          "size_limit": MAX_EVENT_BYTES},
     ]

@@ -20,7 +20,7 @@ from fleet.errors import KeyError_
 # and no leading "-" (it would read as an option on a child's command line).
 ID_PATTERN = "[A-Za-z0-9_][A-Za-z0-9_-]*"
 ID_RE = re.compile(ID_PATTERN)
-ROBOT_TOPICS = ("pose", "position", "truth", "cmd", "alive", "events")
+ROBOT_TOPICS = ("pose", "position", "view", "truth", "cmd", "alive", "events")
 
 
 def is_id(value) -> bool:
@@ -55,6 +55,11 @@ def pose(run: str, rid: str) -> str:
 
 def position(run: str, rid: str) -> str:
     return robot(run, rid, "position")
+
+
+def view(run: str, rid: str) -> str:
+    """Transport 'view': all robot <id> may see of a tick in one message, for it alone."""
+    return robot(run, rid, "view")
 
 
 def truth(run: str, rid: str) -> str:

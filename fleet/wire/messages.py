@@ -52,6 +52,35 @@ class Position(Wire):
     y: float
 
 
+class Seen(BaseModel):
+    """One neighbour's fused position inside a View (no ``ver`` of its own: the View has it)."""
+
+    model_config = Wire.model_config
+
+    id: str = Field(max_length=64, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_-]*$")
+    x: float
+    y: float
+
+
+class View(Wire):
+    """Transport 'view' (fleet/<run>/robot/<id>/view, readable by robot <id> only): its own fused
+    pose and its neighbours' fused positions of one tick, in one message instead of 1 + k."""
+
+    seq: int = Field(ge=0, description="tracker tick")
+    t: float = Field(description="sim time [s]")
+    x: float = Field(description="own fused position [m]")
+    y: float = Field(description="[m]")
+    theta: float = Field(description="own fused heading [rad]")
+    cov: list[float] = Field(default_factory=lambda: [0.0] * 9, min_length=9, max_length=9,
+                             description="3x3 covariance of (x, y, theta), row-major")
+    seen: list[Seen] = Field(default_factory=list, max_length=1000, description="neighbours' fused positions")
+
+
+def view_bytes(neighbours: int) -> int:
+    """Size bound of a View with that many neighbours (a Seen entry is ~60 bytes)."""
+    return 1024 + 96 * neighbours
+
+
 class Truth(Wire):
     """Ground truth of the plant, for the recorder only."""
 
@@ -106,6 +135,8 @@ class AgentConfig(Wire):
     tick_timeout_s: float = Field(gt=0)
     stale_s: float = Field(gt=0)
     derivative_window_s: float = Field(gt=0)
+    transport: Literal["keys", "view"] = Field("keys", description="keys: own pose + one position key per "
+                                               "neighbour; view: one message per tick on robot/<id>/view")
 
 
 def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
@@ -117,10 +148,10 @@ def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
                        avoidance=exp.avoidance, speed=exp.robots.speed, omega_max=exp.robots.omega_max,
                        pose_hz=exp.tracker.pose_hz, duration_s=exp.duration_s, clock=exp.clock.mode, time_scale=exp.clock.time_scale,
                        tick_timeout_s=exp.clock.tick_timeout_s, stale_s=exp.agent.stale_s,
-                       derivative_window_s=exp.agent.derivative_window_s)
+                       derivative_window_s=exp.agent.derivative_window_s, transport=exp.tracker.transport)
 
 
-MODELS = {"pose": Pose, "position": Position, "truth": Truth, "cmd": Cmd, "clock": Clock}
+MODELS = {"pose": Pose, "position": Position, "view": View, "truth": Truth, "cmd": Cmd, "clock": Clock}
 
 
 def encode(msg: Wire) -> bytes:

@@ -41,6 +41,42 @@ def test_robot_sees_own_pose_and_neighbours_only_even_with_wildcards(stack):
         sub.undeclare()
 
 
+@pytest.fixture
+def view_stack(tmp_path, request):
+    from tests.integration.conftest import Stack, small_experiment, write_config
+
+    s = Stack(tmp_path, write_config(tmp_path, small_experiment(tracker={"transport": "view"})), RUN)
+    s.start_router()
+    yield s
+    s.close()
+
+
+def test_transport_view_reaches_its_robot_only(view_stack):
+    """Transport 'view': r1 gets its own view (its pose and r2's and r5's positions), nothing
+    of anybody else's, whatever it subscribes to; nor may it publish one."""
+    view_stack.start_tracker("--wait-agents", "0")
+    s = view_stack.open("robot-r1")
+    own, other, everything = Collector(), Collector(), Collector()
+    subs = [s.declare_subscriber(keys.view(RUN, "r1"), own), s.declare_subscriber(keys.view(RUN, "r3"), other),
+            s.declare_subscriber(keys.everything(RUN), everything), s.declare_subscriber("**", everything)]
+    assert own.wait(lambda it: len(it) >= 20, 20), view_stack.logs()
+    assert other.items == [] and everything.keys() <= {keys.view(RUN, "r1")}, everything.keys()
+    view = json.loads(own.items[-1][1])
+    assert {e["id"] for e in view["seen"]} == {"r2", "r5"} and not any("theta" in e for e in view["seen"])
+    sup = view_stack.open("supervisor")
+    watch = Collector()
+    sup.declare_subscriber(keys.view(RUN, "r2"), watch)
+    fake = s.declare_publisher(keys.view(RUN, "r2"))
+    assert watch.wait(lambda it: len(it) >= 5, 10)  # the tracker's views arrive ...
+    before = len(watch.items)
+    for _ in range(50):
+        fake.put(b'{"ver":1,"seq":0,"t":0.0,"x":9,"y":9,"theta":0,"seen":[]}')
+    assert watch.wait(lambda it: len(it) >= before + 10, 10)
+    assert all(json.loads(p)["x"] != 9 for _k, p in watch.items)  # ... r1's forgery never does
+    for sub in subs:
+        sub.undeclare()
+
+
 def test_spoofed_command_is_blocked_and_own_command_passes(stack):
     stack.start_tracker("--wait-agents", "0")
     sup = stack.open("supervisor")

@@ -192,16 +192,23 @@ def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):
     assert json.loads(js.stdout)["passed"] is True
 
 
-def test_lockstep_same_seed_gives_byte_identical_truth(tmp_path):
-    cfg = quick(tmp_path, duration_s=10.0)  # noise on: camera, dropouts, odometry
+def test_lockstep_same_seed_gives_byte_identical_truth_over_either_transport(tmp_path):
+    # noise on: camera, dropouts, odometry; the second run sends each robot one view a tick
+    # instead of its pose and its neighbours' positions: the agents see the same, so do as much
+    (tmp_path / "v").mkdir()
+    cfgs = [quick(tmp_path, duration_s=10.0),
+            quick(tmp_path / "v", duration_s=10.0, tracker={"pose_hz": 20.0, "transport": "view"})]
     truths = []
     for k in range(2):
-        assert fleet_run([str(cfg), "--out", str(tmp_path / f"run{k}"), "--quiet"]).returncode == 0
+        assert fleet_run([str(cfgs[k]), "--out", str(tmp_path / f"run{k}"), "--quiet"]).returncode == 0
         rows = sorted((topic.split("/")[-2], data) for topic, _t, data in iter_messages(tmp_path / f"run{k}" / "run.mcap")
                       if topic.endswith("/truth"))
         truths.append(rows)
     assert len(truths[0]) == 4 * 201
     assert truths[0] == truths[1]
+    views = [t for t, _lt, _d in iter_messages(tmp_path / "run1" / "run.mcap") if t.endswith("/view")]
+    assert len(views) == 4 * 201 and not any(t.endswith("/position") for t, _l, _d in
+                                             iter_messages(tmp_path / "run1" / "run.mcap"))
 
 
 def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):

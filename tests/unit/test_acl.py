@@ -18,7 +18,14 @@ def test_robot_rules_follow_its_neighbours():
     cfg = acl.acl_config("x", ["a", "b", "c"], {"a": ["b"], "b": ["a", "c"], "c": ["b"]})
     assert cfg["default_permission"] == "deny" and cfg["enabled"]
     # what robot a may receive and send
-    assert allowed(cfg, "robot-a", "put", "egress") == {keys.pose("x", "a"), keys.position("x", "b")}
+    assert allowed(cfg, "robot-a", "put", "egress") == {keys.pose("x", "a"), keys.view("x", "a"),
+                                                        keys.position("x", "b")}
+    # views: each robot reads its own only, only the tracker writes them
+    for user in ("robot-a", "robot-b", "robot-c"):
+        assert not any(k.endswith("/view") for k in allowed(cfg, user, "put", "ingress"))
+        assert {k for k in allowed(cfg, user, "declare_subscriber", "ingress") if k.endswith("/view")} == {
+            keys.view("x", user.removeprefix("robot-"))}
+    assert keys.all_robots("x", "view") in allowed(cfg, "tracker", "put", "ingress")
     # its own cmd and its own events key: no other source's events (provenance is the key)
     assert allowed(cfg, "robot-a", "put", "ingress") == {keys.cmd("x", "a"), keys.robot_events("x", "a")}
     assert keys.tracker_events("x") in allowed(cfg, "tracker", "put", "ingress")

@@ -78,3 +78,16 @@ def test_integers_are_numbers_and_events_have_known_kinds_only():
         decode(Event, b'{"source": "x", "kind": "exploded"}')
     with pytest.raises(MessageError, match="counts"):
         decode(Event, b'{"source": "x", "kind": "counts", "counts": {"ticks": "many"}}')
+
+
+def test_view_round_trips_and_is_bounded_by_its_neighbours():
+    from fleet.wire.messages import Seen, View, view_bytes
+
+    v = View(seq=3, t=0.15, x=1.0, y=2.0, theta=0.5, seen=[Seen(id=f"r{k}", x=0.1 * k, y=-0.2) for k in range(49)])
+    data = encode(v)
+    assert decode(View, data, view_bytes(49)) == v and b'"theta"' in data and data.count(b'"theta"') == 1
+    assert len(data) < view_bytes(49) and keys.parse(keys.view("run", "r1")).topic == "view"
+    with pytest.raises(MessageError, match="bytes"):
+        decode(View, data, view_bytes(2))  # a view of two neighbours is never this large
+    with pytest.raises(MessageError):
+        decode(View, data.replace(b'"id":"r7"', b'"id":"-r7"'), view_bytes(49))
