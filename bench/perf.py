@@ -30,13 +30,13 @@ ROOT = Path(__file__).resolve().parents[1]
 TICKS = 401
 
 
-def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = TICKS) -> dict:
+def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = TICKS, transport: str = "keys") -> dict:
     side = max(1.5, 0.45 * np.sqrt(n))
     return {"name": f"perf-{mode}-{n}", "seed": 1, "duration_s": (ticks - 1) / hz,
             "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.2}},
             "topology": graph, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
             "criterion": {"kind": "none"}, "noise": {"enabled": noise},
-            "clock": {"mode": mode}, "tracker": {"pose_hz": hz}}
+            "clock": {"mode": mode}, "tracker": {"pose_hz": hz, "transport": transport}}
 
 
 def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
@@ -229,28 +229,32 @@ def main() -> None:
            ("1 publisher -> 1 subscriber, msg/s", f"{tput:.0f}")])
     rows = []
 
-    def realtime(n, graph, hz):
-        r = fleet_run(config(n, graph, "realtime", hz, True))
+    def realtime(n, graph, hz, transport="keys"):
+        r = fleet_run(config(n, graph, "realtime", hz, True, transport=transport))
+        name = f"realtime, n = {n}, {graph}, {hz:g} Hz" + (", views" if transport == "view" else "")
         if "failed" in r:
-            return (f"realtime, n = {n}, {graph}, {hz:g} Hz", "failed: " + r["failed"][-60:], "", "")
-        return (f"realtime, n = {n}, {graph}, {hz:g} Hz", f"{r['rate']:.1f} Hz achieved",
+            return (name, "failed: " + r["failed"][-60:], "", "")
+        return (name, f"{r['rate']:.1f} Hz achieved",
                 f"{r['bad_pct']:.1f} % missed or late ({r['missing']} / {r['late']}), {r['overrun']} overruns",
                 f"alive in {r['alive_s']:.1f} s")
 
-    def lockstep(n, graph, noise):
-        r = fleet_run(config(n, graph, "lockstep", 20.0, noise))
+    def lockstep(n, graph, noise, transport="keys"):
+        r = fleet_run(config(n, graph, "lockstep", 20.0, noise, transport=transport))
+        name = f"lockstep, n = {n}, {graph}, noise {'on' if noise else 'off'}" + (", views" if transport == "view" else "")
         if "failed" in r:
-            return (f"lockstep, n = {n}, {graph}, noise {'on' if noise else 'off'}", "failed", "", "")
+            return (name, "failed", "", "")
         frac = f"{100 * r['rate'] / rate:.0f} % of the bare loop" if n == 5 else ""
-        return (f"lockstep, n = {n}, {graph}, noise {'on' if noise else 'off'}", f"{r['rate']:.1f} ticks/s", frac,
+        return (name, f"{r['rate']:.1f} ticks/s", frac,
                 f"alive in {r['alive_s']:.1f} s")
 
-    cases = [lambda: realtime(20, "complete", 20.0), lambda: realtime(20, "complete", 30.0),
-             lambda: lockstep(5, "complete", False), lambda: lockstep(5, "complete", True)]
+    cases = [lambda: realtime(20, "complete", 20.0), lambda: realtime(20, "complete", 20.0, "view"),
+             lambda: realtime(20, "complete", 30.0), lambda: realtime(20, "complete", 30.0, "view"),
+             lambda: lockstep(5, "complete", False), lambda: lockstep(5, "complete", True),
+             lambda: lockstep(5, "complete", True, "view")]
     if not args.quick:
-        cases = [lambda: realtime(50, "complete", 20.0)] + cases + [
+        cases = [lambda: realtime(50, "complete", 20.0), lambda: realtime(50, "complete", 20.0, "view")] + cases + [
             lambda: realtime(50, "ring", 30.0), lambda: lockstep(50, "complete", True),
-            lambda: lockstep(50, "ring", True)]
+            lambda: lockstep(50, "complete", True, "view"), lambda: lockstep(50, "ring", True)]
     for case in cases:
         rows.append(case())
         print("  " + " | ".join(rows[-1]), flush=True)

@@ -101,7 +101,8 @@ def add_commands(sub) -> None:
     s.add_argument("--advertise", help="lan: the endpoint other hosts connect to, e.g. tcp/192.0.2.10:7447")
     s.add_argument("--external", action="append", metavar="ID",
                    help="do not start this robot's agent (or 'tracker'): it runs on another host")
-    s.add_argument("--startup-timeout", type=float, default=30.0, help="deadline for every process to come up [s]")
+    s.add_argument("--startup-timeout", type=float, default=None,
+                   help="deadline for every process to come up [s] (default 30, and 0.2 more a robot beyond 50)")
     s.add_argument("--grace", type=float, default=5.0, help="SIGINT to SIGKILL grace period [s]")
     s.add_argument("--tls", action="store_true",
                    help="mutual TLS even on loopback (the default across hosts: --deploy lan, --external)")

@@ -53,7 +53,7 @@ class RunOptions:
     advertise: str | None = None  # endpoint printed for other hosts (lan)
     deploy: str = "local"  # local | lan
     external: set[str] = field(default_factory=set)  # robot ids (or 'tracker') started elsewhere
-    startup_timeout_s: float = 30.0
+    startup_timeout_s: float | None = None  # None: 30 s, and 0.2 s more a robot beyond 50
     grace_s: float = 5.0
     quiet: bool = False
     zenoh_config: str | None = None  # passed to the router and every child process
@@ -102,6 +102,8 @@ class Supervisor:
                 endpoint_host(ep) in WILDCARDS for ep in self.listen):
             raise StartupError("mutual TLS across hosts: give --advertise tls/HOST:PORT, the address the other "
                                "hosts dial (it goes in the router's certificate)")
+        # spawning and importing take ~0.1-0.2 s an agent on 2 cores: the deadline grows with n
+        self.startup_s = opts.startup_timeout_s or 30.0 + 0.2 * max(0, len(self.ids) - 50)
         self.stop = stop_event()
         self.out = sys.stdout
         self.died: dict[str, int] = {}
@@ -143,7 +145,7 @@ class Supervisor:
         child = spawn(name, python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
         self.children.append(child)
         self.router = child
-        line = LineReader(child).wait_for("READY ", self.opts.startup_timeout_s)
+        line = LineReader(child).wait_for("READY ", self.startup_s)
         if line is None:
             raise StartupError(f"the router did not start (see {child.log}): {child.tail(3)}")
         locators = json.loads(line[len("READY "):])
@@ -195,11 +197,11 @@ class Supervisor:
                 cred = self.cred(acl.robot_user(rid))
                 self.children.append(spawn(f"agent-{rid}", python_argv(
                     "agents", f"--run={self.run}", f"--id={rid}", f"--credentials={cred}", f"--connect={endpoint}",
-                    *self._zenoh_flags()), logs))
+                    f"--config-timeout={self.startup_s:g}", *self._zenoh_flags()), logs))
         if "tracker" not in self.external:
             self.children.append(spawn("tracker", python_argv(
                 "tracker_sim", f"--run={self.run}", f"--credentials={self.cred(acl.TRACKER)}",
-                f"--connect={endpoint}", f"--wait-agents={self.opts.startup_timeout_s}", *self._zenoh_flags()), logs))
+                f"--connect={endpoint}", f"--wait-agents={self.startup_s:g}", *self._zenoh_flags()), logs))
         (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
 
     def child(self, name: str) -> Child | None:
@@ -207,7 +209,7 @@ class Supervisor:
 
     def wait_tokens(self, agents: transport.TokenWatch, tracker: transport.TokenWatch) -> None:
         wanted = {keys.alive(self.run, rid): rid for rid in self.ids}
-        end = time.monotonic() + self.opts.startup_timeout_s
+        end = time.monotonic() + self.startup_s
         while True:
             missing = agents.wait_for(wanted, min(0.5, max(0.0, end - time.monotonic())))
             dead = [c for c in self.children if c.name.startswith("agent-") and not c.alive()]
@@ -219,7 +221,7 @@ class Supervisor:
                 break
             if time.monotonic() >= end or self.stop.is_set():
                 names = sorted(wanted[k] for k in missing)
-                raise StartupError(f"robots {names} did not come up within {self.opts.startup_timeout_s:g} s "
+                raise StartupError(f"robots {names} did not come up within {self.startup_s:g} s "
                                    f"(no liveliness token on {keys.all_robots(self.run, 'alive')})")
         left = max(0.1, end - time.monotonic())
         if tracker.wait_for({keys.tracker_alive(self.run)}, left):
