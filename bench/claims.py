@@ -1,4 +1,5 @@
-"""The numbers behind docs/paper-notes.md: python -m bench.claims [--seeds 20]. fleet sim only.
+"""The numbers behind docs/paper-notes.md: python -m bench.claims [--seeds 20]. fleet sim, but
+for the tracker section (fleet run: the tracker's noise exists only there).
 
 Each section prints what one sentence of the notes rests on: Theorem 4's energy over gains and
 graphs, the printed (18) at kappa = -0.3, the centre spread's decay time, the time to the loose
@@ -141,15 +142,61 @@ def potential_sign() -> None:
         print(f"d0 = {d0:.3f}: min f = {1 + math.log(d0):+.3f}")
 
 
+SCALED = ("bias_xy", "bias_theta_deg", "correlated_xy", "correlated_theta_deg")
+
+
+def tracker_noise(scales=(0, 1, 2, 4)) -> None:
+    """fleet run (lockstep, the real tracker and agents) of the paper's experiments under the
+    default tracker (scale 1: bias, correlated error, lost tracks, slip), under white noise only
+    (0, the paper's stated tracker, as configs/paper/ runs) and with bias and correlated error
+    scaled up; Fig. 8 at every scale, the others at 0 and 1."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
+    import yaml
+
+    from fleet.config import Camera
+
+    print("\nthe paper's experiments under the tracker's noise (fleet run, lockstep, seed 1)")
+    print(f"{'experiment':>32} {'scale':>5} {'fused cm/deg':>12} {'strict':>8} {'loose':>7} {'spread cm':>9} "
+          f"{'spacing deg':>11} {'min dist':>8}")
+    for name in sorted(p.name for p in PAPER.glob("*.yaml")):
+        for scale in scales if name.startswith("fig08") else scales[:2]:
+            doc = yaml.safe_load((PAPER / name).read_text())
+            doc.pop("noise")  # the default tracker ...
+            if scale == 0:
+                doc["noise"] = yaml.safe_load((PAPER / name).read_text())["noise"]  # ... or the paper's
+            elif scale != 1:
+                doc["noise"] = {"camera": {k: scale * Camera.model_fields[k].default for k in SCALED}}
+            with tempfile.TemporaryDirectory() as d:
+                cfg = Path(d) / name
+                cfg.write_text(yaml.safe_dump(doc))
+                subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(Path(d) / "run"),
+                                "--quiet"], cwd=ROOT, check=False)
+                s = json.loads((Path(d) / "run" / "summary.json").read_text())
+            f = s["final"]
+            err = s.get("tracking_error") or {}
+            fused = f"{100 * err.get('rms_xy_m', float('nan')):.1f}/{err.get('rms_theta_deg', float('nan')):.1f}"
+            fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+            spread = f.get("centre_spread")
+            spacing = f.get("spacing_error")
+            print(f"{name.removesuffix('.yaml'):>32} {scale:>5} {fused:>12} {fmt(s['settling_time']):>8} "
+                  f"{fmt(s['settling_time_loose']):>7} {fmt(None if spread is None else 100 * spread):>9} "
+                  f"{fmt(None if spacing is None else math.degrees(spacing)):>11} {s['min_distance_overall']:>8.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("only", nargs="*", help="sections: theorem4 printed18 tau loose twisted even potential")
+    ap.add_argument("only", nargs="*", help="sections: theorem4 printed18 tau loose twisted even potential "
+                                            "tracker (fleet run, several minutes)")
     args = ap.parse_args()
     sections = {"theorem4": lambda: theorem4(min(args.seeds, 10)), "printed18": lambda: printed18(min(args.seeds, 10)),
                 "tau": lambda: centre_tau(min(args.seeds, 10)), "loose": lambda: loose_times(args.seeds),
                 "twisted": lambda: twisted(args.seeds), "even": lambda: even_rings(min(args.seeds, 10)),
-                "potential": potential_sign}
+                "potential": potential_sign, "tracker": tracker_noise}
     for name in args.only or sections:
         sections[name]()
 

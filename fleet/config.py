@@ -179,24 +179,24 @@ class Camera(Strict):
     dropout: float = Field(0.05, ge=0, le=1, description="probability a fix is lost")
     outlier: float = Field(0.0, ge=0, le=1, description="probability a fix is a gross outlier (0.5 m off)")
     latency_s: float = Field(0.0, ge=0, le=5.0, description="delay of a fix [s]")
-    # what real overhead trackers add to white noise; off by default (the paper's stated noise is
-    # white). configs/fig08_tracker_noise.yaml turns them on, calibrated to a fused error of
-    # ~2 cm and ~2 deg RMS (white alone: ~0.35 cm, ~0.5 deg)
-    bias_xy: float = Field(0.0, ge=0, le=1.0, description="per-robot constant offset, sigma per axis [m] "
+    # what real overhead trackers add to white noise, on by default and calibrated to a fused
+    # error of ~2 cm and ~2 deg RMS (white alone, the paper's stated noise: ~0.35 cm, ~0.5 deg;
+    # configs/paper/ set these to 0 to run the tracker the paper states)
+    bias_xy: float = Field(0.01, ge=0, le=1.0, description="per-robot constant offset, sigma per axis [m] "
                                                           "(marker placement, lens calibration)")
-    bias_theta_deg: float = Field(0.0, ge=0, le=90.0, description="per-robot constant heading offset, sigma [deg]")
-    correlated_xy: float = Field(0.0, ge=0, le=1.0, description="time-correlated (first-order Gauss-Markov) "
+    bias_theta_deg: float = Field(2.0, ge=0, le=90.0, description="per-robot constant heading offset, sigma [deg]")
+    correlated_xy: float = Field(0.015, ge=0, le=1.0, description="time-correlated (first-order Gauss-Markov) "
                                                                  "position error, stationary sigma [m]")
-    correlated_theta_deg: float = Field(0.0, ge=0, le=90.0, description="Gauss-Markov heading error, sigma [deg]")
+    correlated_theta_deg: float = Field(4.0, ge=0, le=90.0, description="Gauss-Markov heading error, sigma [deg]")
     correlation_s: float = Field(1.0, gt=0, le=600.0, description="correlation time of that error [s]")
-    lost_rate_hz: float = Field(0.0, ge=0, le=10.0, description="rate of lost tracks per robot (no fix at all) [1/s]")
+    lost_rate_hz: float = Field(0.02, ge=0, le=10.0, description="rate of lost tracks per robot (no fix at all) [1/s]")
     lost_s: float = Field(1.5, ge=1.0, le=60.0, description="mean length of a lost track, at least 1 s [s]")
 
 
 class Odometry(Strict):
     wheel_base: float = Field(0.21, gt=0, description="differential-drive wheel base [m] (Scarab: 0.21)")
     sigma_wheel: float = Field(0.01, ge=0, description="wheel speed noise sigma [m/s] per wheel")
-    slip_rate_hz: float = Field(0.0, ge=0, le=10.0, description="rate of wheel slip events per robot [1/s]")
+    slip_rate_hz: float = Field(0.05, ge=0, le=10.0, description="rate of wheel slip events per robot [1/s]")
     slip_s: float = Field(0.5, gt=0, le=10.0, description="length of a slip event [s]")
     slip_fraction: float = Field(0.3, ge=0, le=1.0, description="during a slip one wheel's measured speed is off "
                                                               "by up to this fraction")

@@ -32,3 +32,12 @@ tracker:
   pose_hz: 20.0              # control ticks [Hz]
 plots:
   at: [0, 2, 11, 25]            # [s] snapshot moments of the paper's Fig. 8(e)-(h)
+noise:                       # the tracker the paper states: white camera noise (2 cm, 5 deg, 5 %
+  camera:                    # dropouts) and white wheel noise. fleet's default tracker adds what
+    bias_xy: 0.0             # real overhead trackers have (bias, correlated error, lost tracks,
+    bias_theta_deg: 0.0      # wheel slip; ~2 cm / 2 deg fused): these zeros turn it off. How the
+    correlated_xy: 0.0       # paper's formations fare under the default: docs/paper-notes.md
+    correlated_theta_deg: 0.0
+    lost_rate_hz: 0.0
+  odometry:
+    slip_rate_hz: 0.0

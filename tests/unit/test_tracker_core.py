@@ -193,17 +193,22 @@ def _fused_rms(seed=0, noise=None):
     return 100 * math.sqrt(np.mean(np.square(ex))), math.degrees(math.sqrt(np.mean(np.square(et))))
 
 
-def test_the_tracker_noise_config_gives_a_real_trackers_fused_error():
+WHITE = {"camera": {"bias_xy": 0.0, "bias_theta_deg": 0.0, "correlated_xy": 0.0, "correlated_theta_deg": 0.0,
+                   "lost_rate_hz": 0.0}, "odometry": {"slip_rate_hz": 0.0}}
+
+
+def test_the_default_tracker_has_a_real_trackers_fused_error():
     import yaml
 
-    # white noise alone (the default, the paper's stated sigma) is kind: ~0.35 cm and ~0.5 deg
-    white = _fused_rms()
+    # white noise alone (the paper's stated sigma, as configs/paper/ runs it) is kind: ~0.35 cm, ~0.5 deg
+    paper = yaml.safe_load((Path(__file__).resolve().parents[2] / "configs" / "paper" /
+                            "fig08_circle_complete.yaml").read_text())["noise"]
+    assert paper == WHITE
+    white = _fused_rms(0, WHITE)
     assert white[0] < 0.6 and white[1] < 1.0, white
-    # bias and correlated error the EKF cannot average away: a few cm and degrees, as real trackers
-    shipped = Path(__file__).resolve().parents[2] / "configs" / "fig08_tracker_noise.yaml"
-    noise = yaml.safe_load(shipped.read_text())["noise"]
+    # the default adds bias and correlated error the EKF cannot average away: a few cm and degrees
     for seed in range(3):
-        cm, deg = _fused_rms(seed, noise)
+        cm, deg = _fused_rms(seed, {"enabled": True})
         assert 1.0 < cm < 4.0 and 1.0 < deg < 4.0, (seed, cm, deg)
 
 
