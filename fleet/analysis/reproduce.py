@@ -52,7 +52,7 @@ def reproduce(configs_dir: Path, out: Path, animate: bool = False) -> str:
     b = mcaps["fig10_circle_complete_avoidance"][1]
     cmp = compare(a, b, out)
     cmp.rename(out / "fig09-potential-compare.png")
-    header = ("| paper | paper's result | fleet sim | fleet run (5 agents + tracker over Zenoh, default noise) |\n"
+    header = ("| paper | paper's result | fleet sim | fleet run (5 agents + tracker over Zenoh, the paper's stated tracker noise) |\n"
               "|---|---|---|---|")
     table = header + "\n" + "\n".join(rows)
     (out / "table.md").write_text(table + "\n")

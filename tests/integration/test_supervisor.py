@@ -21,7 +21,7 @@ def quick(tmp_path, **over):
     data = small_experiment("e2e", topology="complete", duration_s=20.0, clock={"mode": "lockstep"},
                             robots={"count": 4, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
                             law={"name": "parallel-vision", "kappa": -1.0},
-                            criterion={"kind": "parallel", "hold_s": 2.0})
+                            criterion={"kind": "parallel", "hold_s": 2.0, "heading_tol_deg": 5.0})  # a 2-cm tracker
     data["robots"]["random"]["heading"] = [-1.2, 1.2]
     data.update(over)
     return write_config(tmp_path, data)
