@@ -31,7 +31,7 @@ TICKS = 401
 
 
 def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = TICKS, transport: str = "keys") -> dict:
-    side = max(1.5, 0.45 * np.sqrt(n))
+    side = float(max(1.5, 0.45 * np.sqrt(n)))
     return {"name": f"perf-{mode}-{n}", "seed": 1, "duration_s": (ticks - 1) / hz,
             "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.2}},
             "topology": graph, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
@@ -78,7 +78,8 @@ def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
     expected = n * max(ticks - 1, 1)
     return {"alive_s": alive_s, "rate": (len(clock) - 1) / span, "ticks": ticks, "passed": s["passed"],
             "missing": tc.get("cmd_missing", 0), "late": tc.get("cmd_late", 0) + tc.get("cmd_stale", 0),
-            "bad_pct": 100.0 * (tc.get("cmd_missing", 0) + tc.get("cmd_late", 0) + tc.get("cmd_stale", 0)) / expected,
+            "missing_pct": 100.0 * tc.get("cmd_missing", 0) / expected,
+            "late_pct": 100.0 * (tc.get("cmd_late", 0) + tc.get("cmd_stale", 0)) / expected,
             "overrun": tc.get("ticks_overrun", 0), "lat": np.array(lat), "reason": s.get("reason")}
 
 
@@ -156,9 +157,11 @@ with zenoh.open(conf) as s:
 def _router():
     sock = f"unixsock-stream//tmp/fleet-perf-{time.time_ns()}.sock"
     proc = subprocess.Popen([sys.executable, "-c", f"""
-import sys, zenoh
+import json, sys, zenoh
 from fleet.wire import transport
-with zenoh.open(transport.router_config(["tcp/127.0.0.1:0", "{sock}"])) as s:
+cfg = transport.router_config(["tcp/127.0.0.1:0", "{sock}"])
+cfg.insert_json5("adminspace", json.dumps({{"enabled": True, "permissions": {{"read": True, "write": False}}}}))
+with zenoh.open(cfg) as s:
     from fleet.run.router import locators
     print([l for l in locators(s) if l.startswith("tcp/")][0], flush=True)
     sys.stdin.read()
@@ -235,7 +238,8 @@ def main() -> None:
         if "failed" in r:
             return (name, "failed: " + r["failed"][-60:], "", "")
         return (name, f"{r['rate']:.1f} Hz achieved",
-                f"{r['bad_pct']:.1f} % missed or late ({r['missing']} / {r['late']}), {r['overrun']} overruns",
+                f"missing {r['missing_pct']:.1f} %, late {r['late_pct']:.1f} % of {r['ticks'] - 1} x n commands, "
+                f"{r['overrun']} overruns",
                 f"alive in {r['alive_s']:.1f} s")
 
     def lockstep(n, graph, noise, transport="keys"):
