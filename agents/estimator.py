@@ -122,24 +122,28 @@ class VisualEstimator:
         """True if every neighbour has a sample stamped t (the tick is complete)."""
         return all(tr.at(t) is not None for tr in self.tracks.values())
 
-    def measure(self, t: float, omega_self: float) -> tuple[list[Measurement], list[str]]:
-        """Measurements of the fresh neighbours at own-pose time t, and the stale ones' ids."""
-        own = self.own.fit(t, self.window_s)
+    def measure(self, t: float, omega_self: float, rates: bool = True) -> tuple[list[Measurement], list[str]]:
+        """Measurements of the fresh neighbours at own-pose time t, and the stale ones' ids.
+
+        ``rates`` False (the bearing-only laws (19), (22)): range and bearing only, from the
+        samples stamped t, with no track fitted unless a sample of t is missing; flow and loom
+        are NaN. Range and bearing are the same either way."""
         theta = self.own_theta.get(t)
-        if own is None or theta is None:
+        p_own = self.own.at(t)
+        if p_own is None or theta is None:
             raise ValueError(f"no own pose stamped {t}")
-        p_i = np.asarray(self.own.at(t), float)
-        v_i = own[1]
+        p_i = np.asarray(p_own, float)
+        v_i = self.own.fit(t, self.window_s)[1] if rates else None
         out, stale = [], []
         for rid, track in self.tracks.items():
             if t - track.newest() > self.stale_s or track.newest() == -math.inf:
                 stale.append(rid)
                 continue
-            fit = track.fit(t, self.window_s)
-            if fit is None:
+            exact = track.at(t)
+            fit = track.fit(t, self.window_s) if rates or exact is None else None
+            if exact is None and fit is None:
                 stale.append(rid)
                 continue
-            exact = track.at(t)
             p_j = np.asarray(exact, float) if exact is not None else fit[0]
             r = p_j - p_i
             l2 = float(r @ r)
@@ -147,7 +151,7 @@ class VisualEstimator:
                 stale.append(rid)
                 continue
             bearing = float(wrap_angle(math.atan2(r[1], r[0]) - theta))
-            if fit[1] is None or v_i is None:
+            if fit is None or fit[1] is None or v_i is None:
                 flow = loom = math.nan
             else:
                 rdot = fit[1] - v_i

@@ -148,7 +148,7 @@ class AgentNode:
         if not complete:
             self.counts["partial_ticks"] += 1
         self.pending = None
-        meas, stale = self.est.measure(t, self.omega_self)
+        meas, stale = self.est.measure(t, self.omega_self, rates=self.cfg.law.name == "parallel-vision")
         if tuple(stale) != self.stale_set:
             self.stale_set = tuple(stale)
             self.event("warning" if stale else "recovered",

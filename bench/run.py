@@ -136,27 +136,29 @@ def bench_agent():
     from fleet.wire.messages import agent_config_for
 
     rows = []
-    for k in (2, 4, 10, 49):
-        exp = experiment(k + 1, topology="complete", law={"name": "parallel-vision", "kappa": -1.0},
-                         avoidance={"enabled": True})
-        cfg = agent_config_for(exp, "b", "r1")
-        est = VisualEstimator(cfg.neighbours, 0.5, 1.0)
-        rng = np.random.default_rng(0)
-        ticks = 400
-        dt_total = 0.0
-        for i in range(ticks):
-            t = i * 0.05
-            t0 = time.perf_counter()
-            est.add_own(t, 0.01 * i, 0.0, 0.0)
-            for j in cfg.neighbours:
-                est.add_neighbour(j, t, *rng.uniform(-3, 3, 2))
-            meas, _ = est.measure(t, 0.0)
-            decide(cfg, meas, 0.0)
-            dt_total += time.perf_counter() - t0
-        per = dt_total / ticks
-        rows.append((k, f"{per * 1e6:.0f}", f"{per * 20 * 100:.2f}"))
-    table("agent cost per control tick (insert samples, estimate bearing/flow/loom, law 18 + avoidance)",
-          ["neighbours", "us/tick", "CPU % at 20 Hz"], rows)
+    for law in ({"name": "parallel-vision", "kappa": -1.0}, {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2}):
+        for k in (2, 4, 10, 49):
+            exp = experiment(k + 1, topology="complete", law=law, avoidance={"enabled": True})
+            cfg = agent_config_for(exp, "b", "r1")
+            est = VisualEstimator(cfg.neighbours, 0.5, 1.0)
+            rng = np.random.default_rng(0)
+            ticks = 400
+            dt_total = 0.0
+            rates = law["name"] == "parallel-vision"  # as agents.node asks
+            for i in range(ticks):
+                t = i * 0.05
+                t0 = time.perf_counter()
+                est.add_own(t, 0.01 * i, 0.0, 0.0)
+                for j in cfg.neighbours:
+                    est.add_neighbour(j, t, *rng.uniform(-3, 3, 2))
+                meas, _ = est.measure(t, 0.0, rates)
+                decide(cfg, meas, 0.0)
+                dt_total += time.perf_counter() - t0
+            per = dt_total / ticks
+            what = "(18) + (22): bearing, flow, loom" if rates else "(19) + (22): bearing and range only"
+            rows.append((what, k, f"{per * 1e6:.0f}", f"{per * 20 * 100:.2f}"))
+    table("agent cost per control tick (insert samples, estimate, law)",
+          ["law", "neighbours", "us/tick", "CPU % at 20 Hz"], rows)
 
 
 def bench_recorder():

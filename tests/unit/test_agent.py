@@ -145,3 +145,22 @@ def test_policy_never_returns_non_finite_motion():
     cfg2 = agent_config_for(parse_experiment(experiment(avoidance={"enabled": True})), "x", "r1")
     d = decide(cfg2, [Measurement("r2", 0.0, 0.0, 0.0, 0.0)], 0.0)  # zero range: avoidance infinite
     assert d.safe and d.v == 0.0 and d.omega == 0.0
+
+
+def test_bearing_only_measurement_skips_the_fits_and_gives_the_same_range_and_bearing():
+    from agents.estimator import VisualEstimator
+
+    rng = np.random.default_rng(4)
+    est = VisualEstimator(["a", "b", "c"], 0.5, 1.0)
+    for i in range(30):
+        t = 0.05 * i
+        est.add_own(t, 0.01 * i, 0.02 * i, 0.1 * i)
+        for j in ("a", "b", "c"):
+            if not (j == "c" and i == 29):  # c's sample of the last tick is missing: extrapolated
+                est.add_neighbour(j, t, *rng.uniform(-2, 2, 2))
+    full, stale_full = est.measure(0.05 * 29, 0.3)
+    fast, stale_fast = est.measure(0.05 * 29, 0.3, rates=False)
+    assert stale_full == stale_fast == []
+    for a, b in zip(full, fast):
+        assert (a.rid, a.range, a.bearing) == (b.rid, b.range, b.bearing)
+        assert np.isfinite(a.flow) and np.isnan(b.flow) and np.isnan(b.loom)
