@@ -103,12 +103,17 @@ class TrackerCore:
 
     def _sense(self, v, om, h) -> None:
         q = self.odometry.input_cov()
-        for k, cam in enumerate(self.cameras):
-            vm, wm = self.odometry.measure(v[k], om[k], self.rng, self.slips[k].step(self.t, h, self.rng))
-            f = self.filters[k]
-            f.predict(vm, wm, h, q)
+        n = len(self.cameras)
+        vm, wm = np.empty(n), np.empty(n)
+        arrived = []
+        for k, cam in enumerate(self.cameras):  # the noise is drawn robot by robot, in a fixed order
+            vm[k], wm[k] = self.odometry.measure(v[k], om[k], self.rng, self.slips[k].step(self.t, h, self.rng))
             cam.sample(self.t, self.state[k], self.rng)
-            for captured, z in cam.arrived(self.t):
+            arrived.append(cam.arrived(self.t))
+        ekf.predict_all(self.filters, vm, wm, h, q)  # every robot's EKF predict at once
+        for k, cam in enumerate(self.cameras):
+            f = self.filters[k]
+            for captured, z in arrived[k]:
                 self.counts["fixes"] += 1
                 if not f.fuse(z, cam.measurement_cov(), captured).accepted:
                     self.counts["fixes_gated"] += 1

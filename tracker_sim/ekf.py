@@ -53,6 +53,34 @@ def predict(s: EkfState, v: float, omega: float, dt: float, q_input, q_floor: fl
     return EkfState(x, 0.5 * (P + P.T), s.t + dt)
 
 
+def predict_batch(states: list[EkfState], v, omega, dt: float, q_input, q_floor: float = 1e-8) -> list[EkfState]:
+    """predict() of many robots' filters at once (arrays over robots; the same equations)."""
+    v = np.asarray(v, float)
+    omega = np.asarray(omega, float)
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(omega)) and np.isfinite(dt)) or dt < 0:
+        raise ValueError("non-finite or negative odometry input")
+    xs = np.array([s.x for s in states])  # (n, 3)
+    Ps = np.array([s.P for s in states])  # (n, 3, 3)
+    th = xs[:, TH]
+    nx, ny, nth = arc_step(xs[:, X], xs[:, Y], th, v, omega, dt)
+    x = np.stack([nx, ny, wrap_angle(nth)], axis=1)
+    mid = th + omega * dt / 2
+    c, sn = np.cos(mid), np.sin(mid)
+    n = len(states)
+    F = np.zeros((n, 3, 3))
+    F[:, 0, 0] = F[:, 1, 1] = F[:, 2, 2] = 1.0
+    F[:, 0, 2] = -v * dt * sn
+    F[:, 1, 2] = v * dt * c
+    G = np.zeros((n, 3, 2))
+    G[:, 0, 0] = dt * c
+    G[:, 1, 0] = dt * sn
+    G[:, 2, 1] = dt
+    Q = np.asarray(q_input, float)
+    P = F @ Ps @ F.transpose(0, 2, 1) + G @ Q @ G.transpose(0, 2, 1) + q_floor * dt * np.eye(3)
+    P = 0.5 * (P + P.transpose(0, 2, 1))
+    return [EkfState(x[k], P[k], s.t + dt) for k, s in enumerate(states)]
+
+
 @dataclass(frozen=True)
 class Correction:
     state: EkfState
@@ -99,8 +127,12 @@ class DelayedFilter:
         self.steps: deque[_Step] = deque([_Step(state.t, state)])
 
     def predict(self, v: float, omega: float, dt: float, q_input) -> EkfState:
-        self.steps[-1].u = (v, omega, dt, q_input)
-        self.state = predict(self.state, v, omega, dt, q_input)
+        return self.advance(predict(self.state, v, omega, dt, q_input), (v, omega, dt, q_input))
+
+    def advance(self, predicted: EkfState, u: tuple) -> EkfState:
+        """Take a prediction made elsewhere (predict_all: all robots at once) with its input."""
+        self.steps[-1].u = u
+        self.state = predicted
         self.steps.append(_Step(self.state.t, self.state))
         while len(self.steps) > 1 and self.steps[1].t < self.state.t - self.horizon_s - 1e-9:
             self.steps.popleft()
@@ -142,3 +174,9 @@ class DelayedFilter:
             nxt.prior = s
             s = self._posterior_before(nxt)
         self.state = s
+
+
+def predict_all(filters: list[DelayedFilter], v, omega, dt: float, q_input) -> None:
+    """Predict every robot's filter over dt with its odometry (v[k], omega[k]), at once."""
+    for f, s, vk, wk in zip(filters, predict_batch([f.state for f in filters], v, omega, dt, q_input), v, omega):
+        f.advance(s, (float(vk), float(wk), dt, q_input))

@@ -71,7 +71,7 @@ def test_ekf_static_case_equals_closed_form_kalman_filter():
     s = ekf.EkfState(np.array([0.1, -0.2, 0.05]), P0.copy(), 0.0)
     zs = rng.normal(size=(8, 3)) * 0.05
     for z in zs:
-        s = ekf.predict(s, 0.0, 0.0, 0.1, np.zeros((2, 2)), q_floor=0.0)
+        s = ekf.predict_batch([s], [0.0], [0.0], 0.1, np.zeros((2, 2)), q_floor=0.0)[0]  # the tracker's path
         s = ekf.correct(s, z, R, gate=1e9).state
     info = np.linalg.inv(P0) + len(zs) * np.linalg.inv(R)
     P = np.linalg.inv(info)
@@ -112,7 +112,8 @@ def _run_filter(seed, steps=600, latency_s=0.0):
         x, y, th = arc_step(*truth, v, om, h)
         truth = np.array([float(x), float(y), float(th)])
         t += h
-        f.predict(*odo.measure(v, om, rng), h, odo.input_cov())
+        vm, wm = odo.measure(v, om, rng)
+        ekf.predict_all([f], [vm], [wm], h, odo.input_cov())  # the tracker's batched path
         cam.sample(t, truth, rng)
         for captured, z in cam.arrived(t):
             raw.append(np.hypot(*(z[:2] - truth[:2])))
@@ -231,3 +232,47 @@ def test_lost_tracks_last_a_second_or_more_and_slips_bend_the_odometry():
     odo = Odometry(0.21, 0.0)
     v, w = odo.measure(0.2, 0.0, rng, factors)
     assert w != 0.0  # a slipping wheel reads as a turn that did not happen
+
+
+def test_the_batched_predict_is_the_per_robot_predict():
+    from tracker_sim import ekf
+
+    rng = np.random.default_rng(9)
+    states = []
+    for _ in range(7):
+        a = rng.normal(size=(3, 3))
+        states.append(ekf.EkfState(rng.normal(size=3), a @ a.T + np.eye(3) * 1e-3, 1.0))
+    v, w = rng.uniform(0, 0.2, 7), rng.uniform(-1.5, 1.5, 7)
+    w[2] = 0.0  # the straight-line branch too
+    q = np.diag([1e-4, 2e-3])
+    for s, b in zip((ekf.predict(s, v[k], w[k], 0.01, q) for k, s in enumerate(states)),
+                    ekf.predict_batch(states, v, w, 0.01, q)):
+        assert np.allclose(s.x, b.x, rtol=0, atol=1e-15) and np.allclose(s.P, b.P, rtol=0, atol=1e-15)
+        assert s.t == b.t
+
+
+def test_the_core_with_the_batched_filters_tracks_as_robot_by_robot(monkeypatch):
+    """The whole tracker (noise, slips, lost tracks, delayed fixes) with predict_all, against
+    the same core predicting each robot's filter on its own."""
+    from fleet.config import parse_experiment
+    from tests.conftest import experiment
+    from tracker_sim import ekf
+
+    e = parse_experiment(experiment(seed=3, duration_s=30, noise={"camera": {"latency_s": 0.05}}))
+
+    def run(core):
+        for k in range(400):
+            for i, rid in enumerate(core.ids):
+                core.set_command(rid, 0.2, 0.3 * math.sin(0.02 * k + i), core.t)
+            core.step()
+        return np.array([[core.estimate(r).x, core.estimate(r).y, core.estimate(r).theta] for r in core.ids])
+
+    batched = run(TrackerCore(e))
+
+    def one_by_one(filters, v, omega, dt, q):
+        for f, vk, wk in zip(filters, v, omega):
+            f.predict(float(vk), float(wk), dt, q)
+
+    monkeypatch.setattr(ekf, "predict_all", one_by_one)
+    alone = run(TrackerCore(e))
+    assert np.max(np.abs(batched - alone)) < 1e-9
