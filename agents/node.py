@@ -117,7 +117,7 @@ class AgentNode:
                 self.est.add_neighbour(s.id, v.t, s.x, s.y)
             else:  # not ours to see; the tracker never sends it
                 self.counts["foreign_seen"] += 1
-        self._on_pose(Pose(seq=v.seq, t=v.t, x=v.x, y=v.y, theta=v.theta, cov=v.cov))
+        self._on_pose(v)  # a View is a Pose with what the robot sees
 
     def _on_pose(self, p: Pose) -> None:
         self.counts["poses"] += 1

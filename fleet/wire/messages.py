@@ -62,17 +62,11 @@ class Seen(BaseModel):
     y: float
 
 
-class View(Wire):
+class View(Pose):
     """Transport 'view' (fleet/<run>/robot/<id>/view, readable by robot <id> only): its own fused
-    pose and its neighbours' fused positions of one tick, in one message instead of 1 + k."""
+    pose (the Pose fields) and its neighbours' fused positions of one tick, in one message
+    instead of 1 + k."""
 
-    seq: int = Field(ge=0, description="tracker tick")
-    t: float = Field(description="sim time [s]")
-    x: float = Field(description="own fused position [m]")
-    y: float = Field(description="[m]")
-    theta: float = Field(description="own fused heading [rad]")
-    cov: list[float] = Field(default_factory=lambda: [0.0] * 9, min_length=9, max_length=9,
-                             description="3x3 covariance of (x, y, theta), row-major")
     seen: list[Seen] = Field(default_factory=list, max_length=1000, description="neighbours' fused positions")
 
 
