@@ -116,7 +116,12 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
 
 # Router-side caps on what a participant can push into a run (and so into its recording).
 EVENT_HZ = 20.0  # per robot events key: lifecycle and warnings, a few a second at most
-CMD_HZ = 1000.0  # per robot cmd key: one per tick; bounds a flooding robot, not a real agent
+# per robot cmd key: one per tick. Zenoh's downsampling drops whatever follows the last put by
+# less than 1/freq, so the cap must sit far above the fastest lockstep: ticks there follow each
+# other within a millisecond (the bare zenoh loop does ~1 700 a second), and a cap of 1 kHz
+# dropped the answer of a robot that was last to answer one tick and first the next, which
+# broke lockstep determinism. 20 kHz still bounds a flooding robot.
+CMD_HZ = 20_000.0
 
 
 MAX_ROBOTS = 500  # robots.count's bound: a view lists at most this many neighbours

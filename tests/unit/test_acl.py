@@ -54,3 +54,11 @@ def test_router_caps_cover_every_published_key_and_each_robot_separately():
     rules = acl.rate_limits("x", ["a", "b"])[0]["rules"]
     assert {r["key_expr"] for r in rules} == {keys.robot_events("x", "a"), keys.robot_events("x", "b"),
                                               keys.cmd("x", "a"), keys.cmd("x", "b")}
+
+
+def test_the_cmd_rate_cap_never_drops_a_lockstep_answer():
+    # downsampling drops a put that follows the key's last one by less than 1/freq: two answers
+    # of one robot can be as close as one tick of the fastest lockstep (the bare zenoh loop runs
+    # ~1 700 ticks a second here, ~0.6 ms); the cap must leave a wide margin below that interval
+    cmd_rules = [r for r in acl.rate_limits("x", ["a"])[0]["rules"] if r["key_expr"] == keys.cmd("x", "a")]
+    assert 1.0 / cmd_rules[0]["freq"] <= 0.1e-3
