@@ -87,6 +87,7 @@ class RecordingWriter:
             name="fleet.Receipts", encoding="jsonschema", data=_RECEIPTS_SCHEMA), message_encoding="json",
             context=self.context)
         self.viewer = Viewer(view, self.context, self.start_ns) if view is not None else None
+        self.viewer_errors = 0  # samples the viewer could not draw (they are recorded all the same)
         self._writer.write_metadata("fleet.config", metadata)
         if attachment is not None:
             name, data = attachment
@@ -138,12 +139,15 @@ class RecordingWriter:
             if self._receipts is not None:
                 self._rx.append((topic, time.time_ns() if recv_ns is None else recv_ns, source_ns))
             if r.view is not None and self.viewer is not None:
-                if r.view == "truth":
-                    self.viewer.on_truth(r.name, payload, ns)
-                elif r.view == "pose":
-                    self.viewer.on_estimate(r.name, payload)
-                else:
-                    self.viewer.on_event(r.name, payload, ns)
+                try:
+                    if r.view == "truth":
+                        self.viewer.on_truth(r.name, payload, ns)
+                    elif r.view == "pose":
+                        self.viewer.on_estimate(r.name, payload)
+                    else:
+                        self.viewer.on_event(r.name, payload, ns)
+                except Exception:  # noqa: BLE001 - derived pictures must never stop the recording
+                    self.viewer_errors += 1
             if time.monotonic() - self._last_flush >= self._flush_s:
                 self._flush_locked()
 
@@ -174,7 +178,10 @@ class RecordingWriter:
         with self._lock:
             if not self._finished:
                 if self.viewer is not None:
-                    self.viewer.emit()
+                    try:
+                        self.viewer.emit()
+                    except Exception:  # noqa: BLE001
+                        self.viewer_errors += 1
                 self._flush_locked()
                 self._finished = True
                 self._writer.close()

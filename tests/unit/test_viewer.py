@@ -78,3 +78,17 @@ def test_scene_draws_robots_edges_and_target_circle(sim_file):
     cx = sum(p.x for p in ring) / len(ring)
     cy = sum(p.y for p in ring) / len(ring)
     assert math.hypot(ring[0].x - cx, ring[0].y - cy) == pytest.approx(metrics["target_radius"], rel=1e-6)
+
+
+def test_a_viewer_that_fails_never_stops_the_recording(tmp_path):
+    from fleet.analysis.recording import RecordingWriter, iter_messages
+    from fleet.view.viewer import ViewSpec
+
+    def broken(xy, theta):
+        raise RuntimeError("a bug in a metric")
+
+    w = RecordingWriter(tmp_path / "r.mcap", {"json": "{}", "version": "t"}, view=ViewSpec(("a",), (), broken, 1.0))
+    for k in range(30):
+        w.write("fleet/t/robot/a/truth", f'{{"ver":1,"t":{k / 10},"x":0.1,"y":0.2,"theta":0.3,"v":0.2,"omega":0.1}}'.encode())
+    path = w.finish()
+    assert w.viewer_errors > 0 and sum(1 for _ in iter_messages(path)) == 30
