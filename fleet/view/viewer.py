@@ -1,7 +1,7 @@
-"""The viewer channels of one recording (and its live view): /tf, /scene and /log.
+"""The viewer channels of one recording (and its live view): /tf, /scene, /log and /metrics.
 
 Fed with the payloads the recorder writes; it keeps the latest true and fused pose of each
-robot (as bytes: decoding waits until a frame is due) and emits /tf and /scene at most ``hz``
+robot (as bytes: decoding waits until a frame is due) and emits /tf, /scene and /metrics at most ``hz``
 times a second of sim time, when a tick is complete, which it knows when truth of a later
 tick arrives or the file ends. Derived data only: analysis never reads these channels, and a
 payload it cannot read is simply not drawn.
