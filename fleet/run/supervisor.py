@@ -310,7 +310,11 @@ class Supervisor:
             recorder = Recorder(session, self.run, self.folder / "run.mcap", config_metadata(self.exp),
                                 ("experiment.yaml", self.config_text), on_message=progress.on_message,
                                 view=spec_for(self.exp), max_t=self.exp.duration_s + 1.0)
-            live = serve(recorder.writer.context, *self.opts.live) if self.opts.live else None
+            try:
+                live = serve(recorder.writer.context, *self.opts.live) if self.opts.live else None
+            except StartupError:
+                recorder.close()
+                raise
             service = ConfigService(session, self.exp, self.run)
             agents = transport.TokenWatch(session, keys.all_robots(self.run, "alive"))
             tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))

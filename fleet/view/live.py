@@ -22,8 +22,14 @@ def parse_address(text: str | None) -> tuple[str, int]:
 
 
 def serve(context: foxglove.Context, host: str, port: int, name: str = "fleet") -> foxglove.WebSocketServer:
-    """Start serving; prints where to point Foxglove. Port 0 picks a free port."""
-    server = foxglove.start_server(name=name, host=host, port=port, context=context)
+    """Start serving; prints where to point Foxglove. Port 0 picks a free port. StartupError
+    (exit 2, one line) when the address cannot be served, e.g. a port in use."""
+    from fleet.errors import StartupError
+
+    try:
+        server = foxglove.start_server(name=name, host=host, port=port, context=context)
+    except RuntimeError as exc:
+        raise StartupError(f"--live {host}:{port}: cannot serve there: {exc}") from None
     url = f"ws://{host}:{server.port}"
     print(f"live view: {url}  (Foxglove: Open connection -> Foxglove WebSocket -> {url})", flush=True)
     return server

@@ -122,3 +122,17 @@ def test_fleet_sim_live_paces_and_serves(tmp_path):
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0, "".join(lines) + out
     assert_matches_truth(tf, tmp_path / "s.mcap", 5)
+
+
+def test_a_live_port_in_use_is_a_clear_error(tmp_path):
+    import socket
+
+    cfg = write_config(tmp_path, small_experiment("busy", duration_s=2.0, clock={"mode": "lockstep"}))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        out = subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(tmp_path / "run"),
+                              "--live", f"127.0.0.1:{port}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert f"--live 127.0.0.1:{port}: cannot serve there" in out.stderr and "Traceback" not in out.stderr

@@ -264,8 +264,9 @@ def test_a_folder_that_holds_a_run_is_refused(tmp_path):
 
 
 def test_a_realtime_run_that_cannot_keep_up_says_so_and_fails(tmp_path):
-    # 400 ticks at 1000x real time is 20 ms of wall time: no tracker on this machine keeps that
-    cfg = quick(tmp_path, duration_s=20.0, clock={"mode": "realtime", "time_scale": 1000.0, "max_lag_s": 0.5},
+    # 2000 ticks at 1000x real time are 0.1 s of wall time; the tracker's own work for them
+    # (>= 1 ms a tick: physics, EKF, 13 messages) is seconds, far beyond the 0.5 s bound
+    cfg = quick(tmp_path, duration_s=100.0, clock={"mode": "realtime", "time_scale": 1000.0, "max_lag_s": 0.5},
                 criterion={"kind": "none"})
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run")], timeout=120)
     assert out.returncode == 1, out.stdout + out.stderr
