@@ -53,7 +53,7 @@ class Params(NamedTuple):
             return vals[0] if one else np.array(vals).reshape((-1, 1, 1) if pairwise else (-1, 1))
 
         e0 = exps[0]
-        return cls(e0.law.name, getattr(e0.law, "form", ""), e0.avoidance.enabled, col(lambda e: e.robots.speed),
+        return cls(e0.law.name, e0.law.form, e0.avoidance.enabled, col(lambda e: e.robots.speed),
                    col(lambda e: e.law.kappa), col(lambda e: e.law.omega0), col(lambda e: e.robots.omega_max),
                    col(lambda e: e.law.singular_eps), col(lambda e: e.avoidance.kappa_p),
                    col(lambda e: e.avoidance.d0, pairwise=True))
@@ -118,7 +118,7 @@ SHARED = ("n", "graph", "law", "form", "avoidance", "dt_s", "duration_s", "integ
 
 def _shape(exp: Experiment) -> tuple:
     """What experiments must share to run as one batch (their numbers may differ)."""
-    return (exp.robots.n, tuple(exp.graph().edges), exp.law.name, getattr(exp.law, "form", ""),
+    return (exp.robots.n, tuple(exp.graph().edges), exp.law.name, exp.law.form,
             exp.avoidance.enabled, exp.dt_s, exp.duration_s, exp.integrator, exp.record.truth_hz)
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from fleet.analysis.report import RunData, load
 from fleet.analysis.summary import evaluate, series
+from fleet.errors import KeyError_
 from fleet.wire import keys
 
 ARROW = 0.18  # heading arrow length [m]
@@ -33,7 +34,7 @@ def run_name(run: RunData, path) -> str:
     for topic in run.counts:
         try:
             return keys.parse(topic).run
-        except Exception:  # noqa: BLE001 - a viewer channel or foreign topic
+        except KeyError_:  # a viewer channel or a foreign topic
             continue
     return Path(path).name.removesuffix(".mcap")
 
