@@ -17,7 +17,7 @@ import numpy as np
 
 from fleet.analysis import metrics as M
 from fleet.analysis.summary import evaluate, series
-from fleet.config import load_experiment, parse_experiment, with_overrides
+from fleet.config_io import load_experiment, parse_experiment, with_overrides
 from fleet.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -204,7 +204,7 @@ def ceiling(n: int = 5, ticks: int = 2000) -> tuple[float, float, float]:
 def sim_rate(n: int = 50, seconds: float = 20.0, batch: int = 1, integrator: str = "rk4") -> float:
     """fleet sim: agent-steps (robots x steps x experiments) per second of wall time, ``batch``
     seeds of the experiment run as one array program (fleet.sim.simulate_batch)."""
-    from fleet.config import parse_experiment
+    from fleet.config_io import parse_experiment
     from fleet.sim import simulate_batch
 
     exps = []

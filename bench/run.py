@@ -33,7 +33,7 @@ def table(title, header, rows):
 
 
 def experiment(n, **over):
-    from fleet.config import parse_experiment
+    from fleet.config_io import parse_experiment
 
     side = max(2.0, 0.5 * np.sqrt(n))
     d = {"name": "bench", "seed": 1, "duration_s": 10.0,

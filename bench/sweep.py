@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.analysis import metrics as M
-from fleet.config import load_experiment, with_overrides
+from fleet.config_io import load_experiment, with_overrides
 from fleet.sim import simulate_batch
 from fleet.analysis.summary import evaluate
 

@@ -1,24 +1,19 @@
-"""Experiment configuration: pydantic models, YAML loading and resolution.
+"""Experiment configuration: the pydantic models and their resolution.
 
 Every field carries its unit and default in ``Field(description=...)``; unknown keys are
-refused everywhere (``extra="forbid"``). ``load_experiment`` turns any problem into a
-``ConfigError`` whose one-line message names the file and the dotted field path.
-``resolve`` draws seeded initial poses and fixes ids and edges, so a resolved experiment is
-fully explicit and is what the recording stores as ``fleet.config``.
+refused everywhere (``extra="forbid"``). ``resolve`` draws seeded initial poses and fixes ids
+and edges, so a resolved experiment is fully explicit and is what the recording stores as
+``fleet.config``. Reading files and metadata records: fleet.config_io.
 """
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from fleet import __version__
 from fleet.control.graph import Graph, make_graph
 from fleet.errors import ConfigError
 from fleet.wire.keys import ID_PATTERN, is_id
@@ -319,90 +314,6 @@ class Experiment(Strict):
         return "circle" if self.law.name.startswith("circular") else "parallel"
 
 
-def _format_loc(loc) -> str:
-    return ".".join(str(p) for p in loc) or "(top level)"
-
-
-def parse_experiment(data, source: str = "<config>") -> Experiment:
-    """Validate a mapping as an Experiment; ConfigError names source and field on failure,
-    one line per error."""
-    if not isinstance(data, dict):
-        raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
-    try:
-        return Experiment.model_validate(data)
-    except ValidationError as exc:
-        lines = []
-        for err in exc.errors():
-            msg = err["msg"].removeprefix("Value error, ")
-            lines.append(f"{source}: {_format_loc(err['loc'])}: {msg}")
-        raise ConfigError("\n".join(dict.fromkeys(lines))) from None
-
-
-def check_runnable(exp: Experiment, source: str = "<config>") -> None:
-    """fleet run runs only the vision laws: the heading laws need what no robot measures."""
-    why = SIM_ONLY_LAWS.get(exp.law.name)
-    if why is not None:
-        raise ConfigError(f"{source}: law.name: {exp.law.name} is for fleet sim only: {why}; "
-                          f"fleet run takes parallel-vision (18) or circular-vision (19)")
-
-
-def with_overrides(exp: Experiment, source: str = "override", **fields) -> Experiment:
-    """A copy with some top-level fields replaced, validated again (model_copy would not)."""
-    return parse_experiment({**exp.model_dump(mode="json"), **fields}, source)
-
-
-class _Loader(yaml.SafeLoader):
-    """safe_load that refuses duplicate keys and aliases (no silent override, no alias bombs)."""
-
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise yaml.constructor.ConstructorError(None, None, "YAML aliases (*name) are not allowed",
-                                                    event.start_mark)
-        return super().compose_node(parent, index)
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            try:
-                duplicate = key in seen
-            except TypeError:  # an unhashable key: let the base class say so
-                break
-            if duplicate:
-                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep)
-
-
-def load_experiment(path) -> Experiment:
-    """Read and validate a YAML experiment file (UTF-8 text, at most 1 MiB)."""
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            raw = f.read(MAX_CONFIG_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
-    if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{path}: larger than {MAX_CONFIG_BYTES} bytes: not an experiment file")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}): an experiment is a YAML text file") from None
-    if "\x00" in text:
-        raise ConfigError(f"{path}: binary data (a NUL byte): an experiment is a YAML text file")
-    try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        problem = getattr(exc, "problem", None)
-        raise ConfigError(f"{path}: not valid YAML{where}" + (f": {problem}" if problem else "")) from None
-    except RecursionError:
-        raise ConfigError(f"{path}: YAML nested too deeply") from None
-    return parse_experiment(data, str(path))
-
-
 # random sequential placement jams at about 54.7 % of the plane covered by the discs of
 # diameter min_separation (2D random sequential adsorption): past that it can never finish
 JAMMING = 0.547
@@ -447,22 +358,3 @@ def resolve(exp: Experiment) -> Experiment:
         poses = draw_poses(robots.random or RandomInit(), robots.n, exp.seed)
     new_robots = robots.model_copy(update={"ids": robots.id_list(), "count": robots.n, "poses": poses, "random": None})
     return exp.model_copy(update={"robots": new_robots})
-
-
-def config_metadata(exp: Experiment) -> dict[str, str]:
-    """The MCAP ``fleet.config`` metadata record: resolved config as JSON, plus version."""
-    exp = resolve(exp)
-    g = exp.graph()
-    doc = {
-        "experiment": exp.model_dump(mode="json"),
-        "ids": exp.robots.id_list(),
-        "edges": [list(e) for e in g.edges],
-        "criterion": exp.criterion_kind(),
-    }
-    return {"json": json.dumps(doc, sort_keys=True), "version": __version__}
-
-
-def experiment_from_metadata(meta: dict[str, str]) -> Experiment:
-    """Inverse of config_metadata (the resolved experiment)."""
-    doc = json.loads(meta["json"])
-    return parse_experiment(doc["experiment"], "fleet.config metadata")

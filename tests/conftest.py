@@ -1,6 +1,6 @@
 import pytest
 
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 
 
 def experiment(**over):

@@ -199,7 +199,7 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
 
     ``live`` (host, port) also serves them to Foxglove while writing; ``pace`` (sim seconds per
     wall second) then spreads the writing over the experiment's time so it can be watched."""
-    from fleet.config import config_metadata
+    from fleet.config_io import config_metadata
     from fleet.view.viewer import spec_for
     from fleet.wire import keys
     from fleet.wire.messages import Truth, encode

@@ -14,7 +14,8 @@ import numpy as np
 
 from fleet.wire import keys
 from fleet.wire.messages import Event, Truth, decode
-from fleet.config import Experiment, experiment_from_metadata
+from fleet.config import Experiment
+from fleet.config_io import experiment_from_metadata
 from fleet.errors import KeyError_, MessageError, RecordingError
 from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate

@@ -18,7 +18,7 @@ from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, Sta
 
 
 def _cmd_validate(args) -> int:
-    from fleet.config import load_experiment
+    from fleet.config_io import load_experiment
 
     for path in args.configs:
         exp = load_experiment(path)
@@ -27,7 +27,7 @@ def _cmd_validate(args) -> int:
 
 
 def _cmd_sim(args) -> int:
-    from fleet.config import load_experiment, with_overrides
+    from fleet.config_io import load_experiment, with_overrides
     from fleet.analysis.recording import write_sim_result
     from fleet.sim import simulate
     from fleet.analysis.summary import evaluate

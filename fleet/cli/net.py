@@ -10,7 +10,7 @@ from fleet.wire import keys
 
 
 def _cmd_router(args) -> int:
-    from fleet.config import load_experiment
+    from fleet.config_io import load_experiment
     from fleet.run.router import serve
 
     if args.run is not None:
@@ -24,7 +24,7 @@ def _cmd_router(args) -> int:
 
 
 def _load_tracker_experiment(args, session, stop):
-    from fleet.config import load_experiment, parse_experiment
+    from fleet.config_io import load_experiment, parse_experiment
     from fleet.wire.transport import fetch
     
     if args.config:

@@ -10,7 +10,7 @@ from fleet.errors import ConfigError
 
 
 def _cmd_run(args) -> int:
-    from fleet.config import check_runnable, load_experiment, with_overrides
+    from fleet.config_io import check_runnable, load_experiment, with_overrides
     from fleet.run.supervisor import RunOptions, Supervisor
 
     exp = load_experiment(args.config)

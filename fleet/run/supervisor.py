@@ -27,7 +27,8 @@ import zenoh
 
 from fleet.analysis.report import analyze
 from fleet.analysis.summary import format_summary
-from fleet.config import Experiment, config_metadata, resolve
+from fleet.config import Experiment, resolve
+from fleet.config_io import config_metadata
 from fleet.errors import RecordingError, StartupError
 from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
 from fleet.run.config_service import ConfigService

@@ -113,7 +113,7 @@ def test_spoofed_command_is_blocked_and_own_command_passes(stack):
 
 
 def test_config_query_of_another_robot_gets_nothing(stack):
-    from fleet.config import load_experiment
+    from fleet.config_io import load_experiment
     from fleet.run.config_service import ConfigService
     from fleet.wire.transport import fetch
 

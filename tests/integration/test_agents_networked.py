@@ -13,7 +13,7 @@ import zenoh
 
 from fleet.wire import keys, transport
 from fleet.analysis.report import load
-from fleet.config import load_experiment, with_overrides
+from fleet.config_io import load_experiment, with_overrides
 from fleet.sim import simulate
 from tests.integration.conftest import ROOT, Collector, fleet_run
 

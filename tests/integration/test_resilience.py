@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from fleet.wire import keys
-from fleet.config import load_experiment
+from fleet.config_io import load_experiment
 from fleet.run.config_service import ConfigService
 from tests.integration.conftest import ROOT, Collector, small_experiment, write_config
 

@@ -12,7 +12,8 @@ from mcap.reader import make_reader
 
 from fleet.analysis.plots import plot
 from fleet.analysis.report import analyze
-from fleet.config import experiment_from_metadata, load_experiment, resolve
+from fleet.config import resolve
+from fleet.config_io import experiment_from_metadata, load_experiment
 from fleet.analysis.recording import iter_messages, read_metadata
 from tests.integration.conftest import ROOT, fleet_run, pids_alive, small_experiment, wait_gone, write_config
 

@@ -176,7 +176,7 @@ def test_a_command_from_the_future_does_not_disable_the_watchdog(tmp_path, runs)
 
 
 def test_an_agent_refuses_a_pose_from_the_future(stack):
-    from fleet.config import load_experiment
+    from fleet.config_io import load_experiment
     from fleet.run.config_service import ConfigService
 
     sup = stack.open("supervisor")

@@ -6,7 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fleet.config import config_metadata, experiment_from_metadata, parse_experiment, resolve
+from fleet.config import resolve
+from fleet.config_io import config_metadata, experiment_from_metadata, parse_experiment
 from fleet.control import laws
 from fleet.control.measurements import all_pairs
 from fleet.control.graph import make_graph

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.sim import simulate, simulate_batch
 from tests.conftest import experiment
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fleet.analysis.summary import evaluate, target_radius
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.control.equilibria import circulant_sin_half, complete_graph_radius, critical_d0, ring_radius
 from fleet.sim import simulate
 from tests.conftest import experiment

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fleet.analysis import metrics as M
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.sim import simulate
 from fleet.analysis.summary import evaluate
 from tests.conftest import experiment

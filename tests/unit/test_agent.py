@@ -7,7 +7,7 @@ import pytest
 
 from agents.estimator import Track, VisualEstimator
 from agents.policy import decide
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.control.measurements import relative
 from fleet.sim import formation_omega
 from fleet.wire.messages import agent_config_for

@@ -46,7 +46,7 @@ def test_version(capsys):
 def test_the_progress_line_fits_the_terminal_and_says_how_fast():
     import numpy as np
 
-    from fleet.config import parse_experiment
+    from fleet.config_io import parse_experiment
     from fleet.run.progress import Progress
     from tests.conftest import experiment
 

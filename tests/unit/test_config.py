@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fleet.config import config_metadata, experiment_from_metadata, load_experiment, parse_experiment, resolve
+from fleet.config import resolve
+from fleet.config_io import config_metadata, experiment_from_metadata, load_experiment, parse_experiment
 from fleet.errors import ConfigError
 from tests.conftest import experiment
 

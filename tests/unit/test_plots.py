@@ -12,7 +12,7 @@ import pytest
 from fleet.analysis import plots
 from fleet.analysis.recording import write_sim_result
 from fleet.analysis.report import load
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.sim import simulate
 from tests.conftest import experiment
 
@@ -40,7 +40,7 @@ def test_files_are_named_after_the_run_and_an_animation_is_written(sim_file, tmp
 
 
 def test_a_wide_formation_gets_stacked_panels(tmp_path):
-    from fleet.config import load_experiment
+    from fleet.config_io import load_experiment
 
     exp = load_experiment(ROOT / "configs" / "paper" / "fig12_parallel_vision.yaml")  # a 13 m x 3 m strip
     path = write_sim_result(simulate(exp), tmp_path / "w.mcap")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from fleet.analysis.recording import write_sim_result
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.sim import simulate
 from tests.conftest import experiment
 

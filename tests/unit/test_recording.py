@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.analysis.recording import RecordingWriter, iter_messages, read_metadata, recover, write_sim_result
 from fleet.sim import simulate
 from tests.conftest import experiment

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.control.kinematics import arc_step
 from tests.conftest import experiment
 from tracker_sim import ekf
@@ -176,7 +176,7 @@ def test_tracker_core_is_deterministic_for_a_seed():
 
 def _fused_rms(seed=0, noise=None):
     """RMS fused error (cm, deg) of five robots driving arcs for 55 s."""
-    from fleet.config import parse_experiment
+    from fleet.config_io import parse_experiment
     from tests.conftest import experiment
 
     e = parse_experiment(experiment(seed=seed, duration_s=60, noise=noise or {"enabled": True}))
@@ -254,7 +254,7 @@ def test_the_batched_predict_is_the_per_robot_predict():
 def test_the_core_with_the_batched_filters_tracks_as_robot_by_robot(monkeypatch):
     """The whole tracker (noise, slips, lost tracks, delayed fixes) with predict_all, against
     the same core predicting each robot's filter on its own."""
-    from fleet.config import parse_experiment
+    from fleet.config_io import parse_experiment
     from tests.conftest import experiment
     from tracker_sim import ekf
 

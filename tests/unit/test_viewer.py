@@ -11,7 +11,7 @@ import pytest
 from mcap.reader import make_reader
 
 from fleet.analysis.recording import write_sim_result
-from fleet.config import parse_experiment
+from fleet.config_io import parse_experiment
 from fleet.sim import simulate
 from fleet.view.layout import METRIC_SERIES, layout_json
 from tests.conftest import experiment
