@@ -38,23 +38,14 @@ def init(pose, sigma_xy: float, sigma_theta: float, t: float = 0.0) -> EkfState:
 
 def predict(s: EkfState, v: float, omega: float, dt: float, q_input, q_floor: float = 1e-8) -> EkfState:
     """Propagate with odometry v [m/s], omega [rad/s] over dt [s]; q_input = cov of (v, omega)."""
-    if not (np.isfinite(v) and np.isfinite(omega) and np.isfinite(dt)) or dt < 0:
-        raise ValueError("non-finite or negative odometry input")
-    th = s.x[TH]
-    # mean: the exact arc (the plant's own kinematics, no Euler bias); Jacobians at the
-    # mid-step heading, which is exact for the arc's chord direction
-    nx, ny, nth = arc_step(s.x[X], s.x[Y], th, v, omega, dt)
-    x = np.array([float(nx), float(ny), float(wrap_angle(nth))])
-    mid = th + omega * dt / 2
-    c, sn = np.cos(mid), np.sin(mid)
-    F = np.array([[1.0, 0.0, -v * dt * sn], [0.0, 1.0, v * dt * c], [0.0, 0.0, 1.0]])
-    G = np.array([[dt * c, 0.0], [dt * sn, 0.0], [0.0, dt]])
-    P = F @ s.P @ F.T + G @ np.asarray(q_input, float) @ G.T + q_floor * dt * np.eye(3)
-    return EkfState(x, 0.5 * (P + P.T), s.t + dt)
+    return predict_batch([s], [v], [omega], dt, q_input, q_floor)[0]
 
 
 def predict_batch(states: list[EkfState], v, omega, dt: float, q_input, q_floor: float = 1e-8) -> list[EkfState]:
-    """predict() of many robots' filters at once (arrays over robots; the same equations)."""
+    """predict() of many robots' filters at once, arrays over robots.
+
+    mean: the exact arc (the plant's own kinematics, no Euler bias); Jacobians at the mid-step
+    heading, which is exact for the arc's chord direction."""
     v = np.asarray(v, float)
     omega = np.asarray(omega, float)
     if not (np.all(np.isfinite(v)) and np.all(np.isfinite(omega)) and np.isfinite(dt)) or dt < 0:
