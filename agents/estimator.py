@@ -91,15 +91,24 @@ class Measurement:
 
 
 class VisualEstimator:
-    """Own pose and neighbour tracks of one agent."""
+    """Own pose and neighbour tracks of one agent.
 
-    def __init__(self, neighbours, window_s: float, stale_s: float):
+    Fixed graph: one track per neighbour, for the whole run. ``switching`` (sensing graphs):
+    a track is created when a robot of ``neighbours`` is first seen and expires once unseen
+    for stale_s; flow and loom are estimated only from a track that spans at least half the
+    derivative window (a younger one has too few samples for a velocity)."""
+
+    def __init__(self, neighbours, window_s: float, stale_s: float, switching: bool = False):
         self.window_s = window_s
         self.stale_s = stale_s
+        self.switching = switching
+        self.allowed = frozenset(neighbours)
         self.own = Track()
         self.own_theta: dict[float, float] = {}
-        self.tracks = {rid: Track() for rid in neighbours}
+        self.tracks = {} if switching else {rid: Track() for rid in neighbours}
         self.counts = {"duplicate": 0, "stale_neighbour": 0}
+        if switching:
+            self.counts.update(tracks_created=0, tracks_expired=0, rates_immature=0)
 
     def add_own(self, t: float, x: float, y: float, theta: float) -> bool:
         if not math.isfinite(theta) or not self.own.add(t, x, y):
@@ -113,21 +122,37 @@ class VisualEstimator:
 
     def add_neighbour(self, rid: str, t: float, x: float, y: float) -> bool:
         track = self.tracks.get(rid)
+        if track is None and self.switching and rid in self.allowed:
+            track = self.tracks[rid] = Track()
+            self.counts["tracks_created"] += 1
         if track is None or not track.add(t, x, y):
             self.counts["duplicate"] += 1
             return False
         return True
 
-    def has_all(self, t: float) -> bool:
-        """True if every neighbour has a sample stamped t (the tick is complete)."""
+    def expire(self, t: float) -> None:
+        """switching: forget the tracks of robots unseen since t - stale_s."""
+        for rid in [r for r, tr in self.tracks.items() if t - tr.newest() > self.stale_s]:
+            del self.tracks[rid]
+            self.counts["tracks_expired"] += 1
+
+    def mature(self, track: Track, t: float) -> bool:
+        """Long enough for a velocity: samples spanning half the window up to t (switching)."""
+        return not self.switching or (len(track.t) >= 3 and t - track.t[0] >= 0.5 * self.window_s - 1e-9)
+
+    def has_all(self, t: float, ids=None) -> bool:
+        """True if every neighbour (or each of ids) has a sample stamped t (the tick is complete)."""
+        if ids is not None:
+            return all(rid in self.tracks and self.tracks[rid].at(t) is not None for rid in ids)
         return all(tr.at(t) is not None for tr in self.tracks.values())
 
-    def measure(self, t: float, omega_self: float, rates: bool = True) -> tuple[list[Measurement], list[str]]:
+    def measure(self, t: float, omega_self: float, rates: bool = True, only=None) -> tuple[list[Measurement], list[str]]:
         """Measurements of the fresh neighbours at own-pose time t, and the stale ones' ids.
 
         ``rates`` False (the bearing-only laws (19), (22)): range and bearing only, from the
         samples stamped t, with no track fitted unless a sample of t is missing; flow and loom
-        are NaN. Range and bearing are the same either way."""
+        are NaN. Range and bearing are the same either way. ``only`` (switching): the ids
+        seen at t, in that order; the others are not neighbours now, not stale."""
         theta = self.own_theta.get(t)
         p_own = self.own.at(t)
         if p_own is None or theta is None:
@@ -135,7 +160,8 @@ class VisualEstimator:
         p_i = np.asarray(p_own, float)
         v_i = self.own.fit(t, self.window_s)[1] if rates else None
         out, stale = [], []
-        for rid, track in self.tracks.items():
+        chosen = self.tracks.items() if only is None else [(r, self.tracks[r]) for r in only if r in self.tracks]
+        for rid, track in chosen:
             if t - track.newest() > self.stale_s or track.newest() == -math.inf:
                 stale.append(rid)
                 continue
@@ -151,7 +177,10 @@ class VisualEstimator:
                 stale.append(rid)
                 continue
             bearing = float(wrap_angle(math.atan2(r[1], r[0]) - theta))
-            if fit is None or fit[1] is None or v_i is None:
+            young = rates and not self.mature(track, t)
+            if young:  # only ever in switching mode
+                self.counts["rates_immature"] += 1
+            if fit is None or fit[1] is None or v_i is None or young:
                 flow = loom = math.nan
             else:
                 rdot = fit[1] - v_i

@@ -35,11 +35,14 @@ class AgentNode:
         self.stop = stop
         self.log = log or (lambda m: print(f"agent {cfg.id}: {m}", file=sys.stderr, flush=True))
         run, rid = cfg.run, cfg.id
-        self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s)
+        self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s, switching=cfg.sensing)
+        self.seen_at: dict[float, tuple[str, ...]] = {}  # sensing: who the view of each stamp lists
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.counts = {"poses": 0, "positions": 0, "malformed": 0, "off_clock": 0, "commands": 0,
                        "safe_commands": 0, "singular": 0, "skipped_ticks": 0, "partial_ticks": 0,
                        "stale_pose_stops": 0, "replayed_answers": 0, "foreign_seen": 0}
+        if cfg.sensing:
+            self.counts.update(seen=0, alone_ticks=0)
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.cmd_pub = session.declare_publisher(keys.cmd(run, rid), **pub)
         self.events_pub = session.declare_publisher(keys.robot_events(run, rid), **pub)
@@ -111,12 +114,18 @@ class AgentNode:
         if not self.on_clock(v.seq, v.t):
             self.counts["off_clock"] += 1
             return
+        seen = []
         for s in v.seen:
             if s.id in self.neighbour_set:
                 self.counts["positions"] += 1
                 self.est.add_neighbour(s.id, v.t, s.x, s.y)
+                seen.append(s.id)
             else:  # not ours to see; the tracker never sends it
                 self.counts["foreign_seen"] += 1
+        if self.cfg.sensing and v.t not in self.seen_at:
+            self.seen_at[v.t] = tuple(dict.fromkeys(seen))
+            while len(self.seen_at) > 64:  # only the pending tick's matters
+                del self.seen_at[next(iter(self.seen_at))]
         self._on_pose(v)  # a View is a Pose with what the robot sees
 
     def _on_pose(self, p: Pose) -> None:
@@ -142,13 +151,18 @@ class AgentNode:
         if self.pending is None:
             return
         seq, t = self.pending
-        complete = self.est.has_all(t)
+        only = self.seen_at.get(t, ()) if self.cfg.sensing else None
+        complete = self.est.has_all(t, only)
         if not complete and time.monotonic() - self.pending_since < self.wait_s:
             return
         if not complete:
             self.counts["partial_ticks"] += 1
         self.pending = None
-        meas, stale = self.est.measure(t, self.omega_self, rates=self.cfg.law.name == "parallel-vision")
+        if only is not None:  # sensing: neighbours come and go
+            self.est.expire(t)
+            self.counts["seen"] += len(only)
+            self.counts["alone_ticks"] += int(not only)
+        meas, stale = self.est.measure(t, self.omega_self, rates=self.cfg.law.name == "parallel-vision", only=only)
         if tuple(stale) != self.stale_set:
             self.stale_set = tuple(stale)
             self.event("warning" if stale else "recovered",

@@ -124,6 +124,27 @@ class Topology(Strict):
         return self
 
 
+class Sensing(Strict):
+    """Neighbours by sight (paper Sec. IX's open question): at every tick robot i's neighbours
+    are the robots of its topology that its camera sees (fleet.control.sensing): a directed,
+    switching graph. The tracker then sends each robot, on robot/<id>/view, only what it sees."""
+
+    range: float | None = Field(None, gt=0, le=1e4, description="proximity: see robots at most this far [m] "
+                                                               "(none: any distance)")
+    fov_deg: float = Field(360.0, gt=0, le=360.0, description="field of view centred on the heading [deg] "
+                                                              "(360: all around)")
+    occlusion: bool = Field(False, description="a robot hidden behind a nearer one (within its angular "
+                                               "width, body_radius) is not seen")
+    body_radius: float = Field(0.1, gt=0, le=10.0, description="a robot's radius for occlusion [m] (Scarab: ~0.1)")
+
+    def fov(self) -> float:
+        """The field of view [rad]."""
+        return math.radians(self.fov_deg)
+
+    def sense_range(self) -> float:
+        return math.inf if self.range is None else self.range
+
+
 class Law(Strict):
     name: Literal[LAWS] = Field(description="control law, by paper equation: see DESIGN.md")
     kappa: float = Field(description="formation gain: < 0 for parallel laws (4)(12)(18), > 0 for circular (6)(19)")
@@ -218,8 +239,8 @@ class Tracker(Strict):
     physics_substeps: int = Field(5, ge=1, le=100, description="plant integration steps per pose tick")
     watchdog_s: float = Field(0.5, gt=0, le=60.0,
                               description="stop a robot whose command is older than this (sim time) [s]")
-    transport: Literal["keys", "view"] = Field(
-        "keys", description="keys: each robot's pose and position on their own keys (each agent subscribes to its "
+    transport: Literal["auto", "keys", "view"] = Field(
+        "auto", description="auto: view with sensing, keys otherwise; keys: each robot's pose and position on their own keys (each agent subscribes to its "
                             "pose and one position key per neighbour); view: one message per robot per tick on "
                             "robot/<id>/view with its pose and its neighbours' positions (one subscription per "
                             "agent: cheaper on large graphs)")
@@ -260,6 +281,8 @@ class Experiment(Strict):
     )
     robots: Robots
     topology: Topology = Topology()
+    sensing: Sensing | None = Field(None, description="neighbours by sight, within the topology (default "
+                                                      "complete): see Sensing; none: the fixed topology")
     law: Law
     avoidance: Avoidance = Avoidance()
     criterion: Criterion = Criterion()
@@ -284,6 +307,19 @@ class Experiment(Strict):
                 raise ValueError(f"duration_s x {what}: {self.duration_s:g} s at {rate:g} Hz is more than "
                                  f"{MAX_TICKS:,} steps")
         return self
+
+    @model_validator(mode="after")
+    def _sensing_transport(self):
+        if self.sensing is not None and self.tracker.transport == "keys":
+            raise ValueError("sensing needs tracker.transport view or auto (a robot's neighbours change every "
+                             "tick, which per-key access rules cannot follow)")
+        return self
+
+    def transport(self) -> str:
+        """The transport in force: 'auto' is 'view' for sensing, 'keys' (the contract's) otherwise."""
+        if self.tracker.transport == "auto":
+            return "view" if self.sensing is not None else "keys"
+        return self.tracker.transport
 
     @model_validator(mode="after")
     def _topology(self):

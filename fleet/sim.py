@@ -21,6 +21,7 @@ from fleet.config import Experiment, resolve
 from fleet.control import laws
 from fleet.control.kinematics import arc_step, rk4_step
 from fleet.control.measurements import all_pairs
+from fleet.control.sensing import switches, visible
 
 
 class Output(NamedTuple):
@@ -43,6 +44,10 @@ class Params(NamedTuple):
     singular_eps: np.ndarray | float
     kappa_p: np.ndarray | float
     d0: np.ndarray | float
+    sensing: bool = False  # neighbours by sight (fleet.control.sensing), within the adjacency
+    body_radius: float | None = None  # occlusion on: a robot's radius [m]
+    sense_range: np.ndarray | float = np.inf
+    fov: np.ndarray | float = 2 * np.pi
 
     @classmethod
     def of(cls, exps: list[Experiment]) -> "Params":
@@ -53,10 +58,20 @@ class Params(NamedTuple):
             return vals[0] if one else np.array(vals).reshape((-1, 1, 1) if pairwise else (-1, 1))
 
         e0 = exps[0]
+        sn = e0.sensing
         return cls(e0.law.name, e0.law.form, e0.avoidance.enabled, col(lambda e: e.robots.speed),
                    col(lambda e: e.law.kappa), col(lambda e: e.law.omega0), col(lambda e: e.robots.omega_max),
                    col(lambda e: e.law.singular_eps), col(lambda e: e.avoidance.kappa_p),
-                   col(lambda e: e.avoidance.d0, pairwise=True))
+                   col(lambda e: e.avoidance.d0, pairwise=True), sensing=sn is not None,
+                   body_radius=sn.body_radius if sn is not None and sn.occlusion else None,
+                   sense_range=col(lambda e: e.sensing.sense_range(), pairwise=True) if sn else np.inf,
+                   fov=col(lambda e: e.sensing.fov(), pairwise=True) if sn else 2 * np.pi)
+
+    def neighbours(self, adjacency, xy, theta):
+        """The adjacency in force: the fixed one, or (sensing) who sees whom within it now."""
+        if not self.sensing:
+            return adjacency
+        return adjacency * visible(xy, theta, self.sense_range, self.fov, self.body_radius)
 
 
 VISION = ("parallel-vision", "circular-vision", "parallel-normalized")
@@ -70,6 +85,7 @@ def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
     (B, n, 2) and theta (B, n)).
     """
     p = exp if isinstance(exp, Params) else Params.of([exp])
+    adjacency = p.neighbours(adjacency, xy, theta)
     law = p.law
     batch = np.ndim(theta) > 1
     singular = np.zeros(np.shape(theta), bool)
@@ -113,13 +129,16 @@ class SimResult:
     counts: dict = field(default_factory=dict)
 
 
-SHARED = ("n", "graph", "law", "form", "avoidance", "dt_s", "duration_s", "integrator", "truth_hz")
+SHARED = ("n", "graph", "law", "form", "avoidance", "sensing (on, occlusion, body radius)", "dt_s", "duration_s",
+          "integrator", "truth_hz")
 
 
 def _shape(exp: Experiment) -> tuple:
     """What experiments must share to run as one batch (their numbers may differ)."""
+    sn = exp.sensing
+    sensing = None if sn is None else (sn.occlusion, sn.body_radius if sn.occlusion else None)
     return (exp.robots.n, tuple(exp.graph().edges), exp.law.name, exp.law.form,
-            exp.avoidance.enabled, exp.dt_s, exp.duration_s, exp.integrator, exp.record.truth_hz)
+            exp.avoidance.enabled, sensing, exp.dt_s, exp.duration_s, exp.integrator, exp.record.truth_hz)
 
 
 def simulate(exp: Experiment, progress=None) -> SimResult:
@@ -150,6 +169,9 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
     ts, xys, ths, oms = [], [], [], []
     singular = np.zeros(len(exps), int)
     saturated = np.zeros(len(exps), int)
+    # sensing: how the graph switched (edges appearing/vanishing), its mean size, robots alone
+    sense = {"switches": np.zeros(len(exps), int), "edges": np.zeros(len(exps)), "alone": np.zeros(len(exps), int)}
+    seen_before = None
 
     def deriv(_t, s):
         out = formation_omega(p, adj, s[..., :2], s[..., 2], omega)
@@ -165,6 +187,13 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
             oms.append(omega.copy())
             if progress is not None:
                 progress(k * dt, state)
+        if p.sensing:  # every instant the tracker publishes, the last one too
+            seen = p.neighbours(adj, state[..., :2], state[..., 2])
+            if seen_before is not None:
+                sense["switches"] += switches(seen_before, seen)
+            sense["edges"] += np.sum(seen, axis=(-2, -1))
+            sense["alone"] += np.sum(seen.sum(axis=-1) == 0, axis=-1)
+            seen_before = seen
         if k == steps:
             break
         singular += out.singular
@@ -178,6 +207,11 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
     xy, th, om = np.array(xys), np.array(ths), np.array(oms)  # (T, [B,] n, ...)
     if single:
         xy, th, om = xy[:, None], th[:, None], om[:, None]
-    return [SimResult(e, t, xy[:, b], th[:, b], om[:, b],
-                      {"steps": steps, "singular": int(singular[b]), "saturated": int(saturated[b])})
-            for b, e in enumerate(exps)]
+    results = []
+    for b, e in enumerate(exps):
+        counts = {"steps": steps, "singular": int(singular[b]), "saturated": int(saturated[b])}
+        if p.sensing:
+            counts.update(sensing_switches=int(sense["switches"][b]), sensing_alone=int(sense["alone"][b]),
+                          sensing_edges_mean=round(float(sense["edges"][b]) / (steps + 1), 3))
+        results.append(SimResult(e, t, xy[:, b], th[:, b], om[:, b], counts))
+    return results

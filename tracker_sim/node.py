@@ -20,8 +20,10 @@ import sys
 import threading
 import time
 
+import numpy as np
 import zenoh
 
+from fleet.control.sensing import seen_by, switches
 from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
@@ -50,7 +52,7 @@ class TrackerNode:
                        "ticks_overrun": 0, "lag_ms_max": 0}
         self.answered: dict[str, int] = {}  # realtime: newest tick each robot has answered
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
-        self.views = self.exp.tracker.transport == "view"
+        self.views = self.exp.transport() == "view"
         # keys: pose and position keys per robot; view: one view per robot (its pose and what it sees)
         own = (lambda rid: (session.declare_publisher(keys.view(run, rid), **pub),)) if self.views else (
             lambda rid: (session.declare_publisher(keys.position(run, rid), **pub),
@@ -58,6 +60,10 @@ class TrackerNode:
         self.pubs = {rid: (*own(rid), session.declare_publisher(keys.truth(run, rid), **pub)) for rid in self.ids}
         g = self.exp.graph()
         self.neighbours = {rid: [self.ids[j] for j in g.neighbours(k)] for k, rid in enumerate(self.ids)}
+        self.adjacency = g.adjacency()
+        self.seen_before = None
+        if self.exp.sensing is not None:
+            self.counts.update(sensing_switches=0, sensing_alone=0)
         self.clock_pub = session.declare_publisher(keys.clock(run), **pub)
         self.events_pub = session.declare_publisher(keys.tracker_events(run), **pub)
         self.agents = TokenWatch(session, keys.all_robots(run, "alive"))
@@ -94,16 +100,32 @@ class TrackerNode:
     def all_counts(self) -> dict[str, int]:
         return {**self.counts, **self.core.counts}
 
+    def seen_now(self, replay: bool) -> dict[str, list[str]]:
+        """Whom each robot sees this tick: its graph neighbours, or (sensing) those of them its
+        camera sees now, judged on the true poses (fleet.control.sensing), in id order."""
+        sn = self.exp.sensing
+        if sn is None:
+            return self.neighbours
+        st = self.core.state
+        a = seen_by(sn, self.adjacency, st[:, :2], st[:, 2])
+        if not replay:
+            if self.seen_before is not None:
+                self.counts["sensing_switches"] += int(switches(self.seen_before, a))
+            self.counts["sensing_alone"] += int(np.sum(a.sum(axis=1) == 0))
+            self.seen_before = a
+        return {rid: [self.ids[j] for j in np.flatnonzero(a[k])] for k, rid in enumerate(self.ids)}
+
     def publish_tick(self, replay: bool = False) -> None:
         c = self.core
         seq, t = c.tick, c.t
         ests = {rid: c.estimate(rid) for rid in self.ids}
+        seen_by = self.seen_now(replay)
         for rid in self.ids:
             est = ests[rid]
             x, y, th, v, om = c.truth(rid)
             if self.views:
                 p_view, p_truth = self.pubs[rid]
-                seen = [Seen(id=j, x=ests[j].x, y=ests[j].y) for j in self.neighbours[rid]]
+                seen = [Seen(id=j, x=ests[j].x, y=ests[j].y) for j in seen_by[rid]]
                 p_view.put(encode(View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov),
                                        seen=seen)))
             else:

@@ -13,6 +13,7 @@ import numpy as np
 
 from fleet.analysis.report import RunData, load
 from fleet.analysis.summary import evaluate, series
+from fleet.control.sensing import edge_list, seen_by
 from fleet.errors import KeyError_
 from fleet.wire import keys
 
@@ -59,9 +60,17 @@ def _box(xy, pad):
 
 
 def _draw(ax, run: RunData, k: int, k0: int, colours, lo, hi) -> None:
-    """One panel: trails from sample k0 to k, each robot's heading arrow and id, the graph."""
-    for i, j in run.edges:
-        ax.plot(run.xy[k, [i, j], 0], run.xy[k, [i, j], 1], "k--", lw=0.6, alpha=0.5, zorder=1)
+    """One panel: trails from sample k0 to k, each robot's heading arrow and id, the graph
+    (sensing: who sees whom at that moment, an arrow from the robot that sees)."""
+    if run.exp.sensing is None:
+        for i, j in run.edges:
+            ax.plot(run.xy[k, [i, j], 0], run.xy[k, [i, j], 1], "k--", lw=0.6, alpha=0.5, zorder=1)
+    else:
+        a = seen_by(run.exp.sensing, run.exp.graph().adjacency(), run.xy[k], run.theta[k])
+        for i, j in edge_list(a):
+            ax.annotate("", xy=tuple(run.xy[k, j]), xytext=tuple(run.xy[k, i]), zorder=1,
+                        arrowprops=dict(arrowstyle="->", color="0.35", lw=0.6, ls="--", alpha=0.7,
+                                        shrinkA=4, shrinkB=6))
     for i in range(len(run.ids)):
         ax.plot(run.xy[k0: k + 1, i, 0], run.xy[k0: k + 1, i, 1], "-", color=colours[i], lw=0.8, alpha=0.6, zorder=2)
         x, y, th = run.xy[k, i, 0], run.xy[k, i, 1], run.theta[k, i]
@@ -101,7 +110,8 @@ def trajectories(run: RunData, name: str, outdir: Path, at=None, trail_s: float 
         if not stacked or ax is axes[-1]:
             ax.set_xlabel("x [m]")
     what = "full trails" if trail_s is None else f"last {trail_s:g} s of each path"
-    fig.suptitle(f"{name}: trajectories ({what}) and connectivity graph")
+    graph = "connectivity graph" if run.exp.sensing is None else "who sees whom (arrows)"
+    fig.suptitle(f"{name}: trajectories ({what}) and {graph}")
     out = outdir / f"{name}-trajectories.png"
     fig.savefig(out, dpi=110)
     plt.close(fig)

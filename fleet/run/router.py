@@ -80,7 +80,8 @@ def build_config(exp: Experiment, run: str, listen, secrets: Path | None, open_m
             raise StartupError(f"--tls: every listen endpoint must be tls/HOST:PORT or quic/HOST:PORT (got {listen})")
         folder = ensure_secrets(exp, secrets, tls, [endpoint_host(ep) for ep in listen or []])
         ids = exp.robots.id_list()
-        rules = acl.acl_config(run, ids, neighbours_of(exp), "cert_common_names" if tls else "usernames")
+        rules = acl.acl_config(run, ids, neighbours_of(exp), "cert_common_names" if tls else "usernames",
+                               exp.transport())
         cfg = transport.router_config(listen, None if tls else str(folder / acl.DICTIONARY), rules,
                                       config_file=config_file, low_pass_filter=acl.payload_limits(run),
                                       downsampling=acl.rate_limits(run, ids),

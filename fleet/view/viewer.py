@@ -44,6 +44,7 @@ class ViewSpec:
     metrics: Callable[[np.ndarray, np.ndarray], dict[str, float]] | None = None  # (xy (n, 2), theta (n,))
     turn: float = 0.0  # sign of omega0 for a circling law (draws the target circle), else 0
     hz: float = 10.0  # frames per second of sim time
+    sensed: Callable[[np.ndarray, np.ndarray], list[tuple[int, int]]] | None = None  # sensing: edges now
 
 
 def spec_for(exp) -> ViewSpec:
@@ -57,7 +58,16 @@ def spec_for(exp) -> ViewSpec:
         return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph).items()}
 
     turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
-    return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn)
+    sensed = None
+    if exp.sensing is not None:  # the graph is who sees whom at each frame
+        from fleet.control.sensing import edge_list, seen_by
+
+        adjacency = graph.adjacency()
+
+        def sensed(xy, theta):
+            return edge_list(seen_by(exp.sensing, adjacency, xy, theta))
+
+    return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn, sensed=sensed)
 
 
 _XYT = re.compile(rb'"x":(-?[0-9.eE+-]+),"y":(-?[0-9.eE+-]+),"theta":(-?[0-9.eE+-]+)[,}]')
@@ -142,7 +152,8 @@ class Viewer:
             # the circle the robots' rotation centres should share (Fig. 2), about their mean
             c = (xy + self.spec.turn * target * np.stack([-np.sin(theta), np.cos(theta)], axis=1)).mean(axis=0)
             circle = (float(c[0]), float(c[1]), target)
-        self.scene.log(S.shapes(ns, xy.tolist(), self._edges, circle), log_time=ns)
+        edges = self._edges if self.spec.sensed is None else [k for e in self.spec.sensed(xy, theta) for k in e]
+        self.scene.log(S.shapes(ns, xy.tolist(), edges, circle), log_time=ns)
         omega = [scan_number(self._truth[r], b'"omega":') for r in self.spec.ids]
         self.metrics.log({"t": (ns - self.start_ns) / 1e9, "ids": list(self.spec.ids), "omega": omega,
                           "metrics": {k: (v if math.isfinite(v) else None) for k, v in m.items()}}, log_time=ns)

@@ -47,11 +47,15 @@ def _rule(rid: str, messages, flows, key_exprs) -> dict:
             "key_exprs": sorted(set(key_exprs))}
 
 
-def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "usernames") -> dict:
+def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "usernames",
+               transport: str = "keys") -> dict:
     """The router's access_control section for one run.
 
     neighbours maps each robot id to the ids it may see (its graph neighbours). match says how
     a subject is recognised: "usernames" (usrpwd) or "cert_common_names" (mutual TLS, CN).
+    transport "view" (and so every sensing run, whose neighbours change each tick): a robot may
+    read its own view and nothing else of the tracker's, so what it sees is what the tracker
+    put in its view; "keys": its own pose and view and its neighbours' positions.
     """
     if match not in ("usernames", "cert_common_names"):
         raise ValueError(f"unknown subject match {match!r}")
@@ -93,7 +97,8 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
     ])
     for rid in ids:
         user = robot_user(rid)
-        receive = [keys.pose(run, rid), keys.view(run, rid)] + [keys.position(run, j) for j in neighbours[rid]]
+        receive = [keys.view(run, rid)] + ([] if transport == "view" else
+                                           [keys.pose(run, rid)] + [keys.position(run, j) for j in neighbours[rid]])
         grant(user, [
             # receive own pose, own view and neighbours' positions: subscribe in, data out; never publish them
             _rule(f"{user}-subscribe", ["declare_subscriber"], ["ingress"], receive),

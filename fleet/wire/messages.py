@@ -131,6 +131,8 @@ class AgentConfig(Wire):
     derivative_window_s: float = Field(gt=0)
     transport: Literal["keys", "view"] = Field("keys", description="keys: own pose + one position key per "
                                                "neighbour; view: one message per tick on robot/<id>/view")
+    sensing: bool = Field(False, description="neighbours by sight: those a view lists at each tick (switching), "
+                                             "among neighbours")
 
 
 def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
@@ -142,7 +144,8 @@ def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
                        avoidance=exp.avoidance, speed=exp.robots.speed, omega_max=exp.robots.omega_max,
                        pose_hz=exp.tracker.pose_hz, duration_s=exp.duration_s, clock=exp.clock.mode, time_scale=exp.clock.time_scale,
                        tick_timeout_s=exp.clock.tick_timeout_s, stale_s=exp.agent.stale_s,
-                       derivative_window_s=exp.agent.derivative_window_s, transport=exp.tracker.transport)
+                       derivative_window_s=exp.agent.derivative_window_s, transport=exp.transport(),
+                       sensing=exp.sensing is not None)
 
 
 MODELS = {"pose": Pose, "position": Position, "view": View, "truth": Truth, "cmd": Cmd, "clock": Clock}

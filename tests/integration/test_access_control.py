@@ -73,6 +73,18 @@ def test_transport_view_reaches_its_robot_only(view_stack):
         fake.put(b'{"ver":1,"seq":0,"t":0.0,"x":9,"y":9,"theta":0,"seen":[]}')
     assert watch.wait(lambda it: len(it) >= before + 10, 10)
     assert all(json.loads(p)["x"] != 9 for _k, p in watch.items)  # ... r1's forgery never does
+    # with views a robot reads nothing else of the tracker's kind: a pose or a position put on
+    # the bus (here by the supervisor, who may) never reaches r1, so it sees only its view
+    leak = [sup.declare_publisher(keys.pose(RUN, "r1")), sup.declare_publisher(keys.position(RUN, "r2"))]
+    for _ in range(20):
+        for pub in leak:
+            pub.put(b'{"ver":1,"seq":0,"t":0.0,"x":9,"y":9}')
+    seen = len(own.items)
+    assert own.wait(lambda it: len(it) >= seen + 10, 10)
+    # r1's own forgeries on r2's view reach r1's own subscribers inside its session (no router
+    # involved); nothing of the tracker's r2 view, and no pose or position, ever does
+    assert everything.keys() <= {keys.view(RUN, "r1"), keys.view(RUN, "r2")}, everything.keys()
+    assert all(json.loads(p)["x"] == 9 for k, p in everything.items if k == keys.view(RUN, "r2"))
     for sub in subs:
         sub.undeclare()
 

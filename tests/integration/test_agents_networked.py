@@ -60,6 +60,33 @@ def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fi
     print(f"{fig}: largest distance from fleet sim over the run {err:.3g} m")
 
 
+def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_who_was_seen(tmp_path):
+    """Fig. 8 with a 120-degree camera, range and occlusion: directed, switching neighbours. The
+    tracker judges who sees whom on the true poses each tick, sends each robot only those, and
+    the agents act on them: equal to fleet sim's same model to rounding, and the counts of
+    switches, of robots alone and of neighbours seen agree with it exactly."""
+    data = yaml.safe_load((ROOT / "configs" / "sensing" / "fig08_fov120.yaml").read_text())
+    data.update(duration_s=30.0, noise={"enabled": False}, sensing={"fov_deg": 120, "range": 2.0, "occlusion": True},
+                criterion={"kind": "none"})
+    cfg = tmp_path / "fov.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
+    assert out.returncode == 0, out.stdout + out.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    run = load(tmp_path / "run" / "run.mcap")
+    ref = sim_reference(cfg, 20.0)
+    assert np.array_equal(run.t, ref.t)
+    err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
+    assert err < 1e-9, err
+    tc, agents = summary["tracker_counts"], summary["agent_counts"]
+    assert ref.counts["sensing_switches"] > 5 and tc["sensing_switches"] == ref.counts["sensing_switches"]
+    assert tc["sensing_alone"] == ref.counts["sensing_alone"] == sum(a["alone_ticks"] for a in agents.values())
+    ticks = ref.counts["steps"] + 1
+    assert sum(a["seen"] for a in agents.values()) == round(ref.counts["sensing_edges_mean"] * ticks)
+    assert sum(a["tracks_created"] for a in agents.values()) > len(agents)  # neighbours came and went
+    assert all(a["foreign_seen"] == 0 and a["partial_ticks"] == 0 for a in agents.values())
+
+
 def test_with_default_noise_the_circle_still_forms(tmp_path):
     cfg = variant(tmp_path, "fig08_circle_complete.yaml")  # noise on: 2 cm, 5 deg, 5 % dropouts
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)

@@ -39,6 +39,20 @@ def test_robot_rules_follow_its_neighbours():
         assert not any("truth" in k for k in allowed(cfg, user, "put", "egress"))
 
 
+def test_with_views_a_robot_reads_its_own_view_and_nothing_else_of_the_trackers():
+    """Transport view (every sensing run): no pose or position key is readable by a robot, so
+    what it sees is exactly what the tracker lists in its view."""
+    cfg = acl.acl_config("x", ["a", "b", "c"], {"a": ["b", "c"], "b": ["a", "c"], "c": ["a", "b"]},
+                         transport="view")
+    for user in ("robot-a", "robot-b", "robot-c"):
+        rid = user.removeprefix("robot-")
+        for message, flow in (("put", "egress"), ("declare_subscriber", "ingress")):
+            assert allowed(cfg, user, message, flow) == {keys.view("x", rid)}
+    # no robot may receive truth
+    for user in ("robot-a", "robot-b", "robot-c"):
+        assert not any("truth" in k for k in allowed(cfg, user, "put", "egress"))
+
+
 def test_credentials_are_random_per_user():
     c = acl.make_credentials(["u", "v"])
     assert c["u"].password != c["v"].password and len(c["u"].password) >= 20

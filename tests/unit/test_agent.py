@@ -164,3 +164,27 @@ def test_bearing_only_measurement_skips_the_fits_and_gives_the_same_range_and_be
     for a, b in zip(full, fast):
         assert (a.rid, a.range, a.bearing) == (b.rid, b.range, b.bearing)
         assert np.isfinite(a.flow) and np.isnan(b.flow) and np.isnan(b.loom)
+
+
+def test_switching_tracks_are_created_on_sight_expire_unseen_and_give_rates_once_mature():
+    est = VisualEstimator(["b", "c"], window_s=0.5, stale_s=0.5, switching=True)
+    assert est.tracks == {}
+    dt = 0.05
+    for k in range(30):  # own robot at rest; b drives along +x at 0.2 m/s, seen from t = 0.5 s on
+        t = k * dt
+        est.add_own(t, 0.0, 0.0, 0.0)
+        if t >= 0.5 - 1e-9:
+            est.add_neighbour("b", t, 1.0 + 0.2 * t, 1.0)
+        est.add_neighbour("z", t, 5.0, 5.0)  # not a candidate: never tracked
+        meas, stale = est.measure(t, 0.0, rates=True, only=["b"] if t >= 0.5 - 1e-9 else [])
+        assert stale == []
+        if t >= 0.5 - 1e-9:
+            (m,) = meas
+            young = t - 0.5 < 0.25 - 1e-9  # half the window of samples
+            assert math.isnan(m.flow) == young, t
+    assert est.counts["tracks_created"] == 1 and "z" not in est.tracks
+    assert est.counts["rates_immature"] == 5  # 0.50 .. 0.70 s
+    r = np.array([1.0 + 0.2 * 1.45, 1.0])  # the loom of b at the end: (r . r') / l^2
+    assert m.loom == pytest.approx(r @ [0.2, 0.0] / (r @ r), rel=1e-6)
+    est.expire(1.45 + 0.51)
+    assert est.tracks == {} and est.counts["tracks_expired"] == 1

@@ -1,0 +1,41 @@
+# Beyond the paper (Sec. IX): Fig. 12's parallel law (18), each robot seeing the robots within 1 m.
+# Measured (docs/sensing.md): a robot that loses sight of the others never comes back.
+name: fig12-proximity
+description: "Fig. 12 (law (18)) with proximity sensing: neighbours within 1 m"
+seed: 1
+duration_s: 60.0             # [s]
+dt_s: 0.05                   # [s]
+robots:
+  count: 5
+  speed: 0.2                 # [m/s]
+  omega_max: 1.5             # [rad/s]
+  random:
+    area: [-1.0, 1.0, -1.0, 1.0]     # [m]
+    min_separation: 0.3              # [m]
+    heading: [-1.4, 1.4]     # [rad]: a half circle, Theorem 1's region of attraction
+topology: complete
+sensing: {range: 1.0}   # fleet.config.Sensing: range [m], fov_deg, occlusion; the tracker sends views
+law:
+  name: parallel-vision      # eq. (18)
+  kappa: -1.0                # < 0; equals (12) with gain kappa * v = -0.2
+  form: no-division          # (17) solved with the robot's own turn rate; 'printed' divides
+avoidance:
+  enabled: false
+  d0: 0.5                    # [m] (potential metric only)
+criterion:
+  kind: parallel
+  heading_tol_deg: 2.0       # every heading within 2 deg of the mean, holding 5 s
+  hold_s: 5.0
+clock:
+  mode: lockstep
+tracker:
+  pose_hz: 20.0
+noise:                       # the tracker the paper states: white camera noise (2 cm, 5 deg, 5 %
+  camera:                    # dropouts) and white wheel noise. fleet's default tracker adds what
+    bias_xy: 0.0             # real overhead trackers have (bias, correlated error, lost tracks,
+    bias_theta_deg: 0.0      # wheel slip; ~2 cm / 2 deg fused): these zeros turn it off. How the
+    correlated_xy: 0.0       # paper's formations fare under the default: docs/paper-notes.md
+    correlated_theta_deg: 0.0
+    lost_rate_hz: 0.0
+  odometry:
+    slip_rate_hz: 0.0
