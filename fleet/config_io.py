@@ -76,6 +76,12 @@ class _Loader(yaml.SafeLoader):
 
 def load_experiment(path) -> Experiment:
     """Read and validate a YAML experiment file (UTF-8 text, at most 1 MiB)."""
+    return parse_experiment(load_yaml(path), str(path))
+
+
+def load_yaml(path):
+    """Read a YAML file safely (UTF-8 text, at most 1 MiB, no duplicate keys or aliases);
+    ConfigError naming the file otherwise."""
     path = Path(path)
     try:
         with open(path, "rb") as f:
@@ -99,7 +105,7 @@ def load_experiment(path) -> Experiment:
         raise ConfigError(f"{path}: not valid YAML{where}" + (f": {problem}" if problem else "")) from None
     except RecursionError:
         raise ConfigError(f"{path}: YAML nested too deeply") from None
-    return parse_experiment(data, str(path))
+    return data
 
 
 def config_metadata(exp: Experiment) -> dict[str, str]:

@@ -1,4 +1,4 @@
-"""The fleet command line: fleet {validate,sim,layout,run,router,tracker,agent,analyze,recover,reproduce}.
+"""The fleet command line: fleet {validate,sim,layout,run,router,tracker,agent,analyze,recover,reproduce,sweep}.
 
 Exit codes: 0 ok (and the experiment's criterion passed), 1 ran but failed, 2 bad input or
 could not start. Config and startup errors print one line, never a traceback.
@@ -18,9 +18,16 @@ from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, Sta
 
 
 def _cmd_validate(args) -> int:
-    from fleet.config_io import load_experiment
+    from fleet.config_io import load_experiment, load_yaml
 
     for path in args.configs:
+        data = load_yaml(path)
+        if isinstance(data, dict) and "axes" in data and "base" in data:  # a sweep file
+            from fleet.sweep.spec import load_sweep
+
+            spec, points = load_sweep(path)
+            print(f"{path}: ok (sweep {spec.name}: {len(points)} runs, every one a valid experiment)")
+            continue
         exp = load_experiment(path)
         print(f"{path}: ok ({exp.robots.n} robots, {exp.topology.kind}, {exp.law.name})")
     return 0
@@ -92,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"fleet {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    s = sub.add_parser("validate", help="check experiment YAML files (nothing runs)")
+    s = sub.add_parser("validate", help="check experiment and sweep YAML files (nothing runs)")
     s.add_argument("configs", nargs="+", metavar="CONFIG.yaml", help="experiment files to check")
     s.set_defaults(func=_cmd_validate)
 
@@ -110,8 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_layout)
 
     from fleet.cli import net as cli_net
+    from fleet.cli import sweep as cli_sweep
 
     cli_net.add_commands(sub)
+    cli_sweep.add_commands(sub)
     return p
 
 

@@ -1,0 +1,161 @@
+"""fleet sweep: run a sweep's grid on a Dask cluster, keep every finished row, draw the maps.
+
+The cluster is the one at ``scheduler`` (tcp://HOST:PORT, its workers with fleet installed)
+or a local cluster of worker processes (spawned, one thread each) started here. Points are
+grouped into chunks of one batch structure, so a worker runs each chunk as one array program
+(fleet.sim.simulate_batch); networked points go one at a time, ``parallel`` at once. Each
+finished chunk is appended to the journal (fleet.sweep.table) before the next is awaited:
+interrupted and rerun with the same output, a sweep runs only what is missing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+from fleet.sweep import maps, table
+from fleet.sweep.spec import Point, SweepSpec
+from fleet.sweep.worker import run_chunk
+
+
+def batch_key(p: Point) -> str:
+    """Points that fleet.sim.simulate_batch can run together share this."""
+    from fleet.sim import _shape
+    from fleet.sweep.spec import experiment_of
+
+    return repr(_shape(experiment_of(p)))
+
+
+def chunks(points: list[Point], workers: int, networked: bool) -> list[list[Point]]:
+    if networked:
+        return [[p] for p in points]
+    groups: dict[str, list[Point]] = defaultdict(list)
+    for p in points:
+        groups[batch_key(p)].append(p)
+    out = []
+    for group in groups.values():
+        # enough chunks to keep every worker busy, each as large a batch as that allows (<= 64)
+        size = max(1, min(64, math.ceil(len(group) / (4 * max(1, workers)))))
+        out += [group[k:k + size] for k in range(0, len(group), size)]
+    return out
+
+
+class Bar:
+    """A one-line progress bar on stderr (a line every tenth when not a terminal)."""
+
+    def __init__(self, total: int, done: int, quiet: bool = False):
+        self.total, self.done, self.failed, self.errors = total, done, 0, 0
+        self.start = time.monotonic()
+        self.fresh = 0
+        self.quiet = quiet
+        self.tty = sys.stderr.isatty()
+        self._last_tenth = -1
+
+    def update(self, rows: list[dict]) -> None:
+        self.done += len(rows)
+        self.fresh += len(rows)
+        self.errors += sum(bool(r.get("error")) for r in rows)
+        self.failed += sum(not r.get("error") and not r.get("passed") for r in rows)
+        self.show()
+
+    def line(self) -> str:
+        el = time.monotonic() - self.start
+        rate = self.fresh / el if el > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else math.nan
+        filled = int(30 * self.done / max(1, self.total))
+        eta = f"{left:.0f} s" if math.isfinite(left) else "?"
+        return (f"[{'#' * filled}{'.' * (30 - filled)}] {self.done}/{self.total} runs, {rate:.1f} runs/s, "
+                f"eta {eta}, {self.failed} not passed, {self.errors} errors")
+
+    def show(self, end: bool = False) -> None:
+        if self.quiet:
+            return
+        tenth = int(10 * self.done / max(1, self.total))
+        if self.tty:
+            print("\r" + self.line(), end="\n" if end else "", file=sys.stderr, flush=True)
+        elif end or tenth != self._last_tenth:
+            self._last_tenth = tenth
+            print(self.line(), file=sys.stderr, flush=True)
+
+
+def open_client(scheduler: str | None, workers: int):
+    """(client, cluster or None): the given scheduler, or a local cluster of processes."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout="30s"), None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=40)
+    return Client(cluster), cluster
+
+
+def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None = None, workers: int = 2,
+        networked: bool = False, in_process: bool = False, limit: int | None = None, quiet: bool = False) -> dict:
+    """Run what the journal lacks; write rows.csv, rows.parquet and the maps. Returns a report."""
+    out = Path(out)
+    journal = table.Journal(out)
+    have = journal.read()
+    mode = "run" if networked else "sim"
+    done = {pid for pid, r in have.items() if not r.get("error") and r.get("mode") == mode}
+    missing = [p for p in points if p.id not in done]
+    pending = missing if limit is None else missing[:limit]
+    (out / "sweep.json").write_text(json.dumps({"name": spec.name, "points": len(points), "mode": mode,
+                                                "axes": spec.values()}, indent=2, default=str))
+    bar = Bar(len(points), len(points) - len(missing), quiet)
+    bar.show()
+    t0 = time.monotonic()
+    work = chunks(pending, workers, networked)
+    runs_dir = str(out / "runs")
+    if in_process or not work:
+        for c in work:
+            rows = run_chunk([p.model_dump() for p in c], networked, runs_dir)
+            journal.append(rows)
+            bar.update(rows)
+    else:
+        from dask.distributed import as_completed
+
+        client, cluster = open_client(scheduler, workers)
+        try:
+            futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
+                       for c in work]
+            for fut in as_completed(futures):
+                rows = fut.result()
+                journal.append(rows)
+                bar.update(rows)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    bar.show(end=True)
+    wall = time.monotonic() - t0
+    return finish(spec, points, out, mode) | {"ran": len(pending), "skipped": len(points) - len(missing),
+                                              "wall_s": wall}
+
+
+def finish(spec: SweepSpec, points: list[Point], out: Path, mode: str) -> dict:
+    """The tables and maps from the journal's rows of this grid."""
+    have = table.Journal(out).read()
+    rows = [have[p.id] for p in points if p.id in have and have[p.id].get("mode") == mode]
+    report = {"rows": len(rows), "points": len(points), "files": []}
+    if not rows:
+        return report
+    files = [table.write_csv(rows, out / "rows.csv"), table.write_parquet(rows, out / "rows.parquet")]
+    complete = [r for r in rows if not r.get("error")]
+    try:
+        import matplotlib  # noqa: F401 - the plots extra
+    except ImportError:
+        report["note"] = "no maps: matplotlib is not installed (pip install fleet[plots])"
+    else:
+        for a, b in spec.heatmaps:
+            files += maps.heatmaps(complete, a, b, spec.name, out)
+        axis = spec.polygons or next((a for a in spec.axes if a != "seed"), None)
+        poly = maps.polygons(complete, axis, spec.name, out)
+        if poly is not None:
+            files.append(poly)
+    report.update(files=[str(f) for f in files], passed=sum(bool(r.get("passed")) for r in complete),
+                  errors=len(rows) - len(complete))
+    return report

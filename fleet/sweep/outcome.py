@@ -1,0 +1,53 @@
+"""One sweep row's outcome from a run's ground truth (pure): the same summary as fleet sim,
+fleet run and fleet analyze print (fleet.analysis.summary.evaluate), flattened to columns."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fleet.analysis import metrics as M
+from fleet.analysis.summary import evaluate
+from fleet.config import Experiment
+
+POLYGON_TOL = 0.1  # rad: every ring step within this of 2 pi d / n counts as the polygon {n/d}
+
+COLUMNS = ("passed", "settling_time", "settling_time_loose", "final_R", "final_centre_spread",
+           "final_radius_error", "final_spacing_error_deg", "final_heading_spread_deg", "polygon",
+           "polygon_step_error_deg", "closest_approach", "closest_neighbour_approach", "shape",
+           "sensing_switches", "sensing_alone")
+
+
+def outcome(exp: Experiment, t, xy, theta, counts=None) -> dict:
+    """pass/fail, settling times, final shape, the ring polygon {n/d} (ring graphs under a
+    circling law; "none" if the steps are uneven), the closest approach over the run."""
+    s = evaluate(exp, t, xy, theta)
+    f = s["final"]
+    row = {
+        "passed": bool(s["passed"]), "settling_time": s["settling_time"], "settling_time_loose": s["settling_time_loose"],
+        "final_R": f.get("R"), "final_centre_spread": f.get("centre_spread"), "final_radius_error": f.get("radius_error"),
+        "final_spacing_error_deg": _deg(f.get("spacing_error")),
+        "final_heading_spread_deg": _deg(f.get("heading_spread")),
+        "polygon": "", "polygon_step_error_deg": None,
+        "closest_approach": s["min_distance_overall"], "closest_neighbour_approach": s["min_neighbour_distance_overall"],
+        "shape": s["shape"],
+        "sensing_switches": (counts or {}).get("sensing_switches"), "sensing_alone": (counts or {}).get("sensing_alone"),
+    }
+    if exp.topology.kind == "ring" and exp.law.name.startswith("circular"):
+        fit = M.circle_fit(np.asarray(xy)[-1], np.asarray(theta)[-1], exp.robots.speed, exp.law.omega0)
+        d, dev = M.ring_polygon(fit.phases, exp.law.omega0)
+        row["polygon"] = f"{{{exp.robots.n}/{d}}}" if dev < POLYGON_TOL else "none"
+        row["polygon_step_error_deg"] = math.degrees(dev)
+    return {k: _finite(v) for k, v in row.items()}
+
+
+def _deg(v):
+    return None if v is None else math.degrees(v)
+
+
+def _finite(v):
+    """inf/NaN as None: CSV and Parquet both keep None; inf is what 'no pair' gives."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v

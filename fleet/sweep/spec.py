@@ -1,0 +1,183 @@
+"""A sweep file: a base experiment, axes of values, and the maps to draw (pure).
+
+    name: fig08-kappa-n
+    base: ../paper/fig08_circle_complete.yaml      # relative to this file
+    set: {duration_s: 150}                         # fixed changes to the base (dotted paths too)
+    axes:                                          # the grid is their product
+      kappa: [0.01, 0.02, 0.05, 0.1]               # a list of values
+      n: {from: 3, to: 12, num: 4}                 # evenly spaced (integers stay integers)
+      seed: {count: 10}                            # seeds 0..9 (or {from: 100, count: 10})
+    heatmaps: [[kappa, n]]                         # success and settling maps over two axes
+    polygons: kappa                                # ring polygon outcomes split by this axis
+
+An axis is a dotted path into the experiment (law.kappa, sensing.fov_deg, topology, ...) or
+one of the short names of ALIASES. Every grid point is validated as an experiment before
+anything runs; an invalid one is reported with its values and the field, and nothing runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from fleet.config import Experiment
+from fleet.config_io import load_experiment, load_yaml, parse_experiment
+from fleet.errors import ConfigError
+
+ALIASES = {
+    "seed": "seed", "n": "robots.count", "kappa": "law.kappa", "omega0": "law.omega0", "kappa_p": "avoidance.kappa_p",
+    "d0": "avoidance.d0", "avoidance": "avoidance.enabled", "speed": "robots.speed", "graph": "topology",
+    "noise": "noise.enabled", "range": "sensing.range", "fov": "sensing.fov_deg", "fov_deg": "sensing.fov_deg",
+    "occlusion": "sensing.occlusion", "heading": "robots.random.heading", "law": "law.name",
+}
+MAX_ROWS = 1_000_000
+
+
+class Spaced(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    from_: float = Field(alias="from")
+    to: float
+    num: int = Field(ge=1, le=10_000)
+    log: bool = False
+
+    def values(self) -> list:
+        if self.num == 1:
+            return [self.from_]
+        if self.log:
+            if self.from_ <= 0 or self.to <= 0:
+                raise ValueError("log spacing needs from and to > 0")
+            a, b = math.log(self.from_), math.log(self.to)
+            vals = [math.exp(a + (b - a) * k / (self.num - 1)) for k in range(self.num)]
+        else:
+            vals = [self.from_ + (self.to - self.from_) * k / (self.num - 1) for k in range(self.num)]
+        whole = all(float(v).is_integer() for v in (self.from_, self.to)) and all(
+            abs(v - round(v)) < 1e-9 for v in vals)
+        return [int(round(v)) for v in vals] if whole else [round(v, 12) for v in vals]
+
+
+class Seeds(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    count: int = Field(ge=1, le=100_000)
+    from_: int = Field(0, alias="from", ge=0)
+
+    def values(self) -> list:
+        return list(range(self.from_, self.from_ + self.count))
+
+
+class SweepSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str = Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_-]*$", max_length=64)
+    description: str = ""
+    base: str = Field(description="the base experiment YAML, relative to the sweep file")
+    set: dict[str, Any] = Field(default_factory=dict, description="fixed changes to the base, by dotted path")
+    axes: dict[str, list | Spaced | Seeds] = Field(min_length=1, description="axis -> values")
+    heatmaps: list[tuple[str, str]] = Field(default_factory=list, description="pairs of axes to map")
+    polygons: str | None = Field(None, description="the axis to split the ring polygon outcomes by "
+                                                   "(default: the first axis that is not seed)")
+
+    @field_validator("axes")
+    @classmethod
+    def _axes(cls, axes):
+        for name, v in axes.items():
+            if isinstance(v, list) and not v:
+                raise ValueError(f"axis {name!r} has no values")
+        paths = [path_of(a) for a in axes]
+        if len(set(paths)) != len(paths):
+            raise ValueError("two axes name the same field")
+        return axes
+
+    @model_validator(mode="after")
+    def _maps(self):
+        for pair in self.heatmaps:
+            for a in pair:
+                if a not in self.axes:
+                    raise ValueError(f"heatmaps: {a!r} is not an axis (axes: {', '.join(self.axes)})")
+            if pair[0] == pair[1]:
+                raise ValueError(f"heatmaps: {list(pair)} maps an axis against itself")
+        if self.polygons is not None and self.polygons not in self.axes:
+            raise ValueError(f"polygons: {self.polygons!r} is not an axis (axes: {', '.join(self.axes)})")
+        return self
+
+    def values(self) -> dict[str, list]:
+        return {a: (v if isinstance(v, list) else v.values()) for a, v in self.axes.items()}
+
+
+def path_of(axis: str) -> str:
+    return ALIASES.get(axis, axis)
+
+
+def set_path(doc: dict, path: str, value) -> None:
+    """Set a dotted path in a config mapping, creating mappings on the way. robots.count
+    replaces explicit ids and poses (a new n draws new poses); a sensing field creates the
+    sensing block."""
+    parts = path.split(".")
+    node = doc
+    for p in parts[:-1]:
+        if node.get(p) is None:
+            node[p] = {}
+        if not isinstance(node[p], dict):
+            raise ConfigError(f"axis {path}: {p} is not a mapping in the base experiment")
+        node = node[p]
+    node[parts[-1]] = value
+    if path == "robots.count":
+        node.pop("ids", None)
+        if node.get("poses") is not None:
+            node.pop("poses")
+    if path == "topology" and isinstance(value, str):
+        node["topology"] = {"kind": value}
+
+
+def row_id(base_doc: dict, params: dict) -> str:
+    """A stable id of one grid point: the same base and values give the same id (resume)."""
+    text = json.dumps({"base": base_doc, "params": params}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class Point(BaseModel):
+    model_config = ConfigDict(frozen=True)
+    id: str
+    params: dict[str, Any]
+    experiment: dict  # the experiment as a validated mapping (JSON-ready)
+
+
+def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
+    """The sweep and every grid point, each validated as an experiment (ConfigError naming the
+    file, the point's values and the field otherwise)."""
+    path = Path(path)
+    data = load_yaml(path)
+    try:
+        spec = SweepSpec.model_validate(data)
+    except ValidationError as exc:
+        lines = [f"{path}: {'.'.join(str(x) for x in e['loc']) or '(top level)'}: "
+                 f"{e['msg'].removeprefix('Value error, ')}" for e in exc.errors()]
+        raise ConfigError("\n".join(dict.fromkeys(lines))) from None
+    base_path = (path.parent / spec.base).resolve()
+    base = load_experiment(base_path)
+    doc = base.model_dump(mode="json")
+    for p, v in spec.set.items():
+        set_path(doc, path_of(p), v)
+    parse_experiment(doc, f"{path}: set")
+    values = spec.values()
+    total = math.prod(len(v) for v in values.values())
+    if total > MAX_ROWS:
+        raise ConfigError(f"{path}: the grid has {total:,} points, more than {MAX_ROWS:,}")
+    points = []
+    for combo in itertools.product(*values.values()):
+        params = dict(zip(values, combo))
+        d = json.loads(json.dumps(doc))
+        for a, v in params.items():
+            set_path(d, path_of(a), v)
+        where = f"{path}: point {json.dumps(params)}"
+        exp = parse_experiment(d, where)
+        points.append(Point(id=row_id(doc, params), params=params, experiment=exp.model_dump(mode="json")))
+    return spec, points
+
+
+def experiment_of(point: Point) -> Experiment:
+    return parse_experiment(point.experiment, f"sweep point {point.id}")

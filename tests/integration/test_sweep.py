@@ -1,0 +1,94 @@
+"""fleet sweep on a real local Dask cluster of worker processes: rows, maps, resume, networked."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from fleet.sim import simulate
+from fleet.sweep.outcome import outcome
+from fleet.sweep.spec import experiment_of, load_sweep
+from fleet.sweep.table import Journal
+from tests.integration.conftest import ROOT
+
+pytestmark = pytest.mark.integration
+BASE = ROOT / "configs" / "paper" / "fig08_circle_complete.yaml"
+
+
+def sweep_file(tmp_path, axes: str, set_: str = "{duration_s: 10}", name="t") -> str:
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(f"name: {name}\nbase: {BASE}\nset: {set_}\naxes:\n{axes}\nheatmaps: [[kappa, seed]]\n")
+    return str(p)
+
+
+def fleet(*args, timeout=300, **kw):
+    return subprocess.run([sys.executable, "-m", "fleet", *args], capture_output=True, text=True, timeout=timeout,
+                          cwd=ROOT, **kw)
+
+
+def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(tmp_path):
+    path = sweep_file(tmp_path, "  kappa: [0.05, 0.5]\n  fov: [120, 360]\n  seed: {count: 2}")
+    out = fleet("sweep", path, "--out", str(tmp_path / "o"), "--workers", "2")
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "local Dask cluster of 2 processes" in out.stdout and "ran 8, skipped 0" in out.stdout
+    rows = Journal(tmp_path / "o").read()
+    _, points = load_sweep(path)
+    assert set(rows) == {p.id for p in points}
+    for p in points:  # the batched, distributed row is the experiment alone
+        e = experiment_of(p)
+        r = simulate(e)
+        want = outcome(e, r.t, r.xy, r.theta, r.counts)
+        got = rows[p.id]
+        assert {k: got[k] for k in want} == want and got["p.fov"] == p.params["fov"]
+    table = pq.read_table(tmp_path / "o" / "rows.parquet").to_pylist()
+    assert len(table) == 8 and {type(r["final_R"]) for r in table} == {float}
+    assert (tmp_path / "o" / "rows.csv").read_text().count("\n") == 9
+    for what in ("success", "loose", "settling"):
+        assert (tmp_path / "o" / f"t-{what}-kappa-seed.png").stat().st_size > 5000
+    again = fleet("sweep", path, "--out", str(tmp_path / "o"), "--in-process")
+    assert again.returncode == 0 and "ran 0, skipped 8" in again.stdout, again.stdout
+
+
+def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
+    path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 60}")
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "1",
+                             "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = Journal(out)
+    deadline = time.monotonic() + 120
+    while not journal.read() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)  # polling a file for its first row: the condition waited on
+    first = len(journal.read())
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    done = len(journal.read())
+    assert 0 < first <= done < 64, (first, done)
+    again = fleet("sweep", path, "--out", str(out), "--workers", "1", "--quiet")
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert f"ran {64 - done}, skipped {done}" in again.stdout, again.stdout
+    lines = journal.path.read_text().splitlines()
+    assert len(journal.read()) == 64 and len(lines) == 64  # nothing ran twice
+
+
+def test_a_networked_sweep_runs_fleet_run_in_lockstep_and_equals_the_sim_sweep(tmp_path):
+    set_ = "{duration_s: 8, noise.enabled: false, integrator: zoh, record.truth_hz: 20.0}"
+    path = sweep_file(tmp_path, "  kappa: [0.05]\n  seed: {count: 2}", set_)
+    net = fleet("sweep", path, "--out", str(tmp_path / "net"), "--networked", "--parallel", "2", timeout=600)
+    assert net.returncode == 0, net.stdout + net.stderr
+    sim = fleet("sweep", path, "--out", str(tmp_path / "sim"), "--in-process")
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    a, b = Journal(tmp_path / "net").read(), Journal(tmp_path / "sim").read()
+    assert set(a) == set(b) and len(a) == 2
+    for pid in a:
+        assert a[pid]["mode"] == "run" and a[pid]["cmd_missing"] == 0 and a[pid]["run_exit"] in (0, 1)
+        assert (tmp_path / "net" / "runs" / pid / "run.mcap").is_file()
+        for k in ("final_R", "closest_approach", "final_centre_spread"):
+            assert abs(a[pid][k] - b[pid][k]) < 1e-9, (k, a[pid][k], b[pid][k])
