@@ -1,5 +1,5 @@
 # Beyond the paper (Sec. IX): Fig. 8's set-up, each robot seeing the robots within 1.5 m.
-# Measured (docs/sensing.md): the graph falls apart; neither the circle nor balanced phases.
+# Measured (docs/sensing.md): sub-groups circle separate centres; 2 of 20 seeds balance the phases.
 name: fig08-proximity
 description: "Fig. 8 with proximity sensing: neighbours within 1.5 m, all around"
 seed: 1                      # seeds the initial poses (and the tracker's noise)

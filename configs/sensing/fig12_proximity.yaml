@@ -1,5 +1,5 @@
 # Beyond the paper (Sec. IX): Fig. 12's parallel law (18), each robot seeing the robots within 1 m.
-# Measured (docs/sensing.md): a robot that loses sight of the others never comes back.
+# Measured (docs/sensing.md): a split graph aligns group by group and the groups part (7 of 20 seeds pass).
 name: fig12-proximity
 description: "Fig. 12 (law (18)) with proximity sensing: neighbours within 1 m"
 seed: 1

@@ -66,3 +66,21 @@ def test_fig8_with_proximity_sensing_loses_the_formation():
     assert not any(e["passed"] for e in ev)
     assert sum(e["settling_time_loose"] is not None for e in ev) <= 2
     assert all(r.counts["sensing_switches"] > 0 for r in res)
+
+
+def test_law_18_with_proximity_sensing_splits_into_groups_that_part():
+    """docs/sensing.md: the paper's Fig. 12 aligns from every seed; within 1 m the graph splits
+    and most seeds end as groups with different headings, driving apart."""
+    ev, res = _outcomes("fig12_proximity.yaml")
+    fixed, _ = _outcomes("../paper/fig12_parallel_vision.yaml")
+    assert all(e["passed"] for e in fixed)
+    assert sum(e["passed"] for e in ev) <= 5
+    seed1 = next(r for r in res if r.exp.seed == 1)
+    e1 = evaluate(seed1.exp, seed1.t, seed1.xy, seed1.theta)
+    assert not e1["passed"] and math.degrees(e1["final"]["heading_spread"]) > 10
+    from fleet.control.graph import Graph
+    from fleet.control.sensing import edge_list, seen_by
+
+    a = seen_by(seed1.exp.sensing, seed1.exp.graph().adjacency(), seed1.xy[-1], seed1.theta[-1])
+    assert np.all(a.sum(axis=1) > 0)  # at the end nobody is alone: groups, not loners ...
+    assert not Graph(5, tuple((i, j) for i, j in edge_list(a) if i < j)).is_connected()  # ... and apart
