@@ -146,7 +146,8 @@ class VisualEstimator:
             return all(rid in self.tracks and self.tracks[rid].at(t) is not None for rid in ids)
         return all(tr.at(t) is not None for tr in self.tracks.values())
 
-    def measure(self, t: float, omega_self: float, rates: bool = True, only=None) -> tuple[list[Measurement], list[str]]:
+    def measure(self, t: float, omega_self: float, rates: bool = True,
+                only=None) -> tuple[list[Measurement], list[str]]:
         """Measurements of the fresh neighbours at own-pose time t, and the stale ones' ids.
 
         ``rates`` False (the bearing-only laws (19), (22)): range and bearing only, from the

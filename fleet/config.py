@@ -240,7 +240,8 @@ class Tracker(Strict):
     watchdog_s: float = Field(0.5, gt=0, le=60.0,
                               description="stop a robot whose command is older than this (sim time) [s]")
     transport: Literal["auto", "keys", "view"] = Field(
-        "auto", description="auto: view with sensing, keys otherwise; keys: each robot's pose and position on their own keys (each agent subscribes to its "
+        "auto", description="auto: view with sensing, keys otherwise; keys: each robot's pose and position on "
+                            "their own keys (each agent subscribes to its "
                             "pose and one position key per neighbour); view: one message per robot per tick on "
                             "robot/<id>/view with its pose and its neighbours' positions (one subscription per "
                             "agent: cheaper on large graphs)")

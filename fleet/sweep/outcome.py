@@ -24,15 +24,23 @@ def outcome(exp: Experiment, t, xy, theta, counts=None) -> dict:
     circling law; "none" if the steps are uneven), the closest approach over the run."""
     s = evaluate(exp, t, xy, theta)
     f = s["final"]
+    counts = counts or {}
     row = {
-        "passed": bool(s["passed"]), "settling_time": s["settling_time"], "settling_time_loose": s["settling_time_loose"],
-        "final_R": f.get("R"), "final_centre_spread": f.get("centre_spread"), "final_radius_error": f.get("radius_error"),
+        "passed": bool(s["passed"]),
+        "settling_time": s["settling_time"],
+        "settling_time_loose": s["settling_time_loose"],
+        "final_R": f.get("R"),
+        "final_centre_spread": f.get("centre_spread"),
+        "final_radius_error": f.get("radius_error"),
         "final_spacing_error_deg": _deg(f.get("spacing_error")),
         "final_heading_spread_deg": _deg(f.get("heading_spread")),
-        "polygon": "", "polygon_step_error_deg": None,
-        "closest_approach": s["min_distance_overall"], "closest_neighbour_approach": s["min_neighbour_distance_overall"],
+        "polygon": "",
+        "polygon_step_error_deg": None,
+        "closest_approach": s["min_distance_overall"],
+        "closest_neighbour_approach": s["min_neighbour_distance_overall"],
         "shape": s["shape"],
-        "sensing_switches": (counts or {}).get("sensing_switches"), "sensing_alone": (counts or {}).get("sensing_alone"),
+        "sensing_switches": counts.get("sensing_switches"),
+        "sensing_alone": counts.get("sensing_alone"),
     }
     if exp.topology.kind == "ring" and exp.law.name.startswith("circular"):
         fit = M.circle_fit(np.asarray(xy)[-1], np.asarray(theta)[-1], exp.robots.speed, exp.law.omega0)
