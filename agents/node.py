@@ -4,8 +4,9 @@ It subscribes to exactly fleet/<run>/robot/<id>/pose and fleet/<run>/robot/<j>/p
 each neighbour j (transport 'keys'), or to fleet/<run>/robot/<id>/view alone (transport
 'view': the tick in one message), nothing else. With sensing, the neighbours of a tick are
 those its view lists (directed, switching): tracks are created and expired as they come and
-go. Callbacks only queue the raw sample; the main loop decodes, estimates and decides. A tick is answered once every neighbour's position of
-that stamp is in, or after a short wait with whatever is fresh.
+go. Callbacks only queue the raw sample; the main loop decodes, estimates and decides. A tick
+is answered once every neighbour's position of that stamp is in, or after a short wait with
+whatever is fresh.
 """
 
 from __future__ import annotations
