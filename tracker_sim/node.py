@@ -28,7 +28,7 @@ from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
 from fleet.wire.messages import MAX_DETAIL, Clock, Cmd, Event, Pose, Position, Seen, Truth, View, decode, encode
-from fleet.wire.transport import TokenWatch
+from fleet.wire.transport import TokenWatch, fetch
 from tracker_sim.core import TrackerCore
 
 COUNT_EVERY_S = 1.0  # sim seconds between 'counts' events
@@ -303,7 +303,15 @@ class TrackerNode:
             self.run_realtime()
         counts = self.all_counts()
         self.event("finished" if not self.stop.is_set() else "stopped", counts=counts)
+        self.flush()
         return counts
+
+    def flush(self, timeout_s: float = 2.0) -> bool:
+        """Round trip to the supervisor before the session closes: a session closed right after
+        a burst of puts drops its last ones (the final tick and the 'finished' event among them,
+        seen on a loaded machine). The query travels the same link behind them, so its reply
+        means they have reached the router and the supervisor (its config queryable)."""
+        return fetch(self.s, keys.tracker_config(self.run_id), timeout_s) is not None
 
     def close(self) -> None:
         self.token.undeclare()

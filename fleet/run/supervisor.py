@@ -42,6 +42,7 @@ from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
+TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
 RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
              "secrets", "logs", "pids.json")
@@ -234,19 +235,31 @@ class Supervisor:
 
     # -- run
     def watch(self, progress: Progress, agents: transport.TokenWatch, session: zenoh.Session,
-              recorder: Recorder, resolved: Path) -> str:
+              recorder: Recorder, resolved: Path, tracker: transport.TokenWatch | None = None) -> str:
         """Wait for the end; return why: finished | passed | interrupted | tracker-died |
-        router-died | recorder-died."""
+        router-died | recorder-died | tracker-gone (an external tracker left without its
+        'finished' event reaching us)."""
         tty = self.out.isatty()
         last_print = 0.0
         started = time.monotonic()
         seen_dead: set[str] = set()
+        tracker_gone_since: float | None = None
         while True:
             if self.stop.wait(0.25):  # refresh period of the progress line
                 return "interrupted"
             tr = self.child("tracker")
             if progress.tracker_done.is_set():
                 return "finished"
+            if tr is None and tracker is not None:
+                # a tracker on another host: we have only its token. Gone for longer than a
+                # router restart lasts, it has ended (or died); the verdict judges the recording
+                if keys.tracker_alive(self.run) in tracker.snapshot():
+                    tracker_gone_since = None
+                elif tracker_gone_since is None:
+                    tracker_gone_since = time.monotonic()
+                elif time.monotonic() - tracker_gone_since > TRACKER_GONE_S:
+                    self.faults.append("the tracker's token went away without its 'finished' event arriving")
+                    return "tracker-gone"
             if not recorder.alive():
                 self.faults.append(f"the recorder stopped: {recorder.failure}")
                 return "recorder-died"
@@ -332,7 +345,7 @@ class Supervisor:
                 self.wait_tokens(agents, tracker)
                 self.event(session, "started", f"all {len(self.ids)} robots alive")
                 self.say(f"all {len(self.ids)} agents and the tracker are alive")
-                reason = self.watch(progress, agents, session, recorder, resolved)
+                reason = self.watch(progress, agents, session, recorder, resolved, tracker)
                 if self.out.isatty():
                     print(file=self.out)
             finally:

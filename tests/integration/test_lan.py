@@ -5,6 +5,7 @@ partitions from nftables in a host's namespace (tests/integration/netns.py)."""
 from __future__ import annotations
 
 import json
+import queue
 import subprocess
 import sys
 import threading
@@ -72,25 +73,50 @@ class LanRun:
                 if len(cmds) == n + 1:
                     break
         assert len(cmds) == n + 1, "".join(self.lines)
+        self.logs: dict[str, Path] = {}
         for c in cmds:
             host = "trk" if c[1] == "tracker" else c[c.index("--id") + 1]
             assert "--connect" in c and c[c.index("--connect") + 1] == ep
-            self.hosts[host] = subprocess.Popen(lan.argv(host, [sys.executable, "-m", "fleet", *c[1:]]), cwd=ROOT,
-                                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            self.logs[host] = tmp_path / f"host-{host}.log"
+            with open(self.logs[host], "w") as log:  # what a host's process said, for a failure's message
+                self.hosts[host] = subprocess.Popen(lan.argv(host, [sys.executable, "-m", "fleet", *c[1:]]), cwd=ROOT,
+                                                    stdout=log, stderr=subprocess.STDOUT)
         self.run = json.loads((self.folder / "run.json").read_text())["run"]
+        # the supervisor's lines through a queue, so a wait for one has a deadline even when
+        # the supervisor falls silent
+        self.queue: queue.Queue = queue.Queue()
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        for line in self.sup.stdout:
+            self.queue.put(line)
+        self.queue.put(None)
 
     def wait_line(self, needle: str, timeout_s: float = 120) -> str:
         end = time.monotonic() + timeout_s
-        for line in self.sup.stdout:
+        while (left := end - time.monotonic()) > 0:
+            try:
+                line = self.queue.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                self.queue.put(None)  # the end stays the end for the next wait
+                break
             self.lines.append(line)
-            if needle in line or time.monotonic() > end:
+            if needle in line:
                 return line
         return ""
 
     def finish(self, timeout_s: float = 600) -> int:
         try:
-            rest, _ = self.sup.communicate(timeout=timeout_s)
-            self.lines.append(rest)
+            self.sup.wait(timeout=timeout_s)
+            self.reader.join(timeout=10)
+            while True:
+                line = self.queue.get_nowait() if not self.queue.empty() else None
+                if line is None:
+                    break
+                self.lines.append(line)
             for p in self.hosts.values():  # they leave by themselves once the tracker is gone
                 p.wait(timeout=60)
         finally:
@@ -102,7 +128,9 @@ class LanRun:
 
     @property
     def out(self) -> str:
-        return "".join(self.lines)
+        tails = [f"--- {h}: " + " | ".join(p.read_text(errors="replace").splitlines()[-5:])
+                 for h, p in self.logs.items() if p.is_file() and p.stat().st_size]
+        return "".join(self.lines) + "\n".join(tails)
 
     def summary(self) -> dict:
         return json.loads((self.folder / "summary.json").read_text())

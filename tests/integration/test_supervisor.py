@@ -275,3 +275,41 @@ def test_a_realtime_run_that_cannot_keep_up_says_so_and_fails(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["tracker_counts"]["lag_ms_max"] > 500 and summary["tracker_counts"]["ticks_overrun"] > 0
     assert any("behind the wall clock" in f for f in summary["failures"])
+
+
+def test_an_external_tracker_killed_mid_run_ends_the_run_failed_instead_of_hanging(tmp_path):
+    """A tracker on another host (--external tracker) is seen only by its token. SIGKILLed, it
+    sends no 'finished' event; the supervisor must notice the token is gone, end the run and
+    fail it, saying why."""
+    cfg = quick(tmp_path, duration_s=600.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
+    folder = tmp_path / "run"
+    sup = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(folder), "--external",
+                            "tracker"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    tracker = None
+    try:
+        lines = []
+        for line in sup.stdout:  # the command for the tracker's host, then the start of the run
+            lines.append(line)
+            if line.strip().startswith("fleet tracker"):
+                tracker = subprocess.Popen([sys.executable, "-m", "fleet", *line.split()[1:]], cwd=ROOT)
+            if "are alive" in line:
+                break
+        assert tracker is not None and "are alive" in lines[-1], "".join(lines)
+        for line in sup.stdout:
+            lines.append(line)
+            if "t=" in line:  # ticks flowing: the tracker is running the experiment
+                break
+        tracker.kill()
+        tracker.wait()
+        t0 = time.monotonic()
+        rest, _ = sup.communicate(timeout=120)
+        assert sup.returncode == 1, "".join(lines) + rest
+        assert time.monotonic() - t0 < 60
+        summary = json.loads((folder / "summary.json").read_text())
+        assert any("token went away" in f for f in summary["faults"]), summary["faults"]
+        assert "FAILED" in rest and "tick count never arrived" in rest, rest
+    finally:
+        for p in (sup, tracker):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
