@@ -22,6 +22,9 @@ from fleet.sweep.spec import Point, SweepSpec
 from fleet.sweep.worker import run_chunk
 
 
+SCHEDULER_TIMEOUT_S = 10
+
+
 def batch_key(p: Point) -> str:
     """Points that fleet.sim.simulate_batch can run together share this."""
     from fleet.sim import _shape
@@ -86,8 +89,14 @@ def open_client(scheduler: str | None, workers: int):
     """(client, cluster or None): the given scheduler, or a local cluster of processes."""
     from dask.distributed import Client, LocalCluster
 
+    from fleet.errors import StartupError
+
     if scheduler:
-        return Client(scheduler, timeout="30s"), None
+        try:
+            return Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT_S}s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise StartupError(f"--scheduler {scheduler}: cannot reach the Dask scheduler within "
+                               f"{SCHEDULER_TIMEOUT_S} s ({type(exc).__name__}: {str(exc)[:200]})") from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                            silence_logs=40)
     return Client(cluster), cluster
@@ -105,12 +114,14 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
     pending = missing if limit is None else missing[:limit]
     (out / "sweep.json").write_text(json.dumps({"name": spec.name, "points": len(points), "mode": mode,
                                                 "axes": spec.values()}, indent=2, default=str))
+    work = chunks(pending, workers, networked)
+    runs_dir = str(out / "runs")
+    distributed = not in_process and bool(work)
+    client, cluster = open_client(scheduler, workers) if distributed else (None, None)
     bar = Bar(len(points), len(points) - len(missing), quiet)
     bar.show()
     t0 = time.monotonic()
-    work = chunks(pending, workers, networked)
-    runs_dir = str(out / "runs")
-    if in_process or not work:
+    if not distributed:
         for c in work:
             rows = run_chunk([p.model_dump() for p in c], networked, runs_dir)
             journal.append(rows)
@@ -118,7 +129,6 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
     else:
         from dask.distributed import as_completed
 
-        client, cluster = open_client(scheduler, workers)
         try:
             futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
                        for c in work]

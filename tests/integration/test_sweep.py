@@ -92,3 +92,22 @@ def test_a_networked_sweep_runs_fleet_run_in_lockstep_and_equals_the_sim_sweep(t
         assert (tmp_path / "net" / "runs" / pid / "run.mcap").is_file()
         for k in ("final_R", "closest_approach", "final_centre_spread"):
             assert abs(a[pid][k] - b[pid][k]) < 1e-9, (k, a[pid][k], b[pid][k])
+
+
+def test_a_sweep_on_a_running_scheduler_given_by_address(tmp_path):
+    """--scheduler tcp://HOST:PORT: the cluster someone started (here: a scheduler and a worker
+    process on loopback), not one of fleet's own."""
+    from dask.distributed import LocalCluster
+
+    path = sweep_file(tmp_path, "  kappa: [0.05, 0.1]\n  seed: {count: 2}")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        out = fleet("sweep", path, "--out", str(tmp_path / "o"), "--scheduler", address)
+        # the cluster served the tasks: its scheduler saw them
+        seen = cluster.scheduler.task_prefixes
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert f"on {address}" in out.stdout and "ran 4, skipped 0" in out.stdout
+    assert "run_chunk" in seen, list(seen)
+    assert len(Journal(tmp_path / "o").read()) == 4

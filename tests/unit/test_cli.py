@@ -75,3 +75,22 @@ def test_a_run_not_fully_observed_fails_saying_what_is_missing(tmp_path):
     log.write_text('tracker: something\n{"ticks": 4801, "cmd_missing": 0}\n')
     assert verdict.tracker_ticks(log, {"ticks": 100}) == 4801  # its own exit line first
     assert verdict.tracker_ticks(None, {"ticks": 100}) == 100
+
+
+def test_sweep_with_an_unreachable_scheduler_or_a_bad_file_exits_2_with_one_line(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    good = tmp_path / "s.yaml"
+    good.write_text(f"name: s\nbase: {root / 'configs/paper/fig08_circle_complete.yaml'}\naxes: {{seed: [0]}}\n")
+    bad = tmp_path / "b.yaml"
+    bad.write_text(f"name: s\nbase: {root / 'configs/paper/fig08_circle_complete.yaml'}\naxes: {{kappa: [-1]}}\n")
+    for args, needle in (([str(good), "--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
+                         ([str(bad)], "kappa must have the sign of omega0")):
+        out = subprocess.run([sys.executable, "-m", "fleet", "sweep", *args, "--out", str(tmp_path / "o")],
+                             capture_output=True, text=True, timeout=120, cwd=root)
+        assert out.returncode == 2, out.stdout + out.stderr
+        err = out.stderr.strip().splitlines()
+        assert len(err) == 1 and needle in err[0] and "Traceback" not in out.stderr, out.stderr

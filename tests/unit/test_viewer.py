@@ -92,3 +92,34 @@ def test_a_viewer_that_fails_never_stops_the_recording(tmp_path):
         w.write("fleet/t/robot/a/truth", f'{{"ver":1,"t":{k / 10},"x":0.1,"y":0.2,"theta":0.3,"v":0.2,"omega":0.1}}'.encode())
     path = w.finish()
     assert w.viewer_errors > 0 and sum(1 for _ in iter_messages(path)) == 30
+
+
+def test_with_sensing_the_scene_draws_who_sees_whom_at_each_frame(tmp_path):
+    """A sensing run's /scene graph is the sensed graph of that frame's true poses, not the
+    topology: the edges change as the robots turn."""
+    import numpy as np
+
+    from fleet.control.sensing import seen_by
+
+    exp = parse_experiment(experiment(duration_s=20.0, sensing={"fov_deg": 90}))
+    res = simulate(exp)
+    path = write_sim_result(res, tmp_path / "s.mcap")
+    cls, frames = None, []
+    for schema, m in read(path, "/scene"):
+        cls = cls or message_class(schema.name, schema.data)
+        ents = {e.id: e for e in cls.FromString(m.data).entities}
+        if "graph" in ents:
+            line = ents["graph"].lines[0]
+            xy = np.array([[p.x, p.y] for p in line.points])
+            frames.append((xy, list(line.indices)))
+    counts = {len(idx) // 2 for _xy, idx in frames}
+    assert len(counts) > 1 and max(counts) < 2 * len(exp.graph().edges)  # switching, never the topology
+    adj = exp.graph().adjacency()
+    k = np.argmin(np.abs(res.t - 10.0))  # one frame checked against the sensing model at its time
+    want = seen_by(exp.sensing, adj, res.xy[k], res.theta[k])
+    match = [idx for xy, idx in frames if np.allclose(xy, res.xy[k], atol=1e-12)]
+    assert match, "no frame at t = 10 s"
+    got = np.zeros_like(adj)
+    for i, j in zip(match[0][::2], match[0][1::2]):
+        got[i, j] = 1
+    assert np.array_equal(got, want)
