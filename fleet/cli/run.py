@@ -28,6 +28,7 @@ def _cmd_run(args) -> int:
                       deploy=args.deploy, external=set(args.external or []),
                       startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet,
                       zenoh_config=args.zenoh_config, router_restarts=args.router_restarts, tls=tls,
+                      fork_agents=not args.no_fork_server,
                       live=live_address(args.live))
     code = Supervisor(exp, Path(args.config).read_bytes(), opts).execute()
     return code
@@ -110,6 +111,9 @@ def add_commands(sub) -> None:
                    help="across hosts, plain TCP with usrpwd instead of mutual TLS (says so loudly)")
     s.add_argument("--router-restarts", type=int, default=3, metavar="N",
                    help="restart a router that dies on the same endpoint up to N times (0: a dead router ends the run)")
+    s.add_argument("--no-fork-server", action="store_true",
+                   help="start each agent as a fresh interpreter (slower) instead of forking it from a warm "
+                        "fork server")
     s.add_argument("--quiet", action="store_true", help="print nothing but errors")
     add_live_argument(s)
     add_zenoh_arguments(s)

@@ -7,6 +7,7 @@ itself if the supervisor dies.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -110,3 +111,116 @@ class LineReader:
                 if self._eof or left <= 0:
                     return None
                 self._cond.wait(left)
+
+
+class Forked:
+    """The part of subprocess.Popen a Child uses, for a process the fork server made: its
+    exit comes from the server's report (it is the server's child, not ours)."""
+
+    def __init__(self, pid: int):
+        self.pid = pid
+        self.returncode: int | None = None
+        self._done = threading.Event()
+
+    def ended(self, code: int) -> None:
+        self.returncode = code
+        self._done.set()
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        if not self._done.wait(timeout):
+            raise subprocess.TimeoutExpired("forked", timeout)
+        return self.returncode
+
+
+class ForkServer:
+    """fleet.run.forkserver as a subprocess (fork+exec: a fresh interpreter that never opens a
+    Zenoh session, so forking in it is safe whatever the supervisor has open); spawn() forks an
+    agent from it in milliseconds. The constructor returns at once: the server imports while
+    the supervisor starts the router."""
+
+    def __init__(self, logdir: Path, timeout_s: float = 60.0):
+        logdir.mkdir(parents=True, exist_ok=True)
+        self.log = logdir / "forkserver.log"
+        env = {**os.environ, EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}
+        with open(self.log, "ab") as f:
+            self.proc = subprocess.Popen(python_argv("fleet.run.forkserver"), stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, stderr=f, start_new_session=True, env=env)
+        self._cond = threading.Condition()
+        self._pids: dict[int, int] = {}  # request id -> pid
+        self._procs: dict[int, Forked] = {}
+        self._early: dict[int, int] = {}  # exits reported before their Forked was made
+        self._ready = False
+        self._eof = False
+        self._next = 0
+        self.timeout_s = timeout_s
+        threading.Thread(target=self._read, name="forkserver-reader", daemon=True).start()
+
+    def _wait_ready(self) -> None:
+        """Block until the server has imported what it preloads (the first spawn waits)."""
+        with self._cond:
+            if not self._cond.wait_for(lambda: self._ready or self._eof, self.timeout_s) or not self._ready:
+                from fleet.errors import StartupError
+
+                raise StartupError(f"the agents' fork server did not start (see {self.log})")
+
+    def _read(self) -> None:
+        for raw in self.proc.stdout:
+            try:
+                msg = json.loads(raw)
+            except ValueError:
+                continue
+            with self._cond:
+                if msg.get("ready"):
+                    self._ready = True
+                elif "exit" in msg:
+                    proc = self._procs.get(msg["pid"])
+                    if proc is None:
+                        self._early[msg["pid"]] = msg["exit"]
+                    else:
+                        proc.ended(msg["exit"])
+                elif "id" in msg:
+                    self._pids[msg["id"]] = msg["pid"]
+                self._cond.notify_all()
+        with self._cond:
+            self._eof = True
+            for proc in self._procs.values():  # the server is gone: so is what it would report
+                if proc.returncode is None:
+                    proc.ended(-signal.SIGKILL)
+            self._cond.notify_all()
+
+    def spawn(self, name: str, module: str, args: list[str], logdir: Path, timeout_s: float = 30.0) -> Child:
+        self._wait_ready()
+        logdir.mkdir(parents=True, exist_ok=True)
+        log = logdir / f"{name}.log"
+        with self._cond:
+            rid = self._next
+            self._next += 1
+        req = {"id": rid, "name": name, "module": module, "args": list(args), "log": str(log),
+               "env": {EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}}
+        self.proc.stdin.write((json.dumps(req) + "\n").encode())
+        self.proc.stdin.flush()
+        with self._cond:
+            if not self._cond.wait_for(lambda: rid in self._pids or self._eof, timeout_s) or rid not in self._pids:
+                from fleet.errors import StartupError
+
+                raise StartupError(f"the fork server did not start {name} (see {self.log})")
+            pid = self._pids.pop(rid)
+            proc = self._procs[pid] = Forked(pid)
+            if pid in self._early:
+                proc.ended(self._early.pop(pid))
+        return Child(name, proc, log)
+
+    def close(self, timeout_s: float = 10.0) -> None:
+        """No more forks; the server leaves once its children have (stop them first)."""
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()

@@ -30,7 +30,7 @@ from fleet.analysis.summary import format_summary
 from fleet.config import Experiment, resolve
 from fleet.config_io import config_metadata
 from fleet.errors import RecordingError, StartupError
-from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
+from fleet.run.children import Child, ForkServer, LineReader, python_argv, spawn, stop_all
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
@@ -42,6 +42,7 @@ from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
+FORK_WINDOW = 24  # forked agents coming up at once (start_processes)
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
 RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
@@ -62,6 +63,7 @@ class RunOptions:
     router_restarts: int = 3  # a router that dies is restarted on the same endpoint this often
     tls: bool = False  # mutual TLS (per-run CA, a certificate per process) instead of usrpwd
     live: tuple[str, int] | None = None  # serve the viewer channels to Foxglove on (host, port)
+    fork_agents: bool = True  # agents forked from a warm fork server (fleet.run.forkserver), or exec'd
 
 
 def run_id(exp: Experiment) -> str:
@@ -88,6 +90,7 @@ class Supervisor:
         self.secrets = self.folder / "secrets"
         self.config_text = config_text
         self.children: list[Child] = []
+        self.forks: ForkServer | None = None  # started by execute() when agents run here
         self.router: Child | None = None
         self.endpoint: str | None = None
         self.ids = self.exp.robots.id_list()
@@ -192,19 +195,36 @@ class Supervisor:
                             f"{self.cred(acl.robot_user(rid))} --connect {endpoint}")
         return cmds
 
-    def start_processes(self, endpoint: str) -> None:
+    def start_processes(self, endpoint: str, agents: transport.TokenWatch | None = None) -> None:
         logs = self.folder / "logs"
+        forked: list[str] = []
         for rid in self.ids:
             if rid not in self.external:
                 cred = self.cred(acl.robot_user(rid))
-                self.children.append(spawn(f"agent-{rid}", python_argv(
-                    "agents", f"--run={self.run}", f"--id={rid}", f"--credentials={cred}", f"--connect={endpoint}",
-                    f"--config-timeout={self.startup_s:g}", *self._zenoh_flags()), logs))
+                args = [f"--run={self.run}", f"--id={rid}", f"--credentials={cred}", f"--connect={endpoint}",
+                        f"--config-timeout={self.startup_s:g}", *self._zenoh_flags()]
+                if self.forks is not None:
+                    if agents is not None and len(forked) >= FORK_WINDOW:
+                        self._pace(agents, forked[-FORK_WINDOW])
+                    self.children.append(self.forks.spawn(f"agent-{rid}", "agents", args, logs))
+                    forked.append(rid)
+                else:
+                    self.children.append(spawn(f"agent-{rid}", python_argv("agents", *args), logs))
         if "tracker" not in self.external:
             self.children.append(spawn("tracker", python_argv(
                 "tracker_sim", f"--run={self.run}", f"--credentials={self.cred(acl.TRACKER)}",
                 f"--connect={endpoint}", f"--wait-agents={self.startup_s:g}", *self._zenoh_flags()), logs))
         (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
+
+    def _pace(self, agents: transport.TokenWatch, rid: str) -> None:
+        """Forked agents start in milliseconds: hundreds at once would all knock on the router
+        within its connect timeout. Keep at most FORK_WINDOW coming up: wait until the agent
+        FORK_WINDOW places back is alive (or dead, or the start-up deadline is near)."""
+        end = time.monotonic() + self.startup_s / 2
+        c = self.child(f"agent-{rid}")
+        while time.monotonic() < end and not self.stop.is_set() and (c is None or c.alive()):
+            if not agents.wait_for({keys.alive(self.run, rid)}, 0.5):
+                return
 
     def child(self, name: str) -> Child | None:
         return next((c for c in self.children if c.name == name), None)
@@ -303,10 +323,15 @@ class Supervisor:
             self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.name}"
                      f"{' + avoidance' if self.exp.avoidance.enabled else ''}, {self.exp.clock.mode}, "
                      f"{self.exp.duration_s:g} s -> {self.folder}")
+            local_agents = [rid for rid in self.ids if rid not in self.external]
+            if self.opts.fork_agents and local_agents:  # its imports overlap the router's start
+                self.forks = ForkServer(self.folder / "logs")
             reason = self._execute(resolved, progress)
         finally:
             try:
                 stop_all(self.children, self.opts.grace_s)
+                if self.forks is not None:
+                    self.forks.close()
             finally:
                 # per-run secrets are of no use once the run is over, wherever it ended
                 shutil.rmtree(self.secrets, ignore_errors=True)
@@ -341,7 +366,7 @@ class Supervisor:
                              f"(copy each one {what} first, keeping mode 0600):")
                     for cmd in self.commands_for_hosts(advertised):
                         self.say("  " + cmd)
-                self.start_processes(self.endpoint)
+                self.start_processes(self.endpoint, agents)
                 self.wait_tokens(agents, tracker)
                 self.event(session, "started", f"all {len(self.ids)} robots alive")
                 self.say(f"all {len(self.ids)} agents and the tracker are alive")

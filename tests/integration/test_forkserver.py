@@ -1,0 +1,72 @@
+"""The agents' fork server (fleet.run.forkserver): real forked processes, their exits, logs
+and signals, and what happens when the supervisor goes away."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from fleet.run.children import ForkServer, stop_all
+from tests.integration.conftest import ROOT
+
+pytestmark = pytest.mark.integration
+
+
+def test_forked_children_run_their_module_report_exits_and_stop_on_sigint(tmp_path):
+    server = ForkServer(tmp_path / "logs")
+    try:
+        ok = server.spawn("ok", "json.tool", ["--help"], tmp_path / "logs")  # runs like python -m json.tool
+        bad = server.spawn("bad", "fleet", ["validate", str(tmp_path / "missing.yaml")], tmp_path / "logs")
+        assert ok.proc.wait(30) == 0 and bad.proc.wait(30) == 2
+        assert "usage" in ok.log.read_text() and "cannot read" in bad.log.read_text()
+        # an agent-like child that waits for SIGINT (stop_all signals its group), and one killed
+        slow = server.spawn("slow", "fleet", ["agent", "--run", "r", "--id", "a", "--connect", "tcp/127.0.0.1:9",
+                                              "--config-timeout", "600"], tmp_path / "logs")
+        dead = server.spawn("dead", "fleet", ["agent", "--run", "r", "--id", "b", "--connect", "tcp/127.0.0.1:9",
+                                              "--config-timeout", "600"], tmp_path / "logs")
+        assert slow.alive() and os.getpgid(slow.pid) == slow.pid  # its own process group
+        os.kill(dead.pid, signal.SIGKILL)
+        assert dead.proc.wait(30) == -signal.SIGKILL
+        codes = stop_all([slow], grace_s=20)
+        assert codes["slow"] is not None and not slow.alive()
+    finally:
+        server.close()
+    assert server.proc.returncode == 0
+
+
+def test_when_the_supervisor_dies_the_server_and_its_children_leave(tmp_path):
+    """A parent process that holds a fork server and one forked child is SIGKILLed: the server
+    stops the child (SIGINT to its group) and leaves; nothing is left behind."""
+    code = f"""
+import json, sys, time
+sys.path.insert(0, {str(ROOT)!r})
+from pathlib import Path
+from fleet.run.children import ForkServer
+s = ForkServer(Path({str(tmp_path)!r}) / "logs")
+c = s.spawn("a", "fleet", ["agent", "--run", "r", "--id", "a", "--connect", "tcp/127.0.0.1:9",
+                           "--config-timeout", "600"], Path({str(tmp_path)!r}) / "logs")
+print(json.dumps({{"server": s.proc.pid, "child": c.pid}}), flush=True)
+time.sleep(600)
+"""
+    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    pids = json.loads(parent.stdout.readline())
+    parent.kill()
+    parent.wait()
+
+    def gone(pid):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        return False
+
+    end = time.monotonic() + 30
+    while time.monotonic() < end and not (gone(pids["child"]) and gone(pids["server"])):
+        time.sleep(0.05)  # polling for processes to end: the condition waited on
+    assert gone(pids["child"]) and gone(pids["server"]), pids
