@@ -2,7 +2,9 @@
 
 Started with subprocess (fork+exec, no Python code runs in the child before exec), so it is
 safe after a Zenoh session is open. Each child gets FLEET_EXIT_WITH_PARENT=1 and leaves by
-itself if the supervisor dies.
+itself if the supervisor dies. Agents may instead be forked by ForkServer (a subprocess that
+never opens a session: fleet.run.forkserver); a Child then holds a Forked, the part of Popen
+it uses.
 """
 
 from __future__ import annotations
