@@ -202,12 +202,15 @@ class ForkServer:
             self._next += 1
         req = {"id": rid, "name": name, "module": module, "args": list(args), "log": str(log),
                "env": {EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}}
-        self.proc.stdin.write((json.dumps(req) + "\n").encode())
-        self.proc.stdin.flush()
+        from fleet.errors import StartupError
+
+        try:
+            self.proc.stdin.write((json.dumps(req) + "\n").encode())
+            self.proc.stdin.flush()
+        except OSError as exc:  # the server has died
+            raise StartupError(f"the fork server is gone ({exc.strerror}; see {self.log})") from None
         with self._cond:
             if not self._cond.wait_for(lambda: rid in self._pids or self._eof, timeout_s) or rid not in self._pids:
-                from fleet.errors import StartupError
-
                 raise StartupError(f"the fork server did not start {name} (see {self.log})")
             pid = self._pids.pop(rid)
             proc = self._procs[pid] = Forked(pid)
