@@ -22,6 +22,13 @@ def _format_loc(loc) -> str:
     return ".".join(str(p) for p in loc) or "(top level)"
 
 
+def config_error(exc: ValidationError, source: str) -> ConfigError:
+    """A pydantic failure as a ConfigError: one line per error, naming source and field."""
+    lines = [f"{source}: {_format_loc(err['loc'])}: {err['msg'].removeprefix('Value error, ')}"
+             for err in exc.errors()]
+    return ConfigError("\n".join(dict.fromkeys(lines)))
+
+
 def parse_experiment(data, source: str = "<config>") -> Experiment:
     """Validate a mapping as an Experiment; ConfigError names source and field on failure,
     one line per error."""
@@ -30,11 +37,7 @@ def parse_experiment(data, source: str = "<config>") -> Experiment:
     try:
         return Experiment.model_validate(data)
     except ValidationError as exc:
-        lines = []
-        for err in exc.errors():
-            msg = err["msg"].removeprefix("Value error, ")
-            lines.append(f"{source}: {_format_loc(err['loc'])}: {msg}")
-        raise ConfigError("\n".join(dict.fromkeys(lines))) from None
+        raise config_error(exc, source) from None
 
 
 def check_runnable(exp: Experiment, source: str = "<config>") -> None:

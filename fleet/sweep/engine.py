@@ -10,6 +10,7 @@ interrupted and rerun with the same output, a sweep runs only what is missing.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import sys
@@ -27,10 +28,10 @@ SCHEDULER_TIMEOUT_S = 10
 
 def batch_key(p: Point) -> str:
     """Points that fleet.sim.simulate_batch can run together share this."""
-    from fleet.sim import _shape
+    from fleet.sim import batch_shape
     from fleet.sweep.spec import experiment_of
 
-    return repr(_shape(experiment_of(p)))
+    return repr(batch_shape(experiment_of(p)))
 
 
 def chunks(points: list[Point], workers: int, networked: bool) -> list[list[Point]]:
@@ -155,9 +156,7 @@ def finish(spec: SweepSpec, points: list[Point], out: Path, mode: str) -> dict:
         return report
     files = [table.write_csv(rows, out / "rows.csv"), table.write_parquet(rows, out / "rows.parquet")]
     complete = [r for r in rows if not r.get("error")]
-    try:
-        import matplotlib  # noqa: F401 - the plots extra
-    except ImportError:
+    if importlib.util.find_spec("matplotlib") is None:  # the plots extra
         report["note"] = "no maps: matplotlib is not installed (pip install fleet[plots])"
     else:
         for a, b in spec.heatmaps:

@@ -17,6 +17,7 @@ anything runs; an invalid one is reported with its values and the field, and not
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import itertools
 import json
@@ -27,7 +28,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fleet.config import Experiment
-from fleet.config_io import load_experiment, load_yaml, parse_experiment
+from fleet.config_io import config_error, load_experiment, load_yaml, parse_experiment
 from fleet.errors import ConfigError
 
 ALIASES = {
@@ -129,8 +130,6 @@ def set_path(doc: dict, path: str, value) -> None:
         node.pop("ids", None)
         if node.get("poses") is not None:
             node.pop("poses")
-    if path == "topology" and isinstance(value, str):
-        node["topology"] = {"kind": value}
 
 
 def row_id(base_doc: dict, params: dict) -> str:
@@ -154,9 +153,7 @@ def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
-        lines = [f"{path}: {'.'.join(str(x) for x in e['loc']) or '(top level)'}: "
-                 f"{e['msg'].removeprefix('Value error, ')}" for e in exc.errors()]
-        raise ConfigError("\n".join(dict.fromkeys(lines))) from None
+        raise config_error(exc, str(path)) from None
     base_path = (path.parent / spec.base).resolve()
     base = load_experiment(base_path)
     doc = base.model_dump(mode="json")
@@ -170,7 +167,7 @@ def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
     points = []
     for combo in itertools.product(*values.values()):
         params = dict(zip(values, combo))
-        d = json.loads(json.dumps(doc))
+        d = copy.deepcopy(doc)
         for a, v in params.items():
             set_path(d, path_of(a), v)
         where = f"{path}: point {json.dumps(params)}"
