@@ -28,6 +28,7 @@ class Output(NamedTuple):
     omega: np.ndarray  # saturated turn rates [rad/s]
     singular: int | np.ndarray  # robots whose law (18) denominator vanished this step (per experiment)
     saturated: int | np.ndarray  # robots clipped to omega_max (per experiment)
+    adjacency: np.ndarray  # the neighbours the law used (sensing: who saw whom at this state)
 
 
 class Params(NamedTuple):
@@ -113,8 +114,8 @@ def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
     om = np.where(np.isfinite(om), om, 0.0)
     clipped = np.clip(om, -p.omega_max, p.omega_max)
     if batch:
-        return Output(clipped, singular.sum(axis=-1), np.sum(clipped != om, axis=-1))
-    return Output(clipped, int(singular.sum()), int(np.sum(clipped != om)))
+        return Output(clipped, singular.sum(axis=-1), np.sum(clipped != om, axis=-1), adjacency)
+    return Output(clipped, int(singular.sum()), int(np.sum(clipped != om)), adjacency)
 
 
 @dataclass
@@ -133,7 +134,7 @@ SHARED = ("n", "graph", "law", "form", "avoidance", "sensing (on, occlusion, bod
           "integrator", "truth_hz")
 
 
-def _shape(exp: Experiment) -> tuple:
+def batch_shape(exp: Experiment) -> tuple:
     """What experiments must share to run as one batch (their numbers may differ)."""
     sn = exp.sensing
     sensing = None if sn is None else (sn.occlusion, sn.body_radius if sn.occlusion else None)
@@ -151,7 +152,7 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
     limits) as one array program: state (B, n, 3). Each result equals simulate() of that
     experiment alone (tests/sim/test_batch.py). ValueError if they differ in structure."""
     exps = [resolve(e) for e in exps]
-    shapes = {_shape(e) for e in exps}
+    shapes = {batch_shape(e) for e in exps}
     if len(shapes) != 1:
         raise ValueError(f"simulate_batch: experiments must share {', '.join(SHARED)}")
     e0 = exps[0]
@@ -188,7 +189,7 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
             if progress is not None:
                 progress(k * dt, state)
         if p.sensing:  # every instant the tracker publishes, the last one too
-            seen = p.neighbours(adj, state[..., :2], state[..., 2])
+            seen = out.adjacency
             if seen_before is not None:
                 sense["switches"] += switches(seen_before, seen)
             sense["edges"] += np.sum(seen, axis=(-2, -1))
