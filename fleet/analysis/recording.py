@@ -17,7 +17,6 @@ written as ``<name>.part`` and renamed by ``finish()``.
 from __future__ import annotations
 
 import json
-import math
 import os
 import threading
 import time

@@ -58,16 +58,20 @@ def spec_for(exp) -> ViewSpec:
         return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph).items()}
 
     turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
-    sensed = None
-    if exp.sensing is not None:  # the graph is who sees whom at each frame
-        from fleet.control.sensing import edge_list, seen_by
+    return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn,
+                    sensed=_sensed_edges(exp, graph) if exp.sensing is not None else None)
 
-        adjacency = graph.adjacency()
 
-        def sensed(xy, theta):
-            return edge_list(seen_by(exp.sensing, adjacency, xy, theta))
+def _sensed_edges(exp, graph):
+    """Sensing: the graph drawn at each frame is who sees whom at that frame's true poses."""
+    from fleet.control.sensing import edge_list, seen_by
 
-    return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn, sensed=sensed)
+    adjacency = graph.adjacency()
+
+    def sensed(xy, theta):
+        return edge_list(seen_by(exp.sensing, adjacency, xy, theta))
+
+    return sensed
 
 
 _XYT = re.compile(rb'"x":(-?[0-9.eE+-]+),"y":(-?[0-9.eE+-]+),"theta":(-?[0-9.eE+-]+)[,}]')
