@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -52,21 +53,22 @@ s = ForkServer(Path({str(tmp_path)!r}) / "logs")
 c = s.spawn("a", "fleet", ["agent", "--run", "r", "--id", "a", "--connect", "tcp/127.0.0.1:9",
                            "--config-timeout", "600"], Path({str(tmp_path)!r}) / "logs")
 print(json.dumps({{"server": s.proc.pid, "child": c.pid}}), flush=True)
-time.sleep(600)
+sys.stdin.read()  # hold them until killed
 """
-    parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    parent = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                              cwd=ROOT)
     pids = json.loads(parent.stdout.readline())
+    # a pidfd turns readable when its process exits: wait on that, with a deadline
+    fds = {name: os.pidfd_open(pid) for name, pid in pids.items()}
     parent.kill()
     parent.wait()
-
-    def gone(pid):
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return True
-        return False
-
+    poller = select.poll()
+    for fd in fds.values():
+        poller.register(fd, select.POLLIN)
+    exited: set[int] = set()
     end = time.monotonic() + 30
-    while time.monotonic() < end and not (gone(pids["child"]) and gone(pids["server"])):
-        time.sleep(0.05)  # polling for processes to end: the condition waited on
-    assert gone(pids["child"]) and gone(pids["server"]), pids
+    while len(exited) < len(fds) and (left := end - time.monotonic()) > 0:
+        exited |= {fd for fd, _ev in poller.poll(left * 1000)}
+    for fd in fds.values():
+        os.close(fd)
+    assert exited == set(fds.values()), {name: fd in exited for name, fd in fds.items()}

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
+import re
 import signal
 import subprocess
 import sys
-import time
+import threading
 
-import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -59,12 +58,15 @@ def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(
 def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 60}")
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "1",
-                             "--quiet"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "1"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = Journal(out)
-    deadline = time.monotonic() + 120
-    while not journal.read() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)  # polling a file for its first row: the condition waited on
+    watchdog = threading.Timer(120, proc.kill)  # the deadline of the wait below
+    watchdog.start()
+    for line in proc.stderr:  # the progress bar: a line once the first chunk is in the journal
+        if re.search(r"\] [1-9]\d*/64 runs", line):
+            break
+    watchdog.cancel()
     first = len(journal.read())
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
