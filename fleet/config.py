@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from fleet.control import placement
 from fleet.control.graph import Graph, make_graph
 from fleet.errors import ConfigError
 from fleet.wire.keys import ID_PATTERN, is_id
@@ -351,39 +351,22 @@ class Experiment(Strict):
         return "circle" if self.law.name.startswith("circular") else "parallel"
 
 
-# random sequential placement jams at about 54.7 % of the plane covered by the discs of
-# diameter min_separation (2D random sequential adsorption): past that it can never finish
-JAMMING = 0.547
-
-
 def check_fits(rnd: "RandomInit", n: int) -> None:
-    x0, x1, y0, y1 = rnd.area
     s = rnd.min_separation
     if n <= 1 or s == 0:
         return
-    capacity = JAMMING * (x1 - x0 + s) * (y1 - y0 + s) / (math.pi * s * s / 4)
-    if n > capacity:
+    fits = placement.capacity(rnd.area, s)
+    if n > fits:
         raise ValueError(f"random: {n} robots {s:g} m apart do not fit in area {list(rnd.area)} "
-                         f"(random placement fits about {int(capacity)}); enlarge the area")
+                         f"(random placement fits about {int(fits)}); enlarge the area")
 
 
 def draw_poses(rnd: RandomInit, n: int, seed: int) -> list[PoseSpec]:
-    """Seeded uniform poses in the area with a minimum separation (rejection sampling)."""
-    rng = np.random.default_rng(seed)
-    x0, x1, y0, y1 = rnd.area
-    pts = np.empty((n, 2))
-    m = 0
-    s2 = rnd.min_separation ** 2
-    for _ in range(200000):
-        p = rng.uniform([x0, y0], [x1, y1])
-        if m == 0 or np.min(np.sum((pts[:m] - p) ** 2, axis=1)) >= s2:
-            pts[m] = p
-            m += 1
-            if m == n:
-                break
-    else:
+    """Seeded uniform poses in the area with a minimum separation (fleet.control.placement)."""
+    drawn = placement.draw(rnd.area, rnd.min_separation, rnd.heading, n, seed)
+    if drawn is None:
         raise ConfigError(f"robots.random: cannot place {n} robots {rnd.min_separation} m apart in {rnd.area}")
-    headings = rng.uniform(rnd.heading[0], rnd.heading[1], size=n)
+    pts, headings = drawn
     return [PoseSpec(x=float(p[0]), y=float(p[1]), theta=float(h)) for p, h in zip(pts, headings)]
 
 
