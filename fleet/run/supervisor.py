@@ -31,6 +31,7 @@ from fleet.config import Experiment, resolve
 from fleet.config_io import config_metadata
 from fleet.errors import RecordingError, StartupError
 from fleet.run.children import Child, ForkServer, LineReader, python_argv, spawn, stop_all
+from fleet.run.launch import Launcher
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
@@ -42,7 +43,6 @@ from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
-FORK_WINDOW = 24  # forked agents coming up at once (start_processes)
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
 RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
@@ -80,7 +80,7 @@ def check_run_folder(folder: Path) -> None:
         raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
 
 
-class Supervisor:
+class Supervisor(Launcher):
     def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
         self.exp = resolve(exp)
         self.opts = opts
@@ -180,75 +180,6 @@ class Supervisor:
             if self.advertise:
                 return self.advertise
         return locators[0]
-
-    def _zenoh_flags(self) -> list[str]:
-        return [f"--zenoh-config={self.opts.zenoh_config}"] if self.opts.zenoh_config else []
-
-    def commands_for_hosts(self, endpoint: str) -> list[str]:
-        cmds = []
-        if "tracker" in self.external:
-            cmds.append(f"fleet tracker --run {self.run} --credentials {self.cred(acl.TRACKER)} "
-                        f"--connect {endpoint}")
-        for rid in self.ids:
-            if rid in self.external:
-                cmds.append(f"fleet agent --run {self.run} --id {rid} --credentials "
-                            f"{self.cred(acl.robot_user(rid))} --connect {endpoint}")
-        return cmds
-
-    def start_processes(self, endpoint: str, agents: transport.TokenWatch | None = None) -> None:
-        logs = self.folder / "logs"
-        forked: list[str] = []
-        for rid in self.ids:
-            if rid not in self.external:
-                cred = self.cred(acl.robot_user(rid))
-                args = [f"--run={self.run}", f"--id={rid}", f"--credentials={cred}", f"--connect={endpoint}",
-                        f"--config-timeout={self.startup_s:g}", *self._zenoh_flags()]
-                if self.forks is not None:
-                    if agents is not None and len(forked) >= FORK_WINDOW:
-                        self._pace(agents, forked[-FORK_WINDOW])
-                    self.children.append(self.forks.spawn(f"agent-{rid}", "agents", args, logs))
-                    forked.append(rid)
-                else:
-                    self.children.append(spawn(f"agent-{rid}", python_argv("agents", *args), logs))
-        if "tracker" not in self.external:
-            self.children.append(spawn("tracker", python_argv(
-                "tracker_sim", f"--run={self.run}", f"--credentials={self.cred(acl.TRACKER)}",
-                f"--connect={endpoint}", f"--wait-agents={self.startup_s:g}", *self._zenoh_flags()), logs))
-        (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
-
-    def _pace(self, agents: transport.TokenWatch, rid: str) -> None:
-        """Forked agents start in milliseconds: hundreds at once would all knock on the router
-        within its connect timeout. Keep at most FORK_WINDOW coming up: wait until the agent
-        FORK_WINDOW places back is alive (or dead, or the start-up deadline is near)."""
-        end = time.monotonic() + self.startup_s / 2
-        c = self.child(f"agent-{rid}")
-        while time.monotonic() < end and not self.stop.is_set() and (c is None or c.alive()):
-            if not agents.wait_for({keys.alive(self.run, rid)}, 0.5):
-                return
-
-    def child(self, name: str) -> Child | None:
-        return next((c for c in self.children if c.name == name), None)
-
-    def wait_tokens(self, agents: transport.TokenWatch, tracker: transport.TokenWatch) -> None:
-        wanted = {keys.alive(self.run, rid): rid for rid in self.ids}
-        end = time.monotonic() + self.startup_s
-        while True:
-            missing = agents.wait_for(wanted, min(0.5, max(0.0, end - time.monotonic())))
-            dead = [c for c in self.children if c.name.startswith("agent-") and not c.alive()]
-            if dead:
-                c = dead[0]
-                raise StartupError(f"agent {c.name[6:]} exited with code {c.proc.returncode} before coming up "
-                                   f"(see {c.log}): {c.tail(2)}")
-            if not missing:
-                break
-            if time.monotonic() >= end or self.stop.is_set():
-                names = sorted(wanted[k] for k in missing)
-                raise StartupError(f"robots {names} did not come up within {self.startup_s:g} s "
-                                   f"(no liveliness token on {keys.all_robots(self.run, 'alive')})")
-        left = max(0.1, end - time.monotonic())
-        if tracker.wait_for({keys.tracker_alive(self.run)}, left):
-            c = self.child("tracker")
-            raise StartupError("the tracker did not come up" + (f" (see {c.log}): {c.tail(2)}" if c else ""))
 
     def event(self, session: zenoh.Session, kind: str, detail: str = "") -> None:
         session.put(keys.supervisor_events(self.run), encode(Event(source="supervisor", kind=kind, detail=detail)))
