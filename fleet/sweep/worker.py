@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -61,8 +62,6 @@ def _networked(p: Point, runs_dir: Path) -> dict:
     runs_dir.mkdir(parents=True, exist_ok=True)
     cfg.write_text(yaml.safe_dump(doc, sort_keys=False))
     if folder.exists():  # a run cut short by an interrupted sweep: run it again
-        import shutil
-
         shutil.rmtree(folder)
     try:
         proc = subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(folder), "--quiet"],
