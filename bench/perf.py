@@ -268,8 +268,8 @@ def main() -> None:
         rows.append(("pose -> command, realtime n = 10, 20 Hz", f"p50 {np.percentile(lat, 50):.1f} ms",
                      f"p99 {np.percentile(lat, 99):.1f} ms", f"{p50:.2f} ms bare loop tick"))
     rows.append(("fleet sim, agent-steps/s, n = 50", f"{sim_rate():.0f}", "one experiment, rk4", ""))
-    for n, b, integ in ((50, 16, "rk4"), (50, 16, "zoh"), (5, 512, "rk4"), (5, 512, "zoh")):
-        rows.append((f"fleet sim, agent-steps/s, n = {n}", f"{sim_rate(n, 5.0, b, integ):.0f}",
+    for n, b, integ in ((50, 16, "rk4"), (50, 16, "zoh"), (50, 64, "zoh"), (5, 512, "rk4"), (5, 512, "zoh")):
+        rows.append((f"fleet sim, agent-steps/s, n = {n}", f"{sim_rate(n, 20.0, b, integ):.0f}",
                      f"{b} seeds as one batch, {integ}", ""))
     for n in args.largest or []:
         r = fleet_run(config(n, "ring", "lockstep", 20.0, True, ticks=101), timeout=3600)

@@ -20,7 +20,7 @@ import numpy as np
 from fleet.config import Experiment, resolve
 from fleet.control import laws
 from fleet.control.kinematics import arc_step, rk4_step
-from fleet.control.measurements import all_pairs
+from fleet.control.measurements import all_pairs, offsets
 from fleet.control.sensing import switches, visible
 
 
@@ -90,9 +90,11 @@ def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
     law = p.law
     batch = np.ndim(theta) > 1
     singular = np.zeros(np.shape(theta), bool)
-    vis = None
-    if law in VISION or p.avoidance:
+    vis = off = None
+    if law in ("parallel-vision", "parallel-normalized"):
         vis = all_pairs(xy, theta, p.speed, omega_now, rates=law == "parallel-vision")
+    if law == "circular-vision" or p.avoidance:  # the position forms: no angle per pair
+        off = offsets(xy)
     if law == "parallel-heading":
         om = laws.parallel_heading(theta, adjacency, p.kappa)
     elif law == "parallel-normalized":
@@ -106,11 +108,11 @@ def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
     elif law == "circular-heading":
         om = laws.circular_heading(theta, adjacency, p.kappa, p.omega0)
     elif law == "circular-vision":
-        om = laws.circular_vision(vis.bearing, adjacency, p.kappa, p.omega0)
+        om = laws.circular_vision_xy(off, theta, adjacency, p.kappa, p.omega0)
     else:  # pragma: no cover - the config refuses other names
         raise ValueError(law)
     if p.avoidance:
-        om = om + laws.avoidance(vis.bearing, vis.range, adjacency, p.kappa_p, p.d0)
+        om = om + laws.avoidance_xy(off, theta, adjacency, p.kappa_p, p.d0)
     om = np.where(np.isfinite(om), om, 0.0)
     clipped = np.clip(om, -p.omega_max, p.omega_max)
     if batch:

@@ -52,6 +52,34 @@ def relative(xy_i, theta_i, v_i, omega_i, xy_j, v_j, theta_j, rates: bool = True
     return Visual(rng, bearing, flow, loom)
 
 
+class Offsets(NamedTuple):
+    """Relative positions of every pair, (..., n, n): r_ij = p_j - p_i and l_ij = |r_ij|, with
+    l_ii = 1 (not 0) so that weights / l stays finite on the diagonal (its weight is 0)."""
+
+    rx: np.ndarray
+    ry: np.ndarray
+    dist: np.ndarray
+
+
+def offsets(xy) -> Offsets:
+    """Offsets of all pairs from positions (..., n, 2): no angles, a few passes over n x n.
+
+    The position forms of the laws (fleet.control.laws, ``*_xy``) use them: cos and sin of a
+    bearing are <r_ij, v_i> / l_ij and <r_ij, v_i_perp> / l_ij, so fleet.sim needs no
+    arctan2, wrap or cosine per pair (8x less time at n = 50, docs/benchmarks.md).
+    """
+    xy = np.asarray(xy, float)
+    x, y = xy[..., 0], xy[..., 1]
+    rx = x[..., None, :] - x[..., :, None]
+    ry = y[..., None, :] - y[..., :, None]
+    dist = rx * rx
+    dist += ry * ry
+    np.sqrt(dist, out=dist)
+    n = xy.shape[-2]
+    dist.reshape(*dist.shape[:-2], n * n)[..., :: n + 1] = 1.0  # the diagonal (dist is a fresh C array)
+    return Offsets(rx, ry, dist)
+
+
 def all_pairs(xy, theta, v, omega, rates: bool = True) -> Visual:
     """Exact (..., n, n) measurement matrices, entry [..., i, j] = j seen by i; diagonal NaN.
 

@@ -148,3 +148,36 @@ def test_saturation_clips_to_limits():
 def test_weight_zero_entries_are_ignored_even_if_nan():
     beta = np.array([np.nan, 0.0])
     assert laws.circular_vision(beta, np.array([0.0, 1.0]), 0.1, 0.2) == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("graph", ["complete", "ring"])
+def test_position_forms_equal_the_bearing_forms(graph):
+    """fleet.sim evaluates (19) and (22) from offsets (no angles); the agents from bearings.
+    Both must be the same law: equal to rounding, batched or not, and with the same signs."""
+    from fleet.control.measurements import offsets
+
+    rng = np.random.default_rng(11)
+    adj = make_graph(graph, 7).adjacency()
+    xy = rng.uniform(-2, 2, (4, 7, 2))
+    th = rng.uniform(-math.pi, math.pi, (4, 7))
+    d0 = np.array([0.3, 0.5, 0.8, 1.2]).reshape(4, 1, 1)
+    vis = all_pairs(xy, th, 0.2, 0.0, rates=False)
+    off = offsets(xy)
+    circ = laws.circular_vision_xy(off, th, adj, 0.1, 0.2)
+    avoid = laws.avoidance_xy(off, th, adj, 0.1, d0)
+    np.testing.assert_allclose(circ, laws.circular_vision(vis.bearing, adj, 0.1, 0.2), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(avoid, laws.avoidance(vis.bearing, vis.range, adj, 0.1, d0), rtol=0, atol=1e-12)
+    # one experiment alone gives the batch's row to the bit (tests/sim/test_batch.py relies on it)
+    assert np.array_equal(laws.circular_vision_xy(offsets(xy[2]), th[2], adj, 0.1, 0.2), circ[2])
+    assert np.array_equal(laws.avoidance_xy(offsets(xy[2]), th[2], adj, 0.1, 0.8), avoid[2])
+
+
+def test_avoidance_position_form_turns_away_inside_d0():
+    """j dead to i's left (beta = +pi/2): inside d0 the term turns i right (negative), beyond it left."""
+    from fleet.control.measurements import offsets
+
+    adj = make_graph("complete", 2).adjacency()
+    for dist, sign in ((0.2, -1), (2.0, +1)):
+        off = offsets(np.array([[0.0, 0.0], [0.0, dist]]))
+        alpha = laws.avoidance_xy(off, np.zeros(2), adj, 0.1, 0.5)
+        assert np.sign(alpha[0]) == sign
