@@ -19,8 +19,10 @@ def _cmd_router(args) -> int:
     if not args.open and not args.secrets:
         raise ConfigError("fleet router: give --secrets DIR (credentials) or --open (no access control)")
     listen = args.listen or [("tls" if args.tls else "tcp") + "/127.0.0.1:7447"]
+    if (args.relay is None) != (args.upstream is None):
+        raise ConfigError("fleet router: --relay K and --upstream ENDPOINT go together")
     return serve(exp, args.run or exp.name, listen, args.secrets, args.open, args.ready_file, args.zenoh_config,
-                 args.tls)
+                 args.tls, args.relay, args.upstream)
 
 
 def _load_tracker_experiment(args, session, stop):
@@ -83,6 +85,8 @@ def add_commands(sub) -> None:
     s.add_argument("--ready-file", help="write the bound locators (JSON) here once listening")
     s.add_argument("--tls", action="store_true",
                    help="mutual TLS: listen on tls/ endpoints, ACL subjects by certificate common name")
+    s.add_argument("--relay", type=int, metavar="K", help="be relay K of the run's mesh (fleet run --relays)")
+    s.add_argument("--upstream", metavar="ENDPOINT", help="with --relay: the main router's endpoint")
     add_zenoh_arguments(s)
     s.set_defaults(func=_cmd_router)
 

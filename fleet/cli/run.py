@@ -28,7 +28,7 @@ def _cmd_run(args) -> int:
                       deploy=args.deploy, external=set(args.external or []),
                       startup_timeout_s=args.startup_timeout, grace_s=args.grace, quiet=args.quiet,
                       zenoh_config=args.zenoh_config, router_restarts=args.router_restarts, tls=tls,
-                      fork_agents=not args.no_fork_server,
+                      fork_agents=not args.no_fork_server, relays=args.relays,
                       live=live_address(args.live))
     code = Supervisor(exp, Path(args.config).read_bytes(), opts).execute()
     return code
@@ -114,6 +114,9 @@ def add_commands(sub) -> None:
     s.add_argument("--no-fork-server", action="store_true",
                    help="start each agent as a fresh interpreter (slower) instead of forking it from a warm "
                         "fork server")
+    s.add_argument("--relays", type=int, default=None, metavar="K",
+                   help="relay routers for this host's agents, a mesh behind the main router (default: none up to "
+                        "250 local agents, then one per 200; one router takes ~350 sessions)")
     s.add_argument("--quiet", action="store_true", help="print nothing but errors")
     add_live_argument(s)
     add_zenoh_arguments(s)

@@ -35,10 +35,11 @@ class Launcher:
     def start_processes(self, endpoint: str, agents: transport.TokenWatch | None = None) -> None:
         logs = self.folder / "logs"
         forked: list[str] = []
-        for rid in self.ids:
+        for index, rid in enumerate(self.ids):
             if rid not in self.external:
                 cred = self.cred(acl.robot_user(rid))
-                args = [f"--run={self.run}", f"--id={rid}", f"--credentials={cred}", f"--connect={endpoint}",
+                args = [f"--run={self.run}", f"--id={rid}", f"--credentials={cred}",
+                        f"--connect={self.agent_endpoint(index)}",
                         f"--config-timeout={self.startup_s:g}", *self._zenoh_flags()]
                 if self.forks is not None:
                     if agents is not None and len(forked) >= FORK_WINDOW:

@@ -43,6 +43,10 @@ from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
+# One zenoh router takes ~350 client sessions on a 2-core machine (python -m bench.sessions):
+# beyond ROUTER_AGENTS local agents they go to relays, at most ROBOTS_PER_RELAY each
+ROUTER_AGENTS = 250
+ROBOTS_PER_RELAY = 200
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
 RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
@@ -64,6 +68,7 @@ class RunOptions:
     tls: bool = False  # mutual TLS (per-run CA, a certificate per process) instead of usrpwd
     live: tuple[str, int] | None = None  # serve the viewer channels to Foxglove on (host, port)
     fork_agents: bool = True  # agents forked from a warm fork server (fleet.run.forkserver), or exec'd
+    relays: int | None = None  # relay routers for this host's agents (None: as many as the run needs)
 
 
 def run_id(exp: Experiment) -> str:
@@ -93,6 +98,8 @@ class Supervisor(Launcher):
         self.forks: ForkServer | None = None  # started by execute() when agents run here
         self.router: Child | None = None
         self.endpoint: str | None = None
+        self.relays: list[Child] = []  # the mesh's relay routers, and the endpoints they listen on
+        self.relay_endpoints: list[str] = []
         self.ids = self.exp.robots.id_list()
         if opts.deploy == "lan":
             self.external = set(self.ids) | {"tracker"}
@@ -114,6 +121,11 @@ class Supervisor(Launcher):
         self.died: dict[str, int] = {}
         self.faults: list[str] = []
         self.router_restarts = 0
+        local = len([rid for rid in self.ids if rid not in self.external])
+        self.n_relays = opts.relays if opts.relays is not None else (
+            0 if local <= ROUTER_AGENTS else -(-local // ROBOTS_PER_RELAY))
+        if self.n_relays < 0:
+            raise StartupError(f"--relays {self.n_relays}: give 0 or more")
 
     def _scheme(self, endpoint: str) -> str:
         """tcp/ endpoints become tls/ ones when the run uses mutual TLS."""
@@ -136,27 +148,53 @@ class Supervisor(Launcher):
         resolved = self.folder / "resolved.json"
         resolved.write_text(self.exp.model_dump_json(indent=2))
         hosts = [endpoint_host(ep) for ep in self.listen + ([self.advertise] if self.advertise else [])]
-        make_secrets(self.exp, self.secrets, self.opts.tls, hosts)
+        make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
         return resolved
 
-    def start_router(self, resolved: Path, listen: list[str]) -> list[str]:
+    def start_router(self, resolved: Path, listen: list[str], relay: int | None = None) -> list[str]:
+        """Start the main router (or relay K of the mesh, dialling the main one); its locators."""
         args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
         if self.opts.tls:
             args.append("--tls")
         for ep in listen:
             args.append(f"--listen={ep}")
+        if relay is not None:
+            args += [f"--relay={relay}", f"--upstream={self._upstream}"]
         args += self._zenoh_flags()
-        name = "router" if self.router is None else f"router-{self.router_restarts}"
+        if relay is None:
+            name = "router" if self.router is None else f"router-{self.router_restarts}"
+        else:  # "router-..." names are stopped last, with the main router
+            name = f"router-relay-{relay}" + (f"-{self.router_restarts}" if len(self.relays) > relay else "")
         child = spawn(name, python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
         self.children.append(child)
-        self.router = child
+        if relay is None:
+            self.router = child
+        elif len(self.relays) > relay:
+            self.relays[relay] = child
+        else:
+            self.relays.append(child)
         line = LineReader(child).wait_for("READY ", self.startup_s)
         if line is None:
-            raise StartupError(f"the router did not start (see {child.log}): {child.tail(3)}")
+            raise StartupError(f"the {'router' if relay is None else f'relay {relay}'} did not start "
+                               f"(see {child.log}): {child.tail(3)}")
         locators = json.loads(line[len("READY "):])
         if not locators:
             raise StartupError("the router reported no locators")
         return locators
+
+    def start_relays(self, resolved: Path, locators: list[str]) -> None:
+        """The mesh: relays on loopback for this host's agents, each dialling the main router."""
+        loop = [loc for loc in locators if endpoint_host(loc) in ("127.0.0.1", "localhost")]
+        self._upstream = loop[0] if loop else self.endpoint
+        for k in range(self.n_relays):
+            self.relay_endpoints.append(self._connectable(self.start_router(
+                resolved, [self._scheme("tcp/127.0.0.1:0")], relay=k)))
+        if self.n_relays:
+            self.say(f"{self.n_relays} relay routers for the agents on {self.relay_endpoints}")
+
+    def agent_endpoint(self, index: int) -> str:
+        """Where the index-th robot's agent dials: the main router, or its relay in the mesh."""
+        return self.relay_endpoints[index % len(self.relay_endpoints)] if self.relay_endpoints else self.endpoint
 
     def restart_router(self, resolved: Path) -> bool:
         """The router died: start it again on the endpoint the clients know. True if it is up."""
@@ -167,6 +205,16 @@ class Supervisor(Launcher):
             self.start_router(resolved, [self.endpoint])
         except StartupError as exc:
             self.faults.append(f"router restart {self.router_restarts} failed: {exc}")
+            return False
+        return True
+
+    def restart_relay(self, resolved: Path, k: int) -> bool:
+        """Relay k died: start it again on the endpoint its agents know (they reconnect)."""
+        self.router_restarts += 1
+        try:
+            self.start_router(resolved, [self.relay_endpoints[k]], relay=k)
+        except StartupError as exc:
+            self.faults.append(f"relay {k} restart failed: {exc}")
             return False
         return True
 
@@ -224,6 +272,16 @@ class Supervisor(Launcher):
                 if self.router_restarts >= self.opts.router_restarts or not self.restart_router(resolved):
                     return "router-died"
                 self.event(session, "fault", f"router died (exit code {code}); restarted on {self.endpoint}")
+            for k, relay in enumerate(self.relays):
+                if not relay.alive():
+                    code = relay.proc.returncode
+                    self.faults.append(f"relay {k} died (exit code {code})")
+                    self.say(f"relay {k} died (exit code {code})"
+                             + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
+                    if self.router_restarts >= self.opts.router_restarts or not self.restart_relay(resolved, k):
+                        return "router-died"
+                    self.event(session, "fault", f"relay {k} died (exit code {code}); restarted on "
+                                                 f"{self.relay_endpoints[k]}")
             if tr is not None and not tr.alive():
                 # the tracker has exited: its last samples are in flight; give them a moment
                 progress.tracker_done.wait(3.0)
@@ -271,8 +329,9 @@ class Supervisor(Launcher):
     def _execute(self, resolved: Path, progress: Progress) -> str:
         locators = self.start_router(resolved, self.listen)
         self.endpoint = self._connectable(locators)
+        self.start_relays(resolved, locators)
         (self.folder / "run.json").write_text(json.dumps({"run": self.run, "endpoints": locators,
-                                                          "tls": self.opts.tls}))
+                                                          "relays": self.relay_endpoints, "tls": self.opts.tls}))
         ident = transport.load_identity(self.cred(acl.SUPERVISOR))
         session = zenoh.open(transport.client_config([self.endpoint], ident, self.opts.zenoh_config))
         reason = "not started"

@@ -28,6 +28,24 @@ def robot_user(rid: str) -> str:
     return f"robot-{keys.check_id(rid)}"
 
 
+def relay_user(k: int) -> str:
+    """The k-th relay router of a run (fleet.run.router: a mesh for runs of hundreds of robots)."""
+    return f"relay-{int(k)}"
+
+
+ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable", "liveliness_token",
+                "liveliness_query", "declare_liveliness_subscriber"]
+MESH = "mesh.json"  # in a run's secrets folder: the zenoh ids of its main router and relays
+
+
+def make_mesh(relays: int) -> dict:
+    """Fresh random zenoh ids (128 bits, hex) for the main router and each relay of a run."""
+    def zid() -> str:  # zenoh refuses an id with a leading 0: the top bit is set
+        return format(secrets.randbits(128) | 1 << 127, "032x")
+
+    return {"router": zid(), "relays": [zid() for _ in range(relays)]}
+
+
 @dataclass(frozen=True)
 class Credentials:
     user: str
@@ -48,7 +66,7 @@ def _rule(rid: str, messages, flows, key_exprs) -> dict:
 
 
 def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "usernames",
-               transport: str = "keys") -> dict:
+               transport: str = "keys", relays=(), upstream: str | None = None) -> dict:
     """The router's access_control section for one run.
 
     neighbours maps each robot id to the ids it may see (its graph neighbours). match says how
@@ -56,6 +74,12 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
     transport "view" (and so every sensing run, whose neighbours change each tick): a robot may
     read its own view and nothing else of the tracker's, so what it sees is what the tracker
     put in its view; "keys": its own pose and view and its neighbours' positions.
+
+    A mesh (runs beyond one router's ~350 sessions): on the main router, ``relays`` lists
+    (user, zenoh id) of each relay, which may carry anything of the run, since the relay
+    enforces the same rules on its own robots; matched on its authenticated name *and* its id.
+    On a relay, ``upstream`` is the main router's zenoh id: the relay dialled it, so no name
+    is authenticated on that link and the id (random per run, known to no robot) is the subject.
     """
     if match not in ("usernames", "cert_common_names"):
         raise ValueError(f"unknown subject match {match!r}")
@@ -78,9 +102,7 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
 
     everything = keys.everything(run)
     grant(SUPERVISOR, [
-        _rule("supervisor-all", ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
-                                 "liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],
-              ["ingress", "egress"], [everything]),
+        _rule("supervisor-all", ALL_MESSAGES, ["ingress", "egress"], [everything]),
     ])
     robot_keys = [keys.all_robots(run, t) for t in ("pose", "position", "view", "truth")]
     cmds = keys.all_robots(run, "cmd")
@@ -115,6 +137,15 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
                   [keys.tracker_alive(run)]),
             _rule(f"{user}-tracker-token", ["liveliness_token"], ["egress"], [keys.tracker_alive(run)]),
         ])
+    carriers = [({"id": user, match: [user], "zids": [zid]}) for user, zid in relays]
+    if upstream is not None:
+        carriers.append({"id": "upstream", "zids": [upstream]})
+    if carriers:
+        rules.append(_rule("mesh-all", ALL_MESSAGES,
+                           ["ingress", "egress"], [everything]))
+    for subject in carriers:
+        subjects.append(subject)
+        policies.append({"id": f"p-{subject['id']}", "subjects": [subject["id"]], "rules": ["mesh-all"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
 

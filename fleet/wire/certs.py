@@ -138,7 +138,12 @@ def write_bundles(folder: Path, run: str, subjects: list[str], router_hosts) -> 
     ca_pem = pem_cert(ca_cert)
     bundles = {}
     for subject in ["router", *subjects]:
-        hosts = ["localhost", "127.0.0.1", *router_hosts] if subject == "router" else [subject]
+        if subject == "router":
+            hosts = ["localhost", "127.0.0.1", *router_hosts]
+        elif subject.startswith("relay-"):  # a relay listens on loopback for this host's agents
+            hosts = [subject, "localhost", "127.0.0.1"]
+        else:
+            hosts = [subject]
         key, cert = make_leaf(subject, ca_key, ca_cert, hosts)
         b = Bundle(make_private_dir(Path(folder) / subject))
         write_secret(b.key, pem_key(key).decode())

@@ -97,6 +97,21 @@ def router_config(listen=None, dictionary_file: str | None = None, acl: dict | N
     return cfg
 
 
+def dial_upstream(cfg: zenoh.Config, upstream: str, identity: "Credentials | Bundle", dictionary_file: str) -> None:
+    """Make a router config a relay: it dials the main router (retrying for as long as it runs,
+    so a restarted main router is found again) with its own identity, and still authenticates
+    its own clients (usrpwd dictionary, or the run's CA)."""
+    cfg.insert_json5("connect/endpoints", json.dumps([upstream]))
+    cfg.insert_json5("connect/timeout_ms", "-1")
+    cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}))
+    if isinstance(identity, Bundle):
+        cfg.insert_json5("transport/link/tls/connect_private_key", json.dumps(str(identity.key)))
+        cfg.insert_json5("transport/link/tls/connect_certificate", json.dumps(str(identity.cert)))
+    else:
+        cfg.insert_json5("transport/auth/usrpwd", json.dumps({"user": identity.user, "password": identity.password,
+                                                              "dictionary_file": dictionary_file}))
+
+
 def open_client(args, credentials_file: str | None = None) -> zenoh.Session:
     """Open a client session from the shared CLI flags (--connect, --zenoh-config)."""
     creds = load_identity(credentials_file) if credentials_file else None

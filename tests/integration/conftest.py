@@ -79,9 +79,12 @@ class Stack:
         creds = None
         if user is not None:
             creds = acl.read_credentials(self.cred(user)) if password is None else acl.Credentials(user, password)
-        s = zenoh.open(transport.client_config([self.endpoint], creds, timeout_ms=timeout_ms))
+        s = zenoh.open(transport.client_config([self.endpoint_of(user)], creds, timeout_ms=timeout_ms))
         self.sessions.append(s)
         return s
+
+    def endpoint_of(self, user: str | None) -> str:
+        return self.endpoint
 
     def close(self):
         for s in self.sessions:
@@ -90,6 +93,28 @@ class Stack:
 
     def logs(self) -> str:
         return "\n".join(f"--- {c.name} (rc={c.proc.returncode})\n{c.tail(30)}" for c in self.children)
+
+
+class MeshStack(Stack):
+    """The same, with a relay router (fleet router --relay 0) between the robots and the main
+    router: robots dial the relay, the tracker and supervisor the main router."""
+
+    def start_router(self):
+        from fleet.config_io import load_experiment
+        from fleet.run.router import make_secrets
+
+        make_secrets(load_experiment(self.config), self.secrets, relays=1)
+        child = super().start_router()
+        self.relay_endpoint = f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
+        relay = spawn("relay", python_argv("fleet", "router", str(self.config), "--run", self.run, "--secrets",
+                                           str(self.secrets), "--listen", self.relay_endpoint, "--relay", "0",
+                                           "--upstream", self.endpoint), self.folder, stdout_pipe=True)
+        self.children.append(relay)
+        assert LineReader(relay).wait_for("READY", 20), relay.tail()
+        return child
+
+    def endpoint_of(self, user: str | None) -> str:
+        return self.relay_endpoint if user is None or user.startswith("robot-") else self.endpoint
 
 
 class Collector:
@@ -122,7 +147,7 @@ class Collector:
 @pytest.fixture
 def stack(tmp_path, request):
     cfg = write_config(tmp_path, small_experiment())
-    s = Stack(tmp_path, cfg, "it")
+    s = (MeshStack if getattr(request, "param", None) == "relay" else Stack)(tmp_path, cfg, "it")
     s.start_router()
     yield s
     failed = getattr(request.node, "rep_call", None)

@@ -11,9 +11,13 @@ from fleet.wire.messages import Cmd, encode
 from tests.integration.conftest import Collector
 
 RUN = "it"
+# every test on `stack` runs twice: robots on the main router, and robots behind a relay router
+# (fleet run's mesh for hundreds of robots), which must enforce the same rules
+both = pytest.mark.parametrize("stack", ["router", "relay"], indirect=True)
 # robot r1 on the 5-ring r1~r2~r3~r4~r5~r1 sees r2 and r5, never r3 or r4
 
 
+@both
 def test_robot_sees_own_pose_and_neighbours_only_even_with_wildcards(stack):
     stack.start_tracker("--wait-agents", "0")
     s = stack.open("robot-r1")
@@ -89,6 +93,7 @@ def test_transport_view_reaches_its_robot_only(view_stack):
         sub.undeclare()
 
 
+@both
 def test_spoofed_command_is_blocked_and_own_command_passes(stack):
     stack.start_tracker("--wait-agents", "0")
     sup = stack.open("supervisor")
@@ -124,6 +129,7 @@ def test_spoofed_command_is_blocked_and_own_command_passes(stack):
     spoof_token.undeclare()
 
 
+@both
 def test_config_query_of_another_robot_gets_nothing(stack):
     from fleet.config_io import load_experiment
     from fleet.run.config_service import ConfigService
@@ -137,12 +143,14 @@ def test_config_query_of_another_robot_gets_nothing(stack):
     svc.close()
 
 
+@both
 @pytest.mark.parametrize("user,password", [("robot-r1", "wrong"), ("nobody", "x"), (None, None)])
 def test_wrong_or_missing_credentials_are_refused(stack, user, password):
     with pytest.raises(zenoh.ZError):
         stack.open(user, password, timeout_ms=1500)
 
 
+@both
 def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack):
     tracker = stack.start_tracker("--wait-agents", "0")
     sup = stack.open("supervisor")
@@ -174,3 +182,39 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
     n = len(clock.items)
     assert clock.wait(lambda it: len(it) >= n + 10, 10)  # still ticking
     assert tracker.alive()
+
+
+@pytest.mark.parametrize("stack", ["relay"], indirect=True)
+def test_a_robot_claiming_the_main_routers_zenoh_id_on_a_relay_gains_nothing(stack):
+    """The relay knows the main router by its zenoh id alone (it dialled it). A robot that
+    presents that id (as if it had read the secrets folder) must not get the main router's
+    rights: while the main router is linked the id is taken, and its own name still binds it."""
+    from fleet.run.router import read_mesh
+    from fleet.wire import acl, transport
+
+    stack.start_tracker("--wait-agents", "0")
+    sup = stack.open("supervisor")
+    seen = Collector()
+    sup.declare_subscriber(keys.all_robots(RUN, "cmd"), seen)
+    honest = Collector()
+    stack.open("robot-r1").declare_subscriber(keys.pose(RUN, "r1"), honest)
+    assert honest.wait(lambda it: len(it) >= 5, 20), stack.logs()  # the relay is linked upstream
+    cfg = transport.client_config([stack.relay_endpoint], acl.read_credentials(stack.cred("robot-r1")), timeout_ms=3000)
+    cfg.insert_json5("id", json.dumps(read_mesh(stack.secrets)["router"]))
+    try:
+        impostor = zenoh.open(cfg)
+    except zenoh.ZError:
+        return  # refused outright
+    stack.sessions.append(impostor)
+    stolen = Collector()
+    impostor.declare_subscriber(keys.all_robots(RUN, "pose"), stolen)
+    spoof = impostor.declare_publisher(keys.cmd(RUN, "r2"))
+    own = impostor.declare_publisher(keys.cmd(RUN, "r1"))
+    for k in range(200):
+        spoof.put(encode(Cmd(t=0.0, seq=k, v=0.2, omega=1.0)))
+        own.put(encode(Cmd(t=0.0, seq=k, v=0.2, omega=0.5)))
+        if seen.wait(lambda it: len(it) >= 20, 0.01):
+            break
+    assert seen.wait(lambda it: len(it) >= 20, 10)
+    assert seen.keys() == {keys.cmd(RUN, "r1")}
+    assert stolen.keys() <= {keys.pose(RUN, "r1")}

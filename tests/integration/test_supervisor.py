@@ -212,6 +212,23 @@ def test_lockstep_same_seed_gives_byte_identical_truth_over_either_transport(tmp
                                              iter_messages(tmp_path / "run1" / "run.mcap"))
 
 
+def test_lockstep_through_relay_routers_gives_the_same_truth_as_one_router(tmp_path):
+    """The mesh for runs beyond one router's sessions (--relays): the agents dial relay routers
+    that dial the main one. Lockstep is deterministic, so the ground truth must not change."""
+    cfg = quick(tmp_path, duration_s=8.0)
+    truths = []
+    for k, extra in enumerate((["--relays", "0"], ["--relays", "2", "--tls"], ["--relays", "2"])):
+        out = fleet_run([str(cfg), "--out", str(tmp_path / f"run{k}"), *extra])
+        assert out.returncode == 0, out.stdout + out.stderr
+        truths.append(sorted((topic.split("/")[-2], data) for topic, _t, data in
+                             iter_messages(tmp_path / f"run{k}" / "run.mcap") if topic.endswith("/truth")))
+    assert len(truths[0]) == 4 * 161 and truths[0] == truths[1] == truths[2]  # usrpwd and mutual TLS
+    assert "2 relay routers for the agents" in out.stdout
+    assert len(json.loads((tmp_path / "run1" / "run.json").read_text())["relays"]) == 2
+    pids = json.loads((tmp_path / "run1" / "pids.json").read_text())
+    assert {"router", "router-relay-0", "router-relay-1"} <= set(pids)
+
+
 def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
     cfg = quick(tmp_path, duration_s=15.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
     proc = _start(tmp_path, cfg)

@@ -313,3 +313,22 @@ def test_idle_unauthenticated_sockets_do_not_lock_clients_out(tmp_path):
                 s.close()
     finally:
         stack.close()
+
+
+def test_lockstep_relay_killed_and_restarted_records_every_tick(tmp_path, runs):
+    """A mesh (--relays 2): robots behind two relay routers. A relay that dies is restarted on
+    its endpoint like the main router; its robots (r1 and r3) reconnect and answer again, and the
+    recording misses no tick. (Unlike a main router's death, the tracker keeps its link: it
+    steps without the relay's robots while they are gone, and counts their commands missing.)"""
+    r = Run(tmp_path, "relay", "--relays", "2", duration_s=30.0)
+    runs.append(r)
+    observe_ticks(r, 3.0)
+    assert len(json.loads((r.folder / "run.json").read_text())["relays"]) == 2
+    os.kill(r.pids()["router-relay-0"], signal.SIGKILL)
+    r.finish()
+    assert r.proc.returncode == 0, r.out + r.err
+    assert "relay 0 died" in r.out and "restarting it" in r.out
+    s = r.summary()
+    assert s["router_restarts"] == 1 and s["ticks_run"] == s["ticks_recorded"] == 601, s
+    last = {rid: max(json.loads(p)["seq"] for p in r.topics()[keys.cmd(r.run, rid)]) for rid in ("r1", "r2", "r3")}
+    assert all(seq >= 595 for seq in last.values()), last

@@ -76,3 +76,21 @@ def test_the_cmd_rate_cap_never_drops_a_lockstep_answer():
     # ~1 700 ticks a second here, ~0.6 ms); the cap must leave a wide margin below that interval
     cmd_rules = [r for r in acl.rate_limits("x", ["a"])[0]["rules"] if r["key_expr"] == keys.cmd("x", "a")]
     assert 1.0 / cmd_rules[0]["freq"] <= 0.1e-3
+
+
+def test_mesh_subjects_bind_relays_by_name_and_id_and_the_upstream_by_id():
+    nb = {"a": ["b"], "b": ["a"]}
+    mesh = acl.make_mesh(2)
+    assert len({mesh["router"], *mesh["relays"]}) == 3
+    assert all(len(z) == 32 and z[0] != "0" for z in (mesh["router"], *mesh["relays"]))  # zenoh refuses a leading 0
+    main = acl.acl_config("x", ["a", "b"], nb, relays=[(acl.relay_user(k), z) for k, z in enumerate(mesh["relays"])])
+    subjects = {s["id"]: s for s in main["subjects"]}
+    assert subjects["relay-1"] == {"id": "relay-1", "usernames": ["relay-1"], "zids": [mesh["relays"][1]]}
+    assert allowed(main, "relay-0", "put", "ingress") == {keys.everything("x")}
+    relay = acl.acl_config("x", ["a", "b"], nb, upstream=mesh["router"])
+    assert {s["id"]: s for s in relay["subjects"]}["upstream"] == {"id": "upstream", "zids": [mesh["router"]]}
+    # the robots' own rules are the same on a relay as on the main router
+    plain = acl.acl_config("x", ["a", "b"], nb)
+    for user in ("robot-a", "robot-b"):
+        assert rules_of(relay, user) == rules_of(plain, user) == rules_of(main, user)
+    assert "mesh-all" not in {r["id"] for r in plain["rules"]}
