@@ -93,13 +93,9 @@ def test_transport_view_reaches_its_robot_only(view_stack):
         sub.undeclare()
 
 
-@both
-def test_spoofed_command_is_blocked_and_own_command_passes(stack):
-    stack.start_tracker("--wait-agents", "0")
-    sup = stack.open("supervisor")
-    seen = Collector()
-    sup.declare_subscriber(keys.all_robots(RUN, "cmd"), seen)
-    r1 = stack.open("robot-r1")
+def only_own_commands_pass(r1: zenoh.Session, seen: Collector) -> bool:
+    """r1 sends its own commands and forged ones of r2's until the supervisor (seen) has 20:
+    True if every one that reached it was r1's own."""
     p_own = r1.declare_publisher(keys.cmd(RUN, "r1"))
     p_spoof = r1.declare_publisher(keys.cmd(RUN, "r2"))
     for k in range(200):
@@ -107,8 +103,17 @@ def test_spoofed_command_is_blocked_and_own_command_passes(stack):
         p_own.put(encode(Cmd(t=0.0, seq=k, v=0.2, omega=0.5)))
         if seen.wait(lambda it: len(it) >= 20, 0.01):
             break
-    assert seen.wait(lambda it: len(it) >= 20, 10)
-    assert seen.keys() == {keys.cmd(RUN, "r1")}
+    return seen.wait(lambda it: len(it) >= 20, 10) and seen.keys() == {keys.cmd(RUN, "r1")}
+
+
+@both
+def test_spoofed_command_is_blocked_and_own_command_passes(stack):
+    stack.start_tracker("--wait-agents", "0")
+    sup = stack.open("supervisor")
+    seen = Collector()
+    sup.declare_subscriber(keys.all_robots(RUN, "cmd"), seen)
+    r1 = stack.open("robot-r1")
+    assert only_own_commands_pass(r1, seen)
     # also refused: a liveliness token for another robot, a fake position of its neighbour r2
     # (which r3, r2's other neighbour, would otherwise receive), a put on its own pose
     r3 = stack.open("robot-r3")
@@ -208,13 +213,5 @@ def test_a_robot_claiming_the_main_routers_zenoh_id_on_a_relay_gains_nothing(sta
     stack.sessions.append(impostor)
     stolen = Collector()
     impostor.declare_subscriber(keys.all_robots(RUN, "pose"), stolen)
-    spoof = impostor.declare_publisher(keys.cmd(RUN, "r2"))
-    own = impostor.declare_publisher(keys.cmd(RUN, "r1"))
-    for k in range(200):
-        spoof.put(encode(Cmd(t=0.0, seq=k, v=0.2, omega=1.0)))
-        own.put(encode(Cmd(t=0.0, seq=k, v=0.2, omega=0.5)))
-        if seen.wait(lambda it: len(it) >= 20, 0.01):
-            break
-    assert seen.wait(lambda it: len(it) >= 20, 10)
-    assert seen.keys() == {keys.cmd(RUN, "r1")}
+    assert only_own_commands_pass(impostor, seen)
     assert stolen.keys() <= {keys.pose(RUN, "r1")}
