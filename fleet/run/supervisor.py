@@ -32,6 +32,7 @@ from fleet.config_io import config_metadata
 from fleet.errors import RecordingError, StartupError
 from fleet.run.children import Child, ForkServer, LineReader, python_argv, spawn, stop_all
 from fleet.run.launch import Launcher
+from fleet.run.mesh import Mesh, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
@@ -43,10 +44,6 @@ from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
-# One zenoh router takes ~350 client sessions on a 2-core machine (python -m bench.sessions):
-# beyond ROUTER_AGENTS local agents they go to relays, at most ROBOTS_PER_RELAY each
-ROUTER_AGENTS = 250
-ROBOTS_PER_RELAY = 200
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
 RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
@@ -85,7 +82,7 @@ def check_run_folder(folder: Path) -> None:
         raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
 
 
-class Supervisor(Launcher):
+class Supervisor(Launcher, Mesh):
     def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
         self.exp = resolve(exp)
         self.opts = opts
@@ -121,11 +118,7 @@ class Supervisor(Launcher):
         self.died: dict[str, int] = {}
         self.faults: list[str] = []
         self.router_restarts = 0
-        local = len([rid for rid in self.ids if rid not in self.external])
-        self.n_relays = opts.relays if opts.relays is not None else (
-            0 if local <= ROUTER_AGENTS else -(-local // ROBOTS_PER_RELAY))
-        if self.n_relays < 0:
-            raise StartupError(f"--relays {self.n_relays}: give 0 or more")
+        self.n_relays = relays_for(len([rid for rid in self.ids if rid not in self.external]), opts.relays)
 
     def _scheme(self, endpoint: str) -> str:
         """tcp/ endpoints become tls/ ones when the run uses mutual TLS."""
@@ -182,20 +175,6 @@ class Supervisor(Launcher):
             raise StartupError("the router reported no locators")
         return locators
 
-    def start_relays(self, resolved: Path, locators: list[str]) -> None:
-        """The mesh: relays on loopback for this host's agents, each dialling the main router."""
-        loop = [loc for loc in locators if endpoint_host(loc) in ("127.0.0.1", "localhost")]
-        self._upstream = loop[0] if loop else self.endpoint
-        for k in range(self.n_relays):
-            self.relay_endpoints.append(self._connectable(self.start_router(
-                resolved, [self._scheme("tcp/127.0.0.1:0")], relay=k)))
-        if self.n_relays:
-            self.say(f"{self.n_relays} relay routers for the agents on {self.relay_endpoints}")
-
-    def agent_endpoint(self, index: int) -> str:
-        """Where the index-th robot's agent dials: the main router, or its relay in the mesh."""
-        return self.relay_endpoints[index % len(self.relay_endpoints)] if self.relay_endpoints else self.endpoint
-
     def restart_router(self, resolved: Path) -> bool:
         """The router died: start it again on the endpoint the clients know. True if it is up."""
         self.router_restarts += 1
@@ -205,16 +184,6 @@ class Supervisor(Launcher):
             self.start_router(resolved, [self.endpoint])
         except StartupError as exc:
             self.faults.append(f"router restart {self.router_restarts} failed: {exc}")
-            return False
-        return True
-
-    def restart_relay(self, resolved: Path, k: int) -> bool:
-        """Relay k died: start it again on the endpoint its agents know (they reconnect)."""
-        self.router_restarts += 1
-        try:
-            self.start_router(resolved, [self.relay_endpoints[k]], relay=k)
-        except StartupError as exc:
-            self.faults.append(f"relay {k} restart failed: {exc}")
             return False
         return True
 
@@ -272,16 +241,8 @@ class Supervisor(Launcher):
                 if self.router_restarts >= self.opts.router_restarts or not self.restart_router(resolved):
                     return "router-died"
                 self.event(session, "fault", f"router died (exit code {code}); restarted on {self.endpoint}")
-            for k, relay in enumerate(self.relays):
-                if not relay.alive():
-                    code = relay.proc.returncode
-                    self.faults.append(f"relay {k} died (exit code {code})")
-                    self.say(f"relay {k} died (exit code {code})"
-                             + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
-                    if self.router_restarts >= self.opts.router_restarts or not self.restart_relay(resolved, k):
-                        return "router-died"
-                    self.event(session, "fault", f"relay {k} died (exit code {code}); restarted on "
-                                                 f"{self.relay_endpoints[k]}")
+            if not self.relays_up(session, resolved):
+                return "router-died"
             if tr is not None and not tr.alive():
                 # the tracker has exited: its last samples are in flight; give them a moment
                 progress.tracker_done.wait(3.0)
