@@ -28,6 +28,7 @@ from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Posit
 from fleet.wire.transport import TokenWatch, fetch, open_client
 
 TRACKER_GRACE_S = 10.0  # longer than a Wi-Fi drop the link survives (lease 3 s + reconnect)
+IDLE_S = 0.5  # the longest the agent blocks with nothing due: how soon it notices a stop or the tracker leaving
 
 
 class AgentNode:
@@ -205,6 +206,20 @@ class AgentNode:
             self.tracker_gone_since = time.monotonic()
         return time.monotonic() - self.tracker_gone_since > TRACKER_GRACE_S
 
+    def next_wait(self) -> float:
+        """How long to block on the inbox: until the next thing due (a partial tick's deadline,
+        the own-pose watchdog, the tracker's grace), at most IDLE_S. Hundreds of agents polling
+        every 50 ms kept two cores busy doing nothing (docs/benchmarks.md)."""
+        now = time.monotonic()
+        due = IDLE_S
+        if self.pending is not None:
+            due = min(due, self.pending_since + self.wait_s - now)
+        if self.cfg.clock == "realtime" and not self.stopped_for_stale and self.est.own.newest() != float("-inf"):
+            due = min(due, self.last_pose_wall + self.cfg.stale_s / self.cfg.time_scale - now)
+        if self.tracker_gone_since is not None:
+            due = min(due, self.tracker_gone_since + TRACKER_GRACE_S - now)
+        return max(0.0, due)
+
     def run(self) -> None:
         self.event("started", f"neighbours {self.cfg.neighbours}")
         while not self.stop.is_set():
@@ -212,7 +227,7 @@ class AgentNode:
                 self.log("tracker gone: run over")
                 break
             try:
-                kind, rid, payload = self.inbox.get(timeout=0.05)
+                kind, rid, payload = self.inbox.get(timeout=self.next_wait())
             except queue.Empty:
                 self.maybe_act()
                 self.check_own_pose()
