@@ -273,8 +273,10 @@ def main() -> None:
                      f"{b} seeds as one batch, {integ}", ""))
     for n in args.largest or []:
         r = fleet_run(config(n, "ring", "lockstep", 20.0, True, ticks=101), timeout=3600)
-        rows.append((f"lockstep ring n = {n}, 101 ticks", "completes" if "failed" not in r and r["ticks"] >= 101
-                     else "fails", r.get("reason", r.get("failed", ""))[:60], f"alive in {r.get('alive_s') or 0:.1f} s"))
+        done = "failed" not in r and r["ticks"] >= 101
+        rows.append((f"lockstep ring n = {n}, 101 ticks", f"completes, {r['rate']:.2f} ticks/s" if done else "fails",
+                     f"missing {r['missing']} of {n * 100} commands" if done else r.get("failed", "")[:60],
+                     f"alive in {r.get('alive_s') or 0:.1f} s"))
     table("issue 12's cases (401 ticks each, fleet run on loopback)", ["case", "figure", "detail", "start-up"], rows)
 
 

@@ -332,3 +332,31 @@ def test_lockstep_relay_killed_and_restarted_records_every_tick(tmp_path, runs):
     assert s["router_restarts"] == 1 and s["ticks_run"] == s["ticks_recorded"] == 601, s
     last = {rid: max(json.loads(p)["seq"] for p in r.topics()[keys.cmd(r.run, rid)]) for rid in ("r1", "r2", "r3")}
     assert all(seq >= 595 for seq in last.values()), last
+
+
+def test_a_realtime_agent_acts_on_a_partial_tick_and_stops_when_its_pose_goes_stale(stack):
+    """The agent blocks on its inbox until the next thing is due: a tick whose neighbours do not
+    all report is still answered once its wait is over, and with no own pose for stale_s it
+    publishes a stop, with nothing arriving to wake it."""
+    from fleet.config_io import load_experiment
+    from fleet.run.config_service import ConfigService
+
+    sup = stack.open("supervisor")
+    svc = ConfigService(sup, load_experiment(stack.config), "it")
+    stack.start("agent-r1", "agents", "--run", "it", "--id", "r1", "--credentials", str(stack.cred("robot-r1")),
+                "--connect", stack.endpoint)
+    tr = stack.open("tracker")
+    tokens = Collector()
+    tr.liveliness().declare_subscriber(keys.alive("it", "r1"), tokens, history=True)
+    assert tokens.wait(lambda it: len(it) >= 1, 20), stack.logs()
+    cmds = Collector()
+    tr.declare_subscriber(keys.cmd("it", "r1"), cmds)
+    pose = tr.declare_publisher(keys.pose("it", "r1"))
+    r2 = tr.declare_publisher(keys.position("it", "r2"))  # r5, r1's other neighbour, never reports
+    r2.put(encode(Position(seq=0, t=0.0, x=1.0, y=0.5)))
+    pose.put(encode(Pose(seq=0, t=0.0, x=0.0, y=0.0, theta=0.0)))
+    assert cmds.wait(lambda it: len(it) >= 1, 10), stack.logs()
+    first = json.loads(cmds.items[0][1])
+    assert first["seq"] == 0 and first["v"] > 0  # answered without r5
+    assert cmds.wait(lambda it: any(json.loads(p)["v"] == 0.0 for _k, p in it), 10), stack.logs()
+    svc.close()
