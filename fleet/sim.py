@@ -75,9 +75,6 @@ class Params(NamedTuple):
         return adjacency * visible(xy, theta, self.sense_range, self.fov, self.body_radius)
 
 
-VISION = ("parallel-vision", "circular-vision", "parallel-normalized")
-
-
 def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
     """omega of every robot: formation law (+ avoidance term (22) if enabled), saturated.
 

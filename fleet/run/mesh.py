@@ -2,8 +2,8 @@
 each dialling the main router (fleet router --relay K --upstream EP), the agents spread over
 them, and a dead relay restarted on its endpoint. One zenoh router takes ~350 client sessions
 on a 2-core machine (python -m bench.sessions). A mixin of fleet.run.supervisor.Supervisor,
-whose state (endpoint, relays, relay_endpoints, n_relays, router_restarts, faults, opts) and
-start_router it uses.
+whose state (endpoint, relays, relay_endpoints, n_relays, router_restarts) and spawn_router
+and revive (the main router's restart, shared) it uses.
 """
 
 from __future__ import annotations
@@ -34,35 +34,27 @@ class Mesh:
         loop = [loc for loc in locators if endpoint_host(loc) in ("127.0.0.1", "localhost")]
         self._upstream = loop[0] if loop else self.endpoint
         for k in range(self.n_relays):
-            self.relay_endpoints.append(self._connectable(self.start_router(
-                resolved, [self._scheme("tcp/127.0.0.1:0")], relay=k)))
+            self.relays.append(None)
+            self.relay_endpoints.append(self._connectable(self.start_relay(resolved, k, self._scheme("tcp/127.0.0.1:0"))))
         if self.n_relays:
             self.say(f"{self.n_relays} relay routers for the agents on {self.relay_endpoints}")
+
+    def start_relay(self, resolved: Path, k: int, listen: str) -> list[str]:
+        """Start (or restart) relay k listening on listen; its locators."""
+        name = f"router-relay-{k}" + (f"-{self.router_restarts}" if self.relays[k] is not None else "")
+        self.relays[k], locators = self.spawn_router(name, f"relay {k}", resolved, [listen], f"--relay={k}",
+                                                     f"--upstream={self._upstream}")
+        return locators
 
     def agent_endpoint(self, index: int) -> str:
         """Where the index-th robot's agent dials: the main router, or its relay in the mesh."""
         return self.relay_endpoints[index % len(self.relay_endpoints)] if self.relay_endpoints else self.endpoint
 
-    def restart_relay(self, resolved: Path, k: int) -> bool:
-        """Relay k died: start it again on the endpoint its agents know (they reconnect)."""
-        self.router_restarts += 1
-        try:
-            self.start_router(resolved, [self.relay_endpoints[k]], relay=k)
-        except StartupError as exc:
-            self.faults.append(f"relay {k} restart failed: {exc}")
-            return False
-        return True
-
     def relays_up(self, session: zenoh.Session, resolved: Path) -> bool:
         """Restart any relay that died (within --router-restarts); False if one is down for good."""
         for k, relay in enumerate(self.relays):
-            if relay.alive():
-                continue
-            code = relay.proc.returncode
-            self.faults.append(f"relay {k} died (exit code {code})")
-            self.say(f"relay {k} died (exit code {code})"
-                     + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
-            if self.router_restarts >= self.opts.router_restarts or not self.restart_relay(resolved, k):
+            ep = self.relay_endpoints[k]
+            if not relay.alive() and not self.revive(session, relay, f"relay {k}", ep,
+                                                     lambda k=k, ep=ep: self.start_relay(resolved, k, ep)):
                 return False
-            self.event(session, "fault", f"relay {k} died (exit code {code}); restarted on {self.relay_endpoints[k]}")
         return True

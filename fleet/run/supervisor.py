@@ -118,7 +118,8 @@ class Supervisor(Launcher, Mesh):
         self.died: dict[str, int] = {}
         self.faults: list[str] = []
         self.router_restarts = 0
-        self.n_relays = relays_for(len([rid for rid in self.ids if rid not in self.external]), opts.relays)
+        self.local_agents = [rid for rid in self.ids if rid not in self.external]
+        self.n_relays = relays_for(len(self.local_agents), opts.relays)
 
     def _scheme(self, endpoint: str) -> str:
         """tcp/ endpoints become tls/ ones when the run uses mutual TLS."""
@@ -144,47 +145,54 @@ class Supervisor(Launcher, Mesh):
         make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
         return resolved
 
-    def start_router(self, resolved: Path, listen: list[str], relay: int | None = None) -> list[str]:
-        """Start the main router (or relay K of the mesh, dialling the main one); its locators."""
+    def spawn_router(self, name: str, what: str, resolved: Path, listen: list[str], *extra: str
+                     ) -> tuple[Child, list[str]]:
+        """Start a `fleet router` process (the main one, or a relay with its extra flags) and
+        wait for its READY line: (child, locators). "router..." names are stopped last."""
         args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
         if self.opts.tls:
             args.append("--tls")
-        for ep in listen:
-            args.append(f"--listen={ep}")
-        if relay is not None:
-            args += [f"--relay={relay}", f"--upstream={self._upstream}"]
-        args += self._zenoh_flags()
-        if relay is None:
-            name = "router" if self.router is None else f"router-{self.router_restarts}"
-        else:  # "router-..." names are stopped last, with the main router
-            name = f"router-relay-{relay}" + (f"-{self.router_restarts}" if len(self.relays) > relay else "")
+        args += [f"--listen={ep}" for ep in listen] + list(extra) + self._zenoh_flags()
         child = spawn(name, python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
         self.children.append(child)
-        if relay is None:
-            self.router = child
-        elif len(self.relays) > relay:
-            self.relays[relay] = child
-        else:
-            self.relays.append(child)
         line = LineReader(child).wait_for("READY ", self.startup_s)
         if line is None:
-            raise StartupError(f"the {'router' if relay is None else f'relay {relay}'} did not start "
-                               f"(see {child.log}): {child.tail(3)}")
+            raise StartupError(f"the {what} did not start (see {child.log}): {child.tail(3)}")
         locators = json.loads(line[len("READY "):])
         if not locators:
-            raise StartupError("the router reported no locators")
+            raise StartupError(f"the {what} reported no locators")
+        return child, locators
+
+    def start_router(self, resolved: Path, listen: list[str]) -> list[str]:
+        """Start the main router; its locators."""
+        name = "router" if self.router is None else f"router-{self.router_restarts}"
+        self.router, locators = self.spawn_router(name, "router", resolved, listen)
         return locators
 
-    def restart_router(self, resolved: Path) -> bool:
-        """The router died: start it again on the endpoint the clients know. True if it is up."""
-        self.router_restarts += 1
+    def restart_router(self, resolved: Path) -> None:
+        """The router died: start it again on the endpoint the clients know."""
         if self.endpoint.startswith("unixsock-stream/"):
             Path(self.endpoint.split("/", 1)[1]).unlink(missing_ok=True)  # the dead router's socket
-        try:
-            self.start_router(resolved, [self.endpoint])
-        except StartupError as exc:
-            self.faults.append(f"router restart {self.router_restarts} failed: {exc}")
+        self.start_router(resolved, [self.endpoint])
+
+    def revive(self, session: zenoh.Session, child: Child, label: str, endpoint: str, restart) -> bool:
+        """A router (main or relay, called label) has died: report it and restart it on its
+        endpoint with restart(), within --router-restarts. False if it stays down."""
+        code = child.proc.returncode
+        self.faults.append(f"{label} died (exit code {code})")
+        if self.out.isatty():
+            print(file=self.out)
+        self.say(f"{label} died (exit code {code})"
+                 + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
+        if self.router_restarts >= self.opts.router_restarts:
             return False
+        self.router_restarts += 1
+        try:
+            restart()
+        except StartupError as exc:
+            self.faults.append(f"{label.removeprefix('the ')} restart {self.router_restarts} failed: {exc}")
+            return False
+        self.event(session, "fault", f"{label.removeprefix('the ')} died (exit code {code}); restarted on {endpoint}")
         return True
 
     def _connectable(self, locators: list[str]) -> str:
@@ -231,16 +239,9 @@ class Supervisor(Launcher, Mesh):
             if not recorder.alive():
                 self.faults.append(f"the recorder stopped: {recorder.failure}")
                 return "recorder-died"
-            if self.router is not None and not self.router.alive():
-                code = self.router.proc.returncode
-                self.faults.append(f"the router died (exit code {code})")
-                if tty:
-                    print(file=self.out)
-                self.say(f"the router died (exit code {code})"
-                         + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
-                if self.router_restarts >= self.opts.router_restarts or not self.restart_router(resolved):
-                    return "router-died"
-                self.event(session, "fault", f"router died (exit code {code}); restarted on {self.endpoint}")
+            if self.router is not None and not self.router.alive() and not self.revive(
+                    session, self.router, "the router", self.endpoint, lambda: self.restart_router(resolved)):
+                return "router-died"
             if not self.relays_up(session, resolved):
                 return "router-died"
             if tr is not None and not tr.alive():
@@ -273,8 +274,7 @@ class Supervisor(Launcher, Mesh):
             self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.name}"
                      f"{' + avoidance' if self.exp.avoidance.enabled else ''}, {self.exp.clock.mode}, "
                      f"{self.exp.duration_s:g} s -> {self.folder}")
-            local_agents = [rid for rid in self.ids if rid not in self.external]
-            if self.opts.fork_agents and local_agents:  # its imports overlap the router's start
+            if self.opts.fork_agents and self.local_agents:  # its imports overlap the router's start
                 self.forks = ForkServer(self.folder / "logs")
             reason = self._execute(resolved, progress)
         finally:

@@ -32,6 +32,9 @@ def _base(mode: str, config_file: str | None) -> zenoh.Config:
     return cfg
 
 
+CONNECT_RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}  # dialling a router
+
+
 def client_config(connect=None, credentials: Credentials | None = None, config_file: str | None = None,
                   timeout_ms: int = 10000, listen=None) -> zenoh.Config:
     """A client of the fleet router."""
@@ -39,7 +42,7 @@ def client_config(connect=None, credentials: Credentials | None = None, config_f
     endpoints = list(connect or [DEFAULT_ENDPOINT])
     cfg.insert_json5("connect/endpoints", json.dumps(endpoints))
     cfg.insert_json5("connect/timeout_ms", str(timeout_ms))
-    cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}))
+    cfg.insert_json5("connect/retry", json.dumps(CONNECT_RETRY))
     cfg.insert_json5("listen/endpoints", json.dumps(list(listen or [])))
     if isinstance(credentials, Bundle):
         cfg.insert_json5("transport/link/tls", json.dumps({
@@ -103,7 +106,7 @@ def dial_upstream(cfg: zenoh.Config, upstream: str, identity: "Credentials | Bun
     its own clients (usrpwd dictionary, or the run's CA)."""
     cfg.insert_json5("connect/endpoints", json.dumps([upstream]))
     cfg.insert_json5("connect/timeout_ms", "-1")
-    cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}))
+    cfg.insert_json5("connect/retry", json.dumps(CONNECT_RETRY))
     if isinstance(identity, Bundle):
         cfg.insert_json5("transport/link/tls/connect_private_key", json.dumps(str(identity.key)))
         cfg.insert_json5("transport/link/tls/connect_certificate", json.dumps(str(identity.cert)))

@@ -54,13 +54,16 @@ class Stack:
         self.children: list[Child] = []
         self.sessions: list[zenoh.Session] = []
 
-    def start_router(self):
-        child = spawn("router", python_argv("fleet", "router", str(self.config), "--run", self.run, "--secrets",
-                                            str(self.secrets), "--listen", self.endpoint), self.folder, stdout_pipe=True)
+    def spawn_router(self, name: str, endpoint: str, *extra: str) -> tuple[Child, list[str]]:
+        child = spawn(name, python_argv("fleet", "router", str(self.config), "--run", self.run, "--secrets",
+                                        str(self.secrets), "--listen", endpoint, *extra), self.folder, stdout_pipe=True)
         self.children.append(child)
         line = LineReader(child).wait_for("READY", 20)
         assert line, child.tail()
-        self.locators = json.loads(line[len("READY "):])
+        return child, json.loads(line[len("READY "):])
+
+    def start_router(self):
+        child, self.locators = self.spawn_router("router", self.endpoint)
         return child
 
     def cred(self, user: str) -> Path:
@@ -106,11 +109,7 @@ class MeshStack(Stack):
         make_secrets(load_experiment(self.config), self.secrets, relays=1)
         child = super().start_router()
         self.relay_endpoint = f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
-        relay = spawn("relay", python_argv("fleet", "router", str(self.config), "--run", self.run, "--secrets",
-                                           str(self.secrets), "--listen", self.relay_endpoint, "--relay", "0",
-                                           "--upstream", self.endpoint), self.folder, stdout_pipe=True)
-        self.children.append(relay)
-        assert LineReader(relay).wait_for("READY", 20), relay.tail()
+        self.spawn_router("relay", self.relay_endpoint, "--relay", "0", "--upstream", self.endpoint)
         return child
 
     def endpoint_of(self, user: str | None) -> str:

@@ -175,7 +175,9 @@ def test_a_command_from_the_future_does_not_disable_the_watchdog(tmp_path, runs)
     assert sum(m["v"] == 0.0 for m in truth) > len(truth) / 3  # and stayed stopped
 
 
-def test_an_agent_refuses_a_pose_from_the_future(stack):
+def lone_agent(stack):
+    """Agent r1 as a real process, with its config served; this test plays the tracker.
+    (config service, tracker session, collector of r1's commands)."""
     from fleet.config_io import load_experiment
     from fleet.run.config_service import ConfigService
 
@@ -189,6 +191,11 @@ def test_an_agent_refuses_a_pose_from_the_future(stack):
     assert tokens.wait(lambda it: len(it) >= 1, 20), stack.logs()
     cmds = Collector()
     tr.declare_subscriber(keys.cmd("it", "r1"), cmds)
+    return svc, tr, cmds
+
+
+def test_an_agent_refuses_a_pose_from_the_future(stack):
+    svc, tr, cmds = lone_agent(stack)
     pose = tr.declare_publisher(keys.pose("it", "r1"))
     pos = {j: tr.declare_publisher(keys.position("it", j)) for j in ("r2", "r5")}
 
@@ -338,19 +345,7 @@ def test_a_realtime_agent_acts_on_a_partial_tick_and_stops_when_its_pose_goes_st
     """The agent blocks on its inbox until the next thing is due: a tick whose neighbours do not
     all report is still answered once its wait is over, and with no own pose for stale_s it
     publishes a stop, with nothing arriving to wake it."""
-    from fleet.config_io import load_experiment
-    from fleet.run.config_service import ConfigService
-
-    sup = stack.open("supervisor")
-    svc = ConfigService(sup, load_experiment(stack.config), "it")
-    stack.start("agent-r1", "agents", "--run", "it", "--id", "r1", "--credentials", str(stack.cred("robot-r1")),
-                "--connect", stack.endpoint)
-    tr = stack.open("tracker")
-    tokens = Collector()
-    tr.liveliness().declare_subscriber(keys.alive("it", "r1"), tokens, history=True)
-    assert tokens.wait(lambda it: len(it) >= 1, 20), stack.logs()
-    cmds = Collector()
-    tr.declare_subscriber(keys.cmd("it", "r1"), cmds)
+    svc, tr, cmds = lone_agent(stack)
     pose = tr.declare_publisher(keys.pose("it", "r1"))
     r2 = tr.declare_publisher(keys.position("it", "r2"))  # r5, r1's other neighbour, never reports
     r2.put(encode(Position(seq=0, t=0.0, x=1.0, y=0.5)))
