@@ -9,8 +9,9 @@ commands for other hosts); wait for every liveliness token; run until the tracke
 the recording, remove the secrets, write summary.json.
 
 A run that was not observed did not pass (DESIGN.md, Trust): a router that dies is restarted
-on the same endpoint (up to --router-restarts times) and reported; a dead tracker or recorder,
-or a recording that misses ticks the tracker ran, fails the run and says which, with counts.
+on the same endpoint (up to --router-restarts times; fleet.run.routers) and reported; a dead
+tracker or recorder, or a recording that misses ticks the tracker ran, fails the run and says
+which, with counts.
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ from fleet.analysis.summary import format_summary
 from fleet.config import Experiment, resolve
 from fleet.config_io import config_metadata
 from fleet.errors import RecordingError, StartupError
-from fleet.run.children import Child, ForkServer, LineReader, python_argv, spawn, stop_all
+from fleet.run.children import Child, ForkServer, stop_all
 from fleet.run.launch import Launcher
-from fleet.run.mesh import Mesh, relays_for
+from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
@@ -82,7 +83,7 @@ def check_run_folder(folder: Path) -> None:
         raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
 
 
-class Supervisor(Launcher, Mesh):
+class Supervisor(Launcher, Routers):
     def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
         self.exp = resolve(exp)
         self.opts = opts
@@ -144,67 +145,6 @@ class Supervisor(Launcher, Mesh):
         hosts = [endpoint_host(ep) for ep in self.listen + ([self.advertise] if self.advertise else [])]
         make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
         return resolved
-
-    def spawn_router(self, name: str, what: str, resolved: Path, listen: list[str], *extra: str
-                     ) -> tuple[Child, list[str]]:
-        """Start a `fleet router` process (the main one, or a relay with its extra flags) and
-        wait for its READY line: (child, locators). "router..." names are stopped last."""
-        args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
-        if self.opts.tls:
-            args.append("--tls")
-        args += [f"--listen={ep}" for ep in listen] + list(extra) + self._zenoh_flags()
-        child = spawn(name, python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
-        self.children.append(child)
-        line = LineReader(child).wait_for("READY ", self.startup_s)
-        if line is None:
-            raise StartupError(f"the {what} did not start (see {child.log}): {child.tail(3)}")
-        locators = json.loads(line[len("READY "):])
-        if not locators:
-            raise StartupError(f"the {what} reported no locators")
-        return child, locators
-
-    def start_router(self, resolved: Path, listen: list[str]) -> list[str]:
-        """Start the main router; its locators."""
-        name = "router" if self.router is None else f"router-{self.router_restarts}"
-        self.router, locators = self.spawn_router(name, "router", resolved, listen)
-        return locators
-
-    def restart_router(self, resolved: Path) -> None:
-        """The router died: start it again on the endpoint the clients know."""
-        if self.endpoint.startswith("unixsock-stream/"):
-            Path(self.endpoint.split("/", 1)[1]).unlink(missing_ok=True)  # the dead router's socket
-        self.start_router(resolved, [self.endpoint])
-
-    def revive(self, session: zenoh.Session, child: Child, label: str, endpoint: str, restart) -> bool:
-        """A router (main or relay, called label) has died: report it and restart it on its
-        endpoint with restart(), within --router-restarts. False if it stays down."""
-        code = child.proc.returncode
-        self.faults.append(f"{label} died (exit code {code})")
-        if self.out.isatty():
-            print(file=self.out)
-        self.say(f"{label} died (exit code {code})"
-                 + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
-        if self.router_restarts >= self.opts.router_restarts:
-            return False
-        self.router_restarts += 1
-        try:
-            restart()
-        except StartupError as exc:
-            self.faults.append(f"{label.removeprefix('the ')} restart {self.router_restarts} failed: {exc}")
-            return False
-        self.event(session, "fault", f"{label.removeprefix('the ')} died (exit code {code}); restarted on {endpoint}")
-        return True
-
-    def _connectable(self, locators: list[str]) -> str:
-        """The endpoint this host's processes dial: a locator the router's certificate names
-        (with TLS, loopback is always named), else the first one."""
-        if self.opts.tls:
-            for loc in locators:
-                if endpoint_host(loc) in ("127.0.0.1", "localhost"):
-                    return loc
-            if self.advertise:
-                return self.advertise
-        return locators[0]
 
     def event(self, session: zenoh.Session, kind: str, detail: str = "") -> None:
         session.put(keys.supervisor_events(self.run), encode(Event(source="supervisor", kind=kind, detail=detail)))
