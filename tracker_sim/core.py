@@ -16,7 +16,7 @@ import numpy as np
 from fleet.config import Experiment, resolve
 from fleet.control.kinematics import arc_step
 from tracker_sim import ekf
-from tracker_sim.sensors import Camera, Odometry, Slip
+from tracker_sim.sensors import Cameras, Odometry, Slips
 
 
 @dataclass(frozen=True)
@@ -49,17 +49,17 @@ class TrackerCore:
         # each robot's constant tracker bias, drawn once from its own stream (seeded)
         brng = np.random.default_rng([exp.seed, 0xB1A5])
         bias = brng.normal(size=(n, 3)) * [cam.bias_xy, cam.bias_xy, math.radians(cam.bias_theta_deg)]
-        self.cameras = [Camera(cam.rate_hz, cam.sigma_xy, math.radians(cam.sigma_theta_deg), cam.dropout,
-                               cam.outlier, cam.latency_s, bias=tuple(bias[k]), corr_xy=cam.correlated_xy,
+        self.cameras = Cameras(n, cam.rate_hz, cam.sigma_xy, math.radians(cam.sigma_theta_deg), cam.dropout,
+                               cam.outlier, cam.latency_s, bias=bias, corr_xy=cam.correlated_xy,
                                corr_theta=math.radians(cam.correlated_theta_deg), corr_s=cam.correlation_s,
-                               lost_rate_hz=cam.lost_rate_hz, lost_s=cam.lost_s) for k in range(n)]
+                               lost_rate_hz=cam.lost_rate_hz, lost_s=cam.lost_s)
         odo = noise.odometry
         self.odometry = Odometry(odo.wheel_base, odo.sigma_wheel)
-        self.slips = [Slip(odo.slip_rate_hz, odo.slip_s, odo.slip_fraction) for _ in range(n)]
-        # fixes come latency_s late: each filter keeps that much history to fuse them in place
+        self.slips = Slips(n, odo.slip_rate_hz, odo.slip_s, odo.slip_fraction)
+        # fixes come latency_s late: the filter keeps that much history to fuse them in place
         horizon = cam.latency_s + 2.0 * self.dt / exp.tracker.physics_substeps
-        self.filters = [ekf.DelayedFilter(ekf.init(self.state[k], cam.sigma_xy, math.radians(cam.sigma_theta_deg)),
-                                          horizon) for k in range(n)]
+        s0 = ekf.init((0.0, 0.0, 0.0), cam.sigma_xy, math.radians(cam.sigma_theta_deg))
+        self.filter = ekf.BatchFilter(self.state, np.broadcast_to(s0.P, (n, 3, 3)), horizon)
         self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0}
         self._stopped = np.zeros(n, bool)
 
@@ -102,21 +102,16 @@ class TrackerCore:
         self.t = self.tick * self.dt  # no drift from repeated addition
 
     def _sense(self, v, om, h) -> None:
-        q = self.odometry.input_cov()
-        n = len(self.cameras)
-        vm, wm = np.empty(n), np.empty(n)
-        arrived = []
-        for k, cam in enumerate(self.cameras):  # the noise is drawn robot by robot, in a fixed order
-            vm[k], wm[k] = self.odometry.measure(v[k], om[k], self.rng, self.slips[k].step(self.t, h, self.rng))
-            cam.sample(self.t, self.state[k], self.rng)
-            arrived.append(cam.arrived(self.t))
-        ekf.predict_all(self.filters, vm, wm, h, q)  # every robot's EKF predict at once
-        for k, cam in enumerate(self.cameras):
-            f = self.filters[k]
-            for captured, z in arrived[k]:
-                self.counts["fixes"] += 1
-                if not f.fuse(z, cam.measurement_cov(), captured).accepted:
-                    self.counts["fixes_gated"] += 1
+        """Odometry, camera frames and every robot's EKF, as arrays over robots."""
+        odo = self.odometry.measure(v, om, self.rng, self.slips.step(self.t, h, self.rng))
+        self.cameras.sample(self.t, self.state, self.rng)
+        arrived = self.cameras.arrived(self.t)
+        self.filter.predict(*odo, h, self.odometry.input_cov())
+        R = self.cameras.measurement_cov()
+        for captured, robots, z in arrived:
+            accepted, _ = self.filter.fuse(robots, z, R, captured)
+            self.counts["fixes"] += len(robots)
+            self.counts["fixes_gated"] += int(len(robots) - accepted.sum())
 
     def estimate(self, rid: str) -> Estimate:
         """The fused pose published to the robot (ground truth when noise is off)."""
@@ -124,8 +119,8 @@ class TrackerCore:
         if not self.noisy:
             x, y, th = self.state[k]
             return Estimate(float(x), float(y), float(th), (0.0,) * 9)
-        f = self.filters[k].state
-        return Estimate(float(f.x[0]), float(f.x[1]), float(f.x[2]), tuple(float(c) for c in f.P.ravel()))
+        x, P = self.filter.x[k], self.filter.P[k]
+        return Estimate(float(x[0]), float(x[1]), float(x[2]), tuple(P.ravel().tolist()))
 
     def truth(self, rid: str) -> tuple[float, float, float, float, float]:
         """(x, y, theta, v, omega) actually executed over the last substep."""

@@ -1,13 +1,16 @@
-"""Extended Kalman filter for one robot, state (x, y, theta), written as the textbook steps.
+"""Extended Kalman filter of every robot at once, state (x, y, theta), arrays over robots.
 
-predict: unicycle motion (exact arc) with odometry (v, omega) over dt; the odometry noise enters through
-the input Jacobian G. correct: a camera fix of the full pose (H = I), angle-wrapped
+predict: unicycle motion (exact arc) with odometry (v, omega) over dt; the odometry noise enters
+through the input Jacobian G. correct: a camera fix of the full pose (H = I), angle-wrapped
 innovation, Mahalanobis gate, Joseph-form covariance update. Time is always an argument;
 nothing here reads a clock. Non-finite inputs are refused (the filter is left unchanged).
 
-DelayedFilter fuses fixes that arrive late (camera latency): it keeps the last few steps'
+BatchFilter fuses fixes that arrive late (camera latency): it keeps the last few steps'
 priors, inputs and fixes, applies a late fix at its capture time and re-predicts to now
 (re-filtering, exact for a linearised filter: the same result as if the fix had come in time).
+All robots share the step times (one plant clock), so a late fix of any subset of robots is
+one array program per step replayed. ``predict`` and ``correct`` of one robot are the same
+code with n = 1.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from fleet.control.kinematics import arc_step
 
 X, Y, TH = 0, 1, 2  # state indices
 GATE_CHI2_3DOF = 16.27  # 99.9 % quantile of chi-square with 3 degrees of freedom
+_I3 = np.eye(3)
 
 
 @dataclass
@@ -36,13 +40,8 @@ def init(pose, sigma_xy: float, sigma_theta: float, t: float = 0.0) -> EkfState:
     return EkfState(np.array(pose, float), np.diag([sigma_xy**2, sigma_xy**2, sigma_theta**2]), float(t))
 
 
-def predict(s: EkfState, v: float, omega: float, dt: float, q_input, q_floor: float = 1e-8) -> EkfState:
-    """Propagate with odometry v [m/s], omega [rad/s] over dt [s]; q_input = cov of (v, omega)."""
-    return predict_batch([s], [v], [omega], dt, q_input, q_floor)[0]
-
-
-def predict_batch(states: list[EkfState], v, omega, dt: float, q_input, q_floor: float = 1e-8) -> list[EkfState]:
-    """predict() of many robots' filters at once, arrays over robots.
+def predict_arrays(x: np.ndarray, P: np.ndarray, v, omega, dt: float, q_input, q_floor: float = 1e-8):
+    """(x (n, 3), P (n, 3, 3)) propagated with odometry v[k], omega[k] over dt; q_input = cov of (v, omega).
 
     mean: the exact arc (the plant's own kinematics, no Euler bias); Jacobians at the mid-step
     heading, which is exact for the arc's chord direction."""
@@ -50,26 +49,48 @@ def predict_batch(states: list[EkfState], v, omega, dt: float, q_input, q_floor:
     omega = np.asarray(omega, float)
     if not (np.all(np.isfinite(v)) and np.all(np.isfinite(omega)) and np.isfinite(dt)) or dt < 0:
         raise ValueError("non-finite or negative odometry input")
-    xs = np.array([s.x for s in states])  # (n, 3)
-    Ps = np.array([s.P for s in states])  # (n, 3, 3)
-    th = xs[:, TH]
-    nx, ny, nth = arc_step(xs[:, X], xs[:, Y], th, v, omega, dt)
-    x = np.stack([nx, ny, wrap_angle(nth)], axis=1)
+    th = x[:, TH]
+    nx, ny, nth = arc_step(x[:, X], x[:, Y], th, v, omega, dt)
+    out = np.stack([nx, ny, wrap_angle(nth)], axis=1)
     mid = th + omega * dt / 2
     c, sn = np.cos(mid), np.sin(mid)
-    n = len(states)
-    F = np.zeros((n, 3, 3))
-    F[:, 0, 0] = F[:, 1, 1] = F[:, 2, 2] = 1.0
+    n = len(x)
+    F = np.broadcast_to(_I3, (n, 3, 3)).copy()
     F[:, 0, 2] = -v * dt * sn
     F[:, 1, 2] = v * dt * c
     G = np.zeros((n, 3, 2))
     G[:, 0, 0] = dt * c
     G[:, 1, 0] = dt * sn
     G[:, 2, 1] = dt
-    Q = np.asarray(q_input, float)
-    P = F @ Ps @ F.transpose(0, 2, 1) + G @ Q @ G.transpose(0, 2, 1) + q_floor * dt * np.eye(3)
-    P = 0.5 * (P + P.transpose(0, 2, 1))
-    return [EkfState(x[k], P[k], s.t + dt) for k, s in enumerate(states)]
+    Pn = F @ P @ F.transpose(0, 2, 1) + G @ np.asarray(q_input, float) @ G.transpose(0, 2, 1) + q_floor * dt * _I3
+    return out, 0.5 * (Pn + Pn.transpose(0, 2, 1))
+
+
+def correct_arrays(x: np.ndarray, P: np.ndarray, z, R, gate: float = GATE_CHI2_3DOF):
+    """Fuse pose fixes z (m, 3) with covariance R (3, 3) into (x (m, 3), P (m, 3, 3)); rows
+    beyond the gate are left as they were. Returns (x, P, accepted (m,), mahalanobis2 (m,))."""
+    z = np.asarray(z, float)
+    if z.ndim != 2 or z.shape[1] != 3 or not np.all(np.isfinite(z)):
+        raise ValueError("non-finite camera fix")
+    R = np.asarray(R, float)
+    innov = z - x
+    innov[:, TH] = wrap_angle(innov[:, TH])
+    S_inv = np.linalg.inv(P + R)
+    d2 = np.einsum("ki,kij,kj->k", innov, S_inv, innov)
+    ok = d2 <= gate
+    K = P @ S_inv
+    xn = x + np.einsum("kij,kj->ki", K, innov)
+    xn[:, TH] = wrap_angle(xn[:, TH])
+    IK = _I3 - K
+    Pn = IK @ P @ IK.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)  # Joseph form: stays SPD
+    Pn = 0.5 * (Pn + Pn.transpose(0, 2, 1))
+    return np.where(ok[:, None], xn, x), np.where(ok[:, None, None], Pn, P), ok, d2
+
+
+def predict(s: EkfState, v: float, omega: float, dt: float, q_input, q_floor: float = 1e-8) -> EkfState:
+    """One robot's predict (predict_arrays with n = 1)."""
+    x, P = predict_arrays(s.x[None], s.P[None], [v], [omega], dt, q_input, q_floor)
+    return EkfState(x[0], P[0], s.t + dt)
 
 
 @dataclass(frozen=True)
@@ -80,68 +101,65 @@ class Correction:
 
 
 def correct(s: EkfState, z, R, gate: float = GATE_CHI2_3DOF) -> Correction:
-    """Fuse a pose fix z = (x, y, theta) with covariance R; reject outliers beyond the gate."""
+    """One robot's fix (correct_arrays with n = 1); the state itself when gated out."""
     z = np.asarray(z, float)
-    if z.shape != (3,) or not np.all(np.isfinite(z)):
+    if z.shape != (3,):
         raise ValueError("non-finite camera fix")
-    R = np.asarray(R, float)
-    innov = z - s.x
-    innov[TH] = wrap_angle(innov[TH])
-    S = s.P + R
-    S_inv = np.linalg.inv(S)
-    d2 = float(innov @ S_inv @ innov)
-    if d2 > gate:
-        return Correction(s, False, d2)
-    K = s.P @ S_inv
-    x = s.x + K @ innov
-    x[TH] = wrap_angle(x[TH])
-    IK = np.eye(3) - K
-    P = IK @ s.P @ IK.T + K @ R @ K.T  # Joseph form: stays symmetric positive definite
-    return Correction(EkfState(x, 0.5 * (P + P.T), s.t), True, d2)
+    x, P, ok, d2 = correct_arrays(s.x[None], s.P[None], z[None], R, gate)
+    if not ok[0]:
+        return Correction(s, False, float(d2[0]))
+    return Correction(EkfState(x[0], P[0], s.t), True, float(d2[0]))
 
 
 @dataclass
 class _Step:
     t: float  # time of this step's prior
-    prior: EkfState  # the estimate at t before the fixes captured at t
-    fixes: list = field(default_factory=list)  # (z, R) captured at t, in fusion order
-    u: tuple | None = None  # (v, omega, dt, q_input) from t to the next step
+    x: np.ndarray  # (n, 3) every robot's estimate at t before the fixes captured at t
+    P: np.ndarray  # (n, 3, 3)
+    fixes: list = field(default_factory=list)  # (robots (m,) sorted, z (m, 3), R) captured at t, in fusion order
+    u: tuple | None = None  # (v (n,), omega (n,), dt, q_input) from t to the next step
 
 
-class DelayedFilter:
-    """An EKF that fuses a fix at the time it was captured, up to horizon_s in the past."""
+class BatchFilter:
+    """Every robot's EKF; fuses a fix at the time it was captured, up to horizon_s in the past."""
 
-    def __init__(self, state: EkfState, horizon_s: float, gate: float = GATE_CHI2_3DOF):
-        self.state = state
+    def __init__(self, x0, P0, horizon_s: float, t: float = 0.0, gate: float = GATE_CHI2_3DOF):
+        self.x = np.array(x0, float).reshape(-1, 3)
+        self.P = np.array(P0, float).reshape(-1, 3, 3)
+        self.t = float(t)
         self.horizon_s = horizon_s
         self.gate = gate
-        self.steps: deque[_Step] = deque([_Step(state.t, state)])
+        self.steps: deque[_Step] = deque([_Step(self.t, self.x.copy(), self.P.copy())])
 
-    def predict(self, v: float, omega: float, dt: float, q_input) -> EkfState:
-        return self.advance(predict(self.state, v, omega, dt, q_input), (v, omega, dt, q_input))
+    def state(self, k: int) -> EkfState:
+        return EkfState(self.x[k].copy(), self.P[k].copy(), self.t)
 
-    def advance(self, predicted: EkfState, u: tuple) -> EkfState:
-        """Take a prediction made elsewhere (predict_all: all robots at once) with its input."""
-        self.steps[-1].u = u
-        self.state = predicted
-        self.steps.append(_Step(self.state.t, self.state))
-        while len(self.steps) > 1 and self.steps[1].t < self.state.t - self.horizon_s - 1e-9:
+    def predict(self, v, omega, dt: float, q_input) -> None:
+        """Every robot over dt with its odometry (v[k], omega[k])."""
+        self.x, self.P = predict_arrays(self.x, self.P, v, omega, dt, q_input)
+        self.steps[-1].u = (np.array(v, float), np.array(omega, float), dt, q_input)
+        self.t += dt
+        self.steps.append(_Step(self.t, self.x.copy(), self.P.copy()))
+        while len(self.steps) > 1 and self.steps[1].t < self.t - self.horizon_s - 1e-9:
             self.steps.popleft()
-        return self.state
 
-    def fuse(self, z, R, t_capture: float) -> Correction:
-        """Fuse a fix of the pose at t_capture; returns the correction made at that time."""
+    def fuse(self, robots, z, R, t_capture: float) -> tuple[np.ndarray, np.ndarray]:
+        """Fuse fixes z (m, 3) of robots (m,) (sorted, distinct) captured at t_capture; returns
+        (accepted (m,), mahalanobis2 (m,)) of the correction made at that time."""
+        robots = np.asarray(robots, int)
         k = self._index(t_capture)
         step = self.steps[k]
         latest = k == len(self.steps) - 1
-        c = correct(self.state if latest else self._posterior_before(step), z, R, self.gate)
-        if c.accepted:
-            step.fixes.append((np.asarray(z, float), np.asarray(R, float)))
+        x, P = (self.x[robots], self.P[robots]) if latest else self._posterior_before(step, robots)
+        xn, Pn, ok, d2 = correct_arrays(x, P, z, R, self.gate)
+        took = robots[ok]
+        if len(took):
+            step.fixes.append((took, np.asarray(z, float)[ok], np.asarray(R, float)))
             if latest:  # in time: the ordinary update
-                self.state = c.state
+                self.x[took], self.P[took] = xn[ok], Pn[ok]
             else:
-                self._replay(k)
-        return c
+                self._replay(k, took)
+        return ok, d2
 
     def _index(self, t: float) -> int:
         for k in range(len(self.steps) - 1, -1, -1):
@@ -150,24 +168,23 @@ class DelayedFilter:
         return 0  # older than the horizon: fused at the oldest step kept
 
     @staticmethod
-    def _posterior_before(step: _Step) -> EkfState:
-        s = step.prior
-        for z, R in step.fixes:
-            s = correct(s, z, R, gate=np.inf).state
-        return s
+    def _posterior_before(step: _Step, robots: np.ndarray, x=None, P=None):
+        """The estimate of those robots at the step's time after the fixes it holds (re-applied)."""
+        x = step.x[robots] if x is None else x
+        P = step.P[robots] if P is None else P
+        for fr, fz, fR in step.fixes:
+            pos = np.searchsorted(fr, robots)
+            has = (pos < len(fr)) & (fr[np.minimum(pos, len(fr) - 1)] == robots)
+            if has.any():
+                x[has], P[has], _, _ = correct_arrays(x[has], P[has], fz[pos[has]], fR, gate=np.inf)
+        return x, P
 
-    def _replay(self, k: int) -> None:
-        s = self._posterior_before(self.steps[k])
+    def _replay(self, k: int, robots: np.ndarray) -> None:
+        x, P = self._posterior_before(self.steps[k], robots)
         for j in range(k, len(self.steps) - 1):
             v, omega, dt, q = self.steps[j].u
-            s = predict(s, v, omega, dt, q)
+            x, P = predict_arrays(x, P, v[robots], omega[robots], dt, q)
             nxt = self.steps[j + 1]
-            nxt.prior = s
-            s = self._posterior_before(nxt)
-        self.state = s
-
-
-def predict_all(filters: list[DelayedFilter], v, omega, dt: float, q_input) -> None:
-    """Predict every robot's filter over dt with its odometry (v[k], omega[k]), at once."""
-    for f, s, vk, wk in zip(filters, predict_batch([f.state for f in filters], v, omega, dt, q_input), v, omega):
-        f.advance(s, (float(vk), float(wk), dt, q_input))
+            nxt.x[robots], nxt.P[robots] = x, P
+            x, P = self._posterior_before(nxt, robots, x.copy(), P.copy())
+        self.x[robots], self.P[robots] = x, P

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -13,76 +13,75 @@ from fleet.control.geometry import wrap_angle
 OUTLIER_OFFSET_M = 0.5
 
 
-@dataclass
-class Camera:
-    """Pose fixes of one robot at rate_hz: white Gaussian noise, dropouts, outliers, latency,
-    and what real overhead trackers add (all off by default here; the config turns them on): a
-    constant per-robot bias, a time-correlated first-order Gauss-Markov error, and lost tracks
-    lasting a second or more. The EKF models only the white part, as a real one would."""
+class Cameras:
+    """Pose fixes of every robot at rate_hz (one overhead camera, one frame for all): white
+    Gaussian noise, dropouts, outliers, latency, and what real overhead trackers add (all off by
+    default here; the config turns them on): a constant per-robot bias, a time-correlated
+    first-order Gauss-Markov error, and lost tracks lasting a second or more. The EKF models
+    only the white part, as a real one would. Each frame draws the same arrays in the same
+    order, whatever happened, so a seed gives one sequence."""
 
-    rate_hz: float
-    sigma_xy: float
-    sigma_theta: float  # [rad]
-    dropout: float = 0.0
-    outlier: float = 0.0
-    latency_s: float = 0.0
-    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m, m, rad], constant for this robot
-    corr_xy: float = 0.0  # Gauss-Markov stationary sigma [m]
-    corr_theta: float = 0.0  # [rad]
-    corr_s: float = 1.0  # its correlation time [s]
-    lost_rate_hz: float = 0.0
-    lost_s: float = 1.0  # mean length of a lost track (>= 1 s)
-    next_t: float = 0.0
-    queue: deque = field(default_factory=deque)
-    _corr: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    _lost_until: float = -math.inf
+    def __init__(self, n: int, rate_hz: float, sigma_xy: float, sigma_theta: float, dropout: float = 0.0,
+                 outlier: float = 0.0, latency_s: float = 0.0, bias=None, corr_xy: float = 0.0,
+                 corr_theta: float = 0.0, corr_s: float = 1.0, lost_rate_hz: float = 0.0, lost_s: float = 1.0):
+        self.n = n
+        self.rate_hz = rate_hz
+        self.sigma = np.array([sigma_xy, sigma_xy, sigma_theta])  # sigma_theta, corr_theta [rad]
+        self.dropout, self.outlier, self.latency_s = dropout, outlier, latency_s
+        self.bias = np.zeros((n, 3)) if bias is None else np.array(bias, float).reshape(n, 3)  # [m, m, rad]
+        self.corr_sigma = np.array([corr_xy, corr_xy, corr_theta])  # Gauss-Markov stationary sigma
+        self.corr_s = corr_s  # its correlation time [s]
+        self.lost_rate_hz = lost_rate_hz
+        self.lost_s = lost_s  # mean length of a lost track (>= 1 s)
+        self.next_t = 0.0
+        self.queue: deque = deque()
+        self._corr = np.zeros((n, 3))
+        self._lost_until = np.full(n, -math.inf)
 
     def measurement_cov(self) -> np.ndarray:
         """R of a fix, with floors so a noise-free camera still gives an invertible S."""
-        return np.diag([max(self.sigma_xy, 1e-4) ** 2] * 2 + [max(self.sigma_theta, 1e-4) ** 2])
+        return np.diag(np.maximum(self.sigma, 1e-4) ** 2)
 
     def sample(self, t: float, truth, rng: np.random.Generator) -> None:
-        """Take the fixes due by time t [s] of the true pose (x, y, theta); queue them with latency."""
+        """Take the frames due by time t [s] of the true poses (n, 3); queue their fixes with latency."""
+        truth = np.asarray(truth, float)
         while self.next_t <= t + 1e-12:
             stamp = self.next_t
             self.next_t += 1.0 / self.rate_hz
-            lost = rng.random() < self.dropout
-            noise = rng.normal(size=3) * [self.sigma_xy, self.sigma_xy, self.sigma_theta]
-            gross = rng.random() < self.outlier
-            lost = self._correlated(stamp, rng) or lost
-            if lost:
-                continue
-            z = np.asarray(truth, float) + noise + self.bias + self._corr
-            if gross:
-                ang = rng.uniform(0, 2 * math.pi)
-                z[:2] += OUTLIER_OFFSET_M * np.array([math.cos(ang), math.sin(ang)])
-            z[2] = wrap_angle(z[2])
-            # the fix shows the pose at t (the frame's exposure); it is delivered latency_s later
-            self.queue.append((t + self.latency_s, t, z))
+            lost = rng.random(self.n) < self.dropout
+            z = truth + rng.normal(size=(self.n, 3)) * self.sigma
+            if self.outlier:
+                gross = rng.random(self.n) < self.outlier
+                ang = rng.uniform(0, 2 * math.pi, self.n)
+                z[gross, :2] += OUTLIER_OFFSET_M * np.stack([np.cos(ang[gross]), np.sin(ang[gross])], axis=1)
+            lost |= self._correlated(stamp, rng)
+            z += self.bias + self._corr
+            z[:, 2] = wrap_angle(z[:, 2])
+            seen = np.flatnonzero(~lost)
+            if len(seen):  # the fix shows the pose at t (the frame's exposure), delivered latency_s later
+                self.queue.append((t + self.latency_s, t, seen, z[seen]))
 
-    def _correlated(self, stamp: float, rng: np.random.Generator) -> bool:
-        """Advance the Gauss-Markov error and the lost-track state by one frame; True while the
-        track is lost. Draws nothing when both are off (white-noise sequences stay as they were)."""
+    def _correlated(self, stamp: float, rng: np.random.Generator) -> np.ndarray:
+        """Advance the Gauss-Markov errors and the lost-track states by one frame; True where
+        the track is lost. Draws nothing when both are off."""
         dt = 1.0 / self.rate_hz
-        if self.corr_xy or self.corr_theta:
+        if self.corr_sigma.any():
             a = math.exp(-dt / self.corr_s)
-            sig = np.array([self.corr_xy, self.corr_xy, self.corr_theta])
-            self._corr = a * self._corr + math.sqrt(1 - a * a) * sig * rng.normal(size=3)
+            self._corr = a * self._corr + math.sqrt(1 - a * a) * self.corr_sigma * rng.normal(size=(self.n, 3))
         if not self.lost_rate_hz:
-            return False
-        if stamp < self._lost_until:
-            return True
-        if rng.random() < self.lost_rate_hz * dt:
-            self._lost_until = stamp + 1.0 + rng.exponential(max(self.lost_s - 1.0, 1e-9))
-            return True
-        return False
+            return np.zeros(self.n, bool)
+        lost = stamp < self._lost_until
+        start = ~lost & (rng.random(self.n) < self.lost_rate_hz * dt)
+        length = 1.0 + rng.exponential(max(self.lost_s - 1.0, 1e-9), self.n)
+        self._lost_until[start] = stamp + length[start]
+        return lost | start
 
-    def arrived(self, t: float) -> list[tuple[float, np.ndarray]]:
-        """(capture time, fix) of the fixes whose delivery time has come by t."""
+    def arrived(self, t: float) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """(capture time, robots (m,), fixes (m, 3)) of the frames whose delivery time has come by t."""
         out = []
         while self.queue and self.queue[0][0] <= t + 1e-12:
-            _deliver, captured, z = self.queue.popleft()
-            out.append((captured, z))
+            _deliver, captured, robots, z = self.queue.popleft()
+            out.append((captured, robots, z))
         return out
 
 
@@ -93,13 +92,17 @@ class Odometry:
     wheel_base: float
     sigma_wheel: float  # [m/s] per wheel
 
-    def measure(self, v: float, omega: float, rng: np.random.Generator,
-                slip: tuple[float, float] = (1.0, 1.0)) -> tuple[float, float]:
-        """Noisy (v, omega) from the wheel speeds v -+ omega b / 2, each read as slip[k] times
-        what the wheel really did (a slipping wheel's encoder lies)."""
+    def measure(self, v, omega, rng: np.random.Generator, slip=None) -> tuple[np.ndarray, np.ndarray]:
+        """Noisy (v, omega) of every robot (arrays (n,)) from the wheel speeds v -+ omega b / 2,
+        each read as slip[k, wheel] times what the wheel really did (a slipping wheel's encoder
+        lies)."""
+        v, omega = np.asarray(v, float), np.asarray(omega, float)
         half = omega * self.wheel_base / 2
-        left = slip[0] * (v - half) + self.sigma_wheel * rng.normal()
-        right = slip[1] * (v + half) + self.sigma_wheel * rng.normal()
+        noise = self.sigma_wheel * rng.normal(size=(*v.shape, 2))
+        left, right = v - half, v + half
+        if slip is not None:
+            left, right = slip[..., 0] * left, slip[..., 1] * right
+        left, right = left + noise[..., 0], right + noise[..., 1]
         return (left + right) / 2, (right - left) / self.wheel_base
 
     def input_cov(self) -> np.ndarray:
@@ -108,22 +111,24 @@ class Odometry:
         return np.diag([s2 / 2, 2 * s2 / self.wheel_base**2])
 
 
-@dataclass
-class Slip:
-    """Wheel slip events of one robot: at rate_hz, for length_s, one wheel's encoder reads
+class Slips:
+    """Wheel slip events of every robot: at rate_hz, for length_s, one wheel's encoder reads
     (1 + u) times its true speed, u uniform in +-fraction."""
 
-    rate_hz: float = 0.0
-    length_s: float = 0.5
-    fraction: float = 0.0
-    until: float = -math.inf
-    factors: tuple[float, float] = (1.0, 1.0)
+    def __init__(self, n: int, rate_hz: float = 0.0, length_s: float = 0.5, fraction: float = 0.0):
+        self.n, self.rate_hz, self.length_s, self.fraction = n, rate_hz, length_s, fraction
+        self.until = np.full(n, -math.inf)
+        self.factors = np.ones((n, 2))
 
-    def step(self, t: float, h: float, rng: np.random.Generator) -> tuple[float, float]:
+    def step(self, t: float, h: float, rng: np.random.Generator) -> np.ndarray:
+        """The encoders' factors (n, 2) over the step from t (ones when no wheel slips)."""
         if not self.rate_hz:
-            return (1.0, 1.0)
-        if t >= self.until and rng.random() < self.rate_hz * h:
-            self.until = t + self.length_s
-            u = 1.0 + rng.uniform(-self.fraction, self.fraction)
-            self.factors = (u, 1.0) if rng.random() < 0.5 else (1.0, u)
-        return self.factors if t < self.until else (1.0, 1.0)
+            return np.ones((self.n, 2))
+        start = (t >= self.until) & (rng.random(self.n) < self.rate_hz * h)
+        u = 1.0 + rng.uniform(-self.fraction, self.fraction, self.n)
+        left = rng.random(self.n) < 0.5
+        if start.any():
+            self.until[start] = t + self.length_s
+            self.factors[start] = 1.0
+            self.factors[start, np.where(left[start], 0, 1)] = u[start]
+        return np.where((t < self.until)[:, None], self.factors, 1.0)

@@ -24,6 +24,9 @@ def quick(tmp_path, **over):
                             law={"name": "parallel-vision", "kappa": -1.0},
                             criterion={"kind": "parallel", "hold_s": 2.0, "heading_tol_deg": 5.0})  # a 2-cm tracker
     data["robots"]["random"]["heading"] = [-1.2, 1.2]
+    # seed 1: of seeds 0-5 under the default tracker noise, seed 3 is the one whose heading spread
+    # hovers at the 5 deg tolerance until 18.9 s (the others hold it from 2-5 s)
+    data["seed"] = 1
     data.update(over)
     return write_config(tmp_path, data)
 

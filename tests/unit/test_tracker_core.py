@@ -11,7 +11,7 @@ from fleet.control.kinematics import arc_step
 from tests.conftest import experiment
 from tracker_sim import ekf
 from tracker_sim.core import TrackerCore
-from tracker_sim.sensors import Camera, Odometry
+from tracker_sim.sensors import Cameras, Odometry, Slips
 
 
 def test_arc_closed_form_full_circle_and_straight_line():
@@ -71,7 +71,7 @@ def test_ekf_static_case_equals_closed_form_kalman_filter():
     s = ekf.EkfState(np.array([0.1, -0.2, 0.05]), P0.copy(), 0.0)
     zs = rng.normal(size=(8, 3)) * 0.05
     for z in zs:
-        s = ekf.predict_batch([s], [0.0], [0.0], 0.1, np.zeros((2, 2)), q_floor=0.0)[0]  # the tracker's path
+        s = ekf.predict(s, 0.0, 0.0, 0.1, np.zeros((2, 2)), q_floor=0.0)  # the tracker's arrays, n = 1
         s = ekf.correct(s, z, R, gate=1e9).state
     info = np.linalg.inv(P0) + len(zs) * np.linalg.inv(R)
     P = np.linalg.inv(info)
@@ -96,46 +96,48 @@ def test_ekf_gates_an_outlier_and_refuses_nan():
         ekf.predict(s, float("inf"), 0, 0.1, np.eye(2))
 
 
-def _run_filter(seed, steps=600, latency_s=0.0):
-    """A robot driving an arc; returns per-step (error, P) after each camera fix. With a latency,
-    each fix arrives latency_s after its capture and the delayed filter fuses it in place."""
+def _run_filter(seed, steps=600, latency_s=0.0, robots=1):
+    """Robots driving arcs, each with its own camera noise, in one filter (as the tracker runs
+    them); returns per-step (errors (n, 3), P (n, 3, 3)) and the raw camera errors. With a
+    latency, each fix arrives latency_s after its capture and the filter fuses it in place."""
     rng = np.random.default_rng(seed)
-    cam = Camera(30.0, 0.02, math.radians(5), dropout=0.05, latency_s=latency_s)
+    n = robots
+    cam = Cameras(n, 30.0, 0.02, math.radians(5), dropout=0.05, latency_s=latency_s)
     odo = Odometry(0.21, 0.01)
-    truth = np.array([0.0, 0.0, 0.3])
+    truth = np.tile([0.0, 0.0, 0.3], (n, 1))
     h, t = 0.01, 0.0
-    f = ekf.DelayedFilter(ekf.init(truth + rng.normal(size=3) * [0.02, 0.02, math.radians(5)], 0.02,
-                                   math.radians(5)), latency_s + 2 * h)
+    s0 = ekf.init((0.0, 0.0, 0.0), 0.02, math.radians(5))
+    f = ekf.BatchFilter(truth + rng.normal(size=(n, 3)) * [0.02, 0.02, math.radians(5)],
+                        np.broadcast_to(s0.P, (n, 3, 3)), latency_s + 2 * h)
     errs, raw = [], []
     for _ in range(steps):
-        v, om = 0.2, 0.3 * math.sin(t)
-        x, y, th = arc_step(*truth, v, om, h)
-        truth = np.array([float(x), float(y), float(th)])
+        v, om = np.full(n, 0.2), np.full(n, 0.3 * math.sin(t))
+        truth = np.stack(arc_step(truth[:, 0], truth[:, 1], truth[:, 2], v, om, h), axis=1)
         t += h
-        vm, wm = odo.measure(v, om, rng)
-        ekf.predict_all([f], [vm], [wm], h, odo.input_cov())  # the tracker's batched path
+        f.predict(*odo.measure(v, om, rng), h, odo.input_cov())
         cam.sample(t, truth, rng)
-        for captured, z in cam.arrived(t):
-            raw.append(np.hypot(*(z[:2] - truth[:2])))
-            f.fuse(z, cam.measurement_cov(), captured)
-        e = f.state.x - truth
-        e[2] = math.remainder(e[2], 2 * math.pi)
-        errs.append((e, f.state.P))
+        for captured, seen, z in cam.arrived(t):
+            raw.extend(np.hypot(*(z[:, :2] - truth[seen, :2]).T))
+            f.fuse(seen, z, cam.measurement_cov(), captured)
+        e = f.x - truth
+        e[:, 2] = np.remainder(e[:, 2] + math.pi, 2 * math.pi) - math.pi
+        errs.append((e, f.P.copy()))
     return errs, raw
 
 
 @pytest.mark.parametrize("latency_s", [0.0, 0.05, 0.1])
 def test_ekf_is_consistent_nees_within_chi_square_bounds(latency_s):
-    # NEES e^T P^-1 e at one instant over independent runs (errors at nearby instants of one
-    # run are strongly correlated, so they are not pooled): its mean over N runs is
+    # NEES e^T P^-1 e at one instant over independent robots (errors at nearby instants of one
+    # robot are strongly correlated, so they are not pooled): its mean over N robots is
     # chi-square(3N)/N for a consistent filter; 99 % two-sided bounds. Late fixes fused as if
     # current gave mean NEES 17-27 at 50 ms and 58-95 at 100 ms.
     runs = 150
-    trials = [_run_filter(seed, steps=400, latency_s=latency_s)[0] for seed in range(runs)]
+    errs = _run_filter(0, steps=400, latency_s=latency_s, robots=runs)[0]
     half = 2.576 * math.sqrt(2 * 3 * runs)
     lo, hi = (3 * runs - half) / runs, (3 * runs + half) / runs
     for k in (199, 399):
-        nees = [e @ np.linalg.solve(P, e) for e, P in (errs[k] for errs in trials)]
+        e, P = errs[k]
+        nees = np.einsum("ki,ki->k", e, np.linalg.solve(P, e[:, :, None])[:, :, 0])
         assert lo < float(np.mean(nees)) < hi, (k, np.mean(nees))
 
 
@@ -143,21 +145,21 @@ def test_a_late_fix_fused_in_place_equals_the_same_fix_fused_in_time():
     # re-filtering is exact: predict, fix at t1, predict, predict == predict, predict, predict, late fix at t1
     q = np.diag([1e-4, 1e-3])
     z, R = np.array([0.03, -0.01, 0.02]), np.diag([4e-4, 4e-4, 7e-3])
-    a = ekf.DelayedFilter(ekf.init([0, 0, 0], 0.02, 0.1), 1.0)
-    b = ekf.DelayedFilter(ekf.init([0, 0, 0], 0.02, 0.1), 1.0)
-    a.predict(0.2, 0.1, 0.01, q)
-    a.fuse(z, R, a.state.t)
+    s0 = ekf.init([0, 0, 0], 0.02, 0.1)
+    a, b = ekf.BatchFilter(s0.x, s0.P, 1.0), ekf.BatchFilter(s0.x, s0.P, 1.0)
+    a.predict([0.2], [0.1], 0.01, q)
+    a.fuse([0], z[None], R, a.t)
     for _ in range(2):
-        a.predict(0.2, 0.1, 0.01, q)
+        a.predict([0.2], [0.1], 0.01, q)
     for _ in range(3):
-        b.predict(0.2, 0.1, 0.01, q)
-    b.fuse(z, R, 0.01)
-    assert np.allclose(a.state.x, b.state.x, atol=1e-15) and np.allclose(a.state.P, b.state.P, atol=1e-15)
+        b.predict([0.2], [0.1], 0.01, q)
+    b.fuse([0], z[None], R, 0.01)
+    assert np.allclose(a.x, b.x, atol=1e-15) and np.allclose(a.P, b.P, atol=1e-15)
 
 
 def test_fused_position_error_is_smaller_than_the_camera_error():
     errs, raw = _run_filter(7, steps=2000)
-    fused = np.mean([np.hypot(*e[:2]) for e, _ in errs[200:]])
+    fused = np.mean([np.hypot(*e[0, :2]) for e, _ in errs[200:]])
     assert fused < 0.7 * np.mean(raw)
 
 
@@ -215,28 +217,26 @@ def test_the_default_tracker_has_a_real_trackers_fused_error():
 
 def test_lost_tracks_last_a_second_or_more_and_slips_bend_the_odometry():
     rng = np.random.default_rng(3)
-    cam = Camera(30.0, 0.0, 0.0, lost_rate_hz=0.5, lost_s=1.5)
+    cam = Cameras(1, 30.0, 0.0, 0.0, lost_rate_hz=0.5, lost_s=1.5)
     fixes, t = [], 0.0
     for _ in range(6000):  # 60 s at 100 Hz
         t += 0.01
-        cam.sample(t, (0.0, 0.0, 0.0), rng)
-        fixes += [c for c, _z in cam.arrived(t)]
+        cam.sample(t, np.zeros((1, 3)), rng)
+        fixes += [c for c, _robots, _z in cam.arrived(t)]
     gaps = np.diff(fixes)
     long = gaps[gaps > 0.1]
     assert len(long) >= 5 and np.all(long >= 1.0 - 1.5 / 30)  # each loss is >= 1 s of frames
-    from tracker_sim.sensors import Slip
-
-    slip = Slip(rate_hz=100.0, length_s=0.5, fraction=0.3)
-    factors = slip.step(0.0, 0.01, rng)
-    assert factors != (1.0, 1.0) and all(0.7 <= f <= 1.3 for f in factors)
+    slips = Slips(2, rate_hz=100.0, length_s=0.5, fraction=0.3)
+    factors = slips.step(0.0, 0.01, rng)
+    assert np.any(factors != 1.0) and np.all((0.7 <= factors) & (factors <= 1.3))
+    assert np.all(np.sum(factors != 1.0, axis=1) <= 1)  # one wheel of a robot slips, not both
     odo = Odometry(0.21, 0.0)
-    v, w = odo.measure(0.2, 0.0, rng, factors)
-    assert w != 0.0  # a slipping wheel reads as a turn that did not happen
+    v, w = odo.measure([0.2, 0.2], [0.0, 0.0], rng, factors)
+    assert np.all(w[np.any(factors != 1.0, axis=1)] != 0.0)  # a slipping wheel reads as a turn that did not happen
+    assert np.all(w[np.all(factors == 1.0, axis=1)] == 0.0)
 
 
 def test_the_batched_predict_is_the_per_robot_predict():
-    from tracker_sim import ekf
-
     rng = np.random.default_rng(9)
     states = []
     for _ in range(7):
@@ -245,34 +245,43 @@ def test_the_batched_predict_is_the_per_robot_predict():
     v, w = rng.uniform(0, 0.2, 7), rng.uniform(-1.5, 1.5, 7)
     w[2] = 0.0  # the straight-line branch too
     q = np.diag([1e-4, 2e-3])
-    for s, b in zip((ekf.predict(s, v[k], w[k], 0.01, q) for k, s in enumerate(states)),
-                    ekf.predict_batch(states, v, w, 0.01, q)):
-        assert np.allclose(s.x, b.x, rtol=0, atol=1e-15) and np.allclose(s.P, b.P, rtol=0, atol=1e-15)
-        assert s.t == b.t
+    x, P = ekf.predict_arrays(np.array([s.x for s in states]), np.array([s.P for s in states]), v, w, 0.01, q)
+    for k, s in enumerate(states):
+        one = ekf.predict(s, v[k], w[k], 0.01, q)
+        assert np.allclose(one.x, x[k], rtol=0, atol=1e-15) and np.allclose(one.P, P[k], rtol=0, atol=1e-15)
+        assert one.t == s.t + 0.01
 
 
-def test_the_core_with_the_batched_filters_tracks_as_robot_by_robot(monkeypatch):
-    """The whole tracker (noise, slips, lost tracks, delayed fixes) with predict_all, against
-    the same core predicting each robot's filter on its own."""
-    from fleet.config_io import parse_experiment
-    from tests.conftest import experiment
-    from tracker_sim import ekf
-
-    e = parse_experiment(experiment(seed=3, duration_s=30, noise={"camera": {"latency_s": 0.05}}))
-
-    def run(core):
-        for k in range(400):
-            for i, rid in enumerate(core.ids):
-                core.set_command(rid, 0.2, 0.3 * math.sin(0.02 * k + i), core.t)
-            core.step()
-        return np.array([[core.estimate(r).x, core.estimate(r).y, core.estimate(r).theta] for r in core.ids])
-
-    batched = run(TrackerCore(e))
-
-    def one_by_one(filters, v, omega, dt, q):
-        for f, vk, wk in zip(filters, v, omega):
-            f.predict(float(vk), float(wk), dt, q)
-
-    monkeypatch.setattr(ekf, "predict_all", one_by_one)
-    alone = run(TrackerCore(e))
-    assert np.max(np.abs(batched - alone)) < 1e-9
+def test_a_filter_of_many_robots_is_each_robot_filtered_alone():
+    """Arrays over robots change nothing: random subsets of robots get fixes in time, late (up to
+    the horizon and beyond it) and gross (gated), and each robot's estimate equals a filter of
+    that robot alone fed the same, to 1e-12."""
+    rng = np.random.default_rng(5)
+    n, h, q = 6, 0.01, np.diag([1e-4, 2e-3])
+    R = np.diag([4e-4, 4e-4, 7e-3])
+    x0 = rng.normal(size=(n, 3)) * 0.1
+    P0 = np.broadcast_to(np.diag([4e-4, 4e-4, 7e-3]), (n, 3, 3))
+    many = ekf.BatchFilter(x0, P0, 0.05)
+    alone = [ekf.BatchFilter(x0[k], P0[k], 0.05) for k in range(n)]
+    gated = 0
+    for step in range(300):
+        v, w = rng.uniform(0, 0.2, n), rng.uniform(-1.5, 1.5, n)
+        many.predict(v, w, h, q)
+        for k in range(n):
+            alone[k].predict(v[k:k + 1], w[k:k + 1], h, q)
+        for _ in range(rng.integers(0, 3)):
+            robots = np.flatnonzero(rng.random(n) < 0.6)
+            if not len(robots):
+                continue
+            captured = many.t - h * rng.integers(0, 8)  # in time, late, or older than the horizon
+            z = many.x[robots] + rng.normal(size=(len(robots), 3)) * 0.02
+            z[rng.random(len(robots)) < 0.1, :2] += 0.5  # an outlier now and then
+            ok, _ = many.fuse(robots, z, R, captured)
+            gated += int((~ok).sum())
+            for i, k in enumerate(robots):
+                ok_k, _ = alone[k].fuse([k * 0], z[i:i + 1], R, captured)
+                assert ok_k[0] == ok[i]
+    assert gated > 10
+    for k in range(n):
+        np.testing.assert_allclose(many.x[k], alone[k].x[0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(many.P[k], alone[k].P[0], rtol=0, atol=1e-12)
