@@ -9,7 +9,10 @@ give the MCAP channel schemas (``schema_for``).
 
 from __future__ import annotations
 
+import functools
 import json
+import re
+import typing
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -170,11 +173,55 @@ def _no_constant(name):
 
 def decode(model: type[Wire], payload: bytes | bytearray | memoryview, max_bytes: int | None = None) -> Wire:
     """Parse and validate a payload; MessageError on anything but one strict, finite JSON object
-    of that model (too large, bad UTF-8 or JSON, duplicate keys, unknown fields, wrong types)."""
+    of that model (too large, bad UTF-8 or JSON, duplicate keys, unknown fields, wrong types).
+
+    Fast path: pydantic's own JSON parser, then a count of the document's keys against the keys
+    the model took, which differs exactly when a key was repeated (the parser keeps the last) or
+    a string holds a quote before a colon. On any doubt the reference path below decides, so the
+    two accept the same payloads and the errors name the same things (docs/benchmarks.md: the
+    reference path was 45 % of an agent's time)."""
     data = bytes(payload)
     limit = max_bytes or (MAX_EVENT_BYTES if model is Event else MAX_BYTES)
     if len(data) > limit:
         raise MessageError(f"bad {model.__name__}: {len(data)} bytes, more than {limit}")
+    try:
+        msg = model.model_validate_json(data)
+    except ValidationError:
+        pass
+    else:
+        if len(_KEY_END.findall(data)) == _keys_taken(msg):
+            return msg
+    return _decode_reference(model, data)
+
+
+_KEY_END = re.compile(rb'"\s*:')  # the end of an object key; in a string only after an escaped quote
+
+
+def _keys_taken(value) -> int:
+    """How many object keys a validated value was built from (nested models, lists, dicts)."""
+    if isinstance(value, BaseModel):
+        taken = value.model_fields_set
+        return len(taken) + sum(_keys_taken(getattr(value, f)) for f in _nesting(type(value)) if f in taken)
+    if isinstance(value, (list, tuple)):
+        if value and isinstance(value[0], BaseModel) and not _nesting(type(value[0])):  # a View's seen
+            return sum(len(v.model_fields_set) if isinstance(v, BaseModel) else _keys_taken(v) for v in value)
+        return sum(_keys_taken(v) for v in value)
+    if isinstance(value, dict):
+        return len(value) + sum(_keys_taken(v) for v in value.values())
+    return 0
+
+
+@functools.cache
+def _nesting(model: type[BaseModel]) -> tuple[str, ...]:
+    """The fields of a model whose values can hold objects (models or dicts): the rest hold no keys."""
+    def holds_objects(tp) -> bool:
+        if isinstance(tp, type) and issubclass(tp, (BaseModel, dict)):
+            return True
+        return typing.get_origin(tp) is dict or any(holds_objects(a) for a in typing.get_args(tp))
+    return tuple(name for name, f in model.model_fields.items() if holds_objects(f.annotation))
+
+
+def _decode_reference(model: type[Wire], data: bytes) -> Wire:
     try:
         obj = json.loads(data, object_pairs_hook=_unique_keys, parse_constant=_no_constant)
     except (ValueError, UnicodeDecodeError) as exc:
