@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleet.control.geometry import wrap_angle
 
 MAX_SAMPLES = 256
+TWO_PI = 2.0 * math.pi
 
 
 @dataclass
@@ -158,7 +158,7 @@ class VisualEstimator:
         p_own = self.own.at(t)
         if p_own is None or theta is None:
             raise ValueError(f"no own pose stamped {t}")
-        p_i = np.asarray(p_own, float)
+        px, py = p_own
         v_i = self.own.fit(t, self.window_s)[1] if rates else None
         out, stale = [], []
         chosen = self.tracks.items() if only is None else [(r, self.tracks[r]) for r in only if r in self.tracks]
@@ -171,22 +171,22 @@ class VisualEstimator:
             if exact is None and fit is None:
                 stale.append(rid)
                 continue
-            p_j = np.asarray(exact, float) if exact is not None else fit[0]
-            r = p_j - p_i
-            l2 = float(r @ r)
+            # plain floats per neighbour: numpy's per-call cost was most of a 49-neighbour tick
+            rx, ry = (exact[0] - px, exact[1] - py) if exact is not None else (float(fit[0][0]) - px, float(fit[0][1]) - py)
+            l2 = rx * rx + ry * ry
             if l2 <= 0.0:
                 stale.append(rid)
                 continue
-            bearing = float(wrap_angle(math.atan2(r[1], r[0]) - theta))
+            bearing = (math.atan2(ry, rx) - theta + math.pi) % TWO_PI - math.pi  # wrap_angle, to [-pi, pi)
             young = rates and not self.mature(track, t)
             if young:  # only ever in switching mode
                 self.counts["rates_immature"] += 1
             if fit is None or fit[1] is None or v_i is None or young:
                 flow = loom = math.nan
             else:
-                rdot = fit[1] - v_i
-                flow = float((r[0] * rdot[1] - r[1] * rdot[0]) / l2 - omega_self)
-                loom = float((r @ rdot) / l2)
+                dx, dy = float(fit[1][0] - v_i[0]), float(fit[1][1] - v_i[1])
+                flow = (rx * dy - ry * dx) / l2 - omega_self
+                loom = (rx * dx + ry * dy) / l2
             out.append(Measurement(rid, math.sqrt(l2), bearing, flow, loom))
         self.counts["stale_neighbour"] += len(stale)
         return out, stale
