@@ -120,14 +120,15 @@ class TrackerNode:
         seq, t = c.tick, c.t
         ests = {rid: c.estimate(rid) for rid in self.ids}
         seen_by = self.seen_now(replay)
+        # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)
+        as_seen = {rid: Seen(id=rid, x=e.x, y=e.y) for rid, e in ests.items()} if self.views else {}
         for rid in self.ids:
             est = ests[rid]
             x, y, th, v, om = c.truth(rid)
             if self.views:
                 p_view, p_truth = self.pubs[rid]
-                seen = [Seen(id=j, x=ests[j].x, y=ests[j].y) for j in seen_by[rid]]
                 p_view.put(encode(View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov),
-                                       seen=seen)))
+                                       seen=[as_seen[j] for j in seen_by[rid]])))
             else:
                 p_pos, p_pose, p_truth = self.pubs[rid]
                 p_pos.put(encode(Position(seq=seq, t=t, x=est.x, y=est.y)))
