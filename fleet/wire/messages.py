@@ -189,12 +189,21 @@ def decode(model: type[Wire], payload: bytes | bytearray | memoryview, max_bytes
     except ValidationError:
         pass
     else:
-        if len(_KEY_END.findall(data)) == _keys_taken(msg):
+        if _keys_in(data) == _keys_taken(msg):
             return msg
     return _decode_reference(model, data)
 
 
 _KEY_END = re.compile(rb'"\s*:')  # the end of an object key; in a string only after an escaped quote
+_SPACED = re.compile(rb'"[ \t\n\r]')  # JSON whitespace after a quote: not our compact form
+
+
+def _keys_in(data: bytes) -> int:
+    """How many object keys a JSON document spells (as _KEY_END counts them). Compact JSON has
+    no whitespace after a quote, and then counting the two bytes is 10x cheaper than the regex."""
+    if _SPACED.search(data) is not None:
+        return len(_KEY_END.findall(data))
+    return data.count(b'":')
 
 
 def _keys_taken(value) -> int:
@@ -203,12 +212,20 @@ def _keys_taken(value) -> int:
         taken = value.model_fields_set
         return len(taken) + sum(_keys_taken(getattr(value, f)) for f in _nesting(type(value)) if f in taken)
     if isinstance(value, (list, tuple)):
-        if value and isinstance(value[0], BaseModel) and not _nesting(type(value[0])):  # a View's seen
-            return sum(len(v.model_fields_set) if isinstance(v, BaseModel) else _keys_taken(v) for v in value)
+        kind = type(value[0]) if value else None
+        if kind is not None and _flat_and_required(kind) and all(type(v) is kind for v in value):
+            return len(value) * len(kind.model_fields)  # a View's seen: each entry has every field
         return sum(_keys_taken(v) for v in value)
     if isinstance(value, dict):
         return len(value) + sum(_keys_taken(v) for v in value.values())
     return 0
+
+
+@functools.cache
+def _flat_and_required(kind: type) -> bool:
+    """A model whose every field is required and holds no objects: each instance took one key per field."""
+    return (isinstance(kind, type) and issubclass(kind, BaseModel) and not _nesting(kind)
+            and all(f.is_required() for f in kind.model_fields.values()))
 
 
 @functools.cache

@@ -91,3 +91,37 @@ def test_view_round_trips_and_is_bounded_by_its_neighbours():
         decode(View, data, view_bytes(2))  # a view of two neighbours is never this large
     with pytest.raises(MessageError):
         decode(View, data.replace(b'"id":"r7"', b'"id":"-r7"'), view_bytes(49))
+
+
+def _outcome(fn, model, payload, limit=None):
+    try:
+        return fn(model, payload, limit) if limit else fn(model, payload)
+    except MessageError:
+        return "refused"
+
+
+def test_the_fast_decode_accepts_and_refuses_exactly_what_the_reference_does():
+    """decode() parses with pydantic's JSON parser and counts keys to catch repeats; every case
+    here, compact or spaced, nested or not, must come out as json.loads + validate has it."""
+    from fleet.wire.messages import Seen, View, _decode_reference, view_bytes
+
+    view = encode(View(seq=3, t=0.15, x=1.0, y=2.0, theta=0.5, seen=[Seen(id=f"r{k}", x=0.1 * k, y=-0.2) for k in range(5)]))
+    event = encode(Event(source="agent/r1", kind="warning", detail='a "quoted": detail', counts={"a": 1, "b": 2}))
+    cases = [
+        (View, view), (Event, event), (Cmd, encode(Cmd(t=1.0, seq=3, v=0.2, omega=-0.1))),
+        (View, view.replace(b'{"id":"r2","x":0.2,', b'{"id":"r2","x":0.2,"x":0.3,')),  # repeated inside a neighbour
+        (View, view.replace(b'"theta":0.5', b'"theta" :0.5, "x" :9')),  # repeated, spaced
+        (View, view.replace(b'"theta":0.5', b'"theta" : 0.5')),  # spaced, valid
+        (Event, event.replace(b'"counts":{"a":1', b'"counts":{"a":1,"a":3')),  # repeated in a dict
+        (Event, event.replace(b'"source":"agent/r1"', b'"source":"agent/r1","source":"x"')),
+        (Cmd, b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.1}'), (Cmd, b'\xef\xbb\xbf{"t": 0, "seq": 0, "v": 0.1, "omega": 0.1}'),
+        (Cmd, b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.1} x'), (Cmd, b'{"t": 0, "seq": 0, "v": 0.1, "omega": NaN}'),
+    ]
+    refused = 0
+    for model, payload in cases:
+        limit = view_bytes(5) if model is View else None
+        fast, ref = _outcome(decode, model, payload, limit), _outcome(_decode_reference, model, payload)
+        assert fast == ref, (model.__name__, payload)
+        refused += fast == "refused"
+    assert refused == 6
+    assert decode(Event, event).detail == 'a "quoted": detail'
