@@ -47,6 +47,7 @@ class TrackerNode:
         self.log = log or (lambda msg: print(f"tracker: {msg}", file=sys.stderr, flush=True))
         self.ids = self.core.ids
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._cmd_keys: dict[str, str] = {}  # cmd key -> robot id, parsed once
         self.counts = {"cmd_malformed": 0, "cmd_foreign": 0, "cmd_late": 0, "cmd_missing": 0, "ticks": 0,
                        "cmd_duplicate": 0, "cmd_future": 0, "cmd_stale": 0, "ticks_replayed": 0, "link_lost": 0,
                        "ticks_overrun": 0, "lag_ms_max": 0}
@@ -77,20 +78,22 @@ class TrackerNode:
 
     def _decode(self, key: str, payload: bytes):
         """(rid, Cmd) or None; malformed and foreign commands are counted and dropped."""
+        rid = self._cmd_keys.get(key)
+        if rid is None:
+            try:
+                p = keys.parse(key)
+            except KeyError_:
+                p = None
+            if p is None or p.robot not in self.core.index or p.run != self.run_id:
+                self.counts["cmd_foreign"] += 1
+                return None
+            rid = self._cmd_keys[key] = p.robot  # only the run's own robots' keys are kept: n at most
         try:
-            p = keys.parse(key)
-        except KeyError_:
-            self.counts["cmd_foreign"] += 1
-            return None
-        if p.robot not in self.core.index or p.run != self.run_id:
-            self.counts["cmd_foreign"] += 1
-            return None
-        try:
-            return p.robot, decode(Cmd, payload)
+            return rid, decode(Cmd, payload)
         except MessageError as exc:
             self.counts["cmd_malformed"] += 1
             if self.counts["cmd_malformed"] <= WARN_FIRST:  # then only in the periodic counts
-                self.event("warning", f"dropped cmd from {p.robot}: {exc}")
+                self.event("warning", f"dropped cmd from {rid}: {exc}")
             return None
 
     def event(self, kind: str, detail: str = "", counts=None) -> None:
