@@ -124,7 +124,7 @@ def test_across_hosts_tls_is_the_default_and_insecure_says_so(tmp_path):
                          cwd=ROOT, timeout=60)
     assert out.returncode == 2 and "--advertise tls/HOST:PORT" in out.stderr  # the cert must name the host
     out = subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--deploy", "lan", "--insecure",
-                          "--startup-timeout", "1", "--out", str(tmp_path / "run2")], capture_output=True, text=True,
+                          "--startup-timeout", "5", "--out", str(tmp_path / "run2")], capture_output=True, text=True,
                          cwd=ROOT, timeout=60)
     assert "WARNING: --insecure: plain TCP across hosts" in out.stderr
     assert "fleet agent" in out.stdout and ".cred.json" in out.stdout
