@@ -178,8 +178,8 @@ def decode(model: type[Wire], payload: bytes | bytearray | memoryview, max_bytes
     Fast path: pydantic's own JSON parser, then a count of the document's keys against the keys
     the model took, which differs exactly when a key was repeated (the parser keeps the last) or
     a string holds a quote before a colon. On any doubt the reference path below decides, so the
-    two accept the same payloads and the errors name the same things (docs/benchmarks.md: the
-    reference path was 45 % of an agent's time)."""
+    two accept the same payloads and the errors name the same things (decoding on the reference
+    path alone was 45 % of an agent's Python time, docs/benchmarks.md)."""
     data = bytes(payload)
     limit = max_bytes or (MAX_EVENT_BYTES if model is Event else MAX_BYTES)
     if len(data) > limit:
