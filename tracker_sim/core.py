@@ -60,6 +60,7 @@ class TrackerCore:
         horizon = cam.latency_s + 2.0 * self.dt / exp.tracker.physics_substeps
         s0 = ekf.init((0.0, 0.0, 0.0), cam.sigma_xy, math.radians(cam.sigma_theta_deg))
         self.filter = ekf.BatchFilter(self.state, np.broadcast_to(s0.P, (n, 3, 3)), horizon)
+        self._R, self._Q = self.cameras.measurement_cov(), self.odometry.input_cov()  # constant for the run
         self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0}
         self._stopped = np.zeros(n, bool)
 
@@ -106,10 +107,9 @@ class TrackerCore:
         odo = self.odometry.measure(v, om, self.rng, self.slips.step(self.t, h, self.rng))
         self.cameras.sample(self.t, self.state, self.rng)
         arrived = self.cameras.arrived(self.t)
-        self.filter.predict(*odo, h, self.odometry.input_cov())
-        R = self.cameras.measurement_cov()
+        self.filter.predict(*odo, h, self._Q)
         for captured, robots, z in arrived:
-            accepted, _ = self.filter.fuse(robots, z, R, captured)
+            accepted, _ = self.filter.fuse(robots, z, self._R, captured)
             self.counts["fixes"] += len(robots)
             self.counts["fixes_gated"] += int(len(robots) - accepted.sum())
 

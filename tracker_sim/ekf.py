@@ -131,9 +131,6 @@ class BatchFilter:
         self.gate = gate
         self.steps: deque[_Step] = deque([_Step(self.t, self.x.copy(), self.P.copy())])
 
-    def state(self, k: int) -> EkfState:
-        return EkfState(self.x[k].copy(), self.P[k].copy(), self.t)
-
     def predict(self, v, omega, dt: float, q_input) -> None:
         """Every robot over dt with its odometry (v[k], omega[k])."""
         self.x, self.P = predict_arrays(self.x, self.P, v, omega, dt, q_input)
@@ -186,5 +183,5 @@ class BatchFilter:
             x, P = predict_arrays(x, P, v[robots], omega[robots], dt, q)
             nxt = self.steps[j + 1]
             nxt.x[robots], nxt.P[robots] = x, P
-            x, P = self._posterior_before(nxt, robots, x.copy(), P.copy())
+            x, P = self._posterior_before(nxt, robots, x, P)  # x, P fresh from the predict
         self.x[robots], self.P[robots] = x, P

@@ -26,10 +26,10 @@ class Cameras:
                  corr_theta: float = 0.0, corr_s: float = 1.0, lost_rate_hz: float = 0.0, lost_s: float = 1.0):
         self.n = n
         self.rate_hz = rate_hz
-        self.sigma = np.array([sigma_xy, sigma_xy, sigma_theta])  # sigma_theta, corr_theta [rad]
+        self.sigma = np.array([sigma_xy, sigma_xy, sigma_theta])  # white noise [m, m, rad]
         self.dropout, self.outlier, self.latency_s = dropout, outlier, latency_s
         self.bias = np.zeros((n, 3)) if bias is None else np.array(bias, float).reshape(n, 3)  # [m, m, rad]
-        self.corr_sigma = np.array([corr_xy, corr_xy, corr_theta])  # Gauss-Markov stationary sigma
+        self.corr_sigma = np.array([corr_xy, corr_xy, corr_theta])  # Gauss-Markov stationary sigma [m, m, rad]
         self.corr_s = corr_s  # its correlation time [s]
         self.lost_rate_hz = lost_rate_hz
         self.lost_s = lost_s  # mean length of a lost track (>= 1 s)

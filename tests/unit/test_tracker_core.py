@@ -279,7 +279,7 @@ def test_a_filter_of_many_robots_is_each_robot_filtered_alone():
             ok, _ = many.fuse(robots, z, R, captured)
             gated += int((~ok).sum())
             for i, k in enumerate(robots):
-                ok_k, _ = alone[k].fuse([k * 0], z[i:i + 1], R, captured)
+                ok_k, _ = alone[k].fuse([0], z[i:i + 1], R, captured)
                 assert ok_k[0] == ok[i]
     assert gated > 10
     for k in range(n):
