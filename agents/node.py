@@ -25,7 +25,7 @@ from fleet.wire import keys
 from fleet.errors import MessageError, StartupError
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Position, View, decode, encode, view_bytes
-from fleet.wire.transport import TokenWatch, fetch, open_client
+from fleet.wire.transport import TokenWatch, fetch, flush, open_client
 
 TRACKER_GRACE_S = 10.0  # longer than a Wi-Fi drop the link survives (lease 3 s + reconnect)
 IDLE_S = 0.5  # the longest the agent blocks with nothing due: how soon it notices a stop or the tracker leaving
@@ -275,6 +275,7 @@ def main(args) -> int:
             node.run()
         finally:
             node.close()
+            flush(session, keys.agent_config(args.run, args.id))  # the last events reach the recording
         print(json.dumps({**node.counts, **node.est.counts}), flush=True)
     finally:
         session.close()

@@ -28,7 +28,7 @@ from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
 from fleet.wire.messages import MAX_DETAIL, Clock, Cmd, Event, Pose, Position, Seen, Truth, View, decode, encode
-from fleet.wire.transport import TokenWatch, fetch
+from fleet.wire.transport import TokenWatch, flush
 from tracker_sim.core import TrackerCore
 
 COUNT_EVERY_S = 1.0  # sim seconds between 'counts' events
@@ -63,6 +63,8 @@ class TrackerNode:
         self.neighbours = {rid: [self.ids[j] for j in g.neighbours(k)] for k, rid in enumerate(self.ids)}
         self.adjacency = g.adjacency()
         self.seen_before = None
+        self._sent: tuple[int, list] | None = None  # the last tick's (seq, [(publisher, payload)]), for a replay
+        self.started_with: set[str] = set(self.ids)  # the robots alive at the start: missing counts are over these
         if self.exp.sensing is not None:
             self.counts.update(sensing_switches=0, sensing_alone=0)
         self.clock_pub = session.declare_publisher(keys.clock(run), **pub)
@@ -119,8 +121,18 @@ class TrackerNode:
         return {rid: [self.ids[j] for j in np.flatnonzero(a[k])] for k, rid in enumerate(self.ids)}
 
     def publish_tick(self, replay: bool = False) -> None:
+        """Publish tick k's views or poses and positions, truth and clock. A replay (after a
+        router outage) puts the very bytes of the tick's first publication again: commands
+        applied meanwhile must not change what the recording says of tick k."""
         c = self.core
-        seq, t = c.tick, c.t
+        seq = c.tick
+        if replay and self._sent is not None and self._sent[0] == seq:
+            for pub, payload in self._sent[1]:
+                pub.put(payload)
+            self.counts["ticks_replayed"] += 1
+            return
+        t = c.t
+        out = []
         ests = {rid: c.estimate(rid) for rid in self.ids}
         seen_by = self.seen_now(replay)
         # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)
@@ -130,14 +142,17 @@ class TrackerNode:
             x, y, th, v, om = c.truth(rid)
             if self.views:
                 p_view, p_truth = self.pubs[rid]
-                p_view.put(encode(View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov),
-                                       seen=[as_seen[j] for j in seen_by[rid]])))
+                out.append((p_view, encode(View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov),
+                                                seen=[as_seen[j] for j in seen_by[rid]]))))
             else:
                 p_pos, p_pose, p_truth = self.pubs[rid]
-                p_pos.put(encode(Position(seq=seq, t=t, x=est.x, y=est.y)))
-                p_pose.put(encode(Pose(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov))))
-            p_truth.put(encode(Truth(t=t, x=x, y=y, theta=th, v=v, omega=om)))
-        self.clock_pub.put(encode(Clock(seq=seq, t=t)))
+                out.append((p_pos, encode(Position(seq=seq, t=t, x=est.x, y=est.y))))
+                out.append((p_pose, encode(Pose(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov)))))
+            out.append((p_truth, encode(Truth(t=t, x=x, y=y, theta=th, v=v, omega=om))))
+        out.append((self.clock_pub, encode(Clock(seq=seq, t=t))))
+        for pub, payload in out:
+            pub.put(payload)
+        self._sent = (seq, out)
         self.counts["ticks_replayed" if replay else "ticks"] += 1
 
     def live_robots(self) -> set[str]:
@@ -196,6 +211,7 @@ class TrackerNode:
             names = sorted(self.alive_keys[k] for k in missing)
             self.log(f"starting without agents {names} (not alive after {self.wait_agents_s:g} s)")
             self.event("warning", f"agents not alive at start: {names}")
+        self.started_with = {self.alive_keys[k] for k in wanted - missing}
 
     def run_lockstep(self) -> None:
         steps = int(round(self.exp.duration_s / self.core.dt))
@@ -224,7 +240,9 @@ class TrackerNode:
                 replay = True
             if k == steps or self.stop.is_set():
                 break
-            self.counts["cmd_missing"] += len(missing)
+            # every robot alive at the start without a valid answer, whatever the reason (dead,
+            # cut off, late): not only those whose token is still up
+            self.counts["cmd_missing"] += len(missing | (self.started_with - answered))
             self.core.step()
             self._maybe_counts()
 
@@ -274,7 +292,8 @@ class TrackerNode:
                     if self._apply(got[0], got[1], None):
                         self.answered[got[0]] = max(self.answered.get(got[0], -1), got[1].seq)
             if k > 0:
-                self.counts["cmd_missing"] += sum(self.answered.get(r, -1) < k - 1 for r in self.live_robots())
+                self.counts["cmd_missing"] += sum(self.answered.get(r, -1) < k - 1
+                                                  for r in self.started_with | self.live_robots())
             self.publish_tick()
             if k == steps:
                 break
@@ -311,11 +330,7 @@ class TrackerNode:
         return counts
 
     def flush(self, timeout_s: float = 2.0) -> bool:
-        """Round trip to the supervisor before the session closes: a session closed right after
-        a burst of puts drops its last ones (the final tick and the 'finished' event among them,
-        seen on a loaded machine). The query travels the same link behind them, so its reply
-        means they have reached the router and the supervisor (its config queryable)."""
-        return fetch(self.s, keys.tracker_config(self.run_id), timeout_s) is not None
+        return flush(self.s, keys.tracker_config(self.run_id), timeout_s)
 
     def close(self) -> None:
         self.token.undeclare()

@@ -211,7 +211,7 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
            f"{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s", 0.0)
     server = None
     if live is not None:
-        from fleet.view.live import serve
+        from fleet.view.live import serve, stop
 
         server = serve(w.context, *live)
     try:
@@ -229,8 +229,8 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
         w.note("sim", "finished", counts, float(result.t[-1]))
         return w.finish()
     finally:
-        if server is not None:
-            server.stop()
+        if server is not None and not stop(server):
+            print("live view: a viewer did not let go; left behind", flush=True)
 
 
 def _iter_raw(path):

@@ -8,17 +8,19 @@ short by a kill.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from dataclasses import dataclass
 
 import numpy as np
 
 from fleet.wire import keys
-from fleet.wire.messages import Event, Truth, decode
+from fleet.wire.messages import Clock, Event, Truth, decode
 from fleet.config import Experiment
 from fleet.config_io import experiment_from_metadata
 from fleet.errors import KeyError_, MessageError, RecordingError
 from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate
+from fleet.run.verdict import decide
 
 
 
@@ -34,10 +36,13 @@ class RunData:
     counts: dict[str, int]  # messages per topic
     events: list[dict]  # valid events, each with the key it came on
     malformed: int = 0  # recorded payloads that fail their model (kept in the file, not used)
+    ticks: set[int] | None = None  # the tracker's clock seqs recorded (None: no clock channel, fleet sim)
 
 
 def load(path) -> RunData:
     """Truth samples of every robot, aligned on their stamps (incomplete stamps dropped)."""
+    if not Path(path).is_file():
+        raise RecordingError(f"{path}: no such recording")
     meta = read_metadata(path)
     try:
         doc = json.loads(meta["json"])
@@ -50,6 +55,7 @@ def load(path) -> RunData:
     counts: dict[str, int] = {}
     events = []
     malformed = 0
+    ticks: set[int] | None = None
     for topic, _log, data in iter_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
         try:
@@ -61,7 +67,10 @@ def load(path) -> RunData:
                 m = decode(Truth, data)
                 by_t.setdefault(m.t, {})[index[p.robot]] = (m.x, m.y, m.theta)
             elif p.is_events:
-                events.append({"key": topic, **decode(Event, data).model_dump()})
+                events.append({"key": topic, "kind_of_key": p.kind, **decode(Event, data).model_dump()})
+            elif p.kind == "clock":
+                ticks = ticks if ticks is not None else set()
+                ticks.add(decode(Clock, data).seq)
         except MessageError:
             malformed += 1  # recorded as it came (forensics); never trusted
 
@@ -70,7 +79,49 @@ def load(path) -> RunData:
         raise RecordingError(f"{path}: no complete truth sample of all {len(ids)} robots")
     arr = np.array([[by_t[t][k] for k in range(len(ids))] for t in stamps], float)
     return RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
-                   counts, events, malformed)
+                   counts, events, malformed, ticks)
+
+
+HOLE_FACTOR = 1.5  # a gap between truth samples longer than this many sampling periods is a hole
+
+
+def holes(t: np.ndarray) -> list[tuple[float, float]]:
+    """(start, length) of every gap in the truth timeline longer than HOLE_FACTOR periods (the
+    period is the median spacing: the tracker's tick, or fleet sim's record rate)."""
+    if len(t) < 3:
+        return []
+    dt = np.diff(t)
+    period = float(np.median(dt))
+    big = np.flatnonzero(dt > HOLE_FACTOR * period + 1e-9)
+    return [(float(t[k]), float(dt[k])) for k in big]
+
+
+def integrity(run: RunData) -> dict:
+    """What the recording itself says about whether the run was observed: holes in the truth
+    timeline, ticks the tracker says it ran against those recorded, and how the supervisor
+    said the run ended. Provenance is the key: only tracker/events count the ticks, only
+    supervisor/events give the reason."""
+    failures = []
+    gaps = holes(run.t)
+    if gaps:
+        start, length = max(gaps, key=lambda g: g[1])
+        failures.append(f"the recording has {len(gaps)} hole(s) in its timeline, the longest {length:.2f} s "
+                        f"at t = {start:.2f} s")
+    out: dict = {"holes": [[round(s, 6), round(g, 6)] for s, g in gaps], "failures": failures}
+    if run.ticks is None:  # fleet sim: no tracker, no supervisor
+        return out
+    tracker = [e for e in run.events if e["kind_of_key"] == "tracker"]
+    final = next((e for e in reversed(tracker) if e["kind"] in ("finished", "stopped")), None)
+    ran = final["counts"].get("ticks") if final is not None else None
+    out.update(ticks_recorded=len(run.ticks), ticks_run=ran)
+    if ran is None:
+        failures.append("the tracker's tick count never arrived (no 'finished' event on tracker/events)")
+    elif len(run.ticks) < ran:
+        failures.append(f"the recording misses {ran - len(run.ticks)} of the {ran} ticks the tracker ran")
+    stopped = [e for e in run.events if e["kind_of_key"] == "supervisor" and e["kind"] == "stopped"]
+    if stopped:  # judged by verdict.decide
+        out["reason"] = stopped[-1]["detail"]
+    return out
 
 
 def analyze(path) -> dict:
@@ -81,4 +132,9 @@ def analyze(path) -> dict:
     out["robots"] = run.ids
     out["messages"] = sum(run.counts.values())
     out["malformed_messages"] = run.malformed
+    out["formation_passed"] = out["passed"]
+    out["recording"] = integrity(run)
+    v = decide(out["recording"].get("reason", "finished"), out["criterion"], out["formation_passed"],
+               out["recording"]["failures"])
+    out.update(passed=v["passed"], verdict=v["verdict"], failures=v["failures"])
     return out

@@ -126,5 +126,6 @@ def format_summary(summary: dict) -> str:
     if summary["criterion"] == "none":
         lines.append("criterion  none: no criterion to pass (criterion.kind: none)")
     else:
-        lines.append(f"criterion  {summary['criterion']}: {'PASSED' if summary['passed'] else 'FAILED'}")
+        formed = summary.get("formation_passed", summary["passed"])
+        lines.append(f"criterion  {summary['criterion']}: {'PASSED' if formed else 'FAILED'}")
     return "\n".join(lines)

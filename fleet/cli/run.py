@@ -38,6 +38,7 @@ def _cmd_analyze(args) -> int:
     from fleet.analysis.plots import compare, plot
     from fleet.analysis.report import analyze
     from fleet.cli.main import show_summary
+    from fleet.run.verdict import verdict_lines
 
     if args.compare:
         a, b = args.compare
@@ -51,7 +52,7 @@ def _cmd_analyze(args) -> int:
                                                  with_animation=args.animate)]
     show_summary(summary, args.json, f"{args.recording}: {len(summary['robots'])} robots, "
                  f"{summary['samples']} truth samples, {summary['t_end']:.1f} s",
-                 [f"plot       {p}" for p in summary.get("plots", [])])
+                 [f"plot       {p}" for p in summary.get("plots", [])] + verdict_lines(summary))
     return 0 if summary["passed"] else 1
 
 

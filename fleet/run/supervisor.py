@@ -37,6 +37,7 @@ from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
+from fleet.view import live as live_view
 from fleet.view.live import serve
 from fleet.view.viewer import spec_for
 from fleet.run import verdict
@@ -273,8 +274,8 @@ class Supervisor(Launcher, Routers):
                 tracker.close()
                 service.close()
                 recorder.close()
-                if live is not None:
-                    live.stop()
+                if live is not None and not live_view.stop(live):
+                    self.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
                 if recorder.failure and reason != "recorder-died":
                     self.faults.append(f"the recorder stopped: {recorder.failure}")
         finally:
@@ -294,30 +295,34 @@ class Supervisor(Launcher, Routers):
                                              self.exp.clock.max_lag_s if self.exp.clock.mode == "realtime" else None)}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
+        """The run's one verdict (verdict.decide), written to summary.json, printed, and returned
+        as the exit code: the file a script reads says what the console says."""
         observed = self.observed(reason, progress)
+        failures = observed["failures"] + [f"{name} exited with code {code}" for name, code in self.died.items()]
         try:
             summary = analyze(mcap_path)
         except RecordingError as exc:
-            tr = self.child("tracker")
-            (self.folder / "summary.json").write_text(json.dumps(
-                {"run": self.run, "reason": reason, "error": str(exc), **observed}, indent=2))
-            self.say(f"run {self.run} recorded no formation ({reason}): {exc}"
-                     + (f"\ntracker log {tr.log}:\n{tr.tail(4)}" if tr is not None else ""))
-            for f in observed["failures"]:
-                self.say(f"FAILED     {f}")
-            return 130 if reason == "interrupted" else 1
+            summary = {"error": str(exc), "formation_passed": False, "criterion": self.exp.criterion_kind()}
+            failures.append(f"no formation to judge: {exc}")
+        else:  # what only the file shows: holes in its timeline
+            failures += [f for f in summary["recording"]["failures"] if "hole" in f]
+        v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
         summary.update(run=self.run, reason=reason, tracker_counts=progress.tracker_counts,
                        agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
-                       exit_codes={c.name: c.proc.returncode for c in self.children}, **observed)
-        (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
-        self.say(f"recorded {summary['messages']} messages to {mcap_path}")
-        for line in verdict.report_lines(observed, progress.tracker_counts, self.exp.tracker.watchdog_s):
+                       exit_codes={c.name: c.proc.returncode for c in self.children}, **{**observed, **v})
+        try:
+            (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
+        except OSError as exc:  # a full disk: the console still says everything
+            self.say(f"summary.json not written: {exc.strerror}")
+        if "error" in summary:
+            tr = self.child("tracker")
+            self.say(f"run {self.run} recorded no formation ({reason}): {summary['error']}"
+                     + (f"\ntracker log {tr.log}:\n{tr.tail(4)}" if tr is not None else ""))
+        else:
+            self.say(f"recorded {summary['messages']} messages to {mcap_path}")
+            for line in verdict.report_lines(observed, progress.tracker_counts, self.exp.tracker.watchdog_s):
+                self.say(line)
+            self.say(format_summary(summary))
+        for line in verdict.verdict_lines(v):
             self.say(line)
-        self.say(format_summary(summary))
-        for f in observed["failures"]:
-            self.say(f"FAILED     {f}")
-        if reason == "interrupted":
-            return 130
-        if self.died or observed["failures"] or not summary["passed"]:
-            return 1
-        return 0
+        return v["exit_code"]

@@ -1,7 +1,9 @@
-"""Was a run observed, and what to say about it (pure: the supervisor does the I/O).
+"""Was a run observed, did it pass, and what to say about it (pure: the supervisor does the I/O).
 
-A run that was not observed did not pass (DESIGN.md, Trust): a dead router, tracker or
-recorder, or a recording that misses ticks the tracker ran, is a failure with its count.
+A run that was not observed did not pass (docs/design.md, Trust): a dead router, tracker,
+recorder or agent, a recording that misses ticks the tracker ran or has holes in its
+timeline, is a failure with its count. ``decide`` computes the one verdict of a run, which
+the console, summary.json, the exit code and ``fleet analyze`` all report.
 """
 
 from __future__ import annotations
@@ -60,3 +62,26 @@ def report_lines(observed: dict, tracker_counts: dict, watchdog_s: float) -> lis
     lines += [f"link gap   {rid}: {gap:.1f} s of sim time without a command (watchdog {watchdog_s:g} s)"
               for rid, gap in observed["link_gaps_s"].items()]
     return lines
+
+
+ENDED_WELL = ("finished", "passed")  # reasons a run may end with and still pass
+
+
+def decide(reason: str, criterion: str, formation_passed: bool, failures: list[str]) -> dict:
+    """The run's one verdict: ``passed`` (bool), ``verdict`` (passed | failed | interrupted),
+    every failure (the formation's among them) and the exit code (0, 1, 130). An interrupted
+    run never passed, whatever its criterion; a run with any failure failed."""
+    failures = list(dict.fromkeys(failures))
+    if criterion != "none" and not formation_passed:
+        failures.append(f"the {criterion} formation was not reached and held (criterion.kind {criterion})")
+    if reason == "interrupted":
+        return {"passed": False, "verdict": "interrupted", "failures": failures, "exit_code": 130}
+    if reason not in ENDED_WELL and not any(reason.replace("-", " ") in f for f in failures):
+        failures.append(f"the run ended early: {reason.replace('-', ' ')}")
+    ok = not failures
+    return {"passed": ok, "verdict": "passed" if ok else "failed", "failures": failures, "exit_code": 0 if ok else 1}
+
+
+def verdict_lines(v: dict) -> list[str]:
+    """The console's closing lines: each failure, then the verdict."""
+    return [f"FAILED     {f}" for f in v["failures"]] + [f"verdict    {v['verdict'].upper()}"]

@@ -33,3 +33,19 @@ def serve(context: foxglove.Context, host: str, port: int, name: str = "fleet") 
     url = f"ws://{host}:{server.port}"
     print(f"live view: {url}  (Foxglove: Open connection -> Foxglove WebSocket -> {url})", flush=True)
     return server
+
+
+STOP_S = 2.0  # how long the end of a run waits for the live server to let its viewers go
+
+
+def stop(server: foxglove.WebSocketServer, timeout_s: float = STOP_S) -> bool:
+    """Stop serving, waiting at most timeout_s: foxglove-sdk's stop() waits for every client's
+    socket to drain, so a viewer that subscribed and stopped reading would hold it (and the
+    run's end, and its signals) forever. Past the deadline the server is left to die with the
+    process; False says so."""
+    import threading
+
+    t = threading.Thread(target=server.stop, name="live-stop", daemon=True)
+    t.start()
+    t.join(timeout_s)
+    return not t.is_alive()

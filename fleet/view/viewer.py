@@ -20,7 +20,9 @@ import numpy as np
 from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
 
 from fleet.view import scene as S
+from fleet.errors import MessageError
 from fleet.view.scan import scan_number
+from fleet.wire.messages import loads_bounded
 
 TF, SCENE, LOG, METRICS = "/tf", "/scene", "/log", "/metrics"
 FLEET_FRAME = "fleet"  # world -> fleet: the robots' centroid, for a view that follows them
@@ -85,9 +87,9 @@ def _pose(payload: bytes) -> tuple[float, float, float] | None:
         if m is not None:
             p = (float(m[1]), float(m[2]), float(m[3]))
         else:
-            obj = json.loads(payload)
+            obj = loads_bounded(payload, "pose")
             p = (float(obj["x"]), float(obj["y"]), float(obj["theta"]))
-    except (ValueError, KeyError, TypeError):
+    except (MessageError, ValueError, KeyError, TypeError, OverflowError):
         return None
     return p if all(math.isfinite(v) for v in p) else None
 
@@ -123,8 +125,8 @@ class Viewer:
 
     def on_event(self, name: str, payload: bytes, ns: int) -> None:
         try:
-            obj = json.loads(payload)
-        except ValueError:
+            obj = loads_bounded(payload, "event")
+        except MessageError:
             return
         if not isinstance(obj, dict):
             return

@@ -180,7 +180,10 @@ def decode(model: type[Wire], payload: bytes | bytearray | memoryview, max_bytes
     a string holds a quote before a colon. On any doubt the reference path below decides, so the
     two accept the same payloads and the errors name the same things (decoding on the reference
     path alone was 45 % of an agent's Python time, docs/benchmarks.md)."""
-    data = bytes(payload)
+    try:
+        data = bytes(payload)
+    except Exception:  # a payload object that will not give its bytes is malformed too
+        raise MessageError(f"bad {model.__name__}: unreadable payload") from None
     limit = max_bytes or (MAX_EVENT_BYTES if model is Event else MAX_BYTES)
     if len(data) > limit:
         raise MessageError(f"bad {model.__name__}: {len(data)} bytes, more than {limit}")
@@ -188,10 +191,17 @@ def decode(model: type[Wire], payload: bytes | bytearray | memoryview, max_bytes
         msg = model.model_validate_json(data)
     except ValidationError:
         pass
+    except Exception:  # whatever the parser raises on hostile input is a malformed payload
+        raise MessageError(f"bad {model.__name__}: unparseable payload") from None
     else:
         if _keys_in(data) == _keys_taken(msg):
             return msg
-    return _decode_reference(model, data)
+    try:
+        return _decode_reference(model, data)
+    except MessageError:
+        raise
+    except Exception as exc:  # RecursionError, MemoryError, a validator's bug: a drop, never a crash
+        raise MessageError(f"bad {model.__name__}: {type(exc).__name__}") from None
 
 
 _KEY_END = re.compile(rb'"\s*:')  # the end of an object key; in a string only after an escaped quote
@@ -238,11 +248,38 @@ def _nesting(model: type[BaseModel]) -> tuple[str, ...]:
     return tuple(name for name, f in model.model_fields.items() if holds_objects(f.annotation))
 
 
-def _decode_reference(model: type[Wire], data: bytes) -> Wire:
+MAX_DEPTH = 8  # nesting of arrays and objects: the deepest model (an AgentConfig's law) needs 3
+_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
+_NOT_BRACKET = bytes(b for b in range(256) if b not in b"[]{}")
+
+
+def json_depth(data: bytes) -> int:
+    """How deep a JSON text nests arrays and objects (brackets inside strings do not count);
+    checked before json.loads, whose recursion a hostile document could exhaust."""
+    brackets = _STRING.sub(b"", data).translate(None, _NOT_BRACKET)
+    depth = deepest = 0
+    for b in brackets:
+        depth += 1 if b in b"[{" else -1
+        if depth > deepest:
+            deepest = depth
+    return deepest
+
+
+def loads_bounded(data: bytes, what: str, max_depth: int = MAX_DEPTH, **kw):
+    """json.loads for untrusted bytes: MessageError (never another exception) on anything that
+    is not JSON nested at most max_depth deep."""
+    if json_depth(data) > max_depth:
+        raise MessageError(f"bad {what}: nested deeper than {max_depth}")
     try:
-        obj = json.loads(data, object_pairs_hook=_unique_keys, parse_constant=_no_constant)
+        return json.loads(data, **kw)
     except (ValueError, UnicodeDecodeError) as exc:
-        raise MessageError(f"bad {model.__name__}: not JSON: {str(exc)[:120]}") from None
+        raise MessageError(f"bad {what}: not JSON: {str(exc)[:120]}") from None
+    except Exception as exc:
+        raise MessageError(f"bad {what}: {type(exc).__name__}") from None
+
+
+def _decode_reference(model: type[Wire], data: bytes) -> Wire:
+    obj = loads_bounded(data, model.__name__, object_pairs_hook=_unique_keys, parse_constant=_no_constant)
     if not isinstance(obj, dict):
         raise MessageError(f"bad {model.__name__}: expected a JSON object, got {type(obj).__name__}")
     try:

@@ -169,6 +169,15 @@ class TokenWatch:
 _NEVER = threading.Event()
 
 
+def flush(session: zenoh.Session, key: str, timeout_s: float = 2.0) -> bool:
+    """Round trip to a queryable before the session closes: a session closed right after a
+    burst of puts drops its last ones (a tracker's final tick and 'finished' event, an agent's
+    'stopped', seen on a loaded machine). The query travels the same link behind them, so its
+    reply means they have reached the router. Not stop-aware on purpose: it runs after a
+    signal, and its deadline bounds it."""
+    return fetch(session, key, timeout_s) is not None
+
+
 def fetch(session: zenoh.Session, key: str, timeout_s: float, stop=None) -> bytes | None:
     """Get one reply for key, retrying until a deadline (the service may come up later)."""
     end = time.monotonic() + timeout_s

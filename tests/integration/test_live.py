@@ -136,3 +136,58 @@ def test_a_live_port_in_use_is_a_clear_error(tmp_path):
                               "--live", f"127.0.0.1:{port}"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, out.stdout + out.stderr
     assert f"--live 127.0.0.1:{port}: cannot serve there" in out.stderr and "Traceback" not in out.stderr
+
+
+def stalled_viewer(port: int):
+    """A viewer that subscribes to every channel the server offers and then never reads again
+    (a frozen laptop, a suspended Foxglove tab): a raw socket with a tiny receive buffer."""
+    import base64
+    import os
+    import socket
+
+    def frame(text: bytes) -> bytes:  # one masked client text frame (RFC 6455)
+        mask = os.urandom(4)
+        n = len(text)
+        head = bytes([0x81]) + (bytes([0x80 | n]) if n < 126 else bytes([0x80 | 126]) + struct.pack(">H", n))
+        return head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(text))
+
+    s = socket.socket()
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    s.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    s.sendall(f"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: {key}"
+              f"\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n".encode())
+    head = b""
+    while b"\r\n\r\n" not in head:
+        head += s.recv(4096)
+    assert head.startswith(b"HTTP/1.1 101"), head
+    # channel ids are small integers: subscribe to all of them without reading the advertisement
+    s.sendall(frame(json.dumps({"op": "subscribe", "subscriptions": [
+        {"id": k, "channelId": k} for k in range(1, 200)]}).encode()))
+    return s
+
+
+def test_a_stalled_viewer_never_holds_up_the_run_or_its_end(tmp_path):
+    import threading
+
+    cfg = write_config(tmp_path, small_experiment("stall", duration_s=60.0, clock={"mode": "lockstep"}))
+    proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(tmp_path / "run"),
+                             "--live", "127.0.0.1:0"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    lines: list[str] = []
+    url = live_url(proc, lines)
+    viewer = stalled_viewer(int(url.rsplit(":", 1)[1]))
+    drain = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)  # keep the console flowing
+    drain.start()
+    try:
+        proc.wait(timeout=150)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        drain.join(10)
+        viewer.close()
+    out = "".join(lines)
+    assert proc.returncode == 0, out
+    assert "verdict    PASSED" in out
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["passed"] is True
+    assert not (tmp_path / "run" / "secrets").exists()
