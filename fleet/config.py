@@ -9,7 +9,7 @@ and edges, so a resolved experiment is fully explicit and is what the recording 
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -33,18 +33,24 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+MAX_COORD = 1e4  # [m]: a lab's floor many times over; far beyond, positions and their products overflow
+MAX_ANGLE = 1e3  # [rad]: any heading, wrapped many times; beyond, sin/cos lose every digit
+Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD)]
+Angle = Annotated[float, Field(ge=-MAX_ANGLE, le=MAX_ANGLE)]
+
+
 class PoseSpec(Strict):
-    x: float = Field(description="initial x [m], world frame")
-    y: float = Field(description="initial y [m], world frame")
-    theta: float = Field(description="initial heading [rad], from the world x axis, counter-clockwise")
+    x: Coord = Field(description="initial x [m], world frame")
+    y: Coord = Field(description="initial y [m], world frame")
+    theta: Angle = Field(description="initial heading [rad], from the world x axis, counter-clockwise")
 
 
 class RandomInit(Strict):
-    area: tuple[float, float, float, float] = Field(
+    area: tuple[Coord, Coord, Coord, Coord] = Field(
         (-1.5, 1.5, -1.5, 1.5), description="xmin, xmax, ymin, ymax [m] of the uniform draw"
     )
     min_separation: float = Field(0.4, ge=0.0, le=100.0, description="minimum distance between robots [m]")
-    heading: tuple[float, float] = Field(
+    heading: tuple[Angle, Angle] = Field(
         (-math.pi, math.pi), description="range of the uniform heading draw [rad]"
     )
 
@@ -104,15 +110,20 @@ class Topology(Strict):
     kind: Literal["complete", "ring", "path", "star", "edges"] = Field(
         "complete", description="named topology, or 'edges' for an explicit list"
     )
-    edges: list[tuple[str, str]] | None = Field(None, description="undirected edges by robot id (kind: edges)")
+    edges: list[tuple[str, str]] | None = Field(None, max_length=124_750,  # every pair of 500 robots
+                                                description="undirected edges by robot id (kind: edges)")
 
     @model_validator(mode="before")
     @classmethod
     def _shorthand(cls, data):
         if isinstance(data, str):
             return {"kind": data}
-        if isinstance(data, dict) and "edges" in data and "kind" not in data:
-            return {**data, "kind": "edges"}
+        if isinstance(data, dict):
+            if "edges" in data and "kind" not in data:
+                data = {**data, "kind": "edges"}
+            edges = data.get("edges")
+            if isinstance(edges, list):  # a before-validator hands on Python objects: strict wants tuples
+                data = {**data, "edges": [tuple(e) if isinstance(e, list) else e for e in edges]}
         return data
 
     @model_validator(mode="after")

@@ -8,6 +8,7 @@ oversize input are refused before validation.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import yaml
@@ -18,26 +19,47 @@ from fleet.config import MAX_CONFIG_BYTES, SIM_ONLY_LAWS, Experiment, resolve
 from fleet.errors import ConfigError
 
 
+MAX_ERROR_LINES = 20
+
+
 def _format_loc(loc) -> str:
     return ".".join(str(p) for p in loc) or "(top level)"
 
 
 def config_error(exc: ValidationError, source: str) -> ConfigError:
     """A pydantic failure as a ConfigError: one line per error, naming source and field."""
-    lines = [f"{source}: {_format_loc(err['loc'])}: {err['msg'].removeprefix('Value error, ')}"
-             for err in exc.errors()]
-    return ConfigError("\n".join(dict.fromkeys(lines)))
+    lines = list(dict.fromkeys(f"{source}: {_format_loc(err['loc'])}: {err['msg'].removeprefix('Value error, ')}"
+                               for err in exc.errors()))
+    if len(lines) > MAX_ERROR_LINES:  # a file of 50 000 bad edges is one problem said 50 000 times
+        lines = lines[:MAX_ERROR_LINES] + [f"{source}: ... and {len(lines) - MAX_ERROR_LINES} more errors"]
+    return ConfigError("\n".join(lines))
 
 
-def parse_experiment(data, source: str = "<config>") -> Experiment:
-    """Validate a mapping as an Experiment; ConfigError names source and field on failure,
-    one line per error."""
+def _not_json(value):
+    raise TypeError(f"a YAML {type(value).__name__} ({value!r:.40}) is not a config value; quote it if it is text")
+
+
+def validate_strict(model, data, source: str):
+    """Validate a mapping read from a file as ``model`` with no type coercion, as the wire
+    models are: a string is not a number ("0.02"), a bool not a count or a number, "no" not a
+    bool. Validation goes through JSON, whose strict mode still takes a list for a tuple and
+    an integer for a float, as YAML writes them. ConfigError names source and field."""
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
     try:
-        return Experiment.model_validate(data)
+        text = json.dumps(data, default=_not_json)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    try:
+        return model.model_validate_json(text, strict=True)
     except ValidationError as exc:
         raise config_error(exc, source) from None
+
+
+def parse_experiment(data, source: str = "<config>") -> Experiment:
+    """Validate a mapping as an Experiment, strictly (validate_strict); ConfigError names source
+    and field on failure, one line per error."""
+    return validate_strict(Experiment, data, source)
 
 
 def check_runnable(exp: Experiment, source: str = "<config>") -> None:
@@ -53,15 +75,8 @@ def with_overrides(exp: Experiment, source: str = "override", **fields) -> Exper
     return parse_experiment({**exp.model_dump(mode="json"), **fields}, source)
 
 
-class _Loader(yaml.SafeLoader):
-    """safe_load that refuses duplicate keys and aliases (no silent override, no alias bombs)."""
-
-    def compose_node(self, parent, index):
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise yaml.constructor.ConstructorError(None, None, "YAML aliases (*name) are not allowed",
-                                                    event.start_mark)
-        return super().compose_node(parent, index)
+class _NoDuplicates:
+    """A loader mixin that refuses duplicate keys (no silent override)."""
 
     def construct_mapping(self, node, deep=False):
         seen = set()
@@ -77,15 +92,44 @@ class _Loader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
-def load_experiment(path) -> Experiment:
-    """Read and validate a YAML experiment file (UTF-8 text, at most 1 MiB)."""
-    return parse_experiment(load_yaml(path), str(path))
+class _Loader(_NoDuplicates, yaml.SafeLoader):
+    """safe_load that refuses duplicate keys and aliases (no silent override, no alias bombs)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.constructor.ConstructorError(None, None, "YAML aliases (*name) are not allowed",
+                                                    event.start_mark)
+        return super().compose_node(parent, index)
+
+
+_CLoader = None
+if getattr(yaml, "__with_libyaml__", False):
+    class _CLoader(_NoDuplicates, yaml.CSafeLoader):  # noqa: N801 - libyaml's parser, 20x faster
+        """libyaml's safe loader with the duplicate-key check; used only on text without anchors
+        (its composer is in C, so _Loader's alias refusal cannot hook it; no anchor, no alias)."""
+
+_ANCHOR = re.compile(r"(?:^|[\s\[{,:?-])&")  # what could start an anchor (strings too: then the slow path)
+
+
+def load_experiment(path, data=None) -> Experiment:
+    """Read and validate a YAML experiment file (UTF-8 text, at most 1 MiB), including drawing
+    its random initial poses, so a placement that cannot be drawn names the file too. ``data``:
+    the file already read by load_yaml (it is then not parsed twice)."""
+    exp = parse_experiment(load_yaml(path) if data is None else data, str(path))
+    try:
+        resolve(exp)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    return exp
 
 
 def load_yaml(path):
     """Read a YAML file safely (UTF-8 text, at most 1 MiB, no duplicate keys or aliases);
     ConfigError naming the file otherwise."""
     path = Path(path)
+    if path.exists() and not path.is_file():  # a FIFO or a device would block or never end
+        raise ConfigError(f"{path}: not a regular file: an experiment is a YAML text file")
     try:
         with open(path, "rb") as f:
             raw = f.read(MAX_CONFIG_BYTES + 1)
@@ -100,7 +144,8 @@ def load_yaml(path):
     if "\x00" in text:
         raise ConfigError(f"{path}: binary data (a NUL byte): an experiment is a YAML text file")
     try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+        fast = _CLoader is not None and _ANCHOR.search(text) is None
+        data = yaml.load(text, Loader=_CLoader if fast else _Loader)  # noqa: S506 - SafeLoader subclasses
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""

@@ -323,13 +323,38 @@ def iter_received(path):
 
 def recover(src, dst) -> dict:
     """Re-write every intact record of a (possibly truncated) MCAP into a valid, indexed file."""
-    from mcap.records import Attachment, Channel, Message, Metadata, Schema
     from mcap.writer import CompressionType, Writer
 
     src, dst = Path(src), Path(dst)
+    if not src.is_file():
+        raise RecordingError(f"{src}: no such recording")
+    if dst.exists() and dst.resolve() == src.resolve():
+        raise RecordingError(f"--out {dst}: is the file being recovered; write the recovery to another file")
     counts = {"messages": 0, "channels": 0, "metadata": 0, "attachments": 0}
-    out = open(dst, "wb")
-    w = Writer(out, compression=CompressionType.ZSTD)
+    # through a temporary file beside dst, renamed at the end: a failed recovery leaves no half file
+    tmp = dst.with_name(f".{dst.name}.recovering")
+    try:
+        out = open(tmp, "wb")
+    except OSError as exc:
+        raise RecordingError(f"--out {dst}: cannot write there: {exc.strerror}") from None
+    try:
+        _copy_records(src, Writer(out, compression=CompressionType.ZSTD), counts)
+        out.close()
+        if counts["messages"] == 0 and counts["metadata"] == 0:
+            raise RecordingError(f"{src}: nothing intact to recover")
+        os.replace(tmp, dst)
+    except OSError as exc:
+        raise RecordingError(f"--out {dst}: could not write the recovery: {exc.strerror}") from None
+    finally:
+        out.close()
+        tmp.unlink(missing_ok=True)
+    return counts
+
+
+def _copy_records(src: Path, w, counts: dict) -> None:
+    from mcap.records import Attachment, Channel, Message, Metadata, Schema
+
+    w.start(profile="", library="fleet recover")
     w.start(profile="", library="fleet recover")
     schema_map: dict[int, int] = {}
     schemas: dict[int, Schema] = {}
@@ -362,7 +387,3 @@ def recover(src, dst) -> dict:
         except Exception:  # noqa: BLE001 - the stream ends where the file was cut
             pass
     w.finish()
-    out.close()
-    if counts["messages"] == 0 and counts["metadata"] == 0:
-        raise RecordingError(f"{src}: nothing intact to recover")
-    return counts

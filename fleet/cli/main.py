@@ -18,19 +18,27 @@ from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, Sta
 
 
 def _cmd_validate(args) -> int:
+    """Check every file (each read and parsed once), then exit 2 if any was bad."""
     from fleet.config_io import load_experiment, load_yaml
 
+    bad = 0
     for path in args.configs:
-        data = load_yaml(path)
-        if isinstance(data, dict) and "axes" in data and "base" in data:  # a sweep file
-            from fleet.sweep.spec import load_sweep
+        try:
+            data = load_yaml(path)
+            if isinstance(data, dict) and "axes" in data:  # a sweep file (an experiment has no axes)
+                from fleet.sweep.spec import load_sweep
 
-            spec, points = load_sweep(path)
-            print(f"{path}: ok (sweep {spec.name}: {len(points)} runs, every one a valid experiment)")
+                spec, points = load_sweep(path)
+                print(f"{path}: ok (sweep {spec.name}: {len(points)} runs, every one a valid experiment)")
+                continue
+            exp = load_experiment(path, data)
+        except ConfigError as exc:
+            bad += 1
+            for line in str(exc).splitlines():
+                print(f"fleet: error: {line}", file=sys.stderr)
             continue
-        exp = load_experiment(path)
         print(f"{path}: ok ({exp.robots.n} robots, {exp.topology.kind}, {exp.law.name})")
-    return 0
+    return 2 if bad else 0
 
 
 def _cmd_sim(args) -> int:
@@ -135,6 +143,10 @@ def main(argv=None) -> int:
     except FleetError as exc:
         print(f"fleet: error: {exc}", file=sys.stderr)
         return 1
+    except OSError as exc:  # a path that cannot be read or written (--out under /proc, a full disk): bad input
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"fleet: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
 

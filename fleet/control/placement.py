@@ -13,6 +13,7 @@ import numpy as np
 
 JAMMING = 0.547
 MAX_DRAWS = 200_000
+MAX_MISSES = 10_000  # consecutive rejections: the free area left is under 1/10 000 of the draw area; give up
 
 
 def capacity(area, separation: float) -> float:
@@ -23,19 +24,25 @@ def capacity(area, separation: float) -> float:
 
 def draw(area, separation: float, heading, n: int, seed: int) -> tuple[np.ndarray, np.ndarray] | None:
     """(positions (n, 2), headings (n,)) by rejection sampling, or None if MAX_DRAWS did not
-    place them all."""
+    place them all or MAX_MISSES draws in a row found no room."""
     rng = np.random.default_rng(seed)
     x0, x1, y0, y1 = area
     pts = np.empty((n, 2))
     m = 0
     s2 = separation ** 2
+    misses = 0
     for _ in range(MAX_DRAWS):
         p = rng.uniform([x0, y0], [x1, y1])
         if m == 0 or np.min(np.sum((pts[:m] - p) ** 2, axis=1)) >= s2:
             pts[m] = p
             m += 1
+            misses = 0
             if m == n:
                 break
+        else:
+            misses += 1
+            if misses > MAX_MISSES:  # jammed short of n (the same draws as before, up to here)
+                return None
     else:
         return None
     return pts, rng.uniform(heading[0], heading[1], size=n)

@@ -10,7 +10,9 @@ writer also derives the viewer channels, and its context is what ``--live`` serv
 
 from __future__ import annotations
 
+import errno
 import queue
+import shutil
 import threading
 import time
 
@@ -22,6 +24,13 @@ from fleet.view.viewer import ViewSpec
 
 _STOP = object()
 BATCH = 256  # samples written per wake-up of the writer thread, at most
+RESERVE_BYTES = 2 << 20  # stop recording with this much disk left, so the file can still be closed and indexed
+SPACE_EVERY_S = 0.5  # how often the free space is looked at
+
+
+class DiskFull(OSError):
+    def __init__(self, folder, free: int):
+        super().__init__(errno.ENOSPC, f"the disk under {folder} is full ({free // 1024} KiB left)")
 
 
 def _source_ns(ts: zenoh.Timestamp | None) -> int | None:
@@ -42,6 +51,7 @@ class Recorder:
         self.max_backlog = 0
         self.callback_errors = 0
         self.failure: str | None = None
+        self.disk_full = False  # the writer failed with ENOSPC (or EDQUOT): the disk, not the data
         self._progress = threading.Condition()
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
@@ -55,10 +65,26 @@ class Recorder:
         try:
             self._write_all()
         except Exception as exc:  # the writer itself failed: the run is no longer observed
-            self.failure = f"{type(exc).__name__}: {exc}"
+            # foxglove's writer reports a full disk as a generic I/O error: look at the disk
+            self.disk_full = (getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT)
+                              or self._free() < RESERVE_BYTES)
+            self.failure = str(exc) if isinstance(exc, DiskFull) else f"{type(exc).__name__}: {exc}"
+
+    def _free(self) -> int:
+        try:
+            return shutil.disk_usage(self.writer.part.parent).free
+        except OSError:
+            return 1 << 62
 
     def _write_all(self) -> None:
+        checked = 0.0
         while True:
+            now = time.monotonic()
+            if now - checked >= SPACE_EVERY_S:  # stop while the file can still be finished
+                checked = now
+                free = self._free()
+                if free < RESERVE_BYTES:
+                    raise DiskFull(self.writer.part.parent, free)
             try:
                 batch = [self.q.get(timeout=self.flush_s)]
             except queue.Empty:
@@ -113,6 +139,9 @@ class Recorder:
         self.sub.undeclare()
         self.q.put(_STOP)
         self._thread.join()
-        if self.failure is not None:
+        if self.failure is not None and not self.disk_full:
             return None
-        return self.writer.finish()
+        try:  # a full disk stopped us with room left to close the file: it stays readable
+            return self.writer.finish()
+        except Exception:  # noqa: BLE001 - the .part stays for fleet recover
+            return None

@@ -118,6 +118,7 @@ class Supervisor(Launcher, Routers):
         self.stop = stop_event()
         self.out = sys.stdout
         self.died: dict[str, int] = {}
+        self.disk_full = False
         self.faults: list[str] = []
         self.router_restarts = 0
         self.local_agents = [rid for rid in self.ids if rid not in self.external]
@@ -139,10 +140,13 @@ class Supervisor(Launcher, Routers):
 
     # -- set up
     def write_run_files(self) -> Path:
-        self.folder.mkdir(parents=True, exist_ok=True)
-        (self.folder / "experiment.yaml").write_bytes(self.config_text)
         resolved = self.folder / "resolved.json"
-        resolved.write_text(self.exp.model_dump_json(indent=2))
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            (self.folder / "experiment.yaml").write_bytes(self.config_text)
+            resolved.write_text(self.exp.model_dump_json(indent=2))
+        except OSError as exc:  # exit 2, one line: nothing has started yet
+            raise StartupError(f"--out {self.folder}: cannot write the run folder: {exc.strerror}") from None
         hosts = [endpoint_host(ep) for ep in self.listen + ([self.advertise] if self.advertise else [])]
         make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
         return resolved
@@ -278,6 +282,7 @@ class Supervisor(Launcher, Routers):
                     self.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
                 if recorder.failure and reason != "recorder-died":
                     self.faults.append(f"the recorder stopped: {recorder.failure}")
+                self.disk_full = recorder.disk_full
         finally:
             session.close()
         return reason
@@ -299,6 +304,11 @@ class Supervisor(Launcher, Routers):
         as the exit code: the file a script reads says what the console says."""
         observed = self.observed(reason, progress)
         failures = observed["failures"] + [f"{name} exited with code {code}" for name, code in self.died.items()]
+        if self.disk_full:  # one line that says what happened, instead of "recorder died"
+            part = mcap_path.with_name(mcap_path.name + ".part")
+            where = (f"the recording is closed where it stopped ({mcap_path})" if mcap_path.exists() else
+                     f"what was written is in {part} (fleet recover {part} rewrites it)")
+            failures = [f"the disk filled under {self.folder}: {where}"] + [f for f in failures if f != "recorder died"]
         try:
             summary = analyze(mcap_path)
         except RecordingError as exc:

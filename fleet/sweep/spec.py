@@ -28,7 +28,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fleet.config import Experiment
-from fleet.config_io import config_error, load_experiment, load_yaml, parse_experiment
+from fleet.config_io import load_experiment, load_yaml, parse_experiment, validate_strict
 from fleet.errors import ConfigError
 
 ALIASES = {
@@ -37,15 +37,21 @@ ALIASES = {
     "noise": "noise.enabled", "range": "sensing.range", "fov": "sensing.fov_deg", "fov_deg": "sensing.fov_deg",
     "occlusion": "sensing.occlusion", "heading": "robots.random.heading", "law": "law.name",
 }
-MAX_ROWS = 1_000_000
+MAX_ROWS = 100_000  # each point is validated as an experiment before anything runs (~0.1 ms a point)
 
 
 class Spaced(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     from_: float = Field(alias="from")
     to: float
     num: int = Field(ge=1, le=10_000)
     log: bool = False
+
+    @model_validator(mode="after")
+    def _log_positive(self):
+        if self.log and (self.from_ <= 0 or self.to <= 0):
+            raise ValueError(f"log spacing needs from and to > 0 (got from {self.from_:g}, to {self.to:g})")
+        return self
 
     def values(self) -> list:
         if self.num == 1:
@@ -113,7 +119,7 @@ def path_of(axis: str) -> str:
     return ALIASES.get(axis, axis)
 
 
-def set_path(doc: dict, path: str, value) -> None:
+def set_path(doc: dict, path: str, value, field: str = "axis") -> None:
     """Set a dotted path in a config mapping, creating mappings on the way. robots.count
     replaces explicit ids and poses (a new n draws new poses); a sensing field creates the
     sensing block."""
@@ -123,7 +129,7 @@ def set_path(doc: dict, path: str, value) -> None:
         if node.get(p) is None:
             node[p] = {}
         if not isinstance(node[p], dict):
-            raise ConfigError(f"axis {path}: {p} is not a mapping in the base experiment")
+            raise ConfigError(f"{field} {path}: {p} is not a mapping in the base experiment")
         node = node[p]
     node[parts[-1]] = value
     if path == "robots.count":
@@ -150,17 +156,23 @@ def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
     file, the point's values and the field otherwise)."""
     path = Path(path)
     data = load_yaml(path)
-    try:
-        spec = SweepSpec.model_validate(data)
-    except ValidationError as exc:
-        raise config_error(exc, str(path)) from None
-    base_path = (path.parent / spec.base).resolve()
-    base = load_experiment(base_path)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    spec = validate_strict(SweepSpec, data, str(path))
+    base = _load_base(path, spec.base)
     doc = base.model_dump(mode="json")
-    for p, v in spec.set.items():
-        set_path(doc, path_of(p), v)
+    try:
+        for p, v in spec.set.items():
+            set_path(doc, path_of(p), v, "set")
+        for a in spec.axes:
+            set_path(copy.deepcopy(doc), path_of(a), None)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     parse_experiment(doc, f"{path}: set")
-    values = spec.values()
+    try:
+        values = spec.values()
+    except (ValueError, OverflowError) as exc:
+        raise ConfigError(f"{path}: axes: {exc}") from None
     total = math.prod(len(v) for v in values.values())
     if total > MAX_ROWS:
         raise ConfigError(f"{path}: the grid has {total:,} points, more than {MAX_ROWS:,}")
@@ -174,6 +186,26 @@ def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
         exp = parse_experiment(d, where)
         points.append(Point(id=row_id(doc, params), params=params, experiment=exp.model_dump(mode="json")))
     return spec, points
+
+
+def _load_base(path: Path, base: str) -> Experiment:
+    """The base experiment, relative to the sweep file's folder (``../`` is allowed: the shipped
+    sweeps share configs/paper/; an absolute path is taken as given). Errors name the sweep
+    file and the field ``base``, whatever is wrong with it."""
+    target = Path(base) if Path(base).is_absolute() else path.parent / base
+    if not target.exists():
+        raise ConfigError(f"{path}: base: {base!r} does not exist (looked for {target})")
+    if not target.is_file():
+        raise ConfigError(f"{path}: base: {base!r} is not a regular file")
+    if target.resolve() == path.resolve():
+        raise ConfigError(f"{path}: base: {base!r} is this sweep file itself")
+    data = load_yaml(target)
+    if isinstance(data, dict) and "axes" in data:
+        raise ConfigError(f"{path}: base: {base!r} is a sweep file; give an experiment")
+    try:
+        return load_experiment(target, data)
+    except ConfigError as exc:
+        raise ConfigError("\n".join(f"{path}: base: {line}" for line in str(exc).splitlines())) from None
 
 
 def experiment_of(point: Point) -> Experiment:

@@ -88,6 +88,53 @@ CASES = [
 ]
 
 
+def raw(text: str) -> bytes:
+    """A file from hand-written YAML below the good file's required keys."""
+    return ("name: t\nrobots: {count: 5}\nlaw: {name: circular-vision, kappa: 0.05, omega0: 0.2}\n" + text).encode()
+
+
+# third wave: no type coercion (a string is not a number, a bool not a count, "no" not a bool),
+# bounds that overflowed, placements that cannot be drawn, YAML types that are not config values
+CASES += [
+    ("sigma-string", dump(noise={"camera": {"sigma_xy": "0.02"}}), "noise.camera.sigma_xy: Input should be a valid number"),
+    ("count-true", dump(robots={"count": True}), "robots.count: Input should be a valid integer"),
+    ("enabled-no", dump(avoidance={"enabled": "no"}), "avoidance.enabled: Input should be a valid boolean"),
+    ("seed-string", dump(seed="7"), "seed: Input should be a valid integer"),
+    ("duration-bool", dump(duration_s=True), "duration_s: Input should be a valid number"),
+    ("kappa-string", dump(law={"name": "circular-vision", "kappa": "0.05", "omega0": 0.2}), "law.kappa"),
+    ("speed-bool", dump(robots={"count": 5, "speed": True}), "robots.speed"),
+    ("stop-on-pass-yes-string", dump(criterion={"stop_on_pass": "yes"}), "criterion.stop_on_pass"),
+    ("substeps-string", dump(tracker={"physics_substeps": "5"}), "tracker.physics_substeps"),
+    ("pose-hz-string", dump(tracker={"pose_hz": "20"}), "tracker.pose_hz"),
+    ("time-scale-string", dump(clock={"time_scale": "2"}), "clock.time_scale"),
+    ("mode-int", dump(clock={"mode": 1}), "clock.mode"),
+    ("min-separation-string", dump(robots={"count": 5, "random": {"min_separation": "0.3"}}),
+     "robots.random.min_separation"),
+    ("dropout-bool", dump(noise={"camera": {"dropout": False}}), "noise.camera.dropout"),
+    ("noise-enabled-string", dump(noise={"enabled": "false"}), "noise.enabled"),
+    ("occlusion-string", dump(sensing={"occlusion": "true"}), "sensing.occlusion"),
+    ("hold-bool", dump(criterion={"hold_s": True}), "criterion.hold_s"),
+    ("plots-at-string", dump(plots={"at": ["a"]}), "plots.at.0"),
+    ("ids-int", dump(robots={"ids": [1, "r2", "r3"], "count": None}), "robots.ids.0"),
+    ("law-name-int", dump(law={"name": 19, "kappa": 0.05, "omega0": 0.2}), "law.name"),
+    ("topology-int", dump(topology=5), "topology"),
+    ("area-1e308", dump(robots={"count": 3, "random": {"area": [-1e308, 1, -1, 1]}}), "robots.random.area.0"),
+    ("heading-1e308", dump(robots={"count": 3, "random": {"heading": [0, 1e308]}}), "robots.random.heading.1"),
+    ("pose-x-1e308", dump(robots={"count": 1, "poses": [{"x": 1e308, "y": 0, "theta": 0}]}), "robots.poses.0.x"),
+    ("pose-theta-1e308", dump(robots={"count": 1, "poses": [{"x": 0, "y": 0, "theta": -1e308}]}),
+     "robots.poses.0.theta"),
+    ("placement-jams", dump(robots={"count": 80, "random": {"area": [-1.5, 1.5, -1.5, 1.5], "min_separation": 0.3}}),
+     "cannot place 80 robots"),
+    ("edge-duplicate", dump(topology={"edges": [["r1", "r2"], ["r2", "r1"], ["r2", "r3"], ["r3", "r4"],
+                                                ["r4", "r5"]]}), "listed twice"),
+    ("edge-not-a-pair", dump(topology={"edges": [["r1"]]}), "topology.edges.0"),
+    ("yaml-date", raw("description: 2020-01-01\n"), "is not a config value; quote it"),
+    ("yaml-binary", raw("description: !!binary aGVsbG8=\n"), "is not a config value"),
+    ("yaml-set", raw("description: !!set {a, b}\n"), "is not a config value"),
+    ("yaml-int-key", raw("1: x\n"), "1: Extra inputs are not permitted"),
+]
+
+
 @pytest.mark.parametrize("name,data,fragment", CASES, ids=[c[0] for c in CASES])
 def test_malformed_file_is_exit_2_and_one_line(tmp_path, capsys, name, data, fragment):
     path = tmp_path / f"{name}.yaml"
@@ -100,8 +147,28 @@ def test_malformed_file_is_exit_2_and_one_line(tmp_path, capsys, name, data, fra
     assert str(path) in lines[0] and fragment in lines[0], lines[0]
 
 
-def test_at_least_forty_malformed_files():
-    assert len(CASES) >= 40
+def test_at_least_seventy_malformed_files():
+    assert len(CASES) >= 70  # 40 of the second wave, 30 of the third
+
+
+def test_a_fifo_given_as_config_is_refused_at_once(tmp_path, capsys):
+    import os
+
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)  # nobody writes to it: opening it for reading would block forever
+    assert main(["validate", str(fifo)]) == 2
+    err = capsys.readouterr().err
+    assert f"{fifo}: not a regular file" in err
+
+
+def test_validate_checks_every_file_before_it_fails(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_bytes(dump(seed="7"))
+    good = tmp_path / "good.yaml"
+    good.write_text(GOOD)
+    assert main(["validate", str(bad), str(good), str(bad)]) == 2
+    out = capsys.readouterr()
+    assert f"{good}: ok" in out.out and out.err.count(str(bad)) == 2
 
 
 def test_several_errors_are_listed_one_a_line(tmp_path, capsys):
