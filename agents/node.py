@@ -22,12 +22,14 @@ import zenoh
 from agents.estimator import VisualEstimator
 from agents.policy import Decision, decide, stop as stop_decision
 from fleet.wire import keys
+from fleet.wire.acl import EVENT_HZ
 from fleet.errors import MessageError, StartupError
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Position, View, decode, encode, view_bytes
 from fleet.wire.transport import TokenWatch, fetch, flush, open_client
 
 TRACKER_GRACE_S = 10.0  # longer than a Wi-Fi drop the link survives (lease 3 s + reconnect)
+EVENT_GAP_S = 1.0 / EVENT_HZ + 0.01  # [s] the router's rate cap on an events key, and a margin
 IDLE_S = 0.5  # the longest the agent blocks with nothing due: how soon it notices a stop or the tracker leaving
 
 
@@ -71,6 +73,7 @@ class AgentNode:
         self.last_pose_wall = time.monotonic()
         self.stale_set: tuple[str, ...] = ()
         self.stopped_for_stale = False
+        self._last_event = float("-inf")
         self.last_seq = 0  # tick of the newest own pose
         self.last_cmd: bytes | None = None  # the answer to tick last_answered, as sent
         self.last_answered = -1
@@ -91,6 +94,12 @@ class AgentNode:
         return 0.5 / (self.cfg.pose_hz * self.cfg.time_scale)
 
     def event(self, kind: str, detail: str = "", t=None) -> None:
+        # the router drops a put on this key that follows the last one by less than 1/EVENT_HZ
+        # (its rate cap): space a lifecycle step out from the one before (a schedule, not a wait
+        # for state), or 'stopped' right after a warning never reaches the recording
+        if kind in ("started", "stopped"):
+            time.sleep(max(0.0, self._last_event + EVENT_GAP_S - time.monotonic()))
+        self._last_event = time.monotonic()
         self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail[:MAX_DETAIL],
                                          counts={**self.counts, **self.est.counts})))
 

@@ -248,6 +248,18 @@ def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["died"] == {"agent-r2": -9}
     assert summary["tracker_counts"]["watchdog_stops"] >= 1
+    # one verdict everywhere, and the dead robot's ticks are missing commands
+    assert summary["passed"] is False and summary["verdict"] == "failed" and "verdict    FAILED" in rest
+    assert "agent-r2 exited with code -9" in summary["failures"]
+    assert summary["tracker_counts"]["cmd_missing"] >= 100  # r2 had none for ~10 s at 20 Hz
+    # the survivors' last words reach the recording in realtime too
+    from fleet.analysis.recording import iter_messages
+    last = {}
+    for topic, _t, data in iter_messages(tmp_path / "run" / "run.mcap"):
+        if topic.endswith("/events") and "/robot/" in topic:
+            last[topic.split("/")[-2]] = json.loads(data)["kind"]
+    survivors = [rid for rid in summary["robots"] if rid != "r2"]
+    assert {rid: last.get(rid) for rid in survivors} == dict.fromkeys(survivors, "stopped"), last
 
 
 def test_a_planted_secrets_folder_is_refused_before_anything_starts(tmp_path):
@@ -333,3 +345,52 @@ def test_an_external_tracker_killed_mid_run_ends_the_run_failed_instead_of_hangi
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait()
+
+
+def test_an_impossible_out_is_exit_2_one_line(tmp_path):
+    out = fleet_run([str(quick(tmp_path)), "--out", "/proc/fleet-cannot/run"], timeout=60)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert "--out /proc/fleet-cannot/run: cannot write the run folder" in out.stderr
+
+
+def test_recover_refuses_to_write_over_its_input_and_keeps_it(tmp_path):
+    import subprocess
+    import sys
+
+    folder = tmp_path / "run"
+    assert fleet_run([str(quick(tmp_path, duration_s=3.0, criterion={"kind": "none"})), "--out", str(folder)],
+                     timeout=120).returncode == 0
+    src = folder / "run.mcap"
+    before = src.read_bytes()
+    run = lambda *a: subprocess.run([sys.executable, "-m", "fleet", "recover", *a], capture_output=True, text=True,
+                                    cwd=ROOT, timeout=60)
+    out = run(str(src), "--out", str(src))
+    assert out.returncode == 2 and "is the file being recovered" in out.stderr and "Traceback" not in out.stderr
+    assert src.read_bytes() == before
+    out = run(str(src), "--out", str(tmp_path / "no-such-dir" / "x.mcap"))
+    assert out.returncode == 2 and "cannot write there" in out.stderr
+    assert list(tmp_path.glob("**/.*.recovering")) == []
+    out = run(str(src), "--out", str(tmp_path / "r.mcap"))
+    assert out.returncode == 0 and (tmp_path / "r.mcap").stat().st_size > 1000
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="mounting a small tmpfs to fill needs root (CI runs as root)")
+def test_a_full_disk_ends_the_run_with_one_line_and_a_summary(tmp_path):
+    import subprocess
+
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    # the recorder keeps 2 MiB free to close the file: this leaves it ~300 KiB to fill
+    subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2400k", "tmpfs", str(mnt)], check=True)
+    try:
+        out = fleet_run([str(quick(tmp_path, duration_s=60.0, criterion={"kind": "none"})), "--out",
+                         str(mnt / "run")], timeout=180)
+        assert out.returncode == 1, out.stdout + out.stderr
+        assert "Traceback" not in out.stdout + out.stderr
+        assert "FAILED     the disk filled under" in out.stdout and "verdict    FAILED" in out.stdout
+        s = json.loads((mnt / "run" / "summary.json").read_text())
+        assert s["passed"] is False and any(f.startswith("the disk filled") for f in s["failures"])
+        assert not (mnt / "run" / "secrets").exists()
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)

@@ -124,9 +124,11 @@ def test_a_robot_cannot_end_silence_or_falsify_the_recording(tmp_path, runs):
         evil.put(own, big)
     for k in range(200):  # a burst on its own key: the router's rate cap thins it
         evil.put(own, encode_event(k))
+    evil.put(own, b"[" * 8000)  # nesting that exhausted json.loads' recursion
     r.finish()
     assert r.proc.returncode == 0, r.out + r.err
     s = r.summary()
+    assert s["passed"] is True and s["verdict"] == "passed" and s["exit_code"] == 0
     # the run went its full length, recorded every tick, and kept the tracker's own counts
     assert s["ticks_run"] == s["ticks_recorded"] == 801 and s["failures"] == []
     assert s["tracker_counts"]["ticks"] == 801
@@ -137,7 +139,7 @@ def test_a_robot_cannot_end_silence_or_falsify_the_recording(tmp_path, runs):
     # what the ACL let through is recorded as it came (forensics), and never trusted
     for payload in forged:
         assert payload in topics[own]
-    assert s["malformed_by_key"][own] == 2  # the list and the junk: decoded, refused, counted
+    assert s["malformed_by_key"][own] == 3  # the list, the junk and the nesting: decoded, refused, counted
     assert not any(len(p) > 10_000 for p in topics[own])
     assert len(topics[own]) < 100  # 205 small puts in well under a second, capped at 20 Hz
     # no one else's key carried the forgeries
@@ -237,6 +239,13 @@ def test_lockstep_router_killed_and_restarted_waits_and_records_every_tick(tmp_p
     s = r.summary()
     assert s["router_restarts"] == 1 and s["ticks_run"] == s["ticks_recorded"] == 601, s
     assert s["t_end"] == pytest.approx(30.0)
+    # a replayed tick is recorded with the very bytes of its first publication
+    by_tick: dict[tuple[str, bytes], set[bytes]] = {}
+    for topic, payloads in r.topics().items():
+        if topic.endswith("/truth"):
+            for p in payloads:
+                by_tick.setdefault((topic, json.loads(p)["t"]), set()).add(p)
+    assert all(len(v) == 1 for v in by_tick.values()), [k for k, v in by_tick.items() if len(v) > 1][:5]
 
 
 def test_lockstep_router_killed_without_restart_fails_saying_so(tmp_path, runs):
@@ -246,9 +255,10 @@ def test_lockstep_router_killed_without_restart_fails_saying_so(tmp_path, runs):
     kill_router(r)
     r.finish(120)
     assert r.proc.returncode == 1, r.out + r.err
-    assert "router died" in r.out and "FAILED" in r.out
+    assert "router died" in r.out and "FAILED" in r.out and "verdict    FAILED" in r.out
     s = r.summary()
     assert "router died" in s["failures"]
+    assert s["passed"] is False and s["verdict"] == "failed" and s["exit_code"] == 1
     assert not (r.folder / "secrets").exists()
     assert wait_gone(r.pids().values(), 15) == []
 
@@ -263,6 +273,16 @@ def test_realtime_router_killed_fails_with_the_count_of_ticks_missed(tmp_path, r
     r.finish(120)
     assert r.proc.returncode == 1, r.out + r.err
     s = r.summary()
+    # one verdict: the file a script reads says what the console and the exit code say
+    assert s["passed"] is False and s["verdict"] == "failed" and "verdict    FAILED" in r.out
+    # every robot alive at the start that had no command during the outage is counted
+    assert s["tracker_counts"]["cmd_missing"] > 0
+    if (r.folder / "run.mcap").exists():
+        out = subprocess.run([sys.executable, "-m", "fleet", "analyze", str(r.folder / "run.mcap"), "--no-plots"],
+                             capture_output=True, text=True, cwd=ROOT, timeout=120)
+        assert out.returncode == 1 and "verdict    FAILED" in out.stdout, out.stdout + out.stderr
+        if restarts == "1":
+            assert "hole(s) in its timeline" in out.stdout, out.stdout
     if restarts == "1":
         missing = [f for f in s["failures"] if f.startswith("the recording misses")]
         assert missing, s["failures"]
