@@ -170,7 +170,10 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
            # lax types are malformed too: no coercion, no duplicate keys
            b'{"t": 0, "seq": 0, "v": "0.1", "omega": 0.2}', b'{"t": 0, "seq": 0, "v": true, "omega": 0.2}',
            b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "safe": "yes"}',
-           b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "omega": 1.5}']
+           b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "omega": 1.5}',
+           # nesting past json.loads' recursion limit (1.5 KB, under the router's size cap): it
+           # raised RecursionError past the decoder and killed the tracker
+           b"[" * 1500, b'{"t": ' + b"[" * 1400 + b"]" * 1400 + b"}"]
 
     def malformed(items):
         for _k, payload in items:

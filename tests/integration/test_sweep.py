@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import subprocess
@@ -58,7 +59,10 @@ def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(
 def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 60}")
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "1"],
+    # in this process, 4 chunks of 16: the next chunk is computed only after the last one's
+    # progress line, so the SIGSTOP below lands while a chunk is being computed, not journaled
+    proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "1",
+                             "--in-process"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = Journal(out)
     watchdog = threading.Timer(120, proc.kill)  # the deadline of the wait below
@@ -66,9 +70,14 @@ def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     for line in proc.stderr:  # the progress bar: a line once the first chunk is in the journal
         if re.search(r"\] [1-9]\d*/64 runs", line):
             break
+    # freeze the sweep where it is, interrupt it, let it go: the SIGINT is taken before it can
+    # journal another chunk (it was a race against a Dask worker: the sweep once finished all
+    # 64 runs before the signal landed)
+    os.kill(proc.pid, signal.SIGSTOP)
     watchdog.cancel()
     first = len(journal.read())
     proc.send_signal(signal.SIGINT)
+    os.kill(proc.pid, signal.SIGCONT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     done = len(journal.read())

@@ -113,7 +113,8 @@ def test_a_robot_cannot_end_silence_or_falsify_the_recording(tmp_path, runs):
     own = keys.robot_events(r.run, "r1")
     forged = [b"[1, 2, 3]", b"\xff\xfe not json {", b'{"source": "tracker", "kind": "finished"}',
               b'{"source": "tracker", "kind": "counts", "counts": {"ticks": 424242}}',
-              b'{"source": "agent/r2", "kind": "counts", "counts": {"commands": 999999}}']
+              b'{"source": "agent/r2", "kind": "counts", "counts": {"commands": 999999}}',
+              b"[" * 8000]  # nesting past json.loads' recursion limit, under the 8 KiB events cap
     pace = threading.Event()
     for key in (own, keys.tracker_events(r.run), keys.supervisor_events(r.run), f"fleet/{r.run}/events"):
         for payload in forged:
@@ -124,7 +125,6 @@ def test_a_robot_cannot_end_silence_or_falsify_the_recording(tmp_path, runs):
         evil.put(own, big)
     for k in range(200):  # a burst on its own key: the router's rate cap thins it
         evil.put(own, encode_event(k))
-    evil.put(own, b"[" * 8000)  # nesting that exhausted json.loads' recursion
     r.finish()
     assert r.proc.returncode == 0, r.out + r.err
     s = r.summary()
