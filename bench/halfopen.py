@@ -22,11 +22,14 @@ from fleet.wire import transport
 PORT = 7980
 
 
-def start_router(endpoint: str) -> subprocess.Popen:
+def start_router(endpoint: str, extra: dict) -> subprocess.Popen:
     router = subprocess.Popen([sys.executable, "-c", f"""
-import sys, zenoh
+import json, sys, zenoh
 from fleet.wire import transport
-with zenoh.open(transport.router_config([{endpoint!r}])):
+cfg = transport.router_config([{endpoint!r}])
+for k, v in {extra!r}.items():  # an experiment's override of fleet's settings
+    cfg.insert_json5(k, json.dumps(v))
+with zenoh.open(cfg):
     print("up", flush=True)
     sys.stdin.read()
 """], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -50,9 +53,9 @@ def held_s(sock: socket.socket, limit_s: float = 30.0) -> float | None:
     return time.monotonic() - t0
 
 
-def probe(n: int) -> dict:
+def probe(n: int, extra: dict | None = None) -> dict:
     endpoint = f"tcp/127.0.0.1:{PORT}"
-    router = start_router(endpoint)
+    router = start_router(endpoint, extra or {})
     idle: list[socket.socket] = []
     try:
         for _ in range(n):
@@ -76,12 +79,18 @@ def probe(n: int) -> dict:
 
 
 def main(argv: list[str]) -> None:
+    extra = {}
+    for a in [a for a in argv if "=" in a]:  # e.g. transport/unicast/accept_timeout=1500
+        k, v = a.split("=", 1)
+        extra[k] = int(v)
+    argv = [a for a in argv if "=" not in a]
     counts = [int(a) for a in argv] or [10, transport.ACCEPT_PENDING - 1, transport.ACCEPT_PENDING,
                                         2 * transport.ACCEPT_PENDING]
-    print(f"router: accept_pending {transport.ACCEPT_PENDING}, accept_timeout {transport.ACCEPT_TIMEOUT_MS} ms")
+    print(f"router: accept_pending {transport.ACCEPT_PENDING}, accept_timeout {transport.ACCEPT_TIMEOUT_MS} ms"
+          + (f", overridden: {extra}" if extra else ""))
     print(f"{'idle sockets':>12} | {'one held for [s]':>16} | {'a client connects in [s]':>24}")
     for n in counts:
-        r = probe(n)
+        r = probe(n, extra)
         held = "open > 30" if r["held_s"] is None else f"{r['held_s']:.2f}"
         conn = "refused" if r["connect_s"] is None else f"{r['connect_s']:.2f}"
         print(f"{n:>12} | {held:>16} | {conn:>24}", flush=True)

@@ -32,7 +32,11 @@ def _base(mode: str, config_file: str | None) -> zenoh.Config:
     return cfg
 
 
-CONNECT_RETRY = {"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}  # dialling a router
+# dialling a router. Short and nearly flat on purpose: with the router's half-open links at
+# their cap (accept_pending) it refuses a new link at once, and a client on the old schedule
+# (100 ms doubling to 1 s) got in only ~4.8 s after a slot freed (7.8 s with 1000 idle sockets,
+# of its 10 s connect timeout); on this one it gets in ~0.4 s after (3.4 s): bench/halfopen.py
+CONNECT_RETRY = {"period_init_ms": 50, "period_max_ms": 200, "period_increase_factor": 1.5}
 
 
 def client_config(connect=None, credentials: Credentials | None = None, config_file: str | None = None,
