@@ -45,6 +45,8 @@ def _cmd_analyze(args) -> int:
         out = compare(a, b, args.plots or Path(a).parent)
         print(f"wrote {out}")
         return 0
+    if args.recording is None:
+        raise ConfigError("fleet analyze: give a recording (fleet analyze RUN.mcap) or two to --compare")
     summary = analyze(args.recording)
     if not args.no_plots:
         summary["plots"] = [str(p) for p in plot(args.recording, args.plots or Path(args.recording).parent,

@@ -23,9 +23,9 @@ import itertools
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from fleet.config import Experiment
 from fleet.config_io import load_experiment, load_yaml, parse_experiment, validate_strict
@@ -140,8 +140,7 @@ def set_path(doc: dict, path: str, value, field: str = "axis") -> None:
 
 def row_id(base_doc: dict, params: dict) -> str:
     """A stable id of one grid point: the same base and values give the same id (resume)."""
-    text = json.dumps({"base": base_doc, "params": params}, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    return _row_id(json.dumps(base_doc, sort_keys=True, default=str), params)
 
 
 class Point(BaseModel):
@@ -177,15 +176,41 @@ def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
     if total > MAX_ROWS:
         raise ConfigError(f"{path}: the grid has {total:,} points, more than {MAX_ROWS:,}")
     points = []
+    base_text = json.dumps(doc, sort_keys=True, default=str)
+    # the seed enters no rule that ties fields together: points that differ only in their seed
+    # are validated once, and each seed alone against its bounds (a grid of 100 000 points in
+    # seconds, not a minute)
+    seeded = [a for a in values if path_of(a) == "seed"]
+    validated: dict[str, dict] = {}
     for combo in itertools.product(*values.values()):
         params = dict(zip(values, combo))
-        d = copy.deepcopy(doc)
-        for a, v in params.items():
-            set_path(d, path_of(a), v)
-        where = f"{path}: point {json.dumps(params)}"
-        exp = parse_experiment(d, where)
-        points.append(Point(id=row_id(doc, params), params=params, experiment=exp.model_dump(mode="json")))
+        key = json.dumps({a: v for a, v in params.items() if a not in seeded}, sort_keys=True, default=str)
+        template = validated.get(key)
+        if template is None:
+            d = copy.deepcopy(doc)
+            for a, v in params.items():
+                set_path(d, path_of(a), v)
+            template = validated[key] = parse_experiment(d, f"{path}: point {json.dumps(params)}").model_dump(mode="json")
+            experiment = template
+        else:
+            seed = params[seeded[0]]
+            try:
+                _SEED.validate_python(seed, strict=True)
+            except ValidationError as exc:
+                raise ConfigError(f"{path}: point {json.dumps(params)}: seed: {exc.errors()[0]['msg']}") from None
+            experiment = {**template, "seed": seed}
+        points.append(Point(id=_row_id(base_text, params), params=params, experiment=experiment))
     return spec, points
+
+
+_SEED = TypeAdapter(Annotated[int, *Experiment.model_fields["seed"].metadata])  # the seed field's type and bounds
+
+
+def _row_id(base_text: str, params: dict) -> str:
+    """row_id from the base document's JSON, made once per sweep (the text json.dumps gives the
+    whole {"base", "params"} mapping, so ids stay those of earlier journals)."""
+    text = f'{{"base": {base_text}, "params": {json.dumps(params, sort_keys=True, default=str)}}}'
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _load_base(path: Path, base: str) -> Experiment:

@@ -40,6 +40,9 @@ CASES = [
     ("heatmap-unknown", sweep(heatmaps=[["kappa", "zzz"]]), "'zzz' is not an axis"),
     ("point-invalid", sweep(axes={"kappa": [-1.0]}), 'point {"kappa": -1.0}: law: kappa must have the sign'),
     ("top-level-list", b"- 1\n- 2\n", "expected a mapping"),
+    # points that differ only in their seed are validated once: each seed is still checked
+    ("seed-negative", sweep(axes={"kappa": [0.05], "seed": [0, -1]}), '"seed": -1}: seed: Input should be greater'),
+    ("seed-bool", sweep(axes={"kappa": [0.05], "seed": [0, True]}), '"seed": true}: seed: Input should be a valid integer'),
 ]
 
 
@@ -66,3 +69,15 @@ def test_malformed_sweep_is_exit_2_naming_file_and_field(folder, capsys, name, d
 
 def test_at_least_fifteen_malformed_sweeps():
     assert len(CASES) >= 15
+
+
+def test_points_that_differ_in_seed_get_their_own_seed_and_the_same_rest(folder):
+    from fleet.sweep.spec import load_sweep
+
+    path = folder / "sweep.yaml"
+    path.write_text(yaml.safe_dump(sweep(axes={"kappa": [0.05, 0.1], "seed": {"count": 3}})))
+    _spec, points = load_sweep(path)
+    assert [(p.params["kappa"], p.params["seed"]) for p in points] == [(k, s) for k in (0.05, 0.1) for s in range(3)]
+    for p in points:
+        assert p.experiment["seed"] == p.params["seed"] and p.experiment["law"]["kappa"] == p.params["kappa"]
+    assert len({p.id for p in points}) == 6
