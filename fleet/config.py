@@ -157,7 +157,7 @@ class Sensing(Strict):
 
 
 class Law(Strict):
-    name: Literal[LAWS] = Field(description="control law, by paper equation: see DESIGN.md")
+    name: Literal[LAWS] = Field(description="control law, by paper equation: see docs/design.md")
     kappa: float = Field(description="formation gain: < 0 for parallel laws (4)(12)(18), > 0 for circular (6)(19)")
     omega0: float = Field(0.0, description="circling rate omega0 [rad/s] of (6)/(19); radius = speed/omega0")
     form: Literal["no-division", "printed"] = Field(

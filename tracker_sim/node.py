@@ -8,7 +8,7 @@ the recorder to be back, and publishes the same tick again (counted as a replay)
 realtime: step against the wall clock times time_scale, applying the newest command of each
 robot.
 
-One clock per run, the tracker's (DESIGN.md, Trust): a command must answer the current tick
+One clock per run, the tracker's (docs/design.md, Trust): a command must answer the current tick
 (lockstep) or a tick within the last stale_s (realtime); one from the future is rejected and
 counted; the watchdog ages a command by the tracker's own time of receipt.
 """

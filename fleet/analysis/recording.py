@@ -1,4 +1,4 @@
-"""MCAP files by the contract of DESIGN.md: write, read back, recover.
+"""MCAP files by the contract of docs/design.md: write, read back, recover.
 
 Channel topic = Zenoh key, message encoding json, schema encoding jsonschema from the
 pydantic models; metadata ``fleet.config`` (keys ``json`` and ``version``); the experiment

@@ -1,7 +1,7 @@
 """Live view of a run for the supervisor: latest truth of every robot, the ticks recorded,
 tracker and agent counts, formation metrics and the stop-on-pass criterion.
 
-Fed by the recorder thread with every recorded sample. Provenance is the key (DESIGN.md,
+Fed by the recorder thread with every recorded sample. Provenance is the key (docs/design.md,
 Trust): the run's lifecycle and the tracker's counts are taken from tracker/events only, an
 agent's counts from its own robot/<id>/events key only, and every payload is decoded with its
 model first; one that fails is counted and ignored. Nothing here may raise into the recorder.

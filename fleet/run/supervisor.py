@@ -8,7 +8,7 @@ commands for other hosts); wait for every liveliness token; run until the tracke
 (or the criterion has held, with stop_on_pass); stop children (SIGINT, then SIGKILL), finish
 the recording, remove the secrets, write summary.json.
 
-A run that was not observed did not pass (DESIGN.md, Trust): a router that dies is restarted
+A run that was not observed did not pass (docs/design.md, Trust): a router that dies is restarted
 on the same endpoint (up to --router-restarts times; fleet.run.routers) and reported; a dead
 tracker or recorder, or a recording that misses ticks the tracker ran, fails the run and says
 which, with counts.

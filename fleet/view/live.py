@@ -1,5 +1,5 @@
 """The live view: Foxglove's WebSocket server on the recording's own context, so a viewer
-sees exactly the channels being written (DESIGN.md, "Live")."""
+sees exactly the channels being written (docs/design.md, "Live")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Every Zenoh key expression of a run, spelled in one place (DESIGN.md, "Keys").
+"""Every Zenoh key expression of a run, spelled in one place (docs/design.md, "Keys").
 
     fleet/<run>/robot/<id>/{pose,position,truth,cmd,alive,events}
     fleet/<run>/config/robot/<id>, fleet/<run>/config/tracker
@@ -6,7 +6,7 @@
     fleet/<run>/supervisor/events
     fleet/<run>/clock
 
-Events have one key per source (DESIGN.md, Trust): provenance is the key, never the payload.
+Events have one key per source (docs/design.md, Trust): provenance is the key, never the payload.
 """
 
 from __future__ import annotations

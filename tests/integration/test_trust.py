@@ -1,4 +1,4 @@
-"""No participant can end, silence or falsify a run (DESIGN.md, Trust), with the real
+"""No participant can end, silence or falsify a run (docs/design.md, Trust), with the real
 processes: a real `fleet run`, and a hostile client holding a robot's credentials from the
 run's own secrets folder."""
 

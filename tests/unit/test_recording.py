@@ -1,4 +1,4 @@
-"""Recordings read back by the DESIGN.md contract alone, and recovery of cut-short files."""
+"""Recordings read back by the docs/design.md contract alone, and recovery of cut-short files."""
 
 import json
 import signal
