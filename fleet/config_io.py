@@ -7,6 +7,7 @@ oversize input are refused before validation.
 
 from __future__ import annotations
 
+import difflib
 import json
 import re
 from pathlib import Path
@@ -26,13 +27,61 @@ def _format_loc(loc) -> str:
     return ".".join(str(p) for p in loc) or "(top level)"
 
 
-def config_error(exc: ValidationError, source: str) -> ConfigError:
-    """A pydantic failure as a ConfigError: one line per error, naming source and field."""
-    lines = list(dict.fromkeys(f"{source}: {_format_loc(err['loc'])}: {err['msg'].removeprefix('Value error, ')}"
+def config_error(exc: ValidationError, source: str, model=None, data=None) -> ConfigError:
+    """A pydantic failure as a ConfigError: one line per error, naming source and field, in
+    the words of the file's author (an unknown key and the nearest known one, a value and the
+    nearest allowed one)."""
+    lines = list(dict.fromkeys(f"{source}: {_format_loc(_loc_as_written(err['loc'], data))}: {_message(err, model)}"
                                for err in exc.errors()))
     if len(lines) > MAX_ERROR_LINES:  # a file of 50 000 bad edges is one problem said 50 000 times
         lines = lines[:MAX_ERROR_LINES] + [f"{source}: ... and {len(lines) - MAX_ERROR_LINES} more errors"]
     return ConfigError("\n".join(lines))
+
+
+def _message(err: dict, model) -> str:
+    loc = err["loc"]
+    if err["type"] == "extra_forbidden" and loc:
+        key = str(loc[-1])
+        near = difflib.get_close_matches(key, _fields_at(model, loc[:-1]), n=1, cutoff=0.6)
+        return f"unknown key `{key}`" + (f" (did you mean `{near[0]}`?)" if near else "")
+    if err["type"] == "literal_error" and isinstance(err.get("input"), str):
+        allowed = re.findall(r"'([^']*)'", str(err.get("ctx", {}).get("expected", "")))
+        near = difflib.get_close_matches(err["input"], allowed, n=1, cutoff=0.6)
+        return (f"{err['input']!r} is not one of {', '.join(allowed)}"
+                + (f" (did you mean {near[0]!r}?)" if near else ""))
+    return err["msg"].removeprefix("Value error, ")
+
+
+def _fields_at(model, loc) -> list[str]:
+    """The field names of the model found at loc inside ``model`` ([] when unknown)."""
+    import typing
+
+    from pydantic import BaseModel
+
+    def models_in(tp):
+        if isinstance(tp, type) and issubclass(tp, BaseModel):
+            return [tp]
+        return [m for a in typing.get_args(tp) for m in models_in(a)]
+
+    current = [model] if model is not None else []
+    for part in loc:
+        if isinstance(part, int):
+            continue  # a list index: the same element model
+        nxt = []
+        for m in current:
+            f = m.model_fields.get(part)
+            if f is not None:
+                nxt += models_in(f.annotation)
+        current = nxt
+    return [name for m in current for name in m.model_fields]
+
+
+def _loc_as_written(loc, data):
+    """A field the file wrote in a shorthand is named as written: ``topology: rign`` is an error
+    of ``topology``, not of a ``topology.kind`` the author never wrote."""
+    if len(loc) == 2 and loc[1] == "kind" and isinstance(data, dict) and isinstance(data.get(loc[0]), str):
+        return loc[:1]
+    return loc
 
 
 def _not_json(value):
@@ -53,7 +102,7 @@ def validate_strict(model, data, source: str):
     try:
         return model.model_validate_json(text, strict=True)
     except ValidationError as exc:
-        raise config_error(exc, source) from None
+        raise config_error(exc, source, model, data) from None
 
 
 def parse_experiment(data, source: str = "<config>") -> Experiment:

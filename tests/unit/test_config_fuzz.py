@@ -52,7 +52,7 @@ CASES = [
     ("law-missing", dump(law=None), "law"),
     ("topology-unknown", dump(topology="hypercube"), "topology"),
     ("clock-mode", dump(clock={"mode": "warp"}), "clock.mode"),
-    ("extra-top", dump(bogus=1), "bogus: Extra inputs are not permitted"),
+    ("extra-top", dump(bogus=1), "bogus: unknown key `bogus`"),
     ("extra-nested", dump(noise={"camera": {"colour": 1}}), "noise.camera.colour"),
     # non-finite numbers
     ("duration-inf", GOOD.replace("duration_s: 10.0", "duration_s: .inf").encode(), "duration_s"),
@@ -131,7 +131,12 @@ CASES += [
     ("yaml-date", raw("description: 2020-01-01\n"), "is not a config value; quote it"),
     ("yaml-binary", raw("description: !!binary aGVsbG8=\n"), "is not a config value"),
     ("yaml-set", raw("description: !!set {a, b}\n"), "is not a config value"),
-    ("yaml-int-key", raw("1: x\n"), "1: Extra inputs are not permitted"),
+    ("yaml-int-key", raw("1: x\n"), "1: unknown key `1`"),
+    # in the author's words: the key or value they wrote, and the nearest one that exists
+    ("typo-key", dump(avoidance={"kapa_p": 0.1}), "avoidance.kapa_p: unknown key `kapa_p` (did you mean `kappa_p`?)"),
+    ("typo-topology", dump(topology="rign"), "topology: 'rign' is not one of complete, ring, path, star, edges "
+                                            "(did you mean 'ring'?)"),
+    ("typo-law", dump(law={"name": "circular-vison", "kappa": 0.05, "omega0": 0.2}), "(did you mean 'circular-vision'?)"),
 ]
 
 

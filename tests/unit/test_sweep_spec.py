@@ -44,7 +44,7 @@ heatmaps: [[kappa, n]]
 
 @pytest.mark.parametrize("text,message", [
     ("axes: {kappa: [0.05, -0.1]}", r"point \{\"kappa\": -0.1\}.*law: kappa must have the sign of omega0"),
-    ("axes: {kapa: [0.05]}", r"kapa: Extra inputs"),
+    ("axes: {kapa: [0.05]}", r"kapa: unknown key `kapa`"),
     ("axes: {kappa: [0.1]}\nheatmaps: [[kappa, n]]", r"heatmaps: 'n' is not an axis"),
     ("axes: {kappa: []}", r"axis 'kappa' has no values"),
     ("axes: {kappa: [0.1], law.kappa: [0.2]}", r"two axes name the same field"),
