@@ -14,7 +14,7 @@ def _cmd_sweep(args) -> int:
     spec, points = load_sweep(args.sweep)
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers: at least 1")
-    out = Path(args.out or Path("sweeps") / spec.name)
+    out = Path(args.out or Path("sweeps") / spec.name).absolute()  # printed: say where, wherever the user is
     workers = args.workers or (args.parallel if args.networked else max(1, os.cpu_count() or 1))
     where = ("this process" if args.in_process else args.scheduler or f"a local Dask cluster of {workers} processes")
     print(f"{spec.name}: {len(points)} runs with {'fleet run (lockstep)' if args.networked else 'fleet sim'} "

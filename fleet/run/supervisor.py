@@ -89,7 +89,8 @@ class Supervisor(Launcher, Routers):
         self.exp = resolve(exp)
         self.opts = opts
         self.run = run_id(self.exp)
-        self.folder = Path(opts.out) if opts.out else Path("runs") / self.run
+        # absolute: every path printed says where it is, wherever the user stands
+        self.folder = (Path(opts.out) if opts.out else Path("runs") / self.run).absolute()
         check_run_folder(self.folder)
         self.secrets = self.folder / "secrets"
         self.config_text = config_text

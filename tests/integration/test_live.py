@@ -191,3 +191,35 @@ def test_a_stalled_viewer_never_holds_up_the_run_or_its_end(tmp_path):
     assert "verdict    PASSED" in out
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["passed"] is True
     assert not (tmp_path / "run" / "secrets").exists()
+
+
+@pytest.mark.parametrize("offered,status", [
+    (["foxglove.sdk.v1"], b"HTTP/1.1 101"),  # the Foxglove app, Lichtblick >= 1.22.1
+    (["foxglove.sdk.v1", "foxglove.websocket.v1"], b"HTTP/1.1 101"),
+    (["foxglove.websocket.v1"], b"HTTP/1.1 400"),  # @foxglove/ws-protocol 0.8, older Lichtblick (README)
+])
+def test_the_live_server_takes_the_subprotocols_the_readme_says(offered, status):
+    import base64
+    import os
+    import socket
+
+    import foxglove
+
+    from fleet.view.live import serve, stop
+
+    server = serve(foxglove.Context(), "127.0.0.1", 0)
+    try:
+        with socket.create_connection(("127.0.0.1", server.port), timeout=10) as s:
+            key = base64.b64encode(os.urandom(16)).decode()
+            s.sendall(f"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                      f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                      f"Sec-WebSocket-Protocol: {', '.join(offered)}\r\n\r\n".encode())
+            head = b""
+            while b"\r\n" not in head:
+                chunk = s.recv(4096)
+                if not chunk:
+                    break
+                head += chunk
+        assert head.startswith(status), head[:80]
+    finally:
+        assert stop(server)
