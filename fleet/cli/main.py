@@ -66,12 +66,13 @@ def _cmd_sim(args) -> int:
 
 
 def _cmd_layout(args) -> int:
-    from fleet.view.layout import layout_json
+    from fleet.view.layout import layout_json, lichtblick_json
 
-    text = layout_json()
+    text = lichtblick_json() if args.for_ == "lichtblick" else layout_json()
     if args.out:
         Path(args.out).write_text(text)
-        print(f"wrote {args.out} (Foxglove: Layouts -> Import from file)")
+        print(f"wrote {Path(args.out).absolute()} ({'Lichtblick' if args.for_ == 'lichtblick' else 'Foxglove'}: "
+              f"Layouts -> Import from file)")
     else:
         sys.stdout.write(text)
     return 0
@@ -122,6 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("layout", help="write the Foxglove layout for fleet's viewer channels")
     s.add_argument("--out", help="the layout JSON file (default: print it)")
+    s.add_argument("--for", dest="for_", choices=["foxglove", "lichtblick"], default="foxglove",
+                   help="the viewer: foxglove (the app's {version, content}) or lichtblick (its LayoutData: "
+                        "configById, layout, globalVariables, playbackConfig)")
     s.set_defaults(func=_cmd_layout)
 
     from fleet.cli import net as cli_net

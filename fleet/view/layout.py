@@ -46,3 +46,39 @@ def build() -> fl.Layout:
 def layout_json() -> str:
     """The layout as the indented JSON file Foxglove imports."""
     return json.dumps(json.loads(build().to_json()), indent=2) + "\n"
+
+
+# Lichtblick (and Foxglove Studio before 2.0) import a layout as LayoutData: every panel's
+# config by id ("<type>!<id>"), a binary split tree of those ids, and the global variables,
+# user scripts and playback settings. foxglove-sdk's {version, content} is not that.
+LICHTBLICK_PANEL = {"ThreeDee": "3D", "Plot": "Plot", "Log": "RosOut"}
+
+
+def lichtblick() -> dict:
+    """The same layout as Lichtblick's LayoutData."""
+    content = json.loads(build().to_json())["content"]
+    config_by_id: dict[str, dict] = {}
+
+    def node(c: dict):
+        if c["type"] == "panel":
+            kind = LICHTBLICK_PANEL.get(c["panelType"], c["panelType"])
+            pid = f"{kind}!fleet{len(config_by_id) + 1}"
+            config_by_id[pid] = {**c.get("config", {}), **({"title": c["title"]} if c.get("title") else {})}
+            return pid
+        return split(c["direction"], c["items"])
+
+    def split(direction: str, items: list[dict]):
+        if len(items) == 1:
+            return node(items[0]["content"])
+        first, rest = items[0], items[1:]
+        total = first["proportion"] + sum(i["proportion"] for i in rest)
+        return {"direction": direction, "first": node(first["content"]), "second": split(direction, rest),
+                "splitPercentage": round(100.0 * first["proportion"] / total, 3)}
+
+    tree = node(content)
+    return {"configById": config_by_id, "globalVariables": {}, "userNodes": {}, "playbackConfig": {"speed": 1.0},
+            "layout": tree}
+
+
+def lichtblick_json() -> str:
+    return json.dumps(lichtblick(), indent=2) + "\n"

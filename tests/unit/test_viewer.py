@@ -123,3 +123,34 @@ def test_with_sensing_the_scene_draws_who_sees_whom_at_each_frame(tmp_path):
     for i, j in zip(match[0][::2], match[0][1::2]):
         got[i, j] = 1
     assert np.array_equal(got, want)
+
+
+def test_the_lichtblick_layout_is_layout_data_with_every_panel_of_the_foxglove_one():
+    """Lichtblick's importer wants LayoutData (configById, globalVariables, playbackConfig; a
+    split tree of panel ids), not foxglove-sdk's {version, content} (issue 25)."""
+    import json
+    from pathlib import Path
+
+    from fleet.view.layout import build, lichtblick, lichtblick_json
+
+    d = lichtblick()
+    assert {"configById", "globalVariables", "userNodes", "playbackConfig", "layout"} <= set(d)
+    assert isinstance(d["globalVariables"], dict) and d["playbackConfig"]["speed"] == 1.0
+
+    leaves = []
+
+    def walk(n):
+        if isinstance(n, str):
+            leaves.append(n)
+            return
+        assert n["direction"] in ("row", "column") and 0 < n["splitPercentage"] < 100
+        walk(n["first"])
+        walk(n["second"])
+
+    walk(d["layout"])
+    assert sorted(leaves) == sorted(d["configById"])  # every leaf has a config, every config a place
+    assert sorted(p.split("!")[0] for p in leaves) == ["3D", "Plot", "Plot", "RosOut"]
+    panels = json.loads(build().to_json())["content"]
+    assert d["configById"][leaves[0]]["followTf"] == panels["items"][0]["content"]["config"]["followTf"]
+    shipped = Path(__file__).resolve().parents[2] / "docs" / "foxglove" / "fleet-layout-lichtblick.json"
+    assert shipped.read_text() == lichtblick_json()  # the shipped file is what fleet layout writes
