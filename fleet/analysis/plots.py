@@ -212,15 +212,23 @@ def animate(run: RunData, name: str, outdir: Path, seconds: float = 12.0, fps: i
 
 
 def plot(path, outdir, name: str | None = None, at=None, trail_s: float | None = None,
-         with_animation: bool = False) -> list[Path]:
-    """Every plot of one recording, files named ``<name>-<what>.png`` (name: the run id)."""
-    run = load(path)
+         with_animation: bool = False, progress=None, run=None) -> list[Path]:
+    """Every plot of one recording, files named ``<name>-<what>.png`` (name: the run id).
+    ``progress(text)`` is told of each file as it is written (the animation takes a while);
+    ``run``: the recording already loaded."""
+    run = run or load(path)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     name = name or run_name(run, path)
-    files = [trajectories(run, name, outdir, at, trail_s), metrics(run, name, outdir), potential(run, name, outdir)]
-    if with_animation:
-        files.append(animate(run, name, outdir))
+    say = progress or (lambda text: None)
+    files = []
+    for what, make in (("trajectories", lambda: trajectories(run, name, outdir, at, trail_s)),
+                       ("metrics", lambda: metrics(run, name, outdir)), ("potential", lambda: potential(run, name, outdir)),
+                       *((("animation", lambda: animate(run, name, outdir)),) if with_animation else ())):
+        if what == "animation":
+            say(f"animating {len(run.t)} samples (about a second of work per 100) ...")
+        files.append(make())
+        say(f"plot       {files[-1].absolute()}")
     return files
 
 

@@ -48,13 +48,16 @@ def _cmd_analyze(args) -> int:
     if args.recording is None:
         raise ConfigError("fleet analyze: give a recording (fleet analyze RUN.mcap) or two to --compare")
     summary = analyze(args.recording)
+    if not args.json:  # the summary first; then the plots, each said as it is written
+        show_summary(summary, False, f"{args.recording}: {len(summary['robots'])} robots, "
+                     f"{summary['samples']} truth samples, {summary['t_end']:.1f} s", verdict_lines(summary))
     if not args.no_plots:
-        summary["plots"] = [str(p) for p in plot(args.recording, args.plots or Path(args.recording).parent,
-                                                 name=args.name, at=args.at, trail_s=args.trail,
-                                                 with_animation=args.animate)]
-    show_summary(summary, args.json, f"{args.recording}: {len(summary['robots'])} robots, "
-                 f"{summary['samples']} truth samples, {summary['t_end']:.1f} s",
-                 [f"plot       {p}" for p in summary.get("plots", [])] + verdict_lines(summary))
+        say = None if args.json else (lambda text: print(text, flush=True))
+        summary["plots"] = [str(p.absolute()) for p in plot(
+            args.recording, args.plots or Path(args.recording).parent, name=args.name, at=args.at,
+            trail_s=args.trail, with_animation=args.animate, progress=say)]
+    if args.json:
+        show_summary(summary, True, "")
     return 0 if summary["passed"] else 1
 
 
