@@ -35,10 +35,12 @@ class CircleFit(NamedTuple):
     phases: np.ndarray  # phase of each robot around centre [rad]
 
 
-def circle_fit(xy, theta, speed, omega0) -> CircleFit:
-    """How close the robots are to one common circle of radius v/|omega0|, evenly spaced."""
+def circle_fit(xy, theta, speed, omega0, radius: float | None = None) -> CircleFit:
+    """How close the robots are to one common circle of radius v/|omega0| (or ``radius``, the
+    target under avoidance, as series() takes it), evenly spaced."""
     xy = np.asarray(xy, float)
-    c = centres(xy, theta, speed, omega0)
+    target = speed / abs(omega0) if radius is None else float(radius)
+    c = xy + math.copysign(target, omega0) * perp(unit(theta))
     centre = c.mean(axis=0)
     spread = float(np.max(np.linalg.norm(c - centre, axis=1)))
     d = np.linalg.norm(xy - centre, axis=1)
@@ -48,7 +50,7 @@ def circle_fit(xy, theta, speed, omega0) -> CircleFit:
     s = np.sort(np.mod(phases, 2 * math.pi))
     gaps = np.diff(np.concatenate([s, [s[0] + 2 * math.pi]]))
     spacing = float(np.max(np.abs(gaps - 2 * math.pi / n))) if n > 1 else 0.0
-    return CircleFit(centre, spread, float(d.mean()), float(np.max(np.abs(d - speed / abs(omega0)))), spacing, phases)
+    return CircleFit(centre, spread, float(d.mean()), float(np.max(np.abs(d - target))), spacing, phases)
 
 
 def ring_polygon(phases, omega0=1.0) -> tuple[int, float]:

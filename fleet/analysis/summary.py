@@ -94,7 +94,9 @@ def final_shape(exp: Experiment, xy, theta) -> str:
         heading = math.degrees(float(np.angle(np.mean(np.exp(1j * np.asarray(theta))))))
         spread = math.degrees(M.heading_spread(theta))
         return f"parallel, heading {heading:.1f} deg (spread {spread:.2f} deg)"
-    fit = M.circle_fit(xy, theta, exp.robots.speed, exp.law.omega0)
+    # the same target radius as the metrics' series, so the summary gives one centre spread
+    target = float(np.ravel(target_radius(exp, np.asarray(xy, float)[None]))[0])
+    fit = M.circle_fit(xy, theta, exp.robots.speed, exp.law.omega0, target)
     text = (f"circle r={fit.radius:.3f} m centre=({fit.centre[0]:.3f}, {fit.centre[1]:.3f}) "
             f"spread {fit.spread * 100:.1f} cm, spacing error {math.degrees(fit.spacing_error):.1f} deg")
     if exp.topology.kind == "ring":
