@@ -42,8 +42,9 @@ def run_name(run: RunData, path) -> str:
 
 def moments(run: RunData, at=None) -> list[int]:
     """Sample indices of the snapshot panels: the times asked (or the experiment's plots.at),
-    each the nearest sample, leaving out those after the recording's end (a shortened run);
-    by default start, 1/8, 1/3 and end (as Figs 8e-h)."""
+    each the nearest sample, leaving out those after the recording's end (a shortened run),
+    and the end too when they stop well before it (Fig. 8's 25 s of a 150 s run would never
+    show the settled circle); by default start, 1/8, 1/3 and end (as Figs 8e-h)."""
     at = at if at is not None else run.exp.plots.at
     t = run.t
     if at is not None:
@@ -51,7 +52,10 @@ def moments(run: RunData, at=None) -> list[int]:
     if at is None:
         n = len(t)
         return sorted({0, n // 8, n // 3, n - 1}) if n > 4 else list(range(n))
-    return [int(np.argmin(np.abs(t - a))) for a in at]
+    ks = [int(np.argmin(np.abs(t - a))) for a in at]
+    if t[ks[-1]] - t[0] < 0.5 * (t[-1] - t[0]):  # the paper's moments end early: show where the run ended too
+        ks.append(len(t) - 1)
+    return ks
 
 
 def _box(xy, pad):

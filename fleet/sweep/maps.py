@@ -62,6 +62,14 @@ def grid(rows: list[dict], a: str, b: str):
     return xs, ys, rate, loose, settle, count
 
 
+def _ink(im, v: float) -> str:
+    """Black or white, whichever reads on the cell's own colour (a dark cell gets white)."""
+    if not math.isfinite(v):
+        return "k"
+    r, g, b, _a = im.cmap(im.norm(v))
+    return "k" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "w"
+
+
 def heatmaps(rows: list[dict], a: str, b: str, name: str, outdir: Path) -> list[Path]:
     plt = _pyplot()
     xs, ys, rate, loose, settle, count = grid(rows, a, b)
@@ -81,8 +89,7 @@ def heatmaps(rows: list[dict], a: str, b: str, name: str, outdir: Path) -> list[
             for j in range(len(xs)):
                 v = data[i, j]
                 text = "-" if not math.isfinite(v) else fmt.format(v)
-                ax.text(j, i, text, ha="center", va="center", fontsize=8,
-                        color="w" if (what != "settling" and math.isfinite(v) and v < 0.5) else "k")
+                ax.text(j, i, text, ha="center", va="center", fontsize=8, color=_ink(im, v))
         fig.colorbar(im, ax=ax, label=unit)
         runs = int(count.max()) if count.size else 0
         ax.set_title(f"{name}: {what} over {a} x {b}\n({runs} runs a cell, over the other axes)", fontsize=10)

@@ -61,3 +61,5 @@ def test_plot_times_after_the_end_are_left_out(sim_file):
     run = load(sim_file)
     assert [run.t[k] for k in plots.moments(run, [0, 11, 25, 80])] == pytest.approx([0, 11, 25])
     assert len(plots.moments(run, [100])) == 4  # none inside: the default four
+    # moments that stop before half the run (Fig. 8's 25 s of 150 s) get the end as a last panel
+    assert [run.t[k] for k in plots.moments(run, [0, 2, 11])] == pytest.approx([0, 2, 11, run.t[-1]])

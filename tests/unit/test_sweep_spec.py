@@ -75,3 +75,19 @@ def test_every_shipped_sweep_loads_with_every_point_valid():
     for f in files:
         spec, points = load_sweep(f)
         assert points and spec.heatmaps, f
+
+
+def test_heatmap_numbers_read_on_their_own_cell():
+    """A settling map (magma_r: long times are nearly black) writes its numbers in white there."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from fleet.sweep.maps import _ink
+
+    fig, ax = plt.subplots()
+    im = ax.imshow(np.array([[10.0, 200.0]]), cmap="magma_r")
+    assert _ink(im, 200.0) == "w" and _ink(im, 10.0) == "k" and _ink(im, float("nan")) == "k"
+    plt.close(fig)
