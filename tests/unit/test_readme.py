@@ -23,3 +23,43 @@ def test_make_reader_example_defines_every_name_it_uses(tmp_path):
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert len(lines) == 11 and lines[0].startswith("{") and "'theta'" in lines[0]
+
+
+def _yaml_blocks() -> list[str]:
+    return re.findall(r"```yaml\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+
+
+def test_the_writing_an_experiment_example_validates_and_passes_as_written(tmp_path):
+    """Every snippet runs as shown (issue 25: the 7-robot ring needed ~520 s, the text said 120)."""
+    import yaml
+
+    from fleet.analysis.summary import evaluate
+
+    text = next(b for b in _yaml_blocks() if b.startswith("name: my-ring"))
+    path = tmp_path / "my.yaml"
+    path.write_text(text)
+    from fleet.config_io import load_experiment
+
+    exp = load_experiment(path)
+    result = simulate(exp)
+    summary = evaluate(result.exp, result.t, result.xy, result.theta)
+    assert summary["passed"], (summary["settling_time"], exp.duration_s)
+    assert yaml.safe_load(text)["duration_s"] == exp.duration_s
+
+
+def test_the_sensing_and_sweep_snippets_validate(tmp_path):
+    import shutil
+
+    import yaml
+
+    from fleet.cli.main import main
+
+    blocks = _yaml_blocks()
+    sensing = next(b for b in blocks if b.startswith("sensing:"))
+    (tmp_path / "sensing.yaml").write_text(yaml.safe_dump({**experiment(), **yaml.safe_load(sensing)}))
+    sweep = next(b for b in blocks if "axes:" in b)
+    (tmp_path / "paper").mkdir()
+    shutil.copy(ROOT / "configs" / "paper" / "fig08_circle_complete.yaml", tmp_path / "paper")
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "sweeps" / "s.yaml").write_text(sweep)
+    assert main(["validate", str(tmp_path / "sensing.yaml"), str(tmp_path / "sweeps" / "s.yaml")]) == 0
