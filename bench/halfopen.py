@@ -3,7 +3,7 @@
 A router with fleet's config (accept_pending, accept_timeout from fleet.wire.transport) on a
 loopback port; N idle TCP sockets that never say a word; then, for each N: how long the
 router holds one idle socket before it drops it (the socket's EOF), and how long a legitimate
-client's session takes to open beside them (its connect timeout is fleet's 10 s). Bounded: at
+client's session takes to open beside them (with fleet's connect timeout). Bounded: at
 most a few thousand sockets to 127.0.0.1, each closed at the end.
 """
 
@@ -65,7 +65,7 @@ def probe(n: int, extra: dict | None = None) -> dict:
         first.start()
         t0 = time.monotonic()
         try:
-            with zenoh.open(transport.client_config([endpoint], None, timeout_ms=10000)):
+            with zenoh.open(transport.client_config([endpoint], None)):
                 out["connect_s"] = time.monotonic() - t0
         except zenoh.ZError:
             out["connect_s"] = None

@@ -304,6 +304,12 @@ class Supervisor(Launcher, Routers):
         """The run's one verdict (verdict.decide), written to summary.json, printed, and returned
         as the exit code: the file a script reads says what the console says."""
         observed = self.observed(reason, progress)
+        tr = self.child("tracker")
+        # the tracker's counts: its last event, or (when that never arrived, e.g. the router
+        # died for good) the final counts a local tracker printed as it exited
+        tracker_counts = progress.tracker_counts
+        if progress.tracker_final is None:
+            tracker_counts = verdict.tracker_exit_counts(tr.log if tr is not None else None) or tracker_counts
         failures = observed["failures"] + [f"{name} exited with code {code}" for name, code in self.died.items()]
         if self.disk_full:  # one line that says what happened, instead of "recorder died"
             part = mcap_path.with_name(mcap_path.name + ".part")
@@ -318,7 +324,7 @@ class Supervisor(Launcher, Routers):
         else:  # what only the file shows: holes in its timeline
             failures += [f for f in summary["recording"]["failures"] if "hole" in f]
         v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
-        summary.update(run=self.run, reason=reason, tracker_counts=progress.tracker_counts,
+        summary.update(run=self.run, reason=reason, tracker_counts=tracker_counts,
                        agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
                        exit_codes={c.name: c.proc.returncode for c in self.children}, **{**observed, **v})
         try:
@@ -326,12 +332,11 @@ class Supervisor(Launcher, Routers):
         except OSError as exc:  # a full disk: the console still says everything
             self.say(f"summary.json not written: {exc.strerror}")
         if "error" in summary:
-            tr = self.child("tracker")
             self.say(f"run {self.run} recorded no formation ({reason}): {summary['error']}"
                      + (f"\ntracker log {tr.log}:\n{tr.tail(4)}" if tr is not None else ""))
         else:
             self.say(f"recorded {summary['messages']} messages to {mcap_path}")
-            for line in verdict.report_lines(observed, progress.tracker_counts, self.exp.tracker.watchdog_s):
+            for line in verdict.report_lines(observed, tracker_counts, self.exp.tracker.watchdog_s):
                 self.say(line)
             self.say(format_summary(summary))
         for line in verdict.verdict_lines(v):

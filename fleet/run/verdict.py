@@ -14,16 +14,26 @@ from pathlib import Path
 DIED = ("router-died", "tracker-died", "recorder-died")
 
 
-def tracker_ticks(log: Path | None, final_counts: dict | None) -> int | None:
-    """Ticks the tracker ran, by its own account: the JSON exit line of a local tracker's log,
-    else the counts of its last event on tracker/events."""
+def tracker_exit_counts(log: Path | None) -> dict | None:
+    """A local tracker's own final counts: the JSON line it prints as it exits (None without)."""
     if log is not None and log.exists():
         for line in reversed(log.read_text(errors="replace").splitlines()[-5:]):
             if line.startswith("{"):
                 try:
-                    return int(json.loads(line)["ticks"])
+                    counts = json.loads(line)
+                    int(counts["ticks"])
                 except (ValueError, KeyError, TypeError):
-                    break
+                    return None
+                return counts if isinstance(counts, dict) else None
+    return None
+
+
+def tracker_ticks(log: Path | None, final_counts: dict | None) -> int | None:
+    """Ticks the tracker ran, by its own account: the JSON exit line of a local tracker's log,
+    else the counts of its last event on tracker/events."""
+    counts = tracker_exit_counts(log)
+    if counts is not None:
+        return int(counts["ticks"])
     return final_counts.get("ticks") if final_counts else None
 
 

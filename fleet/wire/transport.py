@@ -33,14 +33,17 @@ def _base(mode: str, config_file: str | None) -> zenoh.Config:
 
 
 # dialling a router. Short and nearly flat on purpose: with the router's half-open links at
-# their cap (accept_pending) it refuses a new link at once, and a client on the old schedule
-# (100 ms doubling to 1 s) got in only ~4.8 s after a slot freed (7.8 s with 1000 idle sockets,
-# of its 10 s connect timeout); on this one it gets in ~0.4 s after (3.4 s): bench/halfopen.py
+# their cap (accept_pending) it refuses a new link at once; on the old schedule (100 ms
+# doubling to 1 s) a client got in ~4.8 s after a slot freed, every time; on this one about
+# half the time 0.3 s after (docs/benchmarks.md, "Half-open links")
 CONNECT_RETRY = {"period_init_ms": 50, "period_max_ms": 200, "period_increase_factor": 1.5}
+# a client's deadline to reach its router: at the half-open cap one waits about the router's
+# accept timeout (3 s), or 4.3 s more about half the time: twice that worst case
+CONNECT_TIMEOUT_MS = 15_000
 
 
 def client_config(connect=None, credentials: Credentials | None = None, config_file: str | None = None,
-                  timeout_ms: int = 10000, listen=None) -> zenoh.Config:
+                  timeout_ms: int = CONNECT_TIMEOUT_MS, listen=None) -> zenoh.Config:
     """A client of the fleet router."""
     cfg = _base("client", config_file)
     endpoints = list(connect or [DEFAULT_ENDPOINT])
@@ -73,7 +76,7 @@ def load_identity(path) -> Credentials | Bundle:
         raise StartupError(f"{path}: unreadable credentials ({type(exc).__name__})") from None
 
 
-ACCEPT_TIMEOUT_MS = 3000  # a link must finish its handshake (auth included) within this
+ACCEPT_TIMEOUT_MS = 3000  # a link must finish its handshake (auth included) within this, on a loaded host too
 ACCEPT_PENDING = 1000  # half-open links held at once (zenoh's default of 100 is a lock-out)
 
 

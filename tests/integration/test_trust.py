@@ -342,6 +342,34 @@ def test_idle_unauthenticated_sockets_do_not_lock_clients_out(tmp_path):
         stack.close()
 
 
+def test_a_client_gets_in_while_the_half_open_links_are_at_their_cap(tmp_path):
+    """1000 idle sockets fill the router's accept_pending: zenoh then refuses every new link at
+    once until they time out (3 s). A client must still get in within its connect timeout
+    (measured: 3.2-4.1 s, or 7.4-7.7 s about half the time, of 15 s: bench/halfopen.py)."""
+    import socket
+
+    from fleet.wire import transport
+    from tests.integration.conftest import Stack
+
+    cfg = write_config(tmp_path, small_experiment())
+    stack = Stack(tmp_path, cfg, "it")
+    stack.endpoint = "tcp/127.0.0.1:0"
+    stack.start_router()
+    idle: list[socket.socket] = []
+    try:
+        host, port = stack.locators[0].split("/", 1)[1].rsplit(":", 1)
+        stack.endpoint = stack.locators[0]
+        for _ in range(transport.ACCEPT_PENDING):
+            idle.append(socket.create_connection((host, int(port))))
+        s = stack.open("supervisor", timeout_ms=transport.CONNECT_TIMEOUT_MS)  # raises unless it gets in
+        s.close()
+        stack.sessions.remove(s)
+    finally:
+        for sock in idle:
+            sock.close()
+        stack.close()
+
+
 def test_lockstep_relay_killed_and_restarted_records_every_tick(tmp_path, runs):
     """A mesh (--relays 2): robots behind two relay routers. A relay that dies is restarted on
     its endpoint like the main router; its robots (r1 and r3) reconnect and answer again, and the

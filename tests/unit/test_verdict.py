@@ -1,0 +1,48 @@
+"""The one verdict of a run (fleet.run.verdict.decide): pure logic, pinned case by case."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleet.analysis.report import holes
+from fleet.run.verdict import decide, verdict_lines
+
+
+def test_a_clean_finished_run_passes_with_exit_0():
+    v = decide("finished", "circle", True, [])
+    assert v == {"passed": True, "verdict": "passed", "failures": [], "exit_code": 0}
+    assert verdict_lines(v) == ["verdict    PASSED"]
+
+
+def test_any_failure_fails_even_without_a_criterion():
+    v = decide("finished", "none", True, ["the recording misses 29 of the 601 ticks the tracker ran"])
+    assert v["passed"] is False and v["verdict"] == "failed" and v["exit_code"] == 1
+    assert verdict_lines(v)[0] == "FAILED     the recording misses 29 of the 601 ticks the tracker ran"
+
+
+def test_an_interrupted_run_never_passed():
+    for criterion, formed in (("none", True), ("circle", True), ("circle", False)):
+        v = decide("interrupted", criterion, formed, [])
+        assert v["passed"] is False and v["verdict"] == "interrupted" and v["exit_code"] == 130
+
+
+def test_a_formation_not_reached_is_a_failure_named_as_such():
+    v = decide("finished", "parallel", False, [])
+    assert v["exit_code"] == 1 and v["failures"] == [
+        "the parallel formation was not reached and held (criterion.kind parallel)"]
+    assert decide("passed", "circle", True, [])["passed"] is True  # stop_on_pass ends well
+
+
+def test_an_early_end_is_a_failure_once():
+    v = decide("tracker-gone", "none", True, [])
+    assert v["failures"] == ["the run ended early: tracker gone"]
+    v = decide("router-died", "none", True, ["router died", "router died"])
+    assert v["failures"] == ["router died"]  # said once, not again as an early end
+
+
+def test_holes_are_gaps_over_one_and_a_half_periods():
+    t = np.arange(0, 10.0, 0.05)
+    assert holes(t) == []
+    cut = np.concatenate([t[:100], t[130:]])  # 1.5 s of ticks missing at t = 4.95
+    (start, length), = holes(cut)
+    assert start == cut[99] and abs(length - 1.55) < 1e-9
