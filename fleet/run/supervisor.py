@@ -26,21 +26,19 @@ from pathlib import Path
 
 import zenoh
 
-from fleet.analysis.report import analyze
-from fleet.analysis.summary import format_summary
 from fleet.config import Experiment, resolve
 from fleet.config_io import config_metadata
-from fleet.errors import RecordingError, StartupError
+from fleet.errors import StartupError
 from fleet.run.children import Child, ForkServer, stop_all
 from fleet.run.launch import Launcher
 from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.recorder import Recorder
+from fleet.run.reporting import Reporting
 from fleet.view import live as live_view
 from fleet.view.live import serve
 from fleet.view.viewer import spec_for
-from fleet.run import verdict
 from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
 from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
@@ -84,7 +82,7 @@ def check_run_folder(folder: Path) -> None:
         raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
 
 
-class Supervisor(Launcher, Routers):
+class Supervisor(Launcher, Routers, Reporting):
     def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
         self.exp = resolve(exp)
         self.opts = opts
@@ -287,58 +285,3 @@ class Supervisor(Launcher, Routers):
         finally:
             session.close()
         return reason
-
-    def observed(self, reason: str, progress: Progress) -> dict:
-        """Was the run observed? Which of router, tracker, recorder failed, and how many ticks
-        the recording misses."""
-        tr = self.child("tracker")
-        ran = verdict.tracker_ticks(tr.log if tr is not None else None, progress.tracker_final)
-        recorded = progress.recorded()
-        return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
-                "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s),
-                "tracking_error": progress.tracking_error(), "faults": self.faults,
-                "failures": verdict.failures(reason, ran, recorded, progress.tracker_counts,
-                                             self.exp.clock.max_lag_s if self.exp.clock.mode == "realtime" else None)}
-
-    def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
-        """The run's one verdict (verdict.decide), written to summary.json, printed, and returned
-        as the exit code: the file a script reads says what the console says."""
-        observed = self.observed(reason, progress)
-        tr = self.child("tracker")
-        # the tracker's counts: its last event, or (when that never arrived, e.g. the router
-        # died for good) the final counts a local tracker printed as it exited
-        tracker_counts = progress.tracker_counts
-        if progress.tracker_final is None:
-            tracker_counts = verdict.tracker_exit_counts(tr.log if tr is not None else None) or tracker_counts
-        failures = observed["failures"] + [f"{name} exited with code {code}" for name, code in self.died.items()]
-        if self.disk_full:  # one line that says what happened, instead of "recorder died"
-            part = mcap_path.with_name(mcap_path.name + ".part")
-            where = (f"the recording is closed where it stopped ({mcap_path})" if mcap_path.exists() else
-                     f"what was written is in {part} (fleet recover {part} rewrites it)")
-            failures = [f"the disk filled under {self.folder}: {where}"] + [f for f in failures if f != "recorder died"]
-        try:
-            summary = analyze(mcap_path)
-        except RecordingError as exc:
-            summary = {"error": str(exc), "formation_passed": False, "criterion": self.exp.criterion_kind()}
-            failures.append(f"no formation to judge: {exc}")
-        else:  # what only the file shows: holes in its timeline
-            failures += [f for f in summary["recording"]["failures"] if "hole" in f]
-        v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
-        summary.update(run=self.run, reason=reason, tracker_counts=tracker_counts,
-                       agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
-                       exit_codes={c.name: c.proc.returncode for c in self.children}, **{**observed, **v})
-        try:
-            (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
-        except OSError as exc:  # a full disk: the console still says everything
-            self.say(f"summary.json not written: {exc.strerror}")
-        if "error" in summary:
-            self.say(f"run {self.run} recorded no formation ({reason}): {summary['error']}"
-                     + (f"\ntracker log {tr.log}:\n{tr.tail(4)}" if tr is not None else ""))
-        else:
-            self.say(f"recorded {summary['messages']} messages to {mcap_path}")
-            for line in verdict.report_lines(observed, tracker_counts, self.exp.tracker.watchdog_s):
-                self.say(line)
-            self.say(format_summary(summary))
-        for line in verdict.verdict_lines(v):
-            self.say(line)
-        return v["exit_code"]

@@ -9,7 +9,6 @@ payload it cannot read is simply not drawn.
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import dataclass

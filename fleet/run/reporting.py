@@ -1,0 +1,71 @@
+"""The end of a run (a mixin of the Supervisor): was it observed, the one verdict
+(fleet.run.verdict.decide), summary.json, the console's closing lines and the exit code, so
+the file a script reads says what the console says."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from fleet.analysis.report import analyze
+from fleet.analysis.summary import format_summary
+from fleet.errors import RecordingError
+from fleet.run import verdict
+from fleet.run.progress import Progress
+
+
+class Reporting:
+    def observed(self, reason: str, progress: Progress) -> dict:
+        """Was the run observed? Which of router, tracker, recorder failed, and how many ticks
+        the recording misses."""
+        tr = self.child("tracker")
+        ran = verdict.tracker_ticks(tr.log if tr is not None else None, progress.tracker_final)
+        recorded = progress.recorded()
+        return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
+                "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s),
+                "tracking_error": progress.tracking_error(), "faults": self.faults,
+                "failures": verdict.failures(reason, ran, recorded, progress.tracker_counts,
+                                             self.exp.clock.max_lag_s if self.exp.clock.mode == "realtime" else None)}
+
+    def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
+        """The run's one verdict (verdict.decide), written to summary.json, printed, and returned
+        as the exit code: the file a script reads says what the console says."""
+        observed = self.observed(reason, progress)
+        tr = self.child("tracker")
+        # the tracker's counts: its last event, or (when that never arrived, e.g. the router
+        # died for good) the final counts a local tracker printed as it exited
+        tracker_counts = progress.tracker_counts
+        if progress.tracker_final is None:
+            tracker_counts = verdict.tracker_exit_counts(tr.log if tr is not None else None) or tracker_counts
+        failures = observed["failures"] + [f"{name} exited with code {code}" for name, code in self.died.items()]
+        if self.disk_full:  # one line that says what happened, instead of "recorder died"
+            part = mcap_path.with_name(mcap_path.name + ".part")
+            where = (f"the recording is closed where it stopped ({mcap_path})" if mcap_path.exists() else
+                     f"what was written is in {part} (fleet recover {part} rewrites it)")
+            failures = [f"the disk filled under {self.folder}: {where}"] + [f for f in failures if f != "recorder died"]
+        try:
+            summary = analyze(mcap_path)
+        except RecordingError as exc:
+            summary = {"error": str(exc), "formation_passed": False, "criterion": self.exp.criterion_kind()}
+            failures.append(f"no formation to judge: {exc}")
+        else:  # what only the file shows: holes in its timeline
+            failures += [f for f in summary["recording"]["failures"] if "hole" in f]
+        v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
+        summary.update(run=self.run, reason=reason, tracker_counts=tracker_counts,
+                       agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
+                       exit_codes={c.name: c.proc.returncode for c in self.children}, **{**observed, **v})
+        try:
+            (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
+        except OSError as exc:  # a full disk: the console still says everything
+            self.say(f"summary.json not written: {exc.strerror}")
+        if "error" in summary:
+            self.say(f"run {self.run} recorded no formation ({reason}): {summary['error']}"
+                     + (f"\ntracker log {tr.log}:\n{tr.tail(4)}" if tr is not None else ""))
+        else:
+            self.say(f"recorded {summary['messages']} messages to {mcap_path}")
+            for line in verdict.report_lines(observed, tracker_counts, self.exp.tracker.watchdog_s):
+                self.say(line)
+            self.say(format_summary(summary))
+        for line in verdict.verdict_lines(v):
+            self.say(line)
+        return v["exit_code"]
