@@ -138,10 +138,27 @@ def test_a_live_port_in_use_is_a_clear_error(tmp_path):
     assert f"--live 127.0.0.1:{port}: cannot serve there" in out.stderr and "Traceback" not in out.stderr
 
 
+def ws_upgrade(sock, protocols: list[str]) -> bytes:
+    """Send a WebSocket upgrade offering these subprotocols; the server's status line and headers."""
+    import base64
+    import os
+
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(f"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                 f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                 f"Sec-WebSocket-Protocol: {', '.join(protocols)}\r\n\r\n".encode())
+    head = b""
+    while b"\r\n\r\n" not in head:
+        chunk = sock.recv(4096)
+        if not chunk:
+            break
+        head += chunk
+    return head
+
+
 def stalled_viewer(port: int):
     """A viewer that subscribes to every channel the server offers and then never reads again
     (a frozen laptop, a suspended Foxglove tab): a raw socket with a tiny receive buffer."""
-    import base64
     import os
     import socket
 
@@ -154,12 +171,7 @@ def stalled_viewer(port: int):
     s = socket.socket()
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     s.connect(("127.0.0.1", port))
-    key = base64.b64encode(os.urandom(16)).decode()
-    s.sendall(f"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: {key}"
-              f"\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n".encode())
-    head = b""
-    while b"\r\n\r\n" not in head:
-        head += s.recv(4096)
+    head = ws_upgrade(s, ["foxglove.sdk.v1"])
     assert head.startswith(b"HTTP/1.1 101"), head
     # channel ids are small integers: subscribe to all of them without reading the advertisement
     s.sendall(frame(json.dumps({"op": "subscribe", "subscriptions": [
@@ -199,8 +211,6 @@ def test_a_stalled_viewer_never_holds_up_the_run_or_its_end(tmp_path):
     (["foxglove.websocket.v1"], b"HTTP/1.1 400"),  # @foxglove/ws-protocol 0.8, older Lichtblick (README)
 ])
 def test_the_live_server_takes_the_subprotocols_the_readme_says(offered, status):
-    import base64
-    import os
     import socket
 
     import foxglove
@@ -210,16 +220,7 @@ def test_the_live_server_takes_the_subprotocols_the_readme_says(offered, status)
     server = serve(foxglove.Context(), "127.0.0.1", 0)
     try:
         with socket.create_connection(("127.0.0.1", server.port), timeout=10) as s:
-            key = base64.b64encode(os.urandom(16)).decode()
-            s.sendall(f"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-                      f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
-                      f"Sec-WebSocket-Protocol: {', '.join(offered)}\r\n\r\n".encode())
-            head = b""
-            while b"\r\n" not in head:
-                chunk = s.recv(4096)
-                if not chunk:
-                    break
-                head += chunk
+            head = ws_upgrade(s, offered)
         assert head.startswith(status), head[:80]
     finally:
         assert stop(server)
