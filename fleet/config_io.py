@@ -10,10 +10,11 @@ from __future__ import annotations
 import difflib
 import json
 import re
+import typing
 from pathlib import Path
 
 import yaml
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from fleet import __version__
 from fleet.config import MAX_CONFIG_BYTES, SIM_ONLY_LAWS, Experiment, resolve
@@ -54,10 +55,6 @@ def _message(err: dict, model) -> str:
 
 def _fields_at(model, loc) -> list[str]:
     """The field names of the model found at loc inside ``model`` ([] when unknown)."""
-    import typing
-
-    from pydantic import BaseModel
-
     def models_in(tp):
         if isinstance(tp, type) and issubclass(tp, BaseModel):
             return [tp]
@@ -152,11 +149,12 @@ class _Loader(_NoDuplicates, yaml.SafeLoader):
         return super().compose_node(parent, index)
 
 
-_CLoader = None
 if getattr(yaml, "__with_libyaml__", False):
     class _CLoader(_NoDuplicates, yaml.CSafeLoader):  # noqa: N801 - libyaml's parser, 20x faster
         """libyaml's safe loader with the duplicate-key check; used only on text without anchors
         (its composer is in C, so _Loader's alias refusal cannot hook it; no anchor, no alias)."""
+else:
+    _CLoader = None
 
 _ANCHOR = re.compile(r"(?:^|[\s\[{,:?-])&")  # what could start an anchor (strings too: then the slow path)
 
