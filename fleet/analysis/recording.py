@@ -338,16 +338,15 @@ def recover(src, dst) -> dict:
     except OSError as exc:
         raise RecordingError(f"--out {dst}: cannot write there: {exc.strerror}") from None
     try:
-        _copy_records(src, Writer(out, compression=CompressionType.ZSTD), counts)
-        out.close()
+        with out:
+            _copy_records(src, Writer(out, compression=CompressionType.ZSTD), counts)
         if counts["messages"] == 0 and counts["metadata"] == 0:
             raise RecordingError(f"{src}: nothing intact to recover")
         os.replace(tmp, dst)
     except OSError as exc:
         raise RecordingError(f"--out {dst}: could not write the recovery: {exc.strerror}") from None
     finally:
-        out.close()
-        tmp.unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)  # gone already when renamed
     return counts
 
 

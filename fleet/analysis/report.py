@@ -124,9 +124,9 @@ def integrity(run: RunData) -> dict:
     return out
 
 
-def analyze(path) -> dict:
-    """The same summary schema as fleet sim and fleet run print."""
-    run = load(path)
+def analyze(path, run: RunData | None = None) -> dict:
+    """The same summary schema as fleet sim and fleet run print (``run``: the file already loaded)."""
+    run = run or load(path)
     out = evaluate(run.exp, run.t, run.xy, run.theta)
     out["file"] = str(path)
     out["robots"] = run.ids

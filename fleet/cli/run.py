@@ -36,7 +36,7 @@ def _cmd_run(args) -> int:
 
 def _cmd_analyze(args) -> int:
     from fleet.analysis.plots import compare, plot
-    from fleet.analysis.report import analyze
+    from fleet.analysis.report import analyze, load
     from fleet.cli.main import show_summary
     from fleet.run.verdict import verdict_lines
 
@@ -47,7 +47,8 @@ def _cmd_analyze(args) -> int:
         return 0
     if args.recording is None:
         raise ConfigError("fleet analyze: give a recording (fleet analyze RUN.mcap) or two to --compare")
-    summary = analyze(args.recording)
+    run = load(args.recording)  # read once, for the summary and the plots
+    summary = analyze(args.recording, run)
     if not args.json:  # the summary first; then the plots, each said as it is written
         show_summary(summary, False, f"{args.recording}: {len(summary['robots'])} robots, "
                      f"{summary['samples']} truth samples, {summary['t_end']:.1f} s", verdict_lines(summary))
@@ -55,7 +56,7 @@ def _cmd_analyze(args) -> int:
         say = None if args.json else (lambda text: print(text, flush=True))
         summary["plots"] = [str(p.absolute()) for p in plot(
             args.recording, args.plots or Path(args.recording).parent, name=args.name, at=args.at,
-            trail_s=args.trail, with_animation=args.animate, progress=say)]
+            trail_s=args.trail, with_animation=args.animate, progress=say, run=run)]
     if args.json:
         show_summary(summary, True, "")
     return 0 if summary["passed"] else 1
