@@ -21,6 +21,7 @@ import zenoh
 
 from agents.estimator import VisualEstimator
 from agents.policy import Decision, decide, stop as stop_decision
+from fleet.control.safety import Barrier, filter_one
 from fleet.wire import keys
 from fleet.wire.acl import EVENT_HZ
 from fleet.errors import MessageError, StartupError
@@ -48,11 +49,18 @@ class AgentNode:
                        "stale_pose_stops": 0, "replayed_answers": 0, "foreign_seen": 0}
         if cfg.sensing:
             self.counts.update(seen=0, alone_ticks=0)
+        # the safety filter (fleet.control.safety): on the own fused pose and the positions the
+        # view of the same tick lists (neighbours and the proximity sensor's robots)
+        self.barrier = (Barrier.make(cfg.safety, cfg.radius, cfg.speed, cfg.pose_hz, cfg.latency_s,
+                                     None if cfg.arena is None else cfg.arena.area) if cfg.safety.enabled else None)
+        self.surroundings: tuple[float, tuple, list] | None = None  # (t, own (x, y, theta), others' (x, y))
+        if self.barrier is not None:
+            self.counts.update(safety_active=0, safety_infeasible=0, safety_near=0)
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.cmd_pub = session.declare_publisher(keys.cmd(run, rid), **pub)
         self.events_pub = session.declare_publisher(keys.robot_events(run, rid), **pub)
         if cfg.transport == "view":
-            self.view_bytes = view_bytes(len(cfg.neighbours))
+            self.view_bytes = view_bytes(cfg.robots - 1 if cfg.safety.enabled else len(cfg.neighbours))
             self.neighbour_set = set(cfg.neighbours)
             self.subs = [session.declare_subscriber(
                 keys.view(run, rid), lambda s: self.inbox.put(("view", None, s.payload.to_bytes())))]
@@ -134,6 +142,8 @@ class AgentNode:
                 seen.append(s.id)
             else:  # not ours to see; the tracker never sends it
                 self.counts["foreign_seen"] += 1
+        if self.barrier is not None:
+            self.surroundings = (v.t, (v.x, v.y, v.theta), [(s.x, s.y) for s in v.seen] + [(s.x, s.y) for s in v.near])
         if self.cfg.sensing and v.t not in self.seen_at:
             self.seen_at[v.t] = tuple(dict.fromkeys(seen))
             while len(self.seen_at) > 64:  # only the pending tick's matters
@@ -180,7 +190,24 @@ class AgentNode:
             self.event("warning" if stale else "recovered",
                        f"stale neighbours: {list(stale)}" if stale else "all neighbours fresh", t)
         d = decide(self.cfg, meas, self.omega_self)
+        if self.barrier is not None and not d.safe:
+            d = self.filtered(t, d)
         self.publish(seq, t, d)
+
+    def filtered(self, t: float, d: Decision) -> Decision:
+        """The law's command through the safety filter: v limited so that no pair within range
+        closes in faster than its barrier allows; omega as the law says (it keeps turning)."""
+        got = self.surroundings
+        if got is None or got[0] != t:  # no view of this tick (cannot happen: the view is the tick)
+            return stop_decision("no surroundings for this tick")
+        _, (x, y, theta), others = got
+        f = filter_one(self.barrier, d.v, d.omega, (x, y), theta, others)
+        self.counts["safety_near"] += f.near
+        if not f.active:
+            return d
+        self.counts["safety_active"] += 1
+        self.counts["safety_infeasible"] += int(f.infeasible)
+        return d._replace(v=f.v, reason="safety: braked" if f.infeasible else "safety")
 
     def publish(self, seq: int, t: float, d: Decision) -> None:
         self.last_cmd = encode(Cmd(t=t, seq=seq, v=d.v, omega=d.omega, safe=d.safe))

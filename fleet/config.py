@@ -33,6 +33,7 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+BODY_RADIUS = 0.15  # [m]: the paper's Scarab (20 x 22.2 cm), like the speed and turn-rate defaults
 MAX_COORD = 1e4  # [m]: a lab's floor many times over; far beyond, positions and their products overflow
 MAX_ANGLE = 1e3  # [rad]: any heading, wrapped many times; beyond, sin/cos lose every digit
 Coord = Annotated[float, Field(ge=-MAX_COORD, le=MAX_COORD)]
@@ -69,6 +70,13 @@ class Robots(Strict):
     ids: list[str] | None = Field(None, max_length=500, description=f"explicit robot ids, {ID_PATTERN}")
     speed: float = Field(0.2, gt=0.0, le=10.0, description="forward speed v [m/s] (Scarab: 0.2)")
     omega_max: float = Field(1.5, gt=0.0, le=100.0, description="turn-rate limit [rad/s] (Scarab: 1.5)")
+    radius: float = Field(BODY_RADIUS, ge=0.0, le=10.0,
+                          description="body radius [m]: two robots touch when their centres are closer than "
+                                      "twice it (Scarab, 20 x 22.2 cm: a bounding circle of 0.15 m; 0: points)")
+    on_contact: Literal["stop", "pass"] = Field(
+        "stop", description="what the plant does at a contact: stop (both robots stop where they touched, "
+                            "for the rest of the run, as a crash would) or pass (through each other, the "
+                            "paper's point robots; contacts are still counted)")
     poses: list[PoseSpec] | None = Field(None, description="explicit initial poses, one per robot")
     random: RandomInit | None = Field(None, description="seeded random initial poses (default if no poses)")
 
@@ -95,7 +103,17 @@ class Robots(Strict):
         if self.poses is not None and self.random is not None:
             raise ValueError("give either poses or random, not both")
         if self.poses is None:
-            check_fits(self.random or RandomInit(), self.n)
+            rnd = self.random or RandomInit()
+            if rnd.min_separation < 2 * self.radius:
+                raise ValueError(f"random.min_separation {rnd.min_separation:g} m is less than 2 x radius "
+                                 f"({2 * self.radius:g} m): robots could start inside each other")
+            check_fits(rnd, self.n)
+        else:
+            overlap = placement.first_overlap([(p.x, p.y) for p in self.poses], 2 * self.radius)
+            if overlap is not None:
+                i, j, d = overlap
+                raise ValueError(f"robots {self.id_list()[i]} and {self.id_list()[j]} start {d:.3f} m apart: "
+                                 f"their bodies overlap (2 x radius = {2 * self.radius:g} m)")
         return self
 
     @property
@@ -197,6 +215,43 @@ class Criterion(Strict):
     heading_tol_deg: float = Field(2.0, gt=0, description="parallel: max heading deviation from the mean [deg]")
     stop_on_pass: bool = Field(False, description="fleet run: stop once the criterion has held for hold_s")
     hold_s: float = Field(5.0, ge=0, description="how long the criterion must hold to count as reached [s]")
+    allow_contact: bool = Field(False, description="true: a run whose robots touched (or left the arena) may "
+                                                   "still pass, for studying the bare laws; contacts are "
+                                                   "reported either way")
+
+
+class Arena(Strict):
+    """The tracked area, a rectangle: a robot whose body crosses its edge has a contact with
+    the arena; the safety filter keeps every robot inside."""
+
+    area: tuple[Coord, Coord, Coord, Coord] = Field(description="xmin, xmax, ymin, ymax [m]")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        x0, x1, y0, y1 = self.area
+        if not (x0 < x1 and y0 < y1):
+            raise ValueError("area must be xmin < xmax, ymin < ymax")
+        return self
+
+
+class Safety(Strict):
+    """A control barrier function filter on every robot (fleet.control.safety): each agent
+    limits its own speed so that, with every robot near it doing its share, no two bodies come
+    closer than 2 radius + margin (and none leaves the arena). docs/design.md, Safety."""
+
+    enabled: bool = Field(False, description="filter every command (off: the paper's bare laws)")
+    range: float = Field(1.0, gt=0, le=100.0, description="proximity sensor: each robot is told the positions "
+                                                          "of the robots within this distance [m]")
+    margin: float = Field(0.05, ge=0, le=10.0,
+                          description="distance kept beyond the bodies [m]: the error of two fused positions "
+                                      "(default tracker: ~2 cm RMS each; docs/design.md, Safety)")
+    gain: float = Field(5.0, gt=0, le=1000.0, description="barrier decay rate gamma [1/s]: the distance to the "
+                                                          "safe set may shrink by at most 1 - exp(-gamma dt) "
+                                                          "of itself per tick")
+    heading_error_deg: float = Field(5.0, ge=0, le=45.0, description="error of the own fused heading the "
+                                                                     "filter allows for [deg]")
+    latency_s: float | None = Field(None, ge=0, le=5.0, description="command latency the margin covers [s] "
+                                                                     "(none: 0 in lockstep, one tick in realtime)")
 
 
 class Camera(Strict):
@@ -297,6 +352,8 @@ class Experiment(Strict):
                                                       "complete): see Sensing; none: the fixed topology")
     law: Law
     avoidance: Avoidance = Avoidance()
+    safety: Safety = Safety()
+    arena: Arena | None = Field(None, description="the tracked area (a rectangle); none: unbounded")
     criterion: Criterion = Criterion()
     noise: Noise = Noise()
     clock: Clock = Clock()
@@ -328,10 +385,37 @@ class Experiment(Strict):
         return self
 
     def transport(self) -> str:
-        """The transport in force: 'auto' is 'view' for sensing, 'keys' (the contract's) otherwise."""
+        """The transport in force: 'auto' is 'view' for sensing and for the safety filter (whose
+        proximity sensor lists the robots in range on the view), 'keys' (the contract's) otherwise."""
         if self.tracker.transport == "auto":
-            return "view" if self.sensing is not None else "keys"
+            return "view" if self.sensing is not None or self.safety.enabled else "keys"
         return self.tracker.transport
+
+    @model_validator(mode="after")
+    def _safety(self):
+        sf = self.safety
+        if sf.enabled and self.tracker.transport == "keys":
+            raise ValueError("safety needs tracker.transport view or auto (the robots in range change every "
+                             "tick; the proximity sensor reports them on robot/<id>/view)")
+        if sf.enabled:
+            reach = safe_distance(self) + 2 * self.robots.speed / self.tracker.pose_hz
+            if sf.range < reach:
+                raise ValueError(f"safety.range {sf.range:g} m is shorter than the safe distance plus one tick "
+                                 f"of both robots' travel ({reach:.3f} m): a robot out of range could come "
+                                 f"too close before it is seen")
+        if self.arena is not None and self.robots.poses is not None:
+            try:
+                check_arena(self.arena, self.robots.radius, self.robots.id_list(), self.robots.poses)
+            except ConfigError as exc:
+                raise ValueError(str(exc)) from None
+        return self
+
+    def latency_s(self) -> float:
+        """The command latency the safety margin covers: configured, or 0 in lockstep (the
+        tracker waits for every command before it steps) and one tick in realtime."""
+        if self.safety.latency_s is not None:
+            return self.safety.latency_s
+        return 0.0 if self.clock.mode == "lockstep" else 1.0 / self.tracker.pose_hz
 
     @model_validator(mode="after")
     def _topology(self):
@@ -362,6 +446,12 @@ class Experiment(Strict):
         return "circle" if self.law.name.startswith("circular") else "parallel"
 
 
+def safe_distance(exp: "Experiment") -> float:
+    """The centre distance the safety filter keeps [m]: the bodies, the margin, and what both
+    robots can travel during the command latency."""
+    return 2 * exp.robots.radius + exp.safety.margin + 2 * exp.robots.speed * exp.latency_s()
+
+
 def check_fits(rnd: "RandomInit", n: int) -> None:
     s = rnd.min_separation
     if n <= 1 or s == 0:
@@ -388,4 +478,15 @@ def resolve(exp: Experiment) -> Experiment:
     if poses is None:
         poses = draw_poses(robots.random or RandomInit(), robots.n, exp.seed)
     new_robots = robots.model_copy(update={"ids": robots.id_list(), "count": robots.n, "poses": poses, "random": None})
+    if exp.arena is not None and robots.poses is None:
+        check_arena(exp.arena, robots.radius, robots.id_list(), poses)
     return exp.model_copy(update={"robots": new_robots})
+
+
+def check_arena(arena: Arena, radius: float, ids, poses) -> None:
+    """Every body inside the arena at the start (ConfigError naming the first that is not)."""
+    x0, x1, y0, y1 = arena.area
+    for rid, p in zip(ids, poses):
+        if not (x0 + radius <= p.x <= x1 - radius and y0 + radius <= p.y <= y1 - radius):
+            raise ConfigError(f"robot {rid} starts at ({p.x:.3f}, {p.y:.3f}), its body outside arena.area "
+                              f"{list(arena.area)}")

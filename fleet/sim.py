@@ -19,6 +19,8 @@ import numpy as np
 
 from fleet.config import Experiment, resolve
 from fleet.control import laws
+from fleet.control.bodies import Bodies
+from fleet.control.safety import Barrier, filter_all
 from fleet.control.kinematics import arc_step, rk4_step
 from fleet.control.measurements import all_pairs, offsets
 from fleet.control.sensing import switches, visible
@@ -119,7 +121,8 @@ def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
 
 @dataclass
 class SimResult:
-    """Sampled ground truth: t (T,), xy (T, n, 2), theta (T, n), omega (T, n)."""
+    """Sampled ground truth: t (T,), xy (T, n, 2), theta (T, n), omega (T, n), v (T, n); the
+    contacts seen over every step (fleet.control.bodies, a record)."""
 
     exp: Experiment
     t: np.ndarray
@@ -127,10 +130,12 @@ class SimResult:
     theta: np.ndarray
     omega: np.ndarray
     counts: dict = field(default_factory=dict)
+    v: np.ndarray | None = None
+    contacts: dict | None = None
 
 
 SHARED = ("n", "graph", "law", "form", "avoidance", "sensing (on, occlusion, body radius)", "dt_s", "duration_s",
-          "integrator", "truth_hz")
+          "integrator", "truth_hz", "safety (on)")
 
 
 def batch_shape(exp: Experiment) -> tuple:
@@ -138,7 +143,8 @@ def batch_shape(exp: Experiment) -> tuple:
     sn = exp.sensing
     sensing = None if sn is None else (sn.occlusion, sn.body_radius if sn.occlusion else None)
     return (exp.robots.n, tuple(exp.graph().edges), exp.law.name, exp.law.form,
-            exp.avoidance.enabled, sensing, exp.dt_s, exp.duration_s, exp.integrator, exp.record.truth_hz)
+            exp.avoidance.enabled, sensing, exp.dt_s, exp.duration_s, exp.integrator, exp.record.truth_hz,
+            exp.safety.enabled)
 
 
 def simulate(exp: Experiment, progress=None) -> SimResult:
@@ -163,28 +169,47 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
         state = state[0]
     speed = p.speed
     dt = e0.dt_s
+    # bodies: contacts on every step, per experiment (the tracker's rule, fleet.control.bodies);
+    # the filter (safety on): every robot's v through its barriers, evaluated each step and
+    # held over it, as the agents do each tick (its tick is the step here)
+    bodies = [Bodies(e.robots.n, e.robots.radius, e.robots.on_contact, None if e.arena is None else e.arena.area,
+                     reach=2 * e.robots.speed * dt) for e in exps]
+    bars = [Barrier.of(e.model_copy(update={"tracker": e.tracker.model_copy(update={"pose_hz": 1.0 / dt})}))
+            for e in exps] if e0.safety.enabled else None
+    v_now = np.broadcast_to(np.asarray(speed, float), state.shape[:-1]).copy()
+    filt = {"active": np.zeros(len(exps), int), "infeasible": np.zeros(len(exps), int)}
     steps = int(round(e0.duration_s / dt))
     every = max(1, int(round(1.0 / (e0.record.truth_hz * dt))))
     omega = np.zeros(state.shape[:-1])
-    ts, xys, ths, oms = [], [], [], []
+    ts, xys, ths, oms, vs = [], [], [], [], []
     singular = np.zeros(len(exps), int)
     saturated = np.zeros(len(exps), int)
     # sensing: how the graph switched (edges appearing/vanishing), its mean size, robots alone
     sense = {"switches": np.zeros(len(exps), int), "edges": np.zeros(len(exps)), "alone": np.zeros(len(exps), int)}
     seen_before = None
 
+    crashed = np.zeros(state.shape[:-1], bool)
+
     def deriv(_t, s):
         out = formation_omega(p, adj, s[..., :2], s[..., 2], omega)
-        return np.stack([speed * np.cos(s[..., 2]), speed * np.sin(s[..., 2]), out.omega], axis=-1)
+        om = np.where(crashed, 0.0, out.omega) if bodies_on else out.omega
+        return np.stack([v_now * np.cos(s[..., 2]), v_now * np.sin(s[..., 2]), om], axis=-1)
 
+    bodies_on = any(b.active for b in bodies)
     for k in range(steps + 1):
         out = formation_omega(p, adj, state[..., :2], state[..., 2], omega)
         omega = out.omega
+        if bars is not None:
+            v_now = _filtered(bars, p.speed, omega, state, filt, single)
+        if bodies_on:
+            v_now = np.where(crashed, 0.0, v_now)
+            omega = np.where(crashed, 0.0, omega)
         if k % every == 0:
             ts.append(k * dt)
             xys.append(state[..., :2].copy())
             ths.append(state[..., 2].copy())
             oms.append(omega.copy())
+            vs.append(np.array(v_now, float))
             if progress is not None:
                 progress(k * dt, state)
         if p.sensing:  # every instant the tracker publishes, the last one too
@@ -198,20 +223,65 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
             break
         singular += out.singular
         saturated += out.saturated
+        before = state
         if e0.integrator == "zoh":
-            x, y, th = arc_step(state[..., 0], state[..., 1], state[..., 2], speed, omega, dt)
+            x, y, th = arc_step(state[..., 0], state[..., 1], state[..., 2], v_now, omega, dt)
             state = np.stack([x, y, th], axis=-1)
         else:
             state = rk4_step(deriv, state, k * dt, dt)
+        if bodies_on:
+            state, crashed = _contacts(bodies, before, state, k * dt, dt, single)
     t = np.array(ts)
-    xy, th, om = np.array(xys), np.array(ths), np.array(oms)  # (T, [B,] n, ...)
+    xy, th, om, vv = np.array(xys), np.array(ths), np.array(oms), np.array(vs)  # (T, [B,] n, ...)
     if single:
-        xy, th, om = xy[:, None], th[:, None], om[:, None]
+        xy, th, om, vv = xy[:, None], th[:, None], om[:, None], vv[:, None]
     results = []
     for b, e in enumerate(exps):
         counts = {"steps": steps, "singular": int(singular[b]), "saturated": int(saturated[b])}
         if p.sensing:
             counts.update(sensing_switches=int(sense["switches"][b]), sensing_alone=int(sense["alone"][b]),
                           sensing_edges_mean=round(float(sense["edges"][b]) / (steps + 1), 3))
-        results.append(SimResult(e, t, xy[:, b], th[:, b], om[:, b], counts))
+        if bars is not None:
+            counts.update(safety_active=int(filt["active"][b]), safety_infeasible=int(filt["infeasible"][b]))
+        results.append(SimResult(e, t, xy[:, b], th[:, b], om[:, b], counts, vv[:, b],
+                                 bodies[b].record(e.robots.id_list())))
     return results
+
+
+def _filtered(bars, v_nom, omega, state, filt, single):
+    """v of every robot through its safety filter (fleet.control.safety.filter_all), per
+    experiment (the barriers' numbers may differ); counts robot-steps filtered and braked."""
+    if single:
+        f = filter_all(bars[0], v_nom, omega, state[..., :2], state[..., 2])
+        filt["active"][0] += int(np.sum(f.active))
+        filt["infeasible"][0] += int(np.sum(f.infeasible))
+        return f.v
+    v = np.empty(state.shape[:-1])
+    for b, bar in enumerate(bars):
+        vb = v_nom if np.ndim(v_nom) == 0 else v_nom[b]
+        f = filter_all(bar, vb, omega[b], state[b, :, :2], state[b, :, 2])
+        v[b] = f.v
+        filt["active"][b] += int(np.sum(f.active))
+        filt["infeasible"][b] += int(np.sum(f.infeasible))
+    return v
+
+
+def _contacts(bodies, before, state, t0, dt, single):
+    """Check every experiment's step for contacts (fleet.control.bodies); robots that touched
+    (on_contact stop) go back to where they touched and stay. Returns (state, crashed)."""
+    rows = [(bodies[0], before, state)] if single else [(bodies[b], before[b], state[b]) for b in range(len(bodies))]
+    out, crashed = [], []
+    for bd, s0, s1 in rows:
+        if bd.active:
+            bd.near_pairs(s0[:, :2])
+            xy = bd.step(s0[:, :2], s1[:, :2], t0, t0 + dt)
+            if bd.mode == "stop" and bd.crashed.any():
+                s1 = s1.copy()
+                s1[:, :2] = xy
+                f = bd.stop_at
+                s1[:, 2] = np.where(f < 1.0, s0[:, 2] + f * (s1[:, 2] - s0[:, 2]), s1[:, 2])
+        out.append(s1)
+        crashed.append(bd.crashed.copy())
+    if single:
+        return out[0], crashed[0]
+    return np.stack(out), np.stack(crashed)

@@ -4,12 +4,13 @@ from fleet.config_io import parse_experiment
 
 
 def experiment(**over):
-    """A small valid experiment dict with overrides merged one level deep."""
+    """A small valid experiment dict with overrides merged one level deep. Point robots
+    (radius 0) unless a test gives them bodies: the paper's theorems are about points."""
     base = {
         "name": "t",
         "seed": 0,
         "duration_s": 10.0,
-        "robots": {"count": 5, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
+        "robots": {"count": 5, "radius": 0.0, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
         "topology": "complete",
         "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
     }

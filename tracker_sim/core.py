@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.config import Experiment, resolve
+from fleet.control.bodies import Bodies
 from fleet.control.kinematics import arc_step
 from tracker_sim import ekf
 from tracker_sim.sensors import Cameras, Odometry, Slips
@@ -61,8 +62,13 @@ class TrackerCore:
         s0 = ekf.init((0.0, 0.0, 0.0), cam.sigma_xy, math.radians(cam.sigma_theta_deg))
         self.filter = ekf.BatchFilter(self.state, np.broadcast_to(s0.P, (n, 3, 3)), horizon)
         self._R, self._Q = self.cameras.measurement_cov(), self.odometry.input_cov()  # constant for the run
-        self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0}
+        self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0,
+                       "contacts": 0}
         self._stopped = np.zeros(n, bool)
+        lim = exp.robots
+        # bodies: contacts judged on the true poses, substep by substep (fleet.control.bodies)
+        self.bodies = Bodies(n, lim.radius, lim.on_contact, None if exp.arena is None else exp.arena.area,
+                             reach=2 * lim.speed * self.dt)
 
     def set_command(self, rid: str, v: float, omega: float, t_received: float) -> bool:
         """Hold a new command for robot rid, received at sim time t_received (the tracker's own
@@ -72,7 +78,7 @@ class TrackerCore:
             self.counts["commands_rejected"] += 1
             return False
         lim = self.exp.robots
-        self.v[k] = min(max(v, 0.0), lim.speed)
+        self.v[k] = min(max(v, -lim.speed), lim.speed)  # |v| <= speed: the safety filter may reverse
         self.omega[k] = min(max(omega, -lim.omega_max), lim.omega_max)
         self.cmd_t[k] = t_received
         self.counts["commands"] += 1
@@ -90,17 +96,40 @@ class TrackerCore:
         """Advance one tick of sim time."""
         subs = self.exp.tracker.physics_substeps
         h = self.dt / subs
+        bodies = self.bodies if self.bodies.active else None
+        if bodies is not None:
+            bodies.near_pairs(self.state[:, :2])
         for _ in range(subs):
             stale = self._watchdog()
-            v = np.where(stale, 0.0, self.v)
-            om = np.where(stale, 0.0, self.omega)
+            still = stale if bodies is None else stale | bodies.crashed
+            v = np.where(still, 0.0, self.v)
+            om = np.where(still, 0.0, self.omega)
             x, y, th = arc_step(self.state[:, 0], self.state[:, 1], self.state[:, 2], v, om, h)
-            self.state = np.stack([x, y, th], axis=1)
+            new = np.stack([x, y, th], axis=1)
+            if bodies is not None:
+                new = self._touch(bodies, new, h)
+            self.state = new
             self.t += h
             if self.noisy:
                 self._sense(v, om, h)
         self.tick += 1
         self.t = self.tick * self.dt  # no drift from repeated addition
+
+    def _touch(self, bodies: Bodies, new, h):
+        """Contacts over this substep; a robot that touched (on_contact stop) stays where it
+        touched, its heading as far as it had turned."""
+        xy = bodies.step(self.state[:, :2], new[:, :2], self.t, self.t + h)
+        self.counts["contacts"] = bodies.count
+        if bodies.mode == "stop" and bodies.crashed.any():
+            f = bodies.stop_at
+            new = new.copy()
+            new[:, :2] = xy
+            new[:, 2] = np.where(f < 1.0, self.state[:, 2] + f * (new[:, 2] - self.state[:, 2]), new[:, 2])
+        return new
+
+    def stopped(self) -> np.ndarray:
+        """Robots the plant holds still: watchdog-stopped, or stopped by a contact."""
+        return self._stopped | self.bodies.crashed
 
     def _sense(self, v, om, h) -> None:
         """Odometry, camera frames and every robot's EKF, as arrays over robots."""
@@ -125,6 +154,6 @@ class TrackerCore:
     def truth(self, rid: str) -> tuple[float, float, float, float, float]:
         """(x, y, theta, v, omega) actually executed over the last substep."""
         k = self.index[rid]
-        stale = self._stopped[k]
+        stale = self._stopped[k] or self.bodies.crashed[k]
         return (float(self.state[k, 0]), float(self.state[k, 1]), float(self.state[k, 2]),
                 0.0 if stale else float(self.v[k]), 0.0 if stale else float(self.omega[k]))

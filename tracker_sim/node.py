@@ -23,6 +23,7 @@ import time
 import numpy as np
 import zenoh
 
+from fleet.control.bodies import ARENA, contact_detail
 from fleet.control.sensing import seen_by, switches
 from fleet.wire import keys
 from fleet.config import Experiment
@@ -32,6 +33,7 @@ from fleet.wire.transport import TokenWatch, flush
 from tracker_sim.core import TrackerCore
 
 COUNT_EVERY_S = 1.0  # sim seconds between 'counts' events
+MAX_TOLD = 20  # contacts told one by one; the rest are counted
 WARN_FIRST = 10  # malformed commands reported one by one; the rest are counted
 
 
@@ -67,6 +69,8 @@ class TrackerNode:
         self.started_with: set[str] = set(self.ids)  # the robots alive at the start: missing counts are over these
         if self.exp.sensing is not None:
             self.counts.update(sensing_switches=0, sensing_alone=0)
+        self.safety_range = self.exp.safety.range if self.exp.safety.enabled else None
+        self.contacts_told = 0  # contacts reported one by one on tracker/events (the first MAX_TOLD)
         self.clock_pub = session.declare_publisher(keys.clock(run), **pub)
         self.events_pub = session.declare_publisher(keys.tracker_events(run), **pub)
         self.agents = TokenWatch(session, keys.all_robots(run, "alive"))
@@ -98,9 +102,32 @@ class TrackerNode:
                 self.event("warning", f"dropped cmd from {rid}: {exc}")
             return None
 
-    def event(self, kind: str, detail: str = "", counts=None) -> None:
-        msg = Event(source="tracker", kind=kind, t=self.core.t, detail=detail[:MAX_DETAIL], counts=counts or {})
+    def event(self, kind: str, detail: str = "", counts=None, t=None) -> None:
+        msg = Event(source="tracker", kind=kind, t=self.core.t if t is None else t, detail=detail[:MAX_DETAIL],
+                    counts=counts or {})
         self.events_pub.put(encode(msg))
+
+    def tell_contacts(self) -> None:
+        """Each new contact as a fault on tracker/events (its time, the pair), the first
+        MAX_TOLD of them; the count goes on in the counts."""
+        b = self.core.bodies
+        while self.contacts_told < min(len(b.contacts), MAX_TOLD):
+            c = b.contacts[self.contacts_told]
+            other = "arena" if c.b == ARENA else self.ids[c.b]
+            self.event("fault", contact_detail(self.ids[c.a], other, c.t, c.distance, self.exp.robots.radius), t=c.t)
+            self.contacts_told += 1
+
+    def near_now(self, seen_by: dict[str, list[str]]) -> dict[str, list[str]]:
+        """The proximity sensor (safety on): for each robot, the other robots within
+        safety.range of it on the true poses, in id order, those its view does not list already."""
+        st = self.core.state[:, :2]
+        d = np.hypot(*(st[:, None, :] - st[None, :, :]).transpose(2, 0, 1))
+        close = (d <= self.safety_range) & ~np.eye(len(self.ids), dtype=bool)
+        out = {}
+        for k, rid in enumerate(self.ids):
+            listed = set(seen_by[rid])
+            out[rid] = [self.ids[j] for j in np.flatnonzero(close[k]) if self.ids[j] not in listed]
+        return out
 
     def all_counts(self) -> dict[str, int]:
         return {**self.counts, **self.core.counts}
@@ -135,6 +162,7 @@ class TrackerNode:
         out = []
         ests = {rid: c.estimate(rid) for rid in self.ids}
         seen_by = self.seen_now(replay)
+        near = self.near_now(seen_by) if self.safety_range is not None else None
         # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)
         as_seen = {rid: Seen(id=rid, x=e.x, y=e.y) for rid, e in ests.items()} if self.views else {}
         for rid in self.ids:
@@ -142,8 +170,9 @@ class TrackerNode:
             x, y, th, v, om = c.truth(rid)
             if self.views:
                 p_view, p_truth = self.pubs[rid]
+                extra = {"near": [as_seen[j] for j in near[rid]]} if near is not None and near[rid] else {}
                 out.append((p_view, encode(View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov),
-                                                seen=[as_seen[j] for j in seen_by[rid]]))))
+                                                seen=[as_seen[j] for j in seen_by[rid]], **extra))))
             else:
                 p_pos, p_pose, p_truth = self.pubs[rid]
                 out.append((p_pos, encode(Position(seq=seq, t=t, x=est.x, y=est.y))))
@@ -244,6 +273,7 @@ class TrackerNode:
             # cut off, late): not only those whose token is still up
             self.counts["cmd_missing"] += len(missing | (self.started_with - answered))
             self.core.step()
+            self.tell_contacts()
             self._maybe_counts()
 
     def _collect(self, k: int, answered: set[str], timeout: float) -> set[str]:
@@ -298,6 +328,7 @@ class TrackerNode:
             if k == steps:
                 break
             self.core.step()
+            self.tell_contacts()
             self._maybe_counts()
             # pace against the wall clock (not a synchronisation: the schedule itself)
             left = start + (k + 1) * period - time.monotonic()

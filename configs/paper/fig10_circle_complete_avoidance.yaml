@@ -9,6 +9,7 @@ robots:
   count: 5                   # ids r1..r5
   speed: 0.2                 # v [m/s], Scarab top speed
   omega_max: 1.5             # [rad/s], Scarab turn-rate limit
+  radius: 0.15               # [m] Scarab's body (20 x 22.2 cm): two robots touch closer than 0.30 m
   random:                    # seeded uniform initial poses
     area: [-1.0, 1.0, -1.0, 1.0]   # xmin, xmax, ymin, ymax [m]
     min_separation: 0.3      # [m]
@@ -21,6 +22,10 @@ avoidance:
   enabled: true             # add (22): alpha = kappa_p sum mu(l) sin(beta)
   kappa_p: 0.05              # > 0
   d0: 1.454                  # [m]: makes the balanced pentagon of radius 1 m a critical point of f
+safety:                      # the barrier filter under the law (fleet.control.safety): it limits
+  enabled: true               # speed only when robots come near, so the paper's bare law runs
+                              # unchanged until then; off (with criterion.allow_contact) for the
+                              # bare law, whose robots touch in most seeds (docs/safety.md)
 criterion:
   kind: circle               # one common circle (centres within 5 cm), radius 1 m +- 5 cm,
   center_tol: 0.05           # phases evenly spaced within 5 deg, holding for 5 s

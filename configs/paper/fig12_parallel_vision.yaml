@@ -9,6 +9,7 @@ robots:
   count: 5
   speed: 0.2                 # [m/s]
   omega_max: 1.5             # [rad/s]
+  radius: 0.15               # [m] Scarab's body (20 x 22.2 cm): two robots touch closer than 0.30 m
   random:
     area: [-1.0, 1.0, -1.0, 1.0]     # [m]
     min_separation: 0.3              # [m]
@@ -21,6 +22,10 @@ law:
 avoidance:
   enabled: false
   d0: 0.5                    # [m] (potential metric only)
+safety:                      # the barrier filter under the law (fleet.control.safety): it limits
+  enabled: true               # speed only when robots come near, so the paper's bare law runs
+                              # unchanged until then; off (with criterion.allow_contact) for the
+                              # bare law, whose robots touch in most seeds (docs/safety.md)
 criterion:
   kind: parallel
   heading_tol_deg: 2.0       # every heading within 2 deg of the mean, holding 5 s

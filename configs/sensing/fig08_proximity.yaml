@@ -9,6 +9,8 @@ robots:
   count: 5                   # ids r1..r5
   speed: 0.2                 # v [m/s], Scarab top speed
   omega_max: 1.5             # [rad/s], Scarab turn-rate limit
+  radius: 0.15               # [m] Scarab's body; a study of the bare law: robots pass through
+  on_contact: pass           # each other, and the contacts are counted and reported (allow_contact)
   random:                    # seeded uniform initial poses
     area: [-1.0, 1.0, -1.0, 1.0]   # xmin, xmax, ymin, ymax [m]
     min_separation: 0.3      # [m]
@@ -22,6 +24,7 @@ avoidance:
   enabled: false
   d0: 1.454                  # only used for the potential metric (Fig. 9a)
 criterion:
+  allow_contact: true        # the bare law's contacts are reported, not failed
   kind: circle               # one common circle (centres within 5 cm), radius 1 m +- 5 cm,
   center_tol: 0.05           # phases evenly spaced within 5 deg, holding for 5 s
   radius_tol: 0.05

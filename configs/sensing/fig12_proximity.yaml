@@ -9,6 +9,8 @@ robots:
   count: 5
   speed: 0.2                 # [m/s]
   omega_max: 1.5             # [rad/s]
+  radius: 0.15               # [m] Scarab's body; a study of the bare law: robots pass through
+  on_contact: pass           # each other, and the contacts are counted and reported (allow_contact)
   random:
     area: [-1.0, 1.0, -1.0, 1.0]     # [m]
     min_separation: 0.3              # [m]
@@ -23,6 +25,7 @@ avoidance:
   enabled: false
   d0: 0.5                    # [m] (potential metric only)
 criterion:
+  allow_contact: true        # the bare law's contacts are reported, not failed
   kind: parallel
   heading_tol_deg: 2.0       # every heading within 2 deg of the mean, holding 5 s
   hold_s: 5.0

@@ -3,6 +3,8 @@
 name: fig11-kappa-n
 description: "Fig. 11: ring + avoidance, success and settling over kappa x n, 10 seeds a cell"
 base: ../paper/fig11_ring_avoidance.yaml
+# the bare law, as the paper's points: robots pass through each other, contacts counted
+set: {safety.enabled: false, robots.on_contact: pass, criterion.allow_contact: true}
 axes:
   kappa: [0.05, 0.1, 0.2, 0.5]
   n: [4, 5, 6, 8]

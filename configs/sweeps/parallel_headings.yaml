@@ -3,6 +3,8 @@
 name: parallel-headings
 description: "Fig. 12, law (18): parallel success from initial headings beyond a half circle, x kappa, 20 seeds"
 base: ../paper/fig12_parallel_vision.yaml
+# the bare law, as the paper's points: robots pass through each other, contacts counted
+set: {safety.enabled: false, robots.on_contact: pass, criterion.allow_contact: true}
 axes:
   heading: [[-1.4, 1.4], [-1.8, 1.8], [-2.2, 2.2], [-2.6, 2.6], [-3.0, 3.0], [-3.14159, 3.14159]]
   kappa: [-0.5, -1.0, -2.0]

@@ -3,6 +3,8 @@
 name: ring5-polygon
 description: "5-ring + avoidance: the final polygon over kappa_p x d0, 10 seeds a cell"
 base: ../paper/fig11_ring_avoidance.yaml
+# the bare law, as the paper's points: robots pass through each other, contacts counted
+set: {safety.enabled: false, robots.on_contact: pass, criterion.allow_contact: true}
 axes:
   kappa_p: [0.02, 0.05, 0.1, 0.2, 0.4]
   d0: [0.6, 1.0, 1.4, 1.902, 2.4]

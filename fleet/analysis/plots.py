@@ -81,10 +81,26 @@ def _draw(ax, run: RunData, k: int, k0: int, colours, lo, hi) -> None:
         ax.annotate("", xy=(x + ARROW * math.cos(th), y + ARROW * math.sin(th)), xytext=(x, y), zorder=3,
                     arrowprops=dict(arrowstyle="-|>", color=colours[i], lw=1.4, mutation_scale=10))
         ax.annotate(run.ids[i], (x, y), textcoords="offset points", xytext=(4, -10), fontsize=7, zorder=4)
+    r = run.exp.robots.radius
+    if r > 0:  # the bodies at this moment, and every contact up to it (a red cross where it was)
+        for i in range(len(run.ids)):
+            ax.add_patch(_circle(run.xy[k, i], r, colours[i]))
+        for a, b, t in (run.contacts or {}).get("pairs", []):
+            if t <= run.t[k] + 1e-9:
+                s = min(int(np.searchsorted(run.t, t)), len(run.t) - 1)
+                for rid in (a, b):
+                    if rid in run.ids:
+                        ax.plot(*run.xy[s, run.ids.index(rid)], "x", color="red", ms=9, mew=2, zorder=5)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
+
+
+def _circle(centre, r, colour):
+    from matplotlib.patches import Circle
+
+    return Circle(tuple(centre), r, fill=False, color=colour, lw=0.6, alpha=0.7, zorder=2)
 
 
 def trajectories(run: RunData, name: str, outdir: Path, at=None, trail_s: float | None = None) -> Path:
@@ -115,7 +131,10 @@ def trajectories(run: RunData, name: str, outdir: Path, at=None, trail_s: float 
             ax.set_xlabel("x [m]")
     what = "full trails" if trail_s is None else f"last {trail_s:g} s of each path"
     graph = "connectivity graph" if run.exp.sensing is None else "who sees whom (arrows)"
-    fig.suptitle(f"{name}: trajectories ({what}) and {graph}")
+    n_contacts = (run.contacts or {}).get("count", 0)
+    bodies = (f"; bodies r = {run.exp.robots.radius:g} m, " + (f"{n_contacts} contact(s) (red x)" if n_contacts
+                                                                else "no contact")) if run.exp.robots.radius > 0 else ""
+    fig.suptitle(f"{name}: trajectories ({what}) and {graph}{bodies}")
     out = outdir / f"{name}-trajectories.png"
     fig.savefig(out, dpi=110)
     plt.close(fig)
@@ -126,7 +145,7 @@ def metrics(run: RunData, name: str, outdir: Path) -> Path:
     """Order parameter, the criterion's shape errors, distances; settling times marked."""
     plt = _pyplot()
     s = series(run.exp, run.xy, run.theta)
-    summ = evaluate(run.exp, run.t, run.xy, run.theta)
+    summ = evaluate(run.exp, run.t, run.xy, run.theta, run.contacts, run.v)
     fig, axes = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True, layout="constrained")
     axes[0].plot(run.t, s["R"], label="|p| (order parameter)")
     axes[0].set_ylabel("|p|")
@@ -147,6 +166,13 @@ def metrics(run: RunData, name: str, outdir: Path) -> Path:
     axes[2].plot(run.t, s["min_neighbour_distance"], label="neighbours")
     axes[2].set_ylabel("min distance [m]")
     axes[2].set_xlabel("t [s]")
+    r = run.exp.robots.radius
+    if r > 0:  # bodies touch under 2 r; each contact a red cross at its time
+        axes[2].axhline(2 * r, color="red", ls=":", lw=0.9, label=f"contact (2 r = {2 * r:g} m)")
+        times = [t for _, _, t in (run.contacts or {}).get("pairs", [])]
+        if times:
+            axes[2].plot(times, [2 * r] * len(times), "x", color="red", ms=8, mew=2,
+                         label=f"{run.contacts['count']} contact(s)")
     for key, label, style in (("settling_time", "settled (strict)", "-"), ("settling_time_loose", "loose", "--")):
         ts = summ.get(key)
         if ts is not None:

@@ -20,6 +20,8 @@ from fleet.config_io import experiment_from_metadata
 from fleet.errors import KeyError_, MessageError, RecordingError
 from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate
+from fleet.control import bodies
+from fleet.control.bodies import MAX_LISTED, contact_record, parse_contact
 from fleet.run.verdict import decide
 
 
@@ -37,6 +39,8 @@ class RunData:
     events: list[dict]  # valid events, each with the key it came on
     malformed: int = 0  # recorded payloads that fail their model (kept in the file, not used)
     ticks: set[int] | None = None  # the tracker's clock seqs recorded (None: no clock channel, fleet sim)
+    v: np.ndarray | None = None  # (T, n) the executed speeds on the truth
+    contacts: dict | None = None  # the contact record (fleet.control.bodies), filled by load
 
 
 def load(path) -> RunData:
@@ -65,7 +69,7 @@ def load(path) -> RunData:
         try:
             if p.kind == "robot" and p.topic == "truth" and p.robot in index:
                 m = decode(Truth, data)
-                by_t.setdefault(m.t, {})[index[p.robot]] = (m.x, m.y, m.theta)
+                by_t.setdefault(m.t, {})[index[p.robot]] = (m.x, m.y, m.theta, m.v)
             elif p.is_events:
                 events.append({"key": topic, "kind_of_key": p.kind, **decode(Event, data).model_dump()})
             elif p.kind == "clock":
@@ -78,8 +82,30 @@ def load(path) -> RunData:
     if not stamps:
         raise RecordingError(f"{path}: no complete truth sample of all {len(ids)} robots")
     arr = np.array([[by_t[t][k] for k in range(len(ids))] for t in stamps], float)
-    return RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
-                   counts, events, malformed, ticks)
+    run = RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
+                  counts, events, malformed, ticks, arr[:, :, 3])
+    run.contacts = contacts_of(run)
+    if run.contacts is None:  # fleet sim's file: judged between the samples
+        area = exp.arena.area if exp.arena is not None else None
+        run.contacts = bodies.from_samples(run.t, run.xy, exp.robots.radius, ids, area)
+    return run
+
+
+def contacts_of(run: RunData) -> dict | None:
+    """The plant's own contact record, from tracker/events: the count of its last event and the
+    pairs and times of its contact faults. None without a tracker (fleet sim: judged between
+    the samples)."""
+    tracker = [e for e in run.events if e["kind_of_key"] == "tracker"]
+    if not tracker:
+        return None
+    count = max((e["counts"].get("contacts", 0) for e in tracker), default=0)
+    pairs = []
+    for e in tracker:
+        ab = parse_contact(e["detail"]) if e["kind"] == "fault" else None
+        if ab is not None:
+            pairs.append([ab[0], ab[1], round(float(e["t"] or 0.0), 4)])
+    count = max(count, len(pairs))
+    return contact_record(count, pairs[0][2] if pairs else None, pairs[:MAX_LISTED])
 
 
 HOLE_FACTOR = 1.5  # a gap between truth samples longer than this many sampling periods is a hole
@@ -127,14 +153,13 @@ def integrity(run: RunData) -> dict:
 def analyze(path, run: RunData | None = None) -> dict:
     """The same summary schema as fleet sim and fleet run print (``run``: the file already loaded)."""
     run = run or load(path)
-    out = evaluate(run.exp, run.t, run.xy, run.theta)
+    out = evaluate(run.exp, run.t, run.xy, run.theta, run.contacts, run.v)
     out["file"] = str(path)
     out["robots"] = run.ids
     out["messages"] = sum(run.counts.values())
     out["malformed_messages"] = run.malformed
-    out["formation_passed"] = out["passed"]
     out["recording"] = integrity(run)
     v = decide(out["recording"].get("reason", "finished"), out["criterion"], out["formation_passed"],
-               out["recording"]["failures"])
+               out["recording"]["failures"] + ([out["contact_failure"]] if out["contact_failure"] else []))
     out.update(passed=v["passed"], verdict=v["verdict"], failures=v["failures"])
     return out

@@ -9,6 +9,7 @@ import numpy as np
 
 from fleet.analysis import metrics as M
 from fleet.config import Experiment
+from fleet.control import bodies
 from fleet.control.equilibria import radius_from
 
 LOOSE_P = 0.05  # |p| below this: phases balanced (the visual impression of a balanced circle)
@@ -58,8 +59,39 @@ def criterion_mask(exp: Experiment, s: dict[str, np.ndarray]):
     return None, None
 
 
-def evaluate(exp: Experiment, t, xy, theta) -> dict:
-    """The run summary: final metrics, settling times, final shape, pass/fail (JSON-ready)."""
+STALL_FRACTION = 0.1  # a robot moving at under this share of its speed is stalled (braked, crashed, stopped)
+STALL_S = 5.0  # ... for at least this long: it stalled (a deadlock when robots stall against each other)
+
+
+def stalls(t, v, speed: float) -> dict:
+    """Robots that stood (|v| < STALL_FRACTION speed) for STALL_S or more, the longest such
+    stretch, and those standing at the end (v: the executed speeds (T, n) on the truth)."""
+    t = np.asarray(t, float)
+    slow = np.abs(np.asarray(v, float)) < STALL_FRACTION * speed
+    longest = np.zeros(slow.shape[1])
+    edge = np.zeros((1, slow.shape[1]), bool)
+    for k, col in enumerate(np.diff(np.vstack([edge, slow, edge]).astype(int), axis=0).T):
+        starts, ends = np.flatnonzero(col == 1), np.flatnonzero(col == -1) - 1  # each stretch's first and last sample
+        if len(starts):
+            longest[k] = float(np.max(t[ends] - t[starts]))
+    return {"robots": int(np.sum(longest >= STALL_S)), "longest_s": round(float(longest.max(initial=0.0)), 3),
+            "at_end": int(np.sum(slow[-1])) if len(t) else 0}
+
+
+def contact_failure(exp: Experiment, contacts: dict) -> str | None:
+    """The failure a run's contacts make (None if none, or criterion.allow_contact)."""
+    if not contacts["count"] or exp.criterion.allow_contact:
+        return None
+    first = contacts["pairs"][0] if contacts["pairs"] else None
+    where = f", the first {first[0]} and {first[1]} at t = {first[2]:.2f} s" if first else ""
+    return (f"{contacts['count']} contact(s) between bodies (robots.radius {exp.robots.radius:g} m){where} "
+            f"(criterion.allow_contact: true accepts them)")
+
+
+def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None) -> dict:
+    """The run summary: final metrics, settling times, final shape, contacts (the plant's
+    record, else judged between the samples), pass/fail (JSON-ready). ``passed`` is the
+    formation's criterion and no contact (unless allowed); ``formation_passed`` the first alone."""
     t = np.asarray(t, float)
     xy = np.asarray(xy, float)
     theta = np.asarray(theta, float)
@@ -84,6 +116,17 @@ def evaluate(exp: Experiment, t, xy, theta) -> dict:
         out["settling_time"] = out["settling_time_loose"] = None
         out["passed"] = True
     out["shape"] = final_shape(exp, xy[-1], theta[-1]) if len(t) else "none"
+    if contacts is None:
+        area = exp.arena.area if exp.arena is not None else None
+        contacts = bodies.from_samples(t, xy, exp.robots.radius, exp.robots.id_list(), area)
+    out["contacts"] = contacts
+    out["radius"] = exp.robots.radius
+    if v is not None and len(t):
+        out["stalls"] = stalls(t, v, exp.robots.speed)
+    out["formation_passed"] = out["passed"]
+    failure = contact_failure(exp, contacts)
+    out["contact_failure"] = failure
+    out["passed"] = out["passed"] and failure is None
     return out
 
 
@@ -118,6 +161,19 @@ def format_summary(summary: dict) -> str:
                         if summary.get("avoidance") else " (v/|omega0|)"))
     lines.append(f"distance   min over all pairs {summary['min_distance_overall']:.3f} m, "
                  f"over neighbours {summary['min_neighbour_distance_overall']:.3f} m")
+    c = summary.get("contacts")
+    if c is not None:
+        if c["count"]:
+            listed = ", ".join(f"{a}-{b} at {w:.2f} s" for a, b, w in c["pairs"][:5])
+            lines.append(f"contacts   {c['count']} ({listed}{', ...' if c['count'] > 5 else ''})"
+                         + (f", {c['stopped_robots']} robots stopped by them" if c.get("stopped_robots") else "")
+                         + (" (allowed: criterion.allow_contact)" if summary.get("contact_failure") is None else ""))
+        else:
+            lines.append(f"contacts   none (bodies of radius {summary.get('radius', 0):g} m)")
+    st = summary.get("stalls")
+    if st is not None and st["robots"]:
+        lines.append(f"stalls     {st['robots']} robot(s) stood still for {STALL_S:g} s or more (longest "
+                     f"{st['longest_s']:.1f} s), {st['at_end']} at the end")
     if summary["criterion"] != "none":
         st, sl = summary["settling_time"], summary["settling_time_loose"]
         lines.append(f"settling   strict {'%.1f s' % st if st is not None else 'not reached'}, "
@@ -130,4 +186,6 @@ def format_summary(summary: dict) -> str:
     else:
         formed = summary.get("formation_passed", summary["passed"])
         lines.append(f"criterion  {summary['criterion']}: {'PASSED' if formed else 'FAILED'}")
+    if summary.get("contact_failure"):
+        lines.append(f"bodies     FAILED: {summary['contact_failure']}")
     return "\n".join(lines)

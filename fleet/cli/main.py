@@ -51,7 +51,7 @@ def _cmd_sim(args) -> int:
     if args.duration is not None:
         exp = with_overrides(exp, "--duration", duration_s=args.duration)
     result = simulate(exp)
-    summary = evaluate(result.exp, result.t, result.xy, result.theta)
+    summary = evaluate(result.exp, result.t, result.xy, result.theta, result.contacts, result.v)
     summary["counts"] = result.counts
     live = live_address(args.live)
     if live is not None and not args.out:

@@ -46,3 +46,17 @@ def draw(area, separation: float, heading, n: int, seed: int) -> tuple[np.ndarra
     else:
         return None
     return pts, rng.uniform(heading[0], heading[1], size=n)
+
+
+def first_overlap(points, distance: float) -> tuple[int, int, float] | None:
+    """The first pair (i, j, their distance) of points closer than distance, or None."""
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if distance <= 0 or len(pts) < 2:
+        return None
+    d = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    i, j = np.triu_indices(len(pts), 1)
+    close = np.flatnonzero(d[i, j] < distance)
+    if not len(close):
+        return None
+    k = close[0]
+    return int(i[k]), int(j[k]), float(d[i[k], j[k]])

@@ -48,8 +48,10 @@ class Reporting:
         except RecordingError as exc:
             summary = {"error": str(exc), "formation_passed": False, "criterion": self.exp.criterion_kind()}
             failures.append(f"no formation to judge: {exc}")
-        else:  # what only the file shows: holes in its timeline
+        else:  # what only the file shows: holes in its timeline; and the bodies' contacts
             failures += [f for f in summary["recording"]["failures"] if "hole" in f]
+            if summary.get("contact_failure"):
+                failures.append(summary["contact_failure"])
         v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
         summary.update(run=self.run, reason=reason, tracker_counts=tracker_counts,
                        agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,

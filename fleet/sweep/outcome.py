@@ -16,13 +16,15 @@ POLYGON_TOL = 0.1  # rad: every ring step within this of 2 pi d / n counts as th
 COLUMNS = ("passed", "settling_time", "settling_time_loose", "final_R", "final_centre_spread",
            "final_radius_error", "final_spacing_error_deg", "final_heading_spread_deg", "polygon",
            "polygon_step_error_deg", "closest_approach", "closest_neighbour_approach", "shape",
-           "sensing_switches", "sensing_alone")
+           "sensing_switches", "sensing_alone", "formation_passed", "contacts", "first_contact_t", "stalled_robots",
+           "safety_active")
 
 
-def outcome(exp: Experiment, t, xy, theta, counts=None) -> dict:
+def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None) -> dict:
     """pass/fail, settling times, final shape, the ring polygon {n/d} (ring graphs under a
-    circling law; "none" if the steps are uneven), the closest approach over the run."""
-    s = evaluate(exp, t, xy, theta)
+    circling law; "none" if the steps are uneven), the closest approach over the run, the
+    contacts (the plant's record; passed is false on one unless allowed) and stalled robots."""
+    s = evaluate(exp, t, xy, theta, contacts, v)
     f = s["final"]
     counts = counts or {}
     row = {
@@ -41,6 +43,11 @@ def outcome(exp: Experiment, t, xy, theta, counts=None) -> dict:
         "shape": s["shape"],
         "sensing_switches": counts.get("sensing_switches"),
         "sensing_alone": counts.get("sensing_alone"),
+        "formation_passed": bool(s["formation_passed"]),
+        "contacts": s["contacts"]["count"],
+        "first_contact_t": s["contacts"]["first_t"],
+        "stalled_robots": s["stalls"]["robots"] if "stalls" in s else None,
+        "safety_active": counts.get("safety_active"),
     }
     if exp.topology.kind == "ring" and exp.law.name.startswith("circular"):
         fit = M.circle_fit(np.asarray(xy)[-1], np.asarray(theta)[-1], exp.robots.speed, exp.law.omega0)

@@ -48,7 +48,7 @@ def _simulated(pts: list[Point]) -> list[dict]:
             return [_row(pts[0], "sim", time.perf_counter() - t0, None, f"{type(exc).__name__}: {exc}")]
         return [row for p in pts for row in _simulated([p])]
     share = (time.perf_counter() - t0) / len(pts)  # the batch's wall time, shared out
-    return [_row(p, "sim", share, outcome(r.exp, r.t, r.xy, r.theta, r.counts)) for p, r in zip(pts, results)]
+    return [_row(p, "sim", share, outcome(r.exp, r.t, r.xy, r.theta, r.counts, r.contacts, r.v)) for p, r in zip(pts, results)]
 
 
 def _networked(p: Point, runs_dir: Path) -> dict:
@@ -75,7 +75,11 @@ def _networked(p: Point, runs_dir: Path) -> dict:
         return _row(p, "run", time.perf_counter() - t0, None, f"fleet run exit {proc.returncode}: {tail[0][:300]}")
     summary = json.loads(summary_path.read_text())
     run = load(folder / "run.mcap")
-    res = outcome(experiment_of(p), run.t, run.xy, run.theta, summary.get("tracker_counts"))
+    counts = dict(summary.get("tracker_counts") or {})
+    active = [c.get("safety_active") for c in (summary.get("agent_counts") or {}).values() if isinstance(c, dict)]
+    if any(a is not None for a in active):
+        counts["safety_active"] = sum(a or 0 for a in active)
+    res = outcome(experiment_of(p), run.t, run.xy, run.theta, counts, run.contacts, run.v)
     res["run_exit"] = proc.returncode  # 1: ran, criterion not met (or a process died: see the run)
     res["cmd_missing"] = summary.get("tracker_counts", {}).get("cmd_missing")
     res["run_dir"] = str(folder)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from foxglove.messages import (
     ArrowPrimitive, Color, FrameTransform, FrameTransforms, LinePrimitive, LinePrimitiveLineType, Log,
     LogLevel, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, TextPrimitive, Timestamp, Vector3,
@@ -76,10 +78,39 @@ def robots(ns: int, ids: list[str], with_estimate: bool, size: float = 0.2) -> S
     return SceneUpdate(entities=entities)
 
 
+def touching(xy, radius: float, arena=None) -> list[bool]:
+    """Which robots touch another (centres within 2 radius, to 1 um) or the arena's edge now."""
+    p = np.asarray(xy, float).reshape(-1, 2)
+    if radius <= 0 or not len(p):
+        return [False] * len(p)
+    d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+    np.fill_diagonal(d, np.inf)
+    hit = np.any(d <= 2 * radius + 1e-6, axis=1)
+    if arena is not None:
+        x0, x1, y0, y1 = arena
+        edge = np.minimum.reduce([p[:, 0] - x0, x1 - p[:, 0], p[:, 1] - y0, y1 - p[:, 1]])
+        hit |= edge <= radius + 1e-6
+    return hit.tolist()
+
+
+def _loop(points, colour: Color, thickness: float = 1.0) -> LinePrimitive:
+    return LinePrimitive(type=LinePrimitiveLineType.LineLoop, thickness=thickness, scale_invariant=True,
+                         points=points, color=colour)
+
+
+def _disc(cx: float, cy: float, r: float, k: int = 36) -> list[Point3]:
+    return [Point3(x=cx + r * math.cos(a), y=cy + r * math.sin(a), z=0.0) for a in (2 * math.pi * i / k for i in range(k))]
+
+
+RED = Color(r=0.9, g=0.1, b=0.1, a=1.0)
+
+
 def shapes(ns: int, xy: list[tuple[float, float]], edges: list[int],
-           circle: tuple[float, float, float] | None) -> SceneUpdate:
+           circle: tuple[float, float, float] | None, radius: float = 0.0, touch: list[bool] | None = None,
+           arena=None) -> SceneUpdate:
     """The sensing graph's edges between the robots' true positions ``xy`` (``edges``: flat
-    index pairs into xy) and the target circle (cx, cy, R), if any."""
+    index pairs into xy), the target circle (cx, cy, R), if any, each robot's body (a circle
+    of its radius, red while it touches) and the arena."""
     ts = stamp(ns)
     pts = [Point3(x=x, y=y, z=0.0) for x, y in xy]
     entities = [SceneEntity(timestamp=ts, frame_id=WORLD, id="graph", lines=[LinePrimitive(
@@ -92,6 +123,17 @@ def shapes(ns: int, xy: list[tuple[float, float]], edges: list[int],
         entities.append(SceneEntity(timestamp=ts, frame_id=WORLD, id="target", lines=[LinePrimitive(
             type=LinePrimitiveLineType.LineLoop, thickness=1.0, scale_invariant=True, points=ring,
             color=Color(r=0.2, g=0.6, b=0.2, a=0.8))]))
+    if radius > 0:
+        touch = touch or [False] * len(xy)
+        entities.append(SceneEntity(timestamp=ts, frame_id=WORLD, id="bodies", lines=[
+            _loop(_disc(x, y, radius), RED if hit else colour(i, 0.8), 2.0 if hit else 1.0)
+            for i, ((x, y), hit) in enumerate(zip(xy, touch))]))
+    if arena is not None:
+        x0, x1, y0, y1 = arena
+        corners = [Point3(x=x0, y=y0, z=0.0), Point3(x=x1, y=y0, z=0.0), Point3(x=x1, y=y1, z=0.0),
+                   Point3(x=x0, y=y1, z=0.0)]
+        entities.append(SceneEntity(timestamp=ts, frame_id=WORLD, id="arena",
+                                    lines=[_loop(corners, Color(r=0.3, g=0.3, b=0.3, a=0.9), 2.0)]))
     return SceneUpdate(entities=entities)
 
 

@@ -33,6 +33,9 @@ METRICS_SCHEMA = {
                    "ids": {"type": "array", "items": {"type": "string"}},
                    "omega": {"type": "array", "items": {"type": ["number", "null"]},
                              "description": "each robot's turn rate [rad/s], in ids order"},
+                   "v": {"type": "array", "items": {"type": ["number", "null"]},
+                         "description": "each robot's executed speed [m/s], in ids order (under the "
+                                        "configured speed: braked by the safety filter, or stopped)"},
                    "metrics": {"type": "object", "additionalProperties": {"type": ["number", "null"]}}},
 }
 ROBOTS_EVERY_NS = 1_000_000_000
@@ -46,6 +49,9 @@ class ViewSpec:
     turn: float = 0.0  # sign of omega0 for a circling law (draws the target circle), else 0
     hz: float = 10.0  # frames per second of sim time
     sensed: Callable[[np.ndarray, np.ndarray], list[tuple[int, int]]] | None = None  # sensing: edges now
+    radius: float = 0.0  # body radius [m]: drawn as a circle about each robot, red while it touches
+    speed: float = 0.0  # the robots' configured speed [m/s]: a robot under it is being slowed
+    arena: tuple[float, float, float, float] | None = None
 
 
 def spec_for(exp) -> ViewSpec:
@@ -60,7 +66,9 @@ def spec_for(exp) -> ViewSpec:
 
     turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
     return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn,
-                    sensed=_sensed_edges(exp, graph) if exp.sensing is not None else None)
+                    sensed=_sensed_edges(exp, graph) if exp.sensing is not None else None,
+                    radius=exp.robots.radius, speed=exp.robots.speed,
+                    arena=None if exp.arena is None else tuple(exp.arena.area))
 
 
 def _sensed_edges(exp, graph):
@@ -158,7 +166,12 @@ class Viewer:
             c = (xy + self.spec.turn * target * np.stack([-np.sin(theta), np.cos(theta)], axis=1)).mean(axis=0)
             circle = (float(c[0]), float(c[1]), target)
         edges = self._edges if self.spec.sensed is None else [k for e in self.spec.sensed(xy, theta) for k in e]
-        self.scene.log(S.shapes(ns, xy.tolist(), edges, circle), log_time=ns)
+        touching = S.touching(xy, self.spec.radius, self.spec.arena)
+        self.scene.log(S.shapes(ns, xy.tolist(), edges, circle, self.spec.radius, touching, self.spec.arena),
+                       log_time=ns)
         omega = [scan_number(self._truth[r], b'"omega":') for r in self.spec.ids]
-        self.metrics.log({"t": (ns - self.start_ns) / 1e9, "ids": list(self.spec.ids), "omega": omega,
+        speeds = [scan_number(self._truth[r], b'"v":') for r in self.spec.ids]
+        m["slowed"] = float(sum(v is not None and abs(v) < self.spec.speed - 1e-9 for v in speeds))
+        m["touching"] = float(sum(touching))
+        self.metrics.log({"t": (ns - self.start_ns) / 1e9, "ids": list(self.spec.ids), "omega": omega, "v": speeds,
                           "metrics": {k: (v if math.isfinite(v) else None) for k, v in m.items()}}, log_time=ns)

@@ -17,7 +17,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from fleet.config import Avoidance, Experiment, Law
+from fleet.config import Arena, Avoidance, Experiment, Law, Safety
 from fleet.errors import KeyError_, MessageError
 from fleet.wire.keys import parse
 
@@ -71,6 +71,9 @@ class View(Pose):
     instead of 1 + k."""
 
     seen: list[Seen] = Field(default_factory=list, max_length=1000, description="neighbours' fused positions")
+    near: list[Seen] = Field(default_factory=list, max_length=1000,
+                             description="safety on: the fused positions of the other robots within "
+                                         "safety.range (the proximity sensor), those not in seen")
 
 
 def view_bytes(neighbours: int) -> int:
@@ -136,6 +139,11 @@ class AgentConfig(Wire):
                                                "neighbour; view: one message per tick on robot/<id>/view")
     sensing: bool = Field(False, description="neighbours by sight: those a view lists at each tick (switching), "
                                              "among neighbours")
+    robots: int = Field(1, ge=1, description="robots in the run (a view lists at most robots - 1)")
+    safety: Safety = Safety()
+    radius: float = Field(0.0, ge=0, description="body radius [m]")
+    arena: Arena | None = None
+    latency_s: float = Field(0.0, ge=0, description="the command latency the safety margin covers [s]")
 
 
 def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
@@ -148,7 +156,8 @@ def agent_config_for(exp: Experiment, run: str, rid: str) -> AgentConfig:
                        pose_hz=exp.tracker.pose_hz, duration_s=exp.duration_s, clock=exp.clock.mode, time_scale=exp.clock.time_scale,
                        tick_timeout_s=exp.clock.tick_timeout_s, stale_s=exp.agent.stale_s,
                        derivative_window_s=exp.agent.derivative_window_s, transport=exp.transport(),
-                       sensing=exp.sensing is not None)
+                       sensing=exp.sensing is not None, robots=len(ids), safety=exp.safety,
+                       radius=exp.robots.radius, arena=exp.arena, latency_s=exp.latency_s())
 
 
 MODELS = {"pose": Pose, "position": Position, "view": View, "truth": Truth, "cmd": Cmd, "clock": Clock}

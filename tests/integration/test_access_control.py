@@ -93,6 +93,36 @@ def test_transport_view_reaches_its_robot_only(view_stack):
         sub.undeclare()
 
 
+def test_the_proximity_sensor_tells_a_robot_only_of_robots_within_range(tmp_path):
+    """Safety on: r1's view lists its ring neighbours (seen) and, as its proximity sensor, the
+    robots within safety.range that are not neighbours (near): r3 at 0.5 m. r4, 4.2 m away and
+    no neighbour, never appears in anything r1 receives, and no entry carries a heading."""
+    from tests.integration.conftest import Stack, small_experiment, write_config
+
+    poses = [{"x": 0.0, "y": 0.0, "theta": 0.0}, {"x": 1.5, "y": 0.0, "theta": 0.0}, {"x": 0.0, "y": 0.5, "theta": 0.0},
+             {"x": 3.0, "y": 3.0, "theta": 0.0}, {"x": -1.5, "y": 0.0, "theta": 0.0}]
+    exp = small_experiment(robots={"count": 5, "radius": 0.15, "poses": poses}, safety={"enabled": True, "range": 0.6})
+    st = Stack(tmp_path, write_config(tmp_path, exp), RUN)
+    st.start_router()
+    try:
+        st.start_tracker("--wait-agents", "0")
+        s = st.open("robot-r1")
+        own, everything = Collector(), Collector()
+        subs = [s.declare_subscriber(keys.view(RUN, "r1"), own), s.declare_subscriber("**", everything)]
+        assert own.wait(lambda it: len(it) >= 20, 20), st.logs()
+        for _key, payload in own.items:
+            view = json.loads(payload)
+            assert [e["id"] for e in view["seen"]] == ["r2", "r5"]
+            assert [e["id"] for e in view["near"]] == ["r3"]
+            assert not any("theta" in e for e in view["seen"] + view["near"])
+        assert everything.keys() <= {keys.view(RUN, "r1")}, everything.keys()
+        assert not any(b'"r4"' in p for _k, p in everything.items)
+        for sub in subs:
+            sub.undeclare()
+    finally:
+        st.close()
+
+
 def only_own_commands_pass(r1: zenoh.Session, seen: Collector) -> bool:
     """r1 sends its own commands and forged ones of r2's until the supervisor (seen) has 20:
     True if every one that reached it was r1's own."""

@@ -21,7 +21,7 @@ finite = st.floats(-1e3, 1e3, allow_nan=False)
        kappa=st.floats(0.01, 1.0), omega0=st.floats(0.05, 1.0), avoid=st.booleans())
 def test_config_round_trips_through_metadata(n, seed, kind, kappa, omega0, avoid):
     exp = parse_experiment({
-        "name": "p", "seed": seed, "robots": {"count": n, "random": {"area": [-3, 3, -3, 3], "min_separation": 0.2}},
+        "name": "p", "seed": seed, "robots": {"count": n, "radius": 0.0, "random": {"area": [-3, 3, -3, 3], "min_separation": 0.2}},
         "topology": kind, "law": {"name": "circular-vision", "kappa": kappa, "omega0": omega0},
         "avoidance": {"enabled": avoid},
     })

@@ -42,8 +42,8 @@ def test_the_writing_an_experiment_example_validates_and_passes_as_written(tmp_p
 
     exp = load_experiment(path)
     result = simulate(exp)
-    summary = evaluate(result.exp, result.t, result.xy, result.theta)
-    assert summary["passed"], (summary["settling_time"], exp.duration_s)
+    summary = evaluate(result.exp, result.t, result.xy, result.theta, result.contacts, result.v)
+    assert summary["passed"], (summary["settling_time"], exp.duration_s, summary["contacts"])
     assert yaml.safe_load(text)["duration_s"] == exp.duration_s
 
 
