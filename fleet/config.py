@@ -242,14 +242,16 @@ class Safety(Strict):
     enabled: bool = Field(False, description="filter every command (off: the paper's bare laws)")
     range: float = Field(1.0, gt=0, le=100.0, description="proximity sensor: each robot is told the positions "
                                                           "of the robots within this distance [m]")
-    margin: float = Field(0.05, ge=0, le=10.0,
+    margin: float = Field(0.08, ge=0, le=10.0,
                           description="distance kept beyond the bodies [m]: the error of two fused positions "
-                                      "(default tracker: ~2 cm RMS each; docs/design.md, Safety)")
+                                      "(default tracker: 3.0 cm RMS, 7.8 cm at the 99.9th percentile; "
+                                      "docs/safety.md)")
     gain: float = Field(5.0, gt=0, le=1000.0, description="barrier decay rate gamma [1/s]: the distance to the "
                                                           "safe set may shrink by at most 1 - exp(-gamma dt) "
                                                           "of itself per tick")
-    heading_error_deg: float = Field(5.0, ge=0, le=45.0, description="error of the own fused heading the "
-                                                                     "filter allows for [deg]")
+    heading_error_deg: float = Field(10.0, ge=0, le=45.0, description="error of the own fused heading the "
+                                                                      "filter allows for [deg] (default tracker: "
+                                                                      "1.9 deg RMS, 9.2 at the 99.9th percentile)")
     latency_s: float | None = Field(None, ge=0, le=5.0, description="command latency the margin covers [s] "
                                                                      "(none: 0 in lockstep, one tick in realtime)")
 

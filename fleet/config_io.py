@@ -156,14 +156,45 @@ if getattr(yaml, "__with_libyaml__", False):
 else:
     _CLoader = None
 
+# YAML 1.1 (PyYAML) reads 1e-9 (no dot) as a string, YAML 1.2 and JSON as a number: so do we, or
+# `kappa: 1e-9` in a file, and the resolved.json pydantic writes, would fail as "not a number"
+_EXPONENT = re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$")
+for _cls in (_Loader, _CLoader):
+    if _cls is not None:
+        _cls.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT, list("-+0123456789"))
+
 _ANCHOR = re.compile(r"(?:^|[\s\[{,:?-])&")  # what could start an anchor (strings too: then the slow path)
 
 
-def load_experiment(path, data=None) -> Experiment:
+def apply_sets(data, sets) -> dict:
+    """The experiment mapping with each ``--set PATH=VALUE`` applied (PATH dotted, as a sweep's
+    ``set``; VALUE read as YAML: 0.1, true, ring, [1, 2]); ConfigError on a malformed one."""
+    from fleet.sweep.spec import set_path  # the sweeps' rule for dotted paths, one place
+
+    if not isinstance(data, dict):
+        return data
+    data = json.loads(json.dumps(data, default=_not_json))
+    for item in sets:
+        path, eq, text = item.partition("=")
+        if not eq or not path.strip():
+            raise ConfigError(f"--set {item!r}: give PATH=VALUE, e.g. --set safety.enabled=false")
+        try:
+            value = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {item!r}: the value is not YAML") from None
+        set_path(data, path.strip(), value, "--set")
+    return data
+
+
+def load_experiment(path, data=None, sets=()) -> Experiment:
     """Read and validate a YAML experiment file (UTF-8 text, at most 1 MiB), including drawing
     its random initial poses, so a placement that cannot be drawn names the file too. ``data``:
-    the file already read by load_yaml (it is then not parsed twice)."""
-    exp = parse_experiment(load_yaml(path) if data is None else data, str(path))
+    the file already read by load_yaml (it is then not parsed twice); ``sets``: --set overrides."""
+    data = load_yaml(path) if data is None else data
+    if sets:
+        data = apply_sets(data, sets)
+        path = f"{path} (with --set {' '.join(sets)})"
+    exp = parse_experiment(data, str(path))
     try:
         resolve(exp)
     except ConfigError as exc:

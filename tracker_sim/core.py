@@ -20,6 +20,9 @@ from tracker_sim import ekf
 from tracker_sim.sensors import Cameras, Odometry, Slips
 
 
+REACQUIRE_AFTER = 6  # gated fixes in a row that agree (0.2 s at 30 Hz); outliers 0.5 m off agree with nothing
+
+
 @dataclass(frozen=True)
 class Estimate:
     x: float
@@ -61,9 +64,20 @@ class TrackerCore:
         horizon = cam.latency_s + 2.0 * self.dt / exp.tracker.physics_substeps
         s0 = ekf.init((0.0, 0.0, 0.0), cam.sigma_xy, math.radians(cam.sigma_theta_deg))
         self.filter = ekf.BatchFilter(self.state, np.broadcast_to(s0.P, (n, 3, 3)), horizon)
+        # a new track starts with the camera's own uncertainty, its bias and correlated error included
+        self._P_new = np.diag([cam.sigma_xy ** 2 + cam.bias_xy ** 2 + cam.correlated_xy ** 2] * 2
+                              + [math.radians(cam.sigma_theta_deg) ** 2 + math.radians(cam.bias_theta_deg) ** 2
+                                 + math.radians(cam.correlated_theta_deg) ** 2])
+        # consecutive fixes of one robot agree within this: white noise of two fixes (4 sigma), the
+        # correlated error's change and the motion between frames
+        self._agree_m = 4 * math.sqrt(2) * cam.sigma_xy + cam.correlated_xy + 2 * exp.robots.speed / cam.rate_hz
         self._R, self._Q = self.cameras.measurement_cov(), self.odometry.input_cov()  # constant for the run
         self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0,
-                       "contacts": 0}
+                       "contacts": 0, "contact_stops": 0, "reacquired": 0}
+        # re-acquisition: a run of gated fixes that agree with each other says the estimate, not
+        # the camera, is wrong (after a lost track or a slip); an outlier agrees with nothing
+        self._gated_run = np.zeros(n, int)
+        self._last_gated = np.full((n, 2), np.nan)
         self._stopped = np.zeros(n, bool)
         lim = exp.robots
         # bodies: contacts judged on the true poses, substep by substep (fleet.control.bodies)
@@ -120,6 +134,7 @@ class TrackerCore:
         touched, its heading as far as it had turned."""
         xy = bodies.step(self.state[:, :2], new[:, :2], self.t, self.t + h)
         self.counts["contacts"] = bodies.count
+        self.counts["contact_stops"] = int(bodies.crashed.sum())
         if bodies.mode == "stop" and bodies.crashed.any():
             f = bodies.stop_at
             new = new.copy()
@@ -141,6 +156,22 @@ class TrackerCore:
             accepted, _ = self.filter.fuse(robots, z, self._R, captured)
             self.counts["fixes"] += len(robots)
             self.counts["fixes_gated"] += int(len(robots) - accepted.sum())
+            self._reacquire(captured, np.asarray(robots), np.asarray(z, float), accepted)
+
+    def _reacquire(self, captured: float, robots, z, accepted) -> None:
+        """Restart a robot's track from the camera after REACQUIRE_AFTER gated fixes in a row that
+        agree with each other: the gate (99.9 %) keeps rejecting good fixes once an estimate has
+        drifted on odometry, and would lock the robot out for tens of seconds."""
+        self._gated_run[robots[accepted]] = 0
+        for k, fix in zip(robots[~accepted], z[~accepted]):
+            last = self._last_gated[k]
+            agrees = self._gated_run[k] > 0 and math.hypot(fix[0] - last[0], fix[1] - last[1]) <= self._agree_m
+            self._gated_run[k] = self._gated_run[k] + 1 if agrees else 1
+            self._last_gated[k] = fix[:2]
+            if self._gated_run[k] >= REACQUIRE_AFTER:
+                self.filter.reset(int(k), fix, self._P_new, captured)
+                self._gated_run[k] = 0
+                self.counts["reacquired"] += 1
 
     def estimate(self, rid: str) -> Estimate:
         """The fused pose published to the robot (ground truth when noise is off)."""

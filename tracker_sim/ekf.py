@@ -158,6 +158,16 @@ class BatchFilter:
                 self._replay(k, took)
         return ok, d2
 
+    def reset(self, robot: int, x, P, t_capture: float) -> None:
+        """Start one robot's track again at pose x with covariance P, as of t_capture (a
+        re-acquisition): its fixes since then are dropped and it is re-predicted to now."""
+        k = self._index(t_capture)
+        for step in list(self.steps)[k:]:
+            step.fixes = [(fr[fr != robot], fz[fr != robot], fR) for fr, fz, fR in step.fixes if np.any(fr != robot)]
+        step = self.steps[k]
+        step.x[robot], step.P[robot] = np.asarray(x, float), np.asarray(P, float)
+        self._replay(k, np.array([robot]))
+
     def _index(self, t: float) -> int:
         for k in range(len(self.steps) - 1, -1, -1):
             if self.steps[k].t <= t + 1e-9:

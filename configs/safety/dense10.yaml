@@ -1,8 +1,8 @@
 # Dense start: ten Scarabs drawn into a 2 x 2 m square (bodies 0.30 m across), the paper's law
-# (24) on the complete graph, under the safety filter. Without the filter most seeds touch
-# (docs/safety.md has the sweep); with it, none does.
+# (19) on the complete graph, under the safety filter. Without the filter every seed touches
+# (docs/safety.md has the sweep); with it, none does, and some seeds stall short of the circle.
 name: dense10
-description: "n=10 in a 2 x 2 m area, complete graph, law (24), safety filter on"
+description: "n=10 in a 2 x 2 m area, complete graph, law (19), safety filter on"
 seed: 1
 duration_s: 300.0            # [s]
 dt_s: 0.05                   # [s] fleet sim step
@@ -14,7 +14,6 @@ robots:
   random: {area: [-1.0, 1.0, -1.0, 1.0], min_separation: 0.3}
 topology: complete
 law: {name: circular-vision, kappa: 0.05, omega0: 0.2}    # eq. (19); circle radius v/omega0 = 1 m
-avoidance: {enabled: true, kappa_p: 0.05, d0: 0.8}        # (22) added: (24)
 safety: {enabled: true}      # range 1 m, margin 5 cm, gain 5/s (fleet.config.Safety)
 criterion: {kind: circle}
 clock: {mode: lockstep}

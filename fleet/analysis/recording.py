@@ -222,8 +222,9 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
             if pace:
                 time.sleep(max(0.0, wall0 + t / pace - time.monotonic()))  # a schedule, not a wait for state
             for i, topic in enumerate(topics):
+                v = speed if result.v is None else float(result.v[k, i])  # the filter's or a stop's
                 msg = Truth(t=float(t), x=float(result.xy[k, i, 0]), y=float(result.xy[k, i, 1]),
-                            theta=float(result.theta[k, i]), v=speed, omega=float(result.omega[k, i]))
+                            theta=float(result.theta[k, i]), v=v, omega=float(result.omega[k, i]))
                 w.write(topic, encode(msg))
         counts = " ".join(f"{k}={v}" for k, v in sorted(result.counts.items()))
         w.note("sim", "finished", counts, float(result.t[-1]))

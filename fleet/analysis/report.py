@@ -105,7 +105,8 @@ def contacts_of(run: RunData) -> dict | None:
         if ab is not None:
             pairs.append([ab[0], ab[1], round(float(e["t"] or 0.0), 4)])
     count = max(count, len(pairs))
-    return contact_record(count, pairs[0][2] if pairs else None, pairs[:MAX_LISTED])
+    stopped = max((e["counts"].get("contact_stops", 0) for e in tracker), default=0)
+    return contact_record(count, pairs[0][2] if pairs else None, pairs[:MAX_LISTED], stopped)
 
 
 HOLE_FACTOR = 1.5  # a gap between truth samples longer than this many sampling periods is a hole

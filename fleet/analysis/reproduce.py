@@ -24,8 +24,10 @@ def _fmt_t(v):
 
 
 def _cell(s: dict) -> str:
+    c = s.get("contacts", {}).get("count", 0)
     return (f"strict {_fmt_t(s['settling_time'])} / loose {_fmt_t(s['settling_time_loose'])}; "
-            f"{s['shape']}; min distance {s['min_distance_overall']:.2f} m")
+            f"{s['shape']}; min distance {s['min_distance_overall']:.2f} m, "
+            f"{'no contact' if not c else f'{c} contact(s)'}")
 
 
 def reproduce(configs_dir: Path, out: Path, animate: bool = False) -> str:
@@ -52,7 +54,8 @@ def reproduce(configs_dir: Path, out: Path, animate: bool = False) -> str:
     b = mcaps["fig10_circle_complete_avoidance"][1]
     cmp = compare(a, b, out)
     cmp.rename(out / "fig09-potential-compare.png")
-    header = ("| paper | paper's result | fleet sim | fleet run (5 agents + tracker over Zenoh, the paper's stated tracker noise) |\n"
+    header = ("| paper | paper's result | fleet sim (bodies, safety filter) | fleet run (5 agents + tracker over Zenoh, "
+              "the paper's stated tracker noise, bodies, safety filter) |\n"
               "|---|---|---|---|")
     table = header + "\n" + "\n".join(rows)
     (out / "table.md").write_text(table + "\n")

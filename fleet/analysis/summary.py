@@ -186,6 +186,5 @@ def format_summary(summary: dict) -> str:
     else:
         formed = summary.get("formation_passed", summary["passed"])
         lines.append(f"criterion  {summary['criterion']}: {'PASSED' if formed else 'FAILED'}")
-    if summary.get("contact_failure"):
-        lines.append(f"bodies     FAILED: {summary['contact_failure']}")
+
     return "\n".join(lines)

@@ -33,3 +33,9 @@ def live_address(text: str | None):
         return parse_address(text)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+
+
+def add_set_argument(parser) -> None:
+    parser.add_argument("--set", action="append", metavar="PATH=VALUE",
+                        help="override one field of the experiment by dotted path, the value as YAML "
+                             "(repeatable), e.g. --set safety.enabled=false --set criterion.allow_contact=true")

@@ -12,7 +12,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from fleet.cli.args import add_live_argument, live_address
+from fleet.cli.args import add_live_argument, add_set_argument, live_address
 
 from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, StartupError
 
@@ -47,7 +47,7 @@ def _cmd_sim(args) -> int:
     from fleet.sim import simulate
     from fleet.analysis.summary import evaluate
 
-    exp = load_experiment(args.config)
+    exp = load_experiment(args.config, sets=args.set or ())
     if args.duration is not None:
         exp = with_overrides(exp, "--duration", duration_s=args.duration)
     result = simulate(exp)
@@ -60,9 +60,14 @@ def _cmd_sim(args) -> int:
         path = write_sim_result(result, args.out, Path(args.config).read_bytes(), live=live,
                                 pace=exp.clock.time_scale if live is not None else None)
         print(f"wrote {path}")
+    from fleet.run.verdict import decide, verdict_lines
+
+    v = decide("finished", summary["criterion"], summary["formation_passed"],
+               [summary["contact_failure"]] if summary["contact_failure"] else [])
     show_summary(summary, args.json, f"{exp.name}: fleet sim, {exp.robots.n} robots, {exp.topology.kind}, "
-                 f"{exp.law.name}{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s")
-    return 0 if summary["passed"] else 1
+                 f"{exp.law.name}{' + avoidance' if exp.avoidance.enabled else ''}"
+                 f"{' + safety filter' if exp.safety.enabled else ''}, {exp.duration_s:g} s", verdict_lines(v))
+    return v["exit_code"]
 
 
 def _cmd_layout(args) -> int:
@@ -116,6 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("config", metavar="CONFIG.yaml", help="the experiment")
     s.add_argument("--out", help="write the run to this MCAP file")
     s.add_argument("--duration", type=float, help="override duration_s [s]")
+    add_set_argument(s)
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_live_argument(s, " (fleet sim then paces itself at the experiment's clock.time_scale; without "
                          "--out the file goes to a temporary folder)")

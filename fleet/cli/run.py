@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from fleet.cli.args import add_live_argument, add_zenoh_arguments, live_address
+from fleet.cli.args import add_live_argument, add_set_argument, add_zenoh_arguments, live_address
 from fleet.errors import ConfigError
 
 
@@ -13,7 +13,7 @@ def _cmd_run(args) -> int:
     from fleet.config_io import check_runnable, load_experiment, with_overrides
     from fleet.run.supervisor import RunOptions, Supervisor
 
-    exp = load_experiment(args.config)
+    exp = load_experiment(args.config, sets=args.set or ())
     check_runnable(exp, args.config)
     if args.duration is not None:
         exp = with_overrides(exp, "--duration", duration_s=args.duration)
@@ -111,6 +111,7 @@ def add_commands(sub) -> None:
     s.add_argument("config", metavar="CONFIG.yaml", help="the experiment")
     s.add_argument("--out", help="run folder, new or empty (default runs/<name>-<stamp>)")
     s.add_argument("--duration", type=float, help="override duration_s [s]")
+    add_set_argument(s)
     s.add_argument("--deploy", choices=["local", "lan"], default="local",
                    help="lan: start only router, recorder and config service here; print the other hosts' commands")
     s.add_argument("--advertise", help="lan: the endpoint other hosts connect to, e.g. tcp/192.0.2.10:7447")

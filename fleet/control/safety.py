@@ -12,17 +12,22 @@ linear in v for the omega the robot will turn at (the law's, saturated). Then
 h' >= (1 - alpha) h if each robot takes half of it (Wang, Ames and Egerstedt's reciprocal
 split, IEEE T-RO 2017):
 
-    2 v_i Delta . g_i >= -alpha h / 2,      alpha = 1 - exp(-gain tau).
+    2 v_i Delta . g_i >= -alpha max(h, 0) / 2,      alpha = 1 - exp(-gain tau).
 
+Inside the safe distance (h < 0: a start closer than D, or an estimate error) the constraint
+asks only that the pair not close in (h' >= h), never a recovery faster than the robots can
+drive (which would leave no speed at all and stall them there for good); the law's motion
+takes them apart.
 Each robot needs only its own pose and the neighbour's position, never its heading or
 command. The own heading is known to heading_error: the constraint holds for every heading
 within it (the term 2 |v| |Delta| |g| 2 sin(error / 2), a bound on |Delta . (g_true - g)|). Each constraint is an interval of v; the
 filter takes the v nearest the law's within all of them and the robot's limits
 |v| <= v_max (a quadratic programme in one variable: a clip), and leaves omega to the law,
-so the robot keeps turning while it brakes. At a safe state v = 0 satisfies every
-constraint: the filter is always feasible there, and saturation never breaks it. When the
-state is unsafe (an estimate inside the margin) and the intervals do not meet, the robot
-brakes (v = 0) and turns as its law says. An arena edge n . p <= c is a barrier the robot
+so the robot keeps turning while it brakes. In every state v = 0 satisfies every
+constraint: the filter is always feasible, and saturation to |v| <= v_max never breaks it.
+When nothing but v = 0 is allowed the robot brakes and turns as its law says, until it faces
+a way out. (``combine`` still brakes if the intervals ever failed to meet, which the
+constraints above cannot produce: counted as infeasible.) An arena edge n . p <= c is a barrier the robot
 takes whole: v n . g <= alpha (c - r - margin / 2 - v_max latency - n . p).
 
 With no robot in range and no arena the law's command passes unchanged, bit for bit.
@@ -104,7 +109,7 @@ def pair_limits(bar: Barrier, delta, in_range, g):
     g_norm = np.hypot(gx, gy)
     ag = 2.0 * (dx * gx + dy * gy)
     spread = 2.0 * np.sqrt(d2) * g_norm * bar.sin_err
-    lo, hi = _interval(ag, spread, -bar.alpha * h / 2.0)
+    lo, hi = _interval(ag, spread, -bar.alpha * np.maximum(h, 0.0) / 2.0)
     return np.where(in_range, lo, -np.inf), np.where(in_range, hi, np.inf)
 
 
@@ -118,7 +123,7 @@ def wall_limits(bar: Barrier, xy, g):
     # edge: (the outward normal's component of g, of p, the edge's offset c)
     for ng, npos, c in ((gx, xy[..., 0], x1), (-gx, -xy[..., 0], -x0), (gy, xy[..., 1], y1), (-gy, -xy[..., 1], -y0)):
         h = c - w - npos
-        lo_k, hi_k = _interval(-ng, g_norm * bar.sin_err, -bar.alpha * h)
+        lo_k, hi_k = _interval(-ng, g_norm * bar.sin_err, -bar.alpha * np.maximum(h, 0.0))
         lo, hi = np.maximum(lo, lo_k), np.minimum(hi, hi_k)
     return lo, hi
 

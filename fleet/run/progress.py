@@ -184,6 +184,8 @@ class Progress:
         if self.exp.criterion_kind() != "none":
             parts.append(f"held {held:4.1f}/{self.exp.criterion.hold_s:g} s" if held is not None else "not held")
         parts.append(f"min dist={M.min_distance(xy):.2f} m")
+        if self.exp.robots.radius > 0:
+            parts.append(f"contacts {counts.get('contacts', 0)}")
         parts.append(f"alive {alive}/{len(self.ids)}")
         parts.append(f"missed {counts.get('cmd_missing', 0)}")
         out = parts[0]

@@ -36,6 +36,7 @@ ALIASES = {
     "d0": "avoidance.d0", "avoidance": "avoidance.enabled", "speed": "robots.speed", "graph": "topology",
     "noise": "noise.enabled", "range": "sensing.range", "fov": "sensing.fov_deg", "fov_deg": "sensing.fov_deg",
     "occlusion": "sensing.occlusion", "heading": "robots.random.heading", "law": "law.name",
+    "safety": "safety.enabled", "radius": "robots.radius", "margin": "safety.margin",
 }
 MAX_ROWS = 100_000  # each point is validated as an experiment before anything runs (~0.1 ms a point)
 

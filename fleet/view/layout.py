@@ -35,10 +35,15 @@ def build() -> fl.Layout:
         paths=[fl.PlotSeries(value=f"{METRICS}.omega", label="omega", enabled=True, array_expansion="byIndex")],
         show_legend=True, legend_display="top", x_axis_val="timestamp", is_synced=True,
         y_axis_label="rad/s"))
+    speed = fl.PlotPanel(title="v of each robot [m/s] (under the speed: braked by the safety filter)",
+                         config=fl.PlotConfig(paths=[fl.PlotSeries(value=f"{METRICS}.v", label="v", enabled=True,
+                                                                   array_expansion="byIndex")],
+                                              show_legend=True, legend_display="top", x_axis_val="timestamp",
+                                              is_synced=True, y_axis_label="m/s"))
     log = fl.LogPanel(title="events", config=fl.LogConfig(topic_to_render=LOG, show_name=True, show_level=True))
     right = fl.SplitContainer(direction="column", items=[
         fl.SplitItem(proportion=2, content=metrics), fl.SplitItem(proportion=2, content=omega),
-        fl.SplitItem(proportion=1, content=log)])
+        fl.SplitItem(proportion=2, content=speed), fl.SplitItem(proportion=1, content=log)])
     return fl.Layout(content=fl.SplitContainer(direction="row", items=[
         fl.SplitItem(proportion=3, content=scene), fl.SplitItem(proportion=2, content=right)]))
 

@@ -57,7 +57,14 @@ def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fi
     assert np.array_equal(run.t, ref.t)
     err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
     assert err < tol, err
-    print(f"{fig}: largest distance from fleet sim over the run {err:.3g} m")
+    # the paper configs run under the safety filter (issue 22): no contact, and each agent
+    # filtered the very ticks fleet sim's batched filter did
+    assert summary["contacts"]["count"] == 0 == ref.contacts["count"]
+    active = sum(c.get("safety_active", 0) for c in summary["agent_counts"].values())
+    if tol < 1e-6:
+        assert active == ref.counts["safety_active"], (active, ref.counts)
+    print(f"{fig}: largest distance from fleet sim over the run {err:.3g} m; filtered robot-ticks {active} "
+          f"(fleet sim {ref.counts['safety_active']})")
 
 
 def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_who_was_seen(tmp_path):

@@ -94,3 +94,34 @@ def test_sweep_with_an_unreachable_scheduler_or_a_bad_file_exits_2_with_one_line
         assert out.returncode == 2, out.stdout + out.stderr
         err = out.stderr.strip().splitlines()
         assert len(err) == 1 and needle in err[0] and "Traceback" not in out.stderr, out.stderr
+
+
+def test_set_overrides_a_field_by_dotted_path_and_names_a_bad_one(tmp_path, capsys):
+    """--set on fleet sim (fleet run takes the same): the bare law of a paper config, as its
+    point robots, gives the contacts the filter prevents; a misspelt path is one line, exit 2."""
+    import json as _json
+
+    cfg = "configs/paper/fig12_parallel_vision.yaml"
+    bare = ["sim", cfg, "--json", "--duration", "10", "--set", "safety.enabled=false", "--set", "radius=0"]
+    assert main(bare) == 2  # a short name is not a path: the error says which key is unknown
+    assert "unknown key `radius`" in capsys.readouterr().err
+    assert main(["sim", cfg, "--json", "--duration", "10", "--set", "safety.enabled=false",
+                 "--set", "robots.radius=0"]) == 0
+    out = _json.loads(capsys.readouterr().out)
+    assert out["radius"] == 0.0 and out["contacts"]["count"] == 0 and "safety_active" not in out["counts"]
+    assert main(["sim", cfg, "--set", "safety"]) == 2
+    assert "give PATH=VALUE" in capsys.readouterr().err
+
+
+def test_an_exponent_without_a_dot_is_a_number_as_in_json():
+    """YAML 1.1 reads 1e-9 as a string; the resolved.json fleet run writes for its router has
+    such numbers (pydantic's JSON), and so may a user's file."""
+    from fleet.config_io import load_yaml
+
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "e.yaml"
+        p.write_text("a: 1e-9\nb: -2E+3\nc: 1.0e-09\nd: '1e-9'\ne: 12\n")
+        assert load_yaml(p) == {"a": 1e-9, "b": -2000.0, "c": 1e-9, "d": "1e-9", "e": 12}

@@ -62,4 +62,7 @@ def test_the_sensing_and_sweep_snippets_validate(tmp_path):
     shutil.copy(ROOT / "configs" / "paper" / "fig08_circle_complete.yaml", tmp_path / "paper")
     (tmp_path / "sweeps").mkdir()
     (tmp_path / "sweeps" / "s.yaml").write_text(sweep)
-    assert main(["validate", str(tmp_path / "sensing.yaml"), str(tmp_path / "sweeps" / "s.yaml")]) == 0
+    safety = next(b for b in blocks if b.startswith("safety:"))  # with an arena the robots fit in
+    (tmp_path / "safety.yaml").write_text(yaml.safe_dump({**experiment(), **yaml.safe_load(safety)}))
+    assert main(["validate", str(tmp_path / "sensing.yaml"), str(tmp_path / "sweeps" / "s.yaml"),
+                 str(tmp_path / "safety.yaml")]) == 0

@@ -114,18 +114,31 @@ def test_each_agent_computes_what_the_batched_reference_computes_bit_for_bit():
             assert one.v == ref.v[i] and one.infeasible == bool(ref.infeasible[i])
 
 
-def test_inside_the_margin_between_two_robots_closing_in_it_brakes():
-    """Unsafe on both sides (estimates inside the margin, one ahead and one behind): no speed
-    meets both constraints; the robot brakes to 0 and keeps the law's turn."""
+def test_inside_the_safe_distance_between_two_robots_it_brakes_and_turns():
+    """Inside D on both sides (a close start, or an estimate inside the margin), one ahead and
+    one behind: only v = 0 closes in on neither; the robot brakes and keeps the law's turn.
+    The filter is never infeasible: v = 0 meets every constraint in every state."""
     bar = barrier()
     f = filter_one(bar, V, 0.5, (0.0, 0.0), 0.0, [[0.33, 0.0], [-0.33, 0.0]])
-    assert f.infeasible and f.v == 0.0
+    assert f.v == 0.0 and f.active and not f.infeasible
 
 
-def test_an_unsafe_robot_backs_away_when_that_is_the_way_out():
+def test_inside_the_safe_distance_a_robot_facing_away_drives_off_at_full_speed():
+    """A start closer than D does not stall the pair: opening the distance is always allowed."""
     bar = barrier()
-    f = filter_one(bar, V, 0.0, (0.0, 0.0), 0.0, [[0.33, 0.0]])
-    assert not f.infeasible and f.v < 0  # reverse: |v| <= v_max allows it
+    f = filter_one(bar, V, 0.0, (0.0, 0.0), math.pi, [[0.33, 0.0]])
+    assert f.v == V and not f.active
+
+
+def test_two_robots_started_inside_the_safe_distance_part_and_never_close_in():
+    """Fig. 8 seed 14 under the first version of the filter (recovery demanded at the barrier's
+    rate) stalled two robots 0.31 m apart for the whole run: no speed could recover that fast."""
+    bar = barrier()
+    path = run(bar, [[0.0, 0.0], [0.31, 0.0]], [0.5, 2.0], V, 0.2, 600)
+    d = gaps(path)
+    inside = d[:-1] < bar.distance
+    assert inside[0] and np.all(np.diff(d)[inside] >= -1e-12)  # inside D, never closer than before
+    assert d.max() > bar.distance and np.all(d[np.argmax(d > bar.distance):] >= bar.distance - 1e-9)
 
 
 def test_the_arena_keeps_a_robot_inside():

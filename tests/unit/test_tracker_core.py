@@ -285,3 +285,39 @@ def test_a_filter_of_many_robots_is_each_robot_filtered_alone():
     for k in range(n):
         np.testing.assert_allclose(many.x[k], alone[k].x[0], rtol=0, atol=1e-12)
         np.testing.assert_allclose(many.P[k], alone[k].P[0], rtol=0, atol=1e-12)
+
+
+def _track_errors(seed: int, noise: dict, seconds: float = 300.0):
+    """Five robots on slowly varying arcs (open loop) under the tracker: its worst position
+    error (after warm-up), ticks over 10 cm, and its counts."""
+    exp = parse_experiment(experiment(seed=seed, duration_s=seconds, robots={"count": 5}, noise=noise))
+    c = TrackerCore(exp)
+    worst, over = 0.0, 0
+    for k in range(int(seconds * exp.tracker.pose_hz)):
+        for i, rid in enumerate(c.ids):
+            c.set_command(rid, 0.2, 0.2 + 0.1 * math.sin(0.05 * k + i), c.t)
+        c.step()
+        if k > 100:
+            e = np.linalg.norm(c.filter.x[:, :2] - c.state[:, :2], axis=1)
+            worst, over = max(worst, float(e.max())), over + int(np.sum(e > 0.1))
+    return worst, over, c.counts
+
+
+@pytest.mark.slow
+def test_a_track_gone_wrong_is_reacquired_from_the_camera():
+    """Issue 24: seed 1 lost robot r1's track at t ~ 135 s; the 99.9 % gate then refused its
+    good fixes for ~25 s (503 ticks over 10 cm, 46 cm at worst, before re-acquisition). A run of
+    gated fixes that agree with each other now restarts the track from the camera."""
+    worst, over, counts = _track_errors(1, {"enabled": True})
+    assert counts["reacquired"] >= 1
+    assert over == 0 and worst < 0.1, (worst, over)
+
+
+def test_outliers_are_still_gated_and_never_restart_a_track():
+    """Gross outliers (10 %, 0.5 m off in any direction) agree with nothing: each is gated, none
+    restarts a track, and the estimate stays within a few cm."""
+    worst, over, counts = _track_errors(0, {"enabled": True, "camera": {"outlier": 0.1, "lost_rate_hz": 0.0},
+                                            "odometry": {"slip_rate_hz": 0.0}}, seconds=60.0)
+    assert counts["reacquired"] == 0
+    assert counts["fixes_gated"] > 0.08 * counts["fixes"]
+    assert worst < 0.08, worst

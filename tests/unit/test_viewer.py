@@ -30,7 +30,7 @@ def panels(node):
 def test_shipped_layout_is_the_generated_one():
     assert (ROOT / "docs" / "foxglove" / "fleet-layout.json").read_text() == layout_json()
     kinds = sorted(p["panelType"] for p in panels(json.loads(layout_json())["content"]))
-    assert kinds == ["Log", "Plot", "Plot", "ThreeDee"]
+    assert kinds == ["Log", "Plot", "Plot", "Plot", "ThreeDee"]
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def read(path, topic):
 def test_every_plotted_path_is_in_the_file(sim_file):
     exp, path = sim_file
     msgs = [json.loads(m.data) for _s, m in read(path, "/metrics")]
-    assert msgs and all(len(m["omega"]) == exp.robots.n for m in msgs)
+    assert msgs and all(len(m["omega"]) == exp.robots.n == len(m["v"]) for m in msgs)
     assert all(m["ids"] == exp.robots.id_list() for m in msgs)
     for key, _label in METRIC_SERIES:
         assert all(isinstance(m["metrics"][key], float) for m in msgs), key
@@ -149,8 +149,33 @@ def test_the_lichtblick_layout_is_layout_data_with_every_panel_of_the_foxglove_o
 
     walk(d["layout"])
     assert sorted(leaves) == sorted(d["configById"])  # every leaf has a config, every config a place
-    assert sorted(p.split("!")[0] for p in leaves) == ["3D", "Plot", "Plot", "RosOut"]
+    assert sorted(p.split("!")[0] for p in leaves) == ["3D", "Plot", "Plot", "Plot", "RosOut"]
     panels = json.loads(build().to_json())["content"]
     assert d["configById"][leaves[0]]["followTf"] == panels["items"][0]["content"]["config"]["followTf"]
     shipped = Path(__file__).resolve().parents[2] / "docs" / "foxglove" / "fleet-layout-lichtblick.json"
     assert shipped.read_text() == lichtblick_json()  # the shipped file is what fleet layout writes
+
+
+def test_scene_draws_each_body_red_once_it_touches_and_metrics_carry_the_speeds(tmp_path):
+    """Two robots head-on without the filter: their body circles (radius 0.15 m about each
+    centre) turn red at the contact and stay red (both stopped there); /metrics has v."""
+    exp = parse_experiment(experiment(duration_s=4.0, robots={"count": 2, "radius": 0.15, "random": None, "poses": [
+        {"x": -0.5, "y": 0.0, "theta": 0.0}, {"x": 0.5, "y": 0.0, "theta": math.pi}]},
+        law={"name": "circular-vision", "kappa": 1e-9, "omega0": 1e-9}, criterion={"kind": "none"},
+        arena={"area": [-2.0, 2.0, -2.0, 2.0]}))
+    path = write_sim_result(simulate(exp), tmp_path / "x.mcap")
+    cls, frames = None, []
+    for schema, m in read(path, "/scene"):
+        cls = cls or message_class(schema.name, schema.data)
+        ents = {e.id: e for e in cls.FromString(m.data).entities}
+        if "bodies" in ents:
+            frames.append(ents)
+    assert frames and all("arena" in f for f in frames)
+    red = [[line.color.r > 0.85 and line.color.g < 0.2 for line in f["bodies"].lines] for f in frames]
+    assert red[0] == [False, False] and red[-1] == [True, True]
+    first = frames[0]["bodies"].lines[0].points
+    cx, cy = sum(p.x for p in first) / len(first), sum(p.y for p in first) / len(first)
+    assert math.hypot(first[0].x - cx, first[0].y - cy) == pytest.approx(0.15, rel=1e-6)
+    metrics = [json.loads(m.data) for _s, m in read(path, "/metrics")]
+    assert metrics[0]["v"] == [0.2, 0.2] and metrics[-1]["v"] == [0.0, 0.0]
+    assert metrics[-1]["metrics"]["touching"] == 2 and metrics[-1]["metrics"]["slowed"] == 2
