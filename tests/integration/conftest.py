@@ -31,7 +31,9 @@ def write_config(folder: Path, data: dict) -> Path:
 def small_experiment(name="it", **over) -> dict:
     d = {
         "name": name, "seed": 3, "duration_s": 30.0,
-        "robots": {"count": 5, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
+        # point robots: these runs test the network, the trust and the clocks (test_bodies.py
+        # and the paper configs have bodies)
+        "robots": {"count": 5, "radius": 0.0, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
         "topology": "ring",
         "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
         "criterion": {"kind": "none"},

@@ -151,8 +151,10 @@ def in_host(lan: netns.Lan, host: str, code: str, timeout=60) -> subprocess.Comp
 @pytest.mark.parametrize("scheme", ["tls", "quic"])
 def test_across_hosts_mutual_tls_and_the_acl_hold(make_lan, tmp_path, scheme):
     lan = make_lan(4)
+    # the per-key contract (transport keys): the safety filter's views are off here, and so
+    # contacts are allowed (this test is about who may read what)
     cfg = fig8(tmp_path, name="lan-acl", duration_s=20.0, robots={"count": 4}, topology="ring",
-               criterion={"kind": "none"})
+               criterion={"kind": "none", "allow_contact": True}, safety={"enabled": False})
     r = LanRun(lan, tmp_path, cfg, scheme=scheme)
     assert "are alive" in r.wait_line("are alive"), r.out
     bundle = r.folder / "secrets" / "robot-r1"
@@ -230,8 +232,11 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_still_forms(make_lan,
 
 def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tmp_path):
     lan = make_lan(5)
+    # the bare law (no safety filter, robots pass through each other): a robot that is not cut
+    # off never slows down, so any stop is the watchdog's
     cfg = fig8(tmp_path, name="lan-part", duration_s=40.0, clock={"mode": "realtime", "time_scale": 1.0},
-               criterion={"kind": "none"})
+               criterion={"kind": "none", "allow_contact": True}, safety={"enabled": False},
+               robots={"on_contact": "pass"})
     r = LanRun(lan, tmp_path, cfg)
     assert "are alive" in r.wait_line("are alive"), r.out
     assert r.wait_line("t=")  # ticks flowing

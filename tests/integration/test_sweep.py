@@ -44,7 +44,7 @@ def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(
     for p in points:  # the batched, distributed row is the experiment alone
         e = experiment_of(p)
         r = simulate(e)
-        want = outcome(e, r.t, r.xy, r.theta, r.counts)
+        want = outcome(e, r.t, r.xy, r.theta, r.counts, r.contacts, r.v)
         got = rows[p.id]
         assert {k: got[k] for k in want} == want and got["p.fov"] == p.params["fov"]
     table = pq.read_table(tmp_path / "o" / "rows.parquet").to_pylist()
