@@ -205,7 +205,10 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
 
     exp = result.exp
     ids = exp.robots.id_list()
-    w = RecordingWriter(path, config_metadata(exp), ("experiment.yaml", yaml_text) if yaml_text else None,
+    meta = config_metadata(exp)
+    if result.contacts is not None:  # fleet sim's own record, judged on every step (not only the samples)
+        meta["sim_contacts"] = json.dumps(result.contacts)
+    w = RecordingWriter(path, meta, ("experiment.yaml", yaml_text) if yaml_text else None,
                         view=spec_for(exp), max_t=exp.duration_s + 1.0, receipts=False)
     w.note("sim", "started", f"fleet sim: {len(ids)} robots, {exp.topology.kind} graph, {exp.law.name}"
            f"{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s", 0.0)

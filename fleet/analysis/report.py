@@ -84,11 +84,20 @@ def load(path) -> RunData:
     arr = np.array([[by_t[t][k] for k in range(len(ids))] for t in stamps], float)
     run = RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
                   counts, events, malformed, ticks, arr[:, :, 3])
-    run.contacts = contacts_of(run)
-    if run.contacts is None:  # fleet sim's file: judged between the samples
+    run.contacts = contacts_of(run) or _sim_contacts(meta)
+    if run.contacts is None:  # neither the tracker's nor fleet sim's record: judged between the samples
         area = exp.arena.area if exp.arena is not None else None
         run.contacts = bodies.from_samples(run.t, run.xy, exp.robots.radius, ids, area)
     return run
+
+
+def _sim_contacts(meta: dict) -> dict | None:
+    """fleet sim's own contact record (metadata ``sim_contacts``), if the file has a valid one."""
+    try:
+        rec = json.loads(meta["sim_contacts"])
+        return contact_record(int(rec["count"]), rec["first_t"], list(rec["pairs"]), int(rec["stopped_robots"]))
+    except (KeyError, ValueError, TypeError):
+        return None
 
 
 def contacts_of(run: RunData) -> dict | None:

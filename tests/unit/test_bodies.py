@@ -108,3 +108,19 @@ def test_a_robot_outside_the_arena_at_the_start_is_a_config_error():
     with pytest.raises(ConfigError, match="r2 starts at"):
         parse_experiment(experiment(arena={"area": [-1, 1, -1, 1]}, robots={"count": 2, "radius": R, "random": None, "poses": [
             {"x": 0.0, "y": 0.0, "theta": 0.0}, {"x": 0.9, "y": 0.0, "theta": 0.0}]}))
+
+
+def test_fleet_analyze_of_a_sim_recording_reports_the_contacts_fleet_sim_counted(tmp_path):
+    """The file carries fleet sim's own record (judged on every step), not a re-judging of its
+    10 Hz samples: the same count, pairs and first time."""
+    from fleet.analysis.recording import write_sim_result
+    from fleet.analysis.report import analyze
+
+    exp = parse_experiment(experiment(duration_s=5.0, criterion={"kind": "none"}, robots={
+        "count": 2, "radius": R, "random": None, "poses": [
+            {"x": -0.5, "y": 0.0, "theta": 0.0}, {"x": 0.5, "y": 0.0, "theta": math.pi}]},
+        law={"name": "circular-vision", "kappa": 1e-9, "omega0": 1e-9}))
+    r = simulate(exp)
+    s = analyze(write_sim_result(r, tmp_path / "s.mcap"))
+    assert s["contacts"] == r.contacts and s["contacts"]["first_t"] == pytest.approx(1.75, abs=1e-9)
+    assert s["passed"] is False and s["verdict"] == "failed"
