@@ -451,7 +451,9 @@ class Experiment(Strict):
 def safe_distance(exp: "Experiment") -> float:
     """The centre distance the safety filter keeps [m]: the bodies, the margin, and what both
     robots can travel during the command latency."""
-    return 2 * exp.robots.radius + exp.safety.margin + 2 * exp.robots.speed * exp.latency_s()
+    from fleet.control.safety import Barrier  # the filter's own formula, one place
+
+    return Barrier.of(exp).distance
 
 
 def check_fits(rnd: "RandomInit", n: int) -> None:

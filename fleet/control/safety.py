@@ -41,9 +41,6 @@ from typing import NamedTuple
 import numpy as np
 
 
-ROUNDING = 1e-12  # [m^2]: a barrier value this close above 0 (a state on the boundary, rounded) counts as 0
-
-
 class Barrier(NamedTuple):
     distance: float  # D: the centre distance kept [m]
     wall: float  # how far a centre keeps from an arena edge [m]
@@ -78,18 +75,14 @@ def displacement(theta, omega, tau: float):
 
 
 def _interval(ag, spread, b):
-    """The v with v * (ag -/+ spread) >= b (the sign of v choosing the term): [lo, hi], empty
-    (lo > hi) when none. ag, spread, b arrays of one shape; spread >= 0."""
+    """The v with v * (ag -/+ spread) >= b (the sign of v choosing the term), for b <= 0 (every
+    constraint here: the barriers enter as max(h, 0)): an interval [lo, hi] that holds 0.
+    ag, spread, b arrays of one shape; spread >= 0."""
     a_pos, a_neg = ag - spread, ag + spread  # the worst heading for v >= 0 and for v <= 0
-    b = np.where(b <= ROUNDING, np.minimum(b, 0.0), b)  # on the boundary to rounding is on it: v = 0 stays in
     with np.errstate(divide="ignore", invalid="ignore"):
-        safe_now = b <= 0  # v = 0 is in: an interval about 0
         hi = np.where(a_pos < 0, b / np.where(a_pos < 0, a_pos, -1.0), np.inf)
         lo = np.where(a_neg > 0, b / np.where(a_neg > 0, a_neg, 1.0), -np.inf)
-        # unsafe now (b > 0): move away, forwards if a_pos > 0, backwards if a_neg < 0, else nothing
-        lo_u = np.where(a_pos > 0, b / np.where(a_pos > 0, a_pos, 1.0), np.where(a_neg < 0, -np.inf, np.inf))
-        hi_u = np.where(a_pos > 0, np.inf, np.where(a_neg < 0, b / np.where(a_neg < 0, a_neg, -1.0), -np.inf))
-    return np.where(safe_now, lo, lo_u), np.where(safe_now, hi, hi_u)
+    return lo, hi
 
 
 class Filtered(NamedTuple):
