@@ -4,18 +4,23 @@ It subscribes to exactly fleet/<run>/robot/<id>/pose and fleet/<run>/robot/<j>/p
 each neighbour j (transport 'keys'), or to fleet/<run>/robot/<id>/view alone (transport
 'view': the tick in one message), nothing else. With sensing, the neighbours of a tick are
 those its view lists (directed, switching): tracks are created and expired as they come and
-go. Callbacks only queue the raw sample; the main loop decodes, estimates and decides. A tick
-is answered once every neighbour's position of that stamp is in, or after a short wait with
-whatever is fresh.
+go. A tick is answered once every neighbour's position of that stamp is in, or after a short
+wait with whatever is fresh.
+
+The agent acts where the sample lands: the callback that completes a tick decodes, estimates,
+decides and publishes (under one lock: callbacks of different keys may run on different zenoh
+threads), so a tick costs no hand-off to another thread. The main thread keeps the timers: a
+partial tick's deadline, the own-pose watchdog, the tracker's grace. A callback that raises is
+counted (callback_errors) and logged, never silent, and the agent goes on.
 """
 
 from __future__ import annotations
 
 import json
-import queue
 import sys
 import threading
 import time
+import traceback
 
 import zenoh
 
@@ -43,10 +48,12 @@ class AgentNode:
         run, rid = cfg.run, cfg.id
         self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s, switching=cfg.sensing)
         self.seen_at: dict[float, tuple[str, ...]] = {}  # sensing: who the view of each stamp lists
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.lock = threading.Lock()  # the node's state: callbacks (any zenoh thread) and the timers
+        self.wake = threading.Event()  # a callback left a tick pending: the timers have a deadline
+        self.closed = False
         self.counts = {"poses": 0, "positions": 0, "malformed": 0, "off_clock": 0, "commands": 0,
                        "safe_commands": 0, "singular": 0, "skipped_ticks": 0, "partial_ticks": 0,
-                       "stale_pose_stops": 0, "replayed_answers": 0, "foreign_seen": 0}
+                       "stale_pose_stops": 0, "replayed_answers": 0, "foreign_seen": 0, "callback_errors": 0}
         if cfg.sensing:
             self.counts.update(seen=0, alone_ticks=0)
         # the safety filter (fleet.control.safety): on the own fused pose and the positions the
@@ -63,13 +70,12 @@ class AgentNode:
             self.view_bytes = view_bytes(cfg.robots - 1 if cfg.safety.enabled else len(cfg.neighbours))
             self.neighbour_set = set(cfg.neighbours)
             self.subs = [session.declare_subscriber(
-                keys.view(run, rid), lambda s: self.inbox.put(("view", None, s.payload.to_bytes())))]
+                keys.view(run, rid), lambda s: self.on_sample("view", None, s))]
         else:
-            self.subs = [session.declare_subscriber(
-                keys.pose(run, rid), lambda s: self.inbox.put(("pose", None, s.payload.to_bytes())))]
+            self.subs = [session.declare_subscriber(keys.pose(run, rid), lambda s: self.on_sample("pose", None, s))]
             for j in cfg.neighbours:
                 self.subs.append(session.declare_subscriber(
-                    keys.position(run, j), lambda s, j=j: self.inbox.put(("position", j, s.payload.to_bytes()))))
+                    keys.position(run, j), lambda s, j=j: self.on_sample("position", j, s)))
         self.tracker = TokenWatch(session, keys.tracker_alive(run))
         self.tracker_seen = False
         self.tracker_gone_since: float | None = None
@@ -110,6 +116,23 @@ class AgentNode:
         self._last_event = time.monotonic()
         self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail[:MAX_DETAIL],
                                          counts={**self.counts, **self.est.counts})))
+
+    def on_sample(self, kind: str, rid: str | None, sample: zenoh.Sample) -> None:
+        """The zenoh callback: take the sample in and, if it completes a tick, answer it here."""
+        try:
+            payload = sample.payload.to_bytes()
+            with self.lock:
+                if self.closed:
+                    return
+                self.handle(kind, rid, payload)
+                self.maybe_act()
+                waiting = self.pending is not None
+            if waiting:  # a partial tick: its deadline is the main thread's
+                self.wake.set()
+        except Exception:  # noqa: BLE001 - a bug here must not go silent, nor stop the agent
+            self.counts["callback_errors"] += 1
+            if self.counts["callback_errors"] <= 5:
+                self.log("callback failed:\n" + traceback.format_exc())
 
     def handle(self, kind: str, rid: str | None, payload: bytes) -> None:
         try:
@@ -243,7 +266,7 @@ class AgentNode:
         return time.monotonic() - self.tracker_gone_since > TRACKER_GRACE_S
 
     def next_wait(self) -> float:
-        """How long to block on the inbox: until the next thing due (a partial tick's deadline,
+        """How long the timers may sleep: until the next thing due (a partial tick's deadline,
         the own-pose watchdog, the tracker's grace), at most IDLE_S. Hundreds of agents polling
         every 50 ms kept two cores busy doing nothing (docs/benchmarks.md)."""
         now = time.monotonic()
@@ -257,25 +280,21 @@ class AgentNode:
         return max(0.0, due)
 
     def run(self) -> None:
-        self.event("started", f"neighbours {self.cfg.neighbours}")
+        """The timers; the ticks are answered in the callbacks (on_sample)."""
+        with self.lock:  # its counts are read while callbacks may already run
+            self.event("started", f"neighbours {self.cfg.neighbours}")
         while not self.stop.is_set():
-            if self.tracker_finished():
-                self.log("tracker gone: run over")
-                break
-            try:
-                kind, rid, payload = self.inbox.get(timeout=self.next_wait())
-            except queue.Empty:
-                self.maybe_act()
-                self.check_own_pose()
-                continue
-            self.handle(kind, rid, payload)
-            # drain what is already queued before deciding (newest data first)
-            while True:
-                try:
-                    self.handle(*self.inbox.get_nowait())
-                except queue.Empty:
+            with self.lock:
+                if self.tracker_finished():
+                    self.log("tracker gone: run over")
                     break
-            self.maybe_act()
+                self.maybe_act()  # a partial tick whose wait is over
+                self.check_own_pose()
+                wait = self.next_wait()
+            self.wake.wait(wait)
+            self.wake.clear()
+        with self.lock:
+            self.closed = True  # no callback acts after the agent said it stopped
         self.event("stopped")
 
     def close(self) -> None:

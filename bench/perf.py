@@ -33,9 +33,10 @@ TICKS = 401
 def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = TICKS, transport: str = "keys") -> dict:
     side = float(max(1.5, 0.45 * np.sqrt(n)))
     return {"name": f"perf-{mode}-{n}", "seed": 1, "duration_s": (ticks - 1) / hz,
-            "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.2}},
+            "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.4},
+                       "on_contact": "pass"},  # the cost of the hot path, not whether bodies touch
             "topology": graph, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
-            "criterion": {"kind": "none"}, "noise": {"enabled": noise},
+            "criterion": {"kind": "none", "allow_contact": True}, "noise": {"enabled": noise},
             "clock": {"mode": mode}, "tracker": {"pose_hz": hz, "transport": transport}}
 
 
@@ -44,15 +45,17 @@ def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "exp.yaml"
         path.write_text(yaml.safe_dump(cfg))
-        t0 = time.monotonic()
+        t0 = time.time()  # wall clock: the recording's receipt stamps are on it too
         proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(path), "--out", str(Path(d) / "run")],
                                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        alive_s = None
+        alive_s = verdict_at = None
         lines = []
         for line in proc.stdout:
             lines.append(line)
             if alive_s is None and "agents and the tracker are alive" in line:
-                alive_s = time.monotonic() - t0
+                alive_s = time.time() - t0
+            if line.startswith("verdict"):
+                verdict_at = time.time()
         proc.wait(timeout)
         folder = Path(d) / "run"
         if not (folder / "summary.json").exists():
@@ -76,11 +79,16 @@ def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
     span = (clock[-1] - clock[0]) / 1e9 if len(clock) > 1 else float("nan")
     n = cfg["robots"]["count"]
     expected = n * max(ticks - 1, 1)
+    alive_at = t0 + (alive_s or 0.0)
+    end_s = verdict_at - clock[-1] / 1e9 if verdict_at and clock else float("nan")
+    e2e = ticks / (verdict_at - alive_at) if verdict_at and alive_s else float("nan")
     return {"alive_s": alive_s, "rate": (len(clock) - 1) / span, "ticks": ticks, "passed": s["passed"],
+            "end_s": end_s, "e2e_rate": e2e, "ticks_run": s.get("ticks_run"), "ticks_recorded": s.get("ticks_recorded"),
+            "failures": s.get("failures", []),
             "missing": tc.get("cmd_missing", 0), "late": tc.get("cmd_late", 0) + tc.get("cmd_stale", 0),
             "missing_pct": 100.0 * tc.get("cmd_missing", 0) / expected,
             "late_pct": 100.0 * (tc.get("cmd_late", 0) + tc.get("cmd_stale", 0)) / expected,
-            "overrun": tc.get("ticks_overrun", 0), "lat": np.array(lat), "reason": s.get("reason")}
+            "overrun": tc.get("ticks_overrun", 0), "lag_max": tc.get("lag_ms_max", 0) / 1000, "lat": np.array(lat), "reason": s.get("reason")}
 
 
 LOOP_TRACKER = """
@@ -115,12 +123,21 @@ with zenoh.open(conf) as s:
 """
 
 LOOP_AGENT = """
-import sys, zenoh
+import queue, sys, threading, zenoh
 conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
 conf.insert_json5("scouting/multicast/enabled", "false")
+answer = b'{{"ver":1,"seq":1,"t":0.05,"v":0.2,"omega":0.1}}'
 with zenoh.open(conf) as s:
     pub = s.declare_publisher("loop/r{i}/cmd")
-    sub = s.declare_subscriber("loop/r{i}/pose", lambda smp: pub.put(b'{{"ver":1,"seq":1,"t":0.05,"v":0.2,"omega":0.1}}'))
+    if "{how}" == "callback":  # answer inside the zenoh callback
+        sub = s.declare_subscriber("loop/r{i}/pose", lambda smp: pub.put(answer))
+    elif "{how}" == "queue":  # hand the sample to the main thread, answer from there
+        q = queue.SimpleQueue()
+        sub = s.declare_subscriber("loop/r{i}/pose", lambda smp: q.put(smp.payload.to_bytes()))
+        threading.Thread(target=lambda: [pub.put(answer) for _ in iter(q.get, None)], daemon=True).start()
+    else:  # block on the subscriber's own FIFO channel in a thread of ours
+        sub = s.declare_subscriber("loop/r{i}/pose")
+        threading.Thread(target=lambda: [pub.put(answer) for _ in sub], daemon=True).start()
     print("ready", flush=True)
     sys.stdin.read()
 """
@@ -169,12 +186,15 @@ with zenoh.open(cfg) as s:
     return proc, proc.stdout.readline().strip()
 
 
-def ceiling(n: int = 5, ticks: int = 2000) -> tuple[float, float, float]:
-    """(lockstep ticks/s, p50 tick [ms], pub->sub msg/s) of bare zenoh-python through a router."""
-    router, ep = _router()
+def bare_loop(n: int, how: str = "callback", ticks: int = 2000, ep: str | None = None) -> tuple[float, float]:
+    """(ticks/s, p50 tick [ms]) of the bare lockstep loop on zenoh-python: a tracker process
+    publishes 3 messages a robot, n agent processes answer (how: callback | queue | recv)."""
+    router = None
+    if ep is None:
+        router, ep = _router()
     try:
-        agents = [subprocess.Popen([sys.executable, "-c", LOOP_AGENT.format(ep=ep, i=i)], stdin=subprocess.PIPE,
-                                   stdout=subprocess.PIPE, text=True) for i in range(n)]
+        agents = [subprocess.Popen([sys.executable, "-c", LOOP_AGENT.format(ep=ep, i=i, how=how)],
+                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for i in range(n)]
         for a in agents:
             a.stdout.readline()
         out = subprocess.run([sys.executable, "-c", LOOP_TRACKER.format(ep=ep, n=n, ticks=ticks)],
@@ -182,7 +202,18 @@ def ceiling(n: int = 5, ticks: int = 2000) -> tuple[float, float, float]:
         for a in agents:
             a.stdin.close()
             a.wait(10)
-        rate, p50 = float(out[0]), float(out[1]) * 1e3
+        return float(out[0]), float(out[1]) * 1e3
+    finally:
+        if router is not None:
+            router.stdin.close()
+            router.wait(10)
+
+
+def ceiling(n: int = 5, ticks: int = 2000) -> tuple[float, float, float]:
+    """(lockstep ticks/s, p50 tick [ms], pub->sub msg/s) of bare zenoh-python through a router."""
+    router, ep = _router()
+    try:
+        rate, p50 = bare_loop(n, "callback", ticks, ep)
         count = 200_000
         sub = subprocess.Popen([sys.executable, "-c", THROUGHPUT.format(ep=ep, count=count), "sub"],
                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -217,15 +248,84 @@ def sim_rate(n: int = 50, seconds: float = 20.0, batch: int = 1, integrator: str
     return batch * n * r[0].counts["steps"] / (time.perf_counter() - t0)
 
 
+def auto_transport(cfg: dict) -> str:
+    from fleet.config_io import parse_experiment
+
+    return parse_experiment(cfg).transport()
+
+
+def missed_pct(r: dict) -> float:
+    """Commands that missed their tick (a robot steered by an older one), % of robots x ticks;
+    a late answer was missing at its tick, and is counted there."""
+    return r["missing_pct"]
+
+
+def targets(runs: int = 5) -> None:
+    """Issue 23's table: the bare loops (callback, hand-off, FIFO) beside fleet's cases."""
+    bare = {(n, how): bare_loop(n, how, 2000 if n == 5 else 400) for n in (5, 50) for how in ("callback", "queue", "recv")}
+    table("bare lockstep loop on zenoh-python through a router (same run)", ["agents", "answer from", "ticks/s", "p50 tick [ms]"],
+          [(n, how, f"{r:.0f}", f"{p:.2f}") for (n, how), (r, p) in bare.items()])
+    rows = []
+
+    def row(case, figure, target, met):
+        rows.append((case, figure, target, "yes" if met else "NO"))
+        print("  " + " | ".join(rows[-1]), flush=True)
+
+    b5, b50 = bare[(5, "callback")][0], bare[(50, "callback")][0]
+
+    def failed(r, case, target):
+        if "failed" in r:
+            row(case, "failed: " + r["failed"][-80:], target, False)
+        return "failed" in r
+
+    r = fleet_run(config(5, "complete", "lockstep", 20.0, True))
+    end5 = r.get("end_s", float("nan"))
+    failed(r, "lockstep n = 5", "") or row("lockstep n = 5, complete, noise on, alive -> summary",
+        f"{r['e2e_rate']:.0f} ticks/s ({100 * r['e2e_rate'] / b5:.0f} % of {b5:.0f}); tick rate {r['rate']:.0f}",
+        ">= 400 and >= 40 %", r["e2e_rate"] >= 400 and r["e2e_rate"] >= 0.4 * b5)
+    cfg = config(50, "complete", "lockstep", 20.0, True, transport="auto")
+    r = fleet_run(cfg)
+    end50 = r.get("end_s", float("nan"))
+    failed(r, "lockstep n = 50", "") or row(f"lockstep n = 50, complete, auto ({auto_transport(cfg)})",
+        f"{r['rate']:.1f} ticks/s ({100 * r['rate'] / b50:.0f} % of {b50:.0f})", ">= 50 % of the bare loop",
+        r["rate"] >= 0.5 * b50)
+    cfg = config(50, "complete", "realtime", 20.0, True, transport="auto")
+    r = fleet_run(cfg)
+    complete = r.get("ticks_run") == r.get("ticks_recorded")
+    failed(r, "realtime n = 50", "") or row(f"realtime n = 50, complete, 20 Hz, auto ({auto_transport(cfg)})",
+        f"missed {missed_pct(r):.2f} %, late {r['late_pct']:.2f} %, recorded {r.get('ticks_recorded')} of "
+        f"{r.get('ticks_run')} ticks, lag {r.get('lag_max', 0):.2f} s", "< 1 % missed or late, recording complete",
+        missed_pct(r) < 1 and complete)
+    worst = []
+    for k in range(runs):
+        r = fleet_run({**config(20, "complete", "realtime", 30.0, True, transport="auto"), "seed": k + 1})
+        worst.append(missed_pct(r) if "failed" not in r else float("inf"))
+    row(f"realtime n = 20, complete, 30 Hz, {runs} runs", "missed " + ", ".join(f"{w:.2f}" for w in worst) + " %",
+        "< 1 % in every run", max(worst) < 1)
+    r = fleet_run(config(50, "complete", "realtime", 20.0, True, transport="keys"))
+    failed(r, "recorder n = 50", "") or row("recorder, realtime n = 50, keys",
+        f"recorded {r.get('ticks_recorded')} of {r.get('ticks_run')} ticks; "
+        f"{'kept' if not any('real time' in f for f in r.get('failures', [])) else 'lost'} real time",
+        "0 missing in every run that keeps real time", r.get("ticks_run") == r.get("ticks_recorded"))
+    row("end of a run: last tick -> summary on screen", f"n = 5: {end5:.2f} s, n = 50: {end50:.2f} s", "small", True)
+    table("issue 23's targets (fleet run on loopback, bare loops above in the same run)",
+          ["case", "figure", "target", "met"], rows)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the 50-robot realtime and lockstep runs")
     ap.add_argument("--largest", nargs="*", type=int, metavar="N", help="also try lockstep ring runs of these sizes")
+    ap.add_argument("--issue12", action="store_true", help="the older table of issue 12's cases (after the targets)")
+    ap.add_argument("--runs", type=int, default=5, help="realtime n = 20 runs in the targets table")
     args = ap.parse_args()
     import os
 
     print(f"machine: {platform.machine()}, {platform.system()} {platform.release()}, "
           f"python {platform.python_version()}, {os.cpu_count()} cores")
+    targets(args.runs)
+    if not args.issue12:
+        return
     rate, p50, tput = ceiling()
     table("zenoh-python ceiling through a router (same session)", ["what", "figure"],
           [("5-robot lockstep loop, ticks/s", f"{rate:.0f}"), ("its p50 tick [ms]", f"{p50:.2f}"),

@@ -300,6 +300,11 @@ class Clock(Strict):
     max_lag_s: float = Field(1.0, gt=0, le=3600.0,
                              description="realtime: a run whose tracker falls this far behind its wall-clock "
                                          "schedule fails (it is then not running in real time) [s]")
+    max_missed_frac: float = Field(0.02, ge=0.0, le=1.0,
+                                   description="realtime: a run fails when more than this fraction of its robot-ticks "
+                                               "had no answer to the previous tick by the tick (the robot was steered "
+                                               "by an older command); 0.02 allows a one-tick hiccup every 2.5 s at "
+                                               "20 Hz, and a lost link fails the run")
 
 
 class Tracker(Strict):

@@ -48,11 +48,17 @@ class TrackerNode:
         self.wait_agents_s = wait_agents_s
         self.log = log or (lambda msg: print(f"tracker: {msg}", file=sys.stderr, flush=True))
         self.ids = self.core.ids
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()  # realtime: commands, drained once a tick
+        # lockstep: the callback that delivers a tick's last command closes the tick (one wake-up
+        # of the main thread a tick, not one a command); the lock guards the core against the
+        # callbacks while the main thread publishes and steps
+        self.lock = threading.Lock()
+        self.collecting: tuple[int, set, set] | None = None  # (tick, answered, pending) while waiting
+        self.tick_done = threading.Event()
         self._cmd_keys: dict[str, str] = {}  # cmd key -> robot id, parsed once
         self.counts = {"cmd_malformed": 0, "cmd_foreign": 0, "cmd_late": 0, "cmd_missing": 0, "ticks": 0,
                        "cmd_duplicate": 0, "cmd_future": 0, "cmd_stale": 0, "ticks_replayed": 0, "link_lost": 0,
-                       "ticks_overrun": 0, "lag_ms_max": 0}
+                       "ticks_overrun": 0, "lag_ms_max": 0, "callback_errors": 0}
         self.answered: dict[str, int] = {}  # realtime: newest tick each robot has answered
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.views = self.exp.transport() == "view"
@@ -78,9 +84,37 @@ class TrackerNode:
         self.sub = session.declare_subscriber(keys.all_robots(run, "cmd"), self._on_cmd)
         self.token = session.liveliness().declare_token(keys.tracker_alive(run))
 
-    # -- callbacks: keep short, hand over to the main loop
+    # -- callbacks: short, and never silent when they fail
     def _on_cmd(self, sample: zenoh.Sample) -> None:
-        self.inbox.put((str(sample.key_expr), sample.payload.to_bytes()))
+        try:
+            item = (str(sample.key_expr), sample.payload.to_bytes())
+            if self.exp.clock.mode == "realtime":
+                self.inbox.put(item)
+                return
+            with self.lock:
+                self._take(*item)
+        except Exception as exc:  # noqa: BLE001 - counted and said, and the tracker goes on
+            self.counts["callback_errors"] += 1
+            if self.counts["callback_errors"] <= WARN_FIRST:
+                self.log(f"command callback failed: {type(exc).__name__}: {exc}")
+
+    def _take(self, key: str, payload: bytes) -> None:
+        """lockstep (under the lock): a command for the tick being collected is applied, one
+        for any other tick is counted late (or from the future); the last one closes the tick."""
+        got = self._decode(key, payload)
+        if got is None:
+            return
+        rid, cmd = got
+        if self.collecting is None:  # between ticks: it answers no tick that is open
+            self._apply(rid, cmd, self.core.tick, count_only=True)
+            return
+        k, answered, pending = self.collecting
+        if rid in answered and cmd.seq == k:
+            self.counts["cmd_duplicate"] += 1
+        elif self._apply(rid, cmd, k):
+            answered.add(rid)
+            if pending <= answered:
+                self.tick_done.set()
 
     def _decode(self, key: str, payload: bytes):
         """(rid, Cmd) or None; malformed and foreign commands are counted and dropped."""
@@ -187,17 +221,18 @@ class TrackerNode:
     def live_robots(self) -> set[str]:
         return {self.alive_keys[k] for k in self.agents.snapshot() if k in self.alive_keys}
 
-    def _apply(self, rid: str, cmd: Cmd, tick: int | None) -> bool:
+    def _apply(self, rid: str, cmd: Cmd, tick: int | None, count_only: bool = False) -> bool:
         """Apply a command if it answers the tracker's clock; True if it did.
 
         lockstep (tick given): it must answer exactly the current tick (seq and t). realtime:
-        its tick must not be in the future, nor older than stale_s (a stop is always taken)."""
+        its tick must not be in the future, nor older than stale_s (a stop is always taken).
+        count_only: lockstep between ticks, nothing is applied, a late answer is counted."""
         c = self.core
         if cmd.seq > c.tick or cmd.t > c.t + 1e-9:
             self.counts["cmd_future"] += 1
             return False
         if tick is not None:
-            if cmd.seq != tick or abs(cmd.t - c.t) > 1e-9:
+            if count_only or cmd.seq != tick or abs(cmd.t - c.t) > 1e-9:
                 self.counts["cmd_late"] += 1
                 return False
         elif cmd.t < c.t - self.exp.agent.stale_s and not (cmd.v == 0.0 and cmd.omega == 0.0):
@@ -257,48 +292,48 @@ class TrackerNode:
                 recorder_seen = self.pubs[self.ids[0]][-1].matching_status.matching
                 if not self.link():
                     link = self.wait_link(expected, recorder_seen)
-                self.publish_tick(replay)
+                with self.lock:  # open tick k before its first message leaves: answers may come at once
+                    self.collecting = (k, answered, self.live_robots() | answered)
+                    self.tick_done.clear()
+                    self.publish_tick(replay)
                 if k == steps:
                     break
-                missing = self._collect(k, answered, timeout)
+                missing = self._collect(answered, timeout)
                 if self.link() == link:
                     break
                 # the router went away (or was replaced) during this tick: what we sent may be
                 # lost; do not step on it
                 link = self.wait_link(expected | answered, recorder_seen)
                 replay = True
-            if k == steps or self.stop.is_set():
-                break
-            # every robot alive at the start without a valid answer, whatever the reason (dead,
-            # cut off, late): not only those whose token is still up
-            self.counts["cmd_missing"] += len(missing | (self.started_with - answered))
-            self.core.step()
-            self.tell_contacts()
-            self._maybe_counts()
+            with self.lock:
+                self.collecting = None
+                if k == steps or self.stop.is_set():
+                    break
+                # every robot alive at the start without a valid answer, whatever the reason (dead,
+                # cut off, late): not only those whose token is still up
+                self.counts["cmd_missing"] += len(missing | (self.started_with - answered))
+                self.core.step()
+                self.tell_contacts()
+                self._maybe_counts()
 
-    def _collect(self, k: int, answered: set[str], timeout: float) -> set[str]:
-        """Wait for every live agent's answer to tick k (adding to answered); the missing ones."""
-        pending = self.live_robots() | answered
+    def _collect(self, answered: set[str], timeout: float) -> set[str]:
+        """Wait until the callbacks have every live agent's answer to the open tick (they add to
+        answered, and the last one sets tick_done), the timeout passes or the link goes; the
+        missing ones. A dead agent's token going away shrinks what is waited for."""
         end = time.monotonic() + timeout
-        while pending - answered and not self.stop.is_set():
+        while not self.stop.is_set():
+            with self.lock:
+                k, _, _ = self.collecting
+                pending = self.live_robots() | answered
+                self.collecting = (k, answered, pending)
+                if pending <= answered:
+                    return set()
             left = end - time.monotonic()
             if left <= 0 or not self.link():
                 break
-            try:
-                key, payload = self.inbox.get(timeout=min(left, 0.1))
-            except queue.Empty:
-                pending = self.live_robots() | answered  # a dead agent is not waited for
-                continue
-            got = self._decode(key, payload)
-            if got is None:
-                continue
-            rid, cmd = got
-            if rid in answered and cmd.seq == k:
-                self.counts["cmd_duplicate"] += 1
-                continue
-            if self._apply(rid, cmd, k):
-                answered.add(rid)
-        return pending - answered
+            self.tick_done.wait(min(left, 0.1))
+        with self.lock:
+            return (self.live_robots() | answered) - answered
 
     def run_realtime(self) -> None:
         """Step on the wall clock's schedule; count, per tick, the live robots whose answer to

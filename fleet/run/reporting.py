@@ -15,28 +15,36 @@ from fleet.run.progress import Progress
 
 
 class Reporting:
+    def tracker_counts(self, progress: Progress) -> dict:
+        """The tracker's counts: its last event, or (when that never arrived, e.g. the router
+        died for good) the final counts a local tracker printed as it exited."""
+        if progress.tracker_final is None:
+            tr = self.child("tracker")
+            return verdict.tracker_exit_counts(tr.log if tr is not None else None) or progress.tracker_counts
+        return progress.tracker_counts
+
     def observed(self, reason: str, progress: Progress) -> dict:
         """Was the run observed? Which of router, tracker, recorder failed, and how many ticks
         the recording misses."""
         tr = self.child("tracker")
         ran = verdict.tracker_ticks(tr.log if tr is not None else None, progress.tracker_final)
         recorded = progress.recorded()
+        rt = self.exp.clock.mode == "realtime"
+        tc = self.tracker_counts(progress)
         return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
                 "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s),
                 "tracking_error": progress.tracking_error(), "faults": self.faults,
-                "failures": verdict.failures(reason, ran, recorded, progress.tracker_counts,
-                                             self.exp.clock.max_lag_s if self.exp.clock.mode == "realtime" else None)}
+                "missed_frac": verdict.missed_frac(tc, len(self.ids)) if rt else None,
+                "failures": verdict.failures(reason, ran, recorded, tc,
+                                             self.exp.clock.max_lag_s if rt else None,
+                                             (self.exp.clock.max_missed_frac, len(self.ids)) if rt else None)}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
         """The run's one verdict (verdict.decide), written to summary.json, printed, and returned
         as the exit code: the file a script reads says what the console says."""
         observed = self.observed(reason, progress)
         tr = self.child("tracker")
-        # the tracker's counts: its last event, or (when that never arrived, e.g. the router
-        # died for good) the final counts a local tracker printed as it exited
-        tracker_counts = progress.tracker_counts
-        if progress.tracker_final is None:
-            tracker_counts = verdict.tracker_exit_counts(tr.log if tr is not None else None) or tracker_counts
+        tracker_counts = self.tracker_counts(progress)
         failures = observed["failures"] + [f"{name} exited with code {code}" for name, code in self.died.items()]
         if self.disk_full:  # one line that says what happened, instead of "recorder died"
             part = mcap_path.with_name(mcap_path.name + ".part")

@@ -38,14 +38,23 @@ def tracker_ticks(log: Path | None, final_counts: dict | None) -> int | None:
 
 
 def failures(reason: str, ticks_run: int | None, ticks_recorded: int, tracker_counts: dict | None = None,
-             max_lag_s: float | None = None) -> list[str]:
+             max_lag_s: float | None = None, max_missed: tuple[float, int] | None = None) -> list[str]:
     """What makes the run fail however the formation did: a death, missing ticks, and in
-    realtime a tracker that fell more than max_lag_s behind its wall-clock schedule."""
+    realtime a tracker that fell more than max_lag_s behind its wall-clock schedule, or robots
+    steered by stale commands on more than max_missed = (fraction, robots) of their ticks."""
     out = []
-    lag_ms = (tracker_counts or {}).get("lag_ms_max", 0)
+    tc = tracker_counts or {}
+    lag_ms = tc.get("lag_ms_max", 0)
     if max_lag_s is not None and lag_ms > max_lag_s * 1000:
         out.append(f"not real time: the tracker fell {lag_ms / 1000:.2f} s behind the wall clock "
                    f"(clock.max_lag_s {max_lag_s:g} s)")
+    if max_missed is not None:
+        bound, robots = max_missed
+        missed = missed_frac(tc, robots)
+        if missed is not None and missed > bound:
+            out.append(f"not real time: {tc['cmd_missing']} of {robots * (int(tc['ticks']) - 1)} robot-ticks "
+                       f"({100 * missed:.1f} %) were steered by a stale command, no answer to the tick before "
+                       f"(clock.max_missed_frac {bound:g})")
     if reason in DIED:
         out.append(reason.replace("-", " "))
     if ticks_run is None and reason != "interrupted":
@@ -53,6 +62,17 @@ def failures(reason: str, ticks_run: int | None, ticks_recorded: int, tracker_co
     elif ticks_run is not None and ticks_recorded < ticks_run:
         out.append(f"the recording misses {ticks_run - ticks_recorded} of the {ticks_run} ticks the tracker ran")
     return out
+
+
+def missed_frac(tracker_counts: dict, robots: int) -> float | None:
+    """The fraction of robot-ticks whose answer to the tick before had not arrived by the tick
+    (the realtime tracker's cmd_missing over robots x steps); None without counts. A late answer
+    is missing at its tick, so 'missed or late' is this one count."""
+    try:
+        steps = int(tracker_counts["ticks"]) - 1
+        return int(tracker_counts.get("cmd_missing", 0)) / (robots * steps) if steps > 0 and robots > 0 else 0.0
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def report_lines(observed: dict, tracker_counts: dict, watchdog_s: float) -> list[str]:
@@ -65,6 +85,9 @@ def report_lines(observed: dict, tracker_counts: dict, watchdog_s: float) -> lis
              f"from the future {tc.get('cmd_future', 0)}, malformed {tc.get('cmd_malformed', 0)}, "
              f"largest lag {tc.get('lag_ms_max', 0) / 1000:.2f} s, "
              f"watchdog stops {tc.get('watchdog_stops', 0)}, gated fixes {tc.get('fixes_gated', 0)}"]
+    if observed.get("missed_frac") is not None:
+        lines.append(f"real time  {100 * observed['missed_frac']:.2f} % of robot-ticks steered by a stale command "
+                     f"(no answer to the tick before in time)")
     te = observed["tracking_error"]
     if te.get("samples"):
         lines.append(f"tracker    fused pose error {te['rms_xy_m'] * 100:.2f} cm, {te['rms_theta_deg']:.2f} deg RMS")

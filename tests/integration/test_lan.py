@@ -234,7 +234,10 @@ def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tm
     lan = make_lan(5)
     # the bare law (no safety filter, robots pass through each other): a robot that is not cut
     # off never slows down, so any stop is the watchdog's
-    cfg = fig8(tmp_path, name="lan-part", duration_s=40.0, clock={"mode": "realtime", "time_scale": 1.0},
+    # a 5 s outage of 1 robot in 5 over 40 s is 2.5 % of the robot-ticks: the bound is raised
+    # for this test of the watchdog (a run with it at its default fails, as it should)
+    cfg = fig8(tmp_path, name="lan-part", duration_s=40.0,
+               clock={"mode": "realtime", "time_scale": 1.0, "max_missed_frac": 0.1},
                criterion={"kind": "none", "allow_contact": True}, safety={"enabled": False},
                robots={"on_contact": "pass"})
     r = LanRun(lan, tmp_path, cfg)

@@ -252,6 +252,9 @@ def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
     assert summary["passed"] is False and summary["verdict"] == "failed" and "verdict    FAILED" in rest
     assert "agent-r2 exited with code -9" in summary["failures"]
     assert summary["tracker_counts"]["cmd_missing"] >= 100  # r2 had none for ~10 s at 20 Hz
+    # and that many stale ticks alone fail a realtime run (clock.max_missed_frac, 2 %)
+    assert summary["missed_frac"] > 0.02
+    assert any("steered by a stale command" in f for f in summary["failures"]), summary["failures"]
     # the survivors' last words reach the recording in realtime too
     from fleet.analysis.recording import iter_messages
     last = {}

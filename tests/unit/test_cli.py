@@ -71,6 +71,15 @@ def test_a_run_not_fully_observed_fails_saying_what_is_missing(tmp_path):
     assert verdict.failures("finished", 80, 80, {"lag_ms_max": 2500}, 1.0) == [
         "not real time: the tracker fell 2.50 s behind the wall clock (clock.max_lag_s 1 s)"]
     assert verdict.failures("finished", 80, 80, {"lag_ms_max": 2500}, None) == []  # lockstep: no schedule
+    # realtime: robots steered by stale commands on more than clock.max_missed_frac of their ticks
+    tc = {"ticks": 201, "cmd_missing": 40}  # 5 robots x 200 steps: 4 %
+    assert verdict.missed_frac(tc, 5) == 0.04
+    assert verdict.failures("finished", 201, 201, tc, 1.0, (0.05, 5)) == []
+    assert verdict.failures("finished", 201, 201, tc, 1.0, (0.02, 5)) == [
+        "not real time: 40 of 1000 robot-ticks (4.0 %) were steered by a stale command, no answer to the tick "
+        "before (clock.max_missed_frac 0.02)"]
+    assert verdict.failures("finished", 201, 201, tc, None, None) == []  # lockstep: the tracker waits
+    assert verdict.missed_frac({}, 5) is None and verdict.missed_frac({"ticks": 1}, 5) == 0.0
     log = tmp_path / "tracker.log"
     log.write_text('tracker: something\n{"ticks": 4801, "cmd_missing": 0}\n')
     assert verdict.tracker_ticks(log, {"ticks": 100}) == 4801  # its own exit line first
