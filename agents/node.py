@@ -49,7 +49,9 @@ class AgentNode:
         self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s, switching=cfg.sensing)
         self.seen_at: dict[float, tuple[str, ...]] = {}  # sensing: who the view of each stamp lists
         self.lock = threading.Lock()  # the node's state: callbacks (any zenoh thread) and the timers
-        self.wake = threading.Event()  # a callback left a tick pending: the timers have a deadline
+        self.wake = threading.Event()  # a callback left a tick pending (or a stop came): the timers have a deadline
+        if hasattr(stop, "also_wakes"):  # a stop ends the timers' sleep at once
+            stop.also_wakes(self.wake)
         self.closed = False
         self.counts = {"poses": 0, "positions": 0, "malformed": 0, "off_clock": 0, "commands": 0,
                        "safe_commands": 0, "singular": 0, "skipped_ticks": 0, "partial_ticks": 0,
@@ -124,10 +126,11 @@ class AgentNode:
             with self.lock:
                 if self.closed:
                     return
+                before = self.pending
                 self.handle(kind, rid, payload)
                 self.maybe_act()
-                waiting = self.pending is not None
-            if waiting:  # a partial tick: its deadline is the main thread's
+                waiting = self.pending is not None and self.pending != before
+            if waiting:  # a new tick left partial: its deadline is the main thread's (once a tick)
                 self.wake.set()
         except Exception:  # noqa: BLE001 - a bug here must not go silent, nor stop the agent
             self.counts["callback_errors"] += 1

@@ -9,6 +9,7 @@ and edges, so a resolved experiment is fully explicit and is what the recording 
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -307,13 +308,17 @@ class Clock(Strict):
                                                "20 Hz, and a lost link fails the run")
 
 
+VIEW_ABOVE_DEGREE = 8  # transport auto: views when robots have more neighbours than this on average
+
+
 class Tracker(Strict):
     pose_hz: float = Field(20.0, gt=0, le=1000.0, description="rate of pose/position publication and control ticks [Hz]")
     physics_substeps: int = Field(5, ge=1, le=100, description="plant integration steps per pose tick")
     watchdog_s: float = Field(0.5, gt=0, le=60.0,
                               description="stop a robot whose command is older than this (sim time) [s]")
     transport: Literal["auto", "keys", "view"] = Field(
-        "auto", description="auto: view with sensing, keys otherwise; keys: each robot's pose and position on "
+        "auto", description="auto: view with sensing or safety, or when a robot has more than 8 neighbours on "
+                            "average (bench/transport.py), keys otherwise; keys: each robot's pose and position on "
                             "their own keys (each agent subscribes to its "
                             "pose and one position key per neighbour); view: one message per robot per tick on "
                             "robot/<id>/view with its pose and its neighbours' positions (one subscription per "
@@ -393,9 +398,15 @@ class Experiment(Strict):
 
     def transport(self) -> str:
         """The transport in force: 'auto' is 'view' for sensing and for the safety filter (whose
-        proximity sensor lists the robots in range on the view), 'keys' (the contract's) otherwise."""
+        proximity sensor lists the robots in range on the view), and where the neighbour keys
+        would cost much more: a mean degree above VIEW_ABOVE_DEGREE, where keys deliver n (1 +
+        degree) messages a tick against n views (measured in docs/benchmarks.md: a complete
+        graph of 20 misses 35-60 % of its realtime ticks on keys, 0.1 % on views); 'keys' (the
+        contract's per-neighbour keys and ACL) otherwise."""
         if self.tracker.transport == "auto":
-            return "view" if self.sensing is not None or self.safety.enabled else "keys"
+            if self.sensing is not None or self.safety.enabled:
+                return "view"
+            return "view" if self._mean_degree > VIEW_ABOVE_DEGREE else "keys"
         return self.tracker.transport
 
     @model_validator(mode="after")
@@ -439,6 +450,11 @@ class Experiment(Strict):
         if not g.is_connected():
             raise ValueError("topology: the graph is not connected")
         return self
+
+    @cached_property
+    def _mean_degree(self) -> float:
+        """Neighbours a robot has on average (once per experiment: a large graph takes a while)."""
+        return 2 * len(self.graph().edges) / len(self.robots.id_list())
 
     def graph(self) -> Graph:
         ids = self.robots.id_list()

@@ -33,6 +33,7 @@ class Progress:
         self.index = {rid: k for k, rid in enumerate(self.ids)}
         self._view_bytes = view_bytes(len(self.ids))
         self._lock = threading.Lock()
+        self._ticks_cv = threading.Condition(self._lock)  # a tick's clock was recorded
         self._rows: dict[float, dict[int, tuple[float, float, float]]] = {}
         self._parsed: dict[str, keys.Parsed | None] = {}  # keys parsed once per channel
         self.latest_t: float | None = None
@@ -81,6 +82,7 @@ class Progress:
                 seq = decode(Clock, payload).seq
                 with self._lock:
                     self.ticks_recorded.add(seq)
+                    self._ticks_cv.notify_all()
             elif p.is_events:
                 self._on_event(p, decode(Event, payload))
         except MessageError:
@@ -160,6 +162,24 @@ class Progress:
     def recorded(self) -> int:
         with self._lock:
             return len(self.ticks_recorded)
+
+    def wait_recorded(self, ticks: int, timeout_s: float) -> bool:
+        """Block until the clocks of ticks 0 .. ticks-1 are recorded, or the deadline passes:
+        at the end of a run the last ticks may still be on their way to the recorder."""
+        with self._ticks_cv:
+            return self._ticks_cv.wait_for(lambda: len(self.ticks_recorded) >= ticks, timeout_s)
+
+    def missing_ticks(self, ticks: int) -> list[tuple[int, int]]:
+        """The ticks below `ticks` whose clock is not recorded, as (first, last) ranges."""
+        with self._lock:
+            gone = sorted(set(range(ticks)) - self.ticks_recorded)
+        out: list[tuple[int, int]] = []
+        for k in gone:
+            if out and out[-1][1] == k - 1:
+                out[-1] = (out[-1][0], k)
+            else:
+                out.append((k, k))
+        return out
 
     def line(self, alive: int, wall_s: float | None = None, width: int | None = None) -> str:
         """One status line: sim time, wall time, speed, ETA, formation, criterion held, links.

@@ -37,7 +37,8 @@ class Reporting:
                 "missed_frac": verdict.missed_frac(tc, len(self.ids)) if rt else None,
                 "failures": verdict.failures(reason, ran, recorded, tc,
                                              self.exp.clock.max_lag_s if rt else None,
-                                             (self.exp.clock.max_missed_frac, len(self.ids)) if rt else None)}
+                                             (self.exp.clock.max_missed_frac, len(self.ids)) if rt else None,
+                                             progress.missing_ticks(ran) if ran else None)}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
         """The run's one verdict (verdict.decide), written to summary.json, printed, and returned

@@ -44,6 +44,7 @@ from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
+RECORD_DRAIN_S = 10.0  # the longest the end of a run waits for ticks still on their way to the recorder
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
 RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
@@ -165,7 +166,9 @@ class Supervisor(Launcher, Routers, Reporting):
         seen_dead: set[str] = set()
         tracker_gone_since: float | None = None
         while True:
-            if self.stop.wait(0.25):  # refresh period of the progress line
+            # refresh period of the progress line; the tracker's 'finished' ends the wait at once
+            progress.tracker_done.wait(0.25)
+            if self.stop.is_set():
                 return "interrupted"
             tr = self.child("tracker")
             if progress.tracker_done.is_set():
@@ -270,8 +273,12 @@ class Supervisor(Launcher, Routers, Reporting):
                     print(file=self.out)
             finally:
                 stop_all([c for c in self.children if not c.name.startswith("router")], self.opts.grace_s)
-                # the tracker's last event closes the record of its ticks; let it land
+                # the tracker's last event closes the record of its ticks; let it land, and the
+                # ticks still on their way to the recorder with it
                 progress.tracker_done.wait(2.0 if reason in ("finished", "passed", "interrupted") else 0.0)
+                ran = (progress.tracker_final or {}).get("ticks")
+                if ran is not None and reason != "recorder-died":
+                    progress.wait_recorded(int(ran), RECORD_DRAIN_S)
                 self.event(session, "stopped", reason)
                 agents.close()
                 tracker.close()

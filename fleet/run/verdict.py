@@ -38,7 +38,8 @@ def tracker_ticks(log: Path | None, final_counts: dict | None) -> int | None:
 
 
 def failures(reason: str, ticks_run: int | None, ticks_recorded: int, tracker_counts: dict | None = None,
-             max_lag_s: float | None = None, max_missed: tuple[float, int] | None = None) -> list[str]:
+             max_lag_s: float | None = None, max_missed: tuple[float, int] | None = None,
+             missing: list[tuple[int, int]] | None = None) -> list[str]:
     """What makes the run fail however the formation did: a death, missing ticks, and in
     realtime a tracker that fell more than max_lag_s behind its wall-clock schedule, or robots
     steered by stale commands on more than max_missed = (fraction, robots) of their ticks."""
@@ -60,7 +61,11 @@ def failures(reason: str, ticks_run: int | None, ticks_recorded: int, tracker_co
     if ticks_run is None and reason != "interrupted":
         out.append("the tracker's tick count never arrived")
     elif ticks_run is not None and ticks_recorded < ticks_run:
-        out.append(f"the recording misses {ticks_run - ticks_recorded} of the {ticks_run} ticks the tracker ran")
+        which = ""
+        if missing:
+            shown = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in missing[:5])
+            which = f" (ticks {shown}{', ...' if len(missing) > 5 else ''})"
+        out.append(f"the recording misses {ticks_run - ticks_recorded} of the {ticks_run} ticks the tracker ran{which}")
     return out
 
 

@@ -9,9 +9,28 @@ import threading
 EXIT_WITH_PARENT = "FLEET_EXIT_WITH_PARENT"
 
 
-def stop_event() -> threading.Event:
+class StopEvent(threading.Event):
+    """A stop that also sets the events its node sleeps on (also_wakes), so a node blocked on
+    its own timer event leaves at once, not when the timer runs out."""
+
+    def __init__(self):
+        super().__init__()
+        self._also: list[threading.Event] = []
+
+    def also_wakes(self, ev: threading.Event) -> None:
+        self._also.append(ev)
+        if self.is_set():
+            ev.set()
+
+    def set(self) -> None:
+        super().set()
+        for ev in self._also:
+            ev.set()
+
+
+def stop_event() -> StopEvent:
     """An Event set by SIGINT or SIGTERM, so nodes leave their loops and close sessions."""
-    ev = threading.Event()
+    ev = StopEvent()
 
     def handler(_signum, _frame):
         ev.set()

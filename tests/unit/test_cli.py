@@ -64,6 +64,11 @@ def test_a_run_not_fully_observed_fails_saying_what_is_missing(tmp_path):
 
     assert verdict.failures("finished", 801, 801) == []
     assert verdict.failures("finished", 801, 700) == ["the recording misses 101 of the 801 ticks the tracker ran"]
+    # which ones, when the supervisor knows: ranges, the first five
+    assert verdict.failures("finished", 801, 700, missing=[(3, 3), (700, 799)]) == [
+        "the recording misses 101 of the 801 ticks the tracker ran (ticks 3, 700-799)"]
+    assert verdict.failures("finished", 20, 14, missing=[(k, k) for k in range(0, 12, 2)])[0].endswith(
+        "(ticks 0, 2, 4, 6, 8, ...)")
     assert verdict.failures("router-died", 100, 100) == ["router died"]
     assert verdict.failures("finished", None, 50) == ["the tracker's tick count never arrived"]
     assert verdict.failures("interrupted", None, 50) == []

@@ -105,3 +105,19 @@ def test_explicit_ids_and_edges():
     exp = parse_experiment(experiment(robots={"ids": ["a", "b", "c"], "count": None},
                                       topology={"edges": [["a", "b"], ["b", "c"]]}))
     assert exp.graph().edges == ((0, 1), (1, 2))
+
+
+def test_auto_transport_takes_views_where_neighbour_keys_cost_much_more():
+    from fleet.config import VIEW_ABOVE_DEGREE
+
+    def transport(n, topology, **over):
+        return parse_experiment(experiment(robots={"count": n, "random": {"area": [-5, 5, -5, 5],
+                                                                           "min_separation": 0.3}},
+                                           topology=topology, **over)).transport()
+
+    assert VIEW_ABOVE_DEGREE == 8
+    assert transport(9, "complete") == "keys"  # 8 neighbours each: the contract's keys
+    assert transport(10, "complete") == "view"  # 9 each: 10 x 10 deliveries a tick against 10
+    assert transport(50, "ring") == "keys" and transport(50, "star") == "keys"  # sparse, however large
+    assert transport(10, "complete", tracker={"transport": "keys"}) == "keys"  # asked for: kept
+    assert transport(5, "ring", safety={"enabled": True}) == "view"

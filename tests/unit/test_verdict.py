@@ -46,3 +46,24 @@ def test_holes_are_gaps_over_one_and_a_half_periods():
     cut = np.concatenate([t[:100], t[130:]])  # 1.5 s of ticks missing at t = 4.95
     (start, length), = holes(cut)
     assert start == cut[99] and abs(length - 1.55) < 1e-9
+
+
+def test_progress_names_the_ticks_the_recording_lacks_and_waits_for_the_last():
+    import threading
+
+    from fleet.run.progress import Progress
+    from fleet.wire import keys
+    from fleet.wire.messages import Clock, encode
+    from fleet.config_io import parse_experiment
+    from tests.conftest import experiment
+
+    p = Progress(parse_experiment(experiment()), "r")
+    for seq in (0, 1, 2, 5, 6, 9):
+        p.on_message(keys.clock("r"), encode(Clock(seq=seq, t=seq * 0.05)))
+    assert p.missing_ticks(10) == [(3, 4), (7, 8)]
+    assert not p.wait_recorded(10, 0.01)
+    late = threading.Thread(target=lambda: [p.on_message(keys.clock("r"), encode(Clock(seq=s, t=s * 0.05)))
+                                            for s in (3, 4, 7, 8)])
+    late.start()
+    assert p.wait_recorded(10, 10.0) and p.missing_ticks(10) == []
+    late.join()
