@@ -457,6 +457,12 @@ class Experiment(Strict):
         return 2 * len(self.graph().edges) / len(self.robots.id_list())
 
     def graph(self) -> Graph:
+        """The topology as a Graph (built once: the progress view asks for it every check, and a
+        complete graph of 500 takes a second to build)."""
+        return self._graph
+
+    @cached_property
+    def _graph(self) -> Graph:
         ids = self.robots.id_list()
         if self.topology.kind == "edges":
             index = {rid: k for k, rid in enumerate(ids)}

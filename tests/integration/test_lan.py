@@ -212,7 +212,7 @@ def test_lockstep_with_10_percent_loss_is_byte_identical_to_the_loss_free_run(ma
     assert [(t.split("/", 2)[2], d) for t, d in lossy] == strip and len(strip) == 5 * 81
 
 
-def test_realtime_with_10_percent_loss_on_every_robot_host_still_forms(make_lan, tmp_path):
+def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real_time(make_lan, tmp_path):
     lan = make_lan(5)
     for k in range(5):
         lan.loss(f"r{k + 1}", 0.10)
@@ -222,10 +222,13 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_still_forms(make_lan,
     r = LanRun(lan, tmp_path, cfg, scheme="quic")
     code = r.finish()
     s = r.summary()
-    assert code == 0 and s["passed"], r.out
+    # the formation forms; but at x2 (25 ms ticks) a lost packet's retransmission makes a
+    # quarter of the commands miss their tick, and the verdict says the run was not real time
+    assert s["formation_passed"], r.out
+    assert code == 1 and s["failures"] == [f for f in s["failures"] if "steered by a stale command" in f] != [], r.out
     tc = s["tracker_counts"]
     # the link's effect is in the summary: commands that missed their tick or came late
-    assert tc["cmd_missing"] + tc["cmd_late"] > 0, tc
+    assert s["missed_frac"] > 0.02 and tc["cmd_missing"] + tc["cmd_late"] > 0, tc
     assert "missing cmds" in r.out and "stale_neighbour" in json.dumps(s["agent_counts"])
     assert s["ticks_run"] == s["ticks_recorded"] == 3001
 
