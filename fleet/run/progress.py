@@ -44,6 +44,7 @@ class Progress:
         self.ticks_recorded: set[int] = set()
         self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
         self._last_cmd_t: dict[str, float] = {}
+        self._clock_t = float("-inf")  # sim time of the newest tick recorded
         self._pose: dict[str, tuple[float, float, float, float]] = {}
         self._err_xy = self._err_th = 0.0
         self._err_n = 0
@@ -79,9 +80,11 @@ class Progress:
             elif p.kind == "robot" and p.topic == "cmd":
                 self._on_cmd(p.robot, decode(Cmd, payload).t)
             elif p.kind == "clock":
-                seq = decode(Clock, payload).seq
+                clock = decode(Clock, payload)
+                seq, decoded_t = clock.seq, clock.t
                 with self._lock:
                     self.ticks_recorded.add(seq)
+                    self._clock_t = max(self._clock_t, decoded_t)
                     self._ticks_cv.notify_all()
             elif p.is_events:
                 self._on_event(p, decode(Event, payload))
@@ -103,8 +106,11 @@ class Progress:
                 self._complete(m.t, row)
 
     def _on_cmd(self, rid: str, t: float) -> None:
-        """The longest stretch of sim time without a command from each robot (a link gap)."""
+        """The longest stretch of sim time without a command from each robot (a link gap), by
+        the time a command reached the recording (its tick, or the newest tick recorded when it
+        came later): a backlog answered in a burst after a stall is no answer in its time."""
         with self._lock:
+            t = max(t, self._clock_t)
             last = self._last_cmd_t.get(rid)
             if last is not None and t > last:
                 self.cmd_gap_s[rid] = max(self.cmd_gap_s.get(rid, 0.0), t - last)
