@@ -174,7 +174,8 @@ def main() -> None:
 
     rows, held = [], {}
     for mode in ("lockstep", "realtime"):
-        cfg = experiment(mode)
+        # lockstep runs several times faster than real time: long enough for the schedule to land
+        cfg = experiment(mode, duration_s=60.0 if mode == "lockstep" else 20.0)
         exp = parse_experiment(cfg)
         ref = None
         if mode == "lockstep":
