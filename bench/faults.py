@@ -2,15 +2,18 @@
 
 Each schedule runs a real `fleet run` (router, tracker, one agent process per robot,
 supervisor) and, at seeded random wall times after all are alive, SIGKILLs agents or
-SIGSTOPs them for a while and SIGCONTs them. After the run it checks the invariants of
+SIGSTOPs them for a while and SIGCONTs them, and one schedule in three SIGKILLs the router
+(the supervisor restarts it). Cutting a robot host's link in a network namespace is
+tests/integration/test_lan.py's (it needs root); it is not in these schedules. After the run it checks the invariants of
 fleet.analysis.invariants against the recording and the run folder:
 
-- complete: every tick the tracker ran is in the recording;
+- complete: every tick the tracker ran is in the recording, or (realtime through a router
+  outage) the verdict fails saying how many it lacks;
 - motion: no robot moved without a valid command of its own younger than the watchdog;
 - determinism (lockstep): the truth equals the fault-free run's up to the first tick some
   robot had no answer for (a stall shorter than clock.tick_timeout_s is no fault to lockstep);
 - counted: a killed agent is in `died` and the verdict failed; a robot stopped past the
-  watchdog is in the watchdog stops or its link gap;
+  watchdog is in the watchdog stops or its link gap; a killed router in router_restarts;
 - clean: no process of the run is left and the secrets are gone.
 
 tests/integration/test_faults.py runs a short fixed version of this in the suite.
@@ -48,7 +51,8 @@ class Fault:
 
 def schedule(seed: int, robots: list[str], span_s: float, count: int = 3) -> list[Fault]:
     """count faults on distinct agents at seeded random times within span_s (wall seconds):
-    stops of 0.2-3 s, and at most one kill."""
+    stops of 0.2-3 s, at most one kill; and one schedule in three kills the router (the
+    supervisor restarts it)."""
     rng = random.Random(seed)
     targets = rng.sample(robots, min(count, len(robots)))
     out = []
@@ -56,6 +60,8 @@ def schedule(seed: int, robots: list[str], span_s: float, count: int = 3) -> lis
         action = "kill" if k == 0 and rng.random() < 0.5 else "stop"
         out.append(Fault(round(rng.uniform(0.1, span_s), 2), action, f"agent-{rid}",
                          round(rng.uniform(0.2, 3.0), 2) if action == "stop" else 0.0))
+    if rng.random() < 1 / 3:
+        out.append(Fault(round(rng.uniform(0.1, span_s), 2), "kill", "router"))
     return sorted(out, key=lambda f: f.at_s)
 
 
@@ -70,6 +76,20 @@ def _alive(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:
         return False
+
+
+def _mentioning(text: str) -> list[int]:
+    """Live processes whose command line mentions text (a run folder: its routers' and the
+    tracker's arguments name the run's secrets there)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit() and int(d.name) != os.getpid():
+            try:
+                if text in (d / "cmdline").read_bytes().decode(errors="replace") and _alive(int(d.name)):
+                    out.append(int(d.name))
+            except OSError:
+                continue
+    return out
 
 
 def run(cfg: dict, folder: Path, faults: list[Fault], timeout_s: float = 600) -> dict:
@@ -128,7 +148,10 @@ def check(r: dict, exp, reference: inv.Motion | None = None) -> dict[str, tuple[
     m = inv.read_motion(folder / "run.mcap")
     ran = s.get("ticks_run") or 0
     lost = inv.missing_ticks(m, ran)
-    out["complete"] = (not lost and ran > 0, f"{ran - len(lost)} of {ran} ticks recorded")
+    # a realtime run steps on through a router outage: then the verdict must say what is lacking
+    said = any(f.startswith(f"the recording misses {len(lost)} of the {ran} ticks") for f in s["failures"])
+    out["complete"] = (ran > 0 and (not lost or (said and not s["passed"])),
+                       f"{ran - len(lost)} of {ran} ticks recorded" + (", and the verdict says so" if lost and said else ""))
     bad = inv.unsanctioned_motion(m, exp)
     out["motion"] = (not bad, f"{len(bad)} truth samples moved without a command" + (f", first {bad[0]}" if bad else ""))
     if reference is not None:
@@ -139,17 +162,20 @@ def check(r: dict, exp, reference: inv.Motion | None = None) -> dict[str, tuple[
         out["determinism"] = (part is None or part > until - 1e-9,
                               f"parts at t = {part} s, first open tick at t = {until:g} s" if part is not None
                               else "equal to the fault-free run everywhere")
-    killed = {f.target for f in r["done"] if f.action == "kill"}
+    killed = {f.target for f in r["done"] if f.action == "kill" and f.target != "router"}
     long_stops = {f.target for f in r["done"] if f.action == "stop" and f.hold_s > 1.0}
     died = set(s.get("died", {}))
     told = killed <= died and (not killed or (r["code"] == 1 and not s["passed"]))
     stopped = s["tracker_counts"].get("watchdog_stops", 0) + len(s.get("link_gaps_s", {}))
     if exp.clock.mode == "realtime" and long_stops:
         told = told and stopped >= 1
+    if any(f.target == "router" for f in r["done"]):
+        told = told and s.get("router_restarts", 0) >= 1
     out["counted"] = (told, f"killed {sorted(killed)}, died {sorted(died)}, exit {r['code']}, "
-                            f"watchdog stops + gaps {stopped}")
+                            f"watchdog stops + gaps {stopped}, router restarts {s.get('router_restarts', 0)}")
     pids = json.loads((folder / "pids.json").read_text()) if (folder / "pids.json").exists() else {}
     left = [name for name, pid in pids.items() if _alive(pid)]
+    left += [f"pid {pid}" for pid in _mentioning(str(folder)) if pid not in pids.values()]  # restarted ones too
     out["clean"] = (not left and not (folder / "secrets").exists(),
                     f"left {left}" + (", secrets remain" if (folder / "secrets").exists() else ""))
     return out

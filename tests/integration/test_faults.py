@@ -24,7 +24,8 @@ def test_lockstep_through_stalls_and_a_kill_keeps_every_invariant(tmp_path):
     assert held(check(ref, exp, reference))[0] == {"complete": True, "motion": True, "determinism": True,
                                                    "counted": True, "clean": True}
     # a stall shorter than tick_timeout_s (2 s) costs lockstep nothing; a longer one opens ticks
-    faults = [Fault(0.5, "stop", "agent-r2", 0.5), Fault(1.5, "stop", "agent-r3", 2.6), Fault(3.0, "kill", "agent-r4")]
+    faults = [Fault(0.5, "stop", "agent-r2", 0.5), Fault(1.5, "stop", "agent-r3", 2.6), Fault(3.0, "kill", "agent-r4"),
+              Fault(5.0, "kill", "router")]  # restarted by the supervisor; the tick is replayed
     r = run(cfg, tmp_path / "faulted", faults)
     assert r["done"] == faults, r["out"]  # every fault landed while the run went on
     ok, what = held(check(r, exp, reference))
