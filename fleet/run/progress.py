@@ -44,6 +44,7 @@ class Progress:
         self.ticks_recorded: set[int] = set()
         self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
         self._last_cmd_t: dict[str, float] = {}
+        self.answered: dict[str, int] = {}  # the newest tick each robot's recorded commands answer
         self._clock_t = float("-inf")  # sim time of the newest tick recorded
         self._pose: dict[str, tuple[float, float, float, float]] = {}
         self._err_xy = self._err_th = 0.0
@@ -78,7 +79,12 @@ class Progress:
                 with self._lock:
                     self._pose[p.robot] = (m.t, m.x, m.y, m.theta)
             elif p.kind == "robot" and p.topic == "cmd":
-                self._on_cmd(p.robot, decode(Cmd, payload).t)
+                c = decode(Cmd, payload)
+                self._on_cmd(p.robot, c.t)
+                with self._lock:
+                    if c.seq > self.answered.get(p.robot, -1):
+                        self.answered[p.robot] = c.seq
+                        self._ticks_cv.notify_all()
             elif p.kind == "clock":
                 clock = decode(Clock, payload)
                 seq, decoded_t = clock.seq, clock.t
@@ -174,6 +180,12 @@ class Progress:
         at the end of a run the last ticks may still be on their way to the recorder."""
         with self._ticks_cv:
             return self._ticks_cv.wait_for(lambda: len(self.ticks_recorded) >= ticks, timeout_s)
+
+    def wait_answered(self, seq: int, robots, timeout_s: float) -> bool:
+        """Block until a command of each of robots answering tick seq (or later) is recorded, or
+        the deadline passes: the answers to a run's last tick are on their way as it ends."""
+        with self._ticks_cv:
+            return self._ticks_cv.wait_for(lambda: all(self.answered.get(r, -1) >= seq for r in robots), timeout_s)
 
     def missing_ticks(self, ticks: int) -> list[tuple[int, int]]:
         """The ticks below `ticks` whose clock is not recorded, as (first, last) ranges."""

@@ -44,6 +44,7 @@ from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
+ANSWERS_DRAIN_S = 2.0  # the longest the end of a run waits for the live agents' answers to the last tick
 RECORD_DRAIN_S = 10.0  # the longest the end of a run waits for ticks still on their way to the recorder
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
@@ -271,6 +272,12 @@ class Supervisor(Launcher, Routers, Reporting):
                 reason = self.watch(progress, agents, session, recorder, resolved, tracker)
                 if self.out.isatty():
                     print(file=self.out)
+                ran = (progress.tracker_final or {}).get("ticks")
+                if reason in ("finished", "passed") and ran:
+                    # the live agents' answers to the last tick are on their way: record them too
+                    up = agents.snapshot()
+                    answering = [rid for rid in self.ids if keys.alive(self.run, rid) in up]
+                    progress.wait_answered(int(ran) - 1, answering, ANSWERS_DRAIN_S)
             finally:
                 stop_all([c for c in self.children if not c.name.startswith("router")], self.opts.grace_s)
                 # the tracker's last event closes the record of its ticks; let it land, and the

@@ -113,7 +113,7 @@ def test_parallel_vision_law_over_zenoh(tmp_path):
 
 def test_killed_agent_is_stopped_by_watchdog_others_go_on_and_restart_rejoins(tmp_path):
     cfg = variant(tmp_path, "fig08_circle_complete.yaml", duration_s=40.0, noise={"enabled": False},
-                  clock={"mode": "realtime", "time_scale": 2.0, "max_missed_frac": 0.25}, criterion={"kind": "none"})
+                  clock={"mode": "realtime", "time_scale": 2.0, "max_missed_frac": 1.0}, criterion={"kind": "none"})
     folder = tmp_path / "run"
     sup = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(folder), "--external", "r3"],
                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -160,8 +160,9 @@ def test_killed_agent_is_stopped_by_watchdog_others_go_on_and_restart_rejoins(tm
         code = sup.wait(timeout=120)
         summary = json.loads((folder / "summary.json").read_text())
         assert summary["tracker_counts"]["watchdog_stops"] >= 1
-        # the outage is counted against the bound this test raised to let the run pass
-        assert 0 < summary["missed_frac"] <= 0.25, summary["missed_frac"]
+        # the outage is counted (this test of the watchdog lifts clock.max_missed_frac: a run
+        # with it at its default fails, as it should, and how much is missed depends on the load)
+        assert summary["missed_frac"] > 0, summary["missed_frac"]
         assert code == 0, code
     finally:
         for p in (agent, sup):

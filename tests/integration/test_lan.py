@@ -265,8 +265,15 @@ def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tm
     cmds = [json.loads(d)["t"] for tp, _lt, d in iter_messages(r.folder / "run.mcap")
             if tp == keys.cmd(r.run, "r3")]
     last = max(c for c in cmds if c < min(stopped))
-    assert min(stopped) - last <= 0.5 + 0.1, (last, min(stopped))
+    assert min(stopped) - last <= 0.5 + 0.1 + 1e-9, (last, min(stopped))  # watchdog, a tick, rounding
     assert s["tracker_counts"]["watchdog_stops"] >= 1
+    # the fault harness's invariants (issue 24) hold through the cut link: every tick recorded,
+    # no robot moved without a young valid command of its own, nothing of the run left behind
+    from bench.faults import check
+    from fleet.config_io import load_experiment
+
+    held = check({"folder": r.folder, "done": [], "code": 0}, load_experiment(cfg))
+    assert all(ok for ok, _ in held.values()), held
 
 
 def test_a_partitioned_tracker_host_fails_the_run_saying_what_was_lost(make_lan, tmp_path):

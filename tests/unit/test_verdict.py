@@ -67,3 +67,21 @@ def test_progress_names_the_ticks_the_recording_lacks_and_waits_for_the_last():
     late.start()
     assert p.wait_recorded(10, 10.0) and p.missing_ticks(10) == []
     late.join()
+
+
+def test_progress_waits_for_the_answers_to_the_last_tick():
+    import threading
+
+    from fleet.config_io import parse_experiment
+    from fleet.run.progress import Progress
+    from fleet.wire import keys
+    from fleet.wire.messages import Cmd, encode
+    from tests.conftest import experiment
+
+    p = Progress(parse_experiment(experiment()), "r")
+    p.on_message(keys.cmd("r", "r1"), encode(Cmd(t=0.1, seq=2, v=0.1, omega=0.0)))
+    assert p.wait_answered(2, ["r1"], 0.01) and not p.wait_answered(2, ["r1", "r2"], 0.01)
+    late = threading.Thread(target=p.on_message, args=(keys.cmd("r", "r2"), encode(Cmd(t=0.1, seq=2, v=0.1, omega=0.0))))
+    late.start()
+    assert p.wait_answered(2, ["r1", "r2"], 10.0)
+    late.join()
