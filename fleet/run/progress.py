@@ -41,7 +41,12 @@ class Progress:
         self.tracker_counts: dict[str, int] = {}
         self.tracker_final: dict[str, int] | None = None  # counts of the tracker's last event
         self.agent_counts: dict[str, dict[str, int]] = {}
-        self.ticks_recorded: set[int] = set()
+        # the ticks whose clock is recorded, one bit a tick (an hour at 20 Hz is 9 kB; a set of
+        # ints grew the supervisor by 10 MB an hour, docs/benchmarks.md); seqs off the run's
+        # clock are not ticks of it
+        self._last_seq = int(round(exp.duration_s * exp.tracker.pose_hz)) + 1
+        self._ticks = bytearray((self._last_seq >> 3) + 1)
+        self._n_ticks = 0
         self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
         self._last_cmd_t: dict[str, float] = {}
         self.answered: dict[str, int] = {}  # the newest tick each robot's recorded commands answer
@@ -89,7 +94,9 @@ class Progress:
                 clock = decode(Clock, payload)
                 seq, decoded_t = clock.seq, clock.t
                 with self._lock:
-                    self.ticks_recorded.add(seq)
+                    if 0 <= seq <= self._last_seq and not self._ticks[seq >> 3] & (1 << (seq & 7)):
+                        self._ticks[seq >> 3] |= 1 << (seq & 7)
+                        self._n_ticks += 1
                     self._clock_t = max(self._clock_t, decoded_t)
                     self._ticks_cv.notify_all()
             elif p.is_events:
@@ -173,13 +180,13 @@ class Progress:
 
     def recorded(self) -> int:
         with self._lock:
-            return len(self.ticks_recorded)
+            return self._n_ticks
 
     def wait_recorded(self, ticks: int, timeout_s: float) -> bool:
         """Block until the clocks of ticks 0 .. ticks-1 are recorded, or the deadline passes:
         at the end of a run the last ticks may still be on their way to the recorder."""
         with self._ticks_cv:
-            return self._ticks_cv.wait_for(lambda: len(self.ticks_recorded) >= ticks, timeout_s)
+            return self._ticks_cv.wait_for(lambda: self._n_ticks >= ticks, timeout_s)
 
     def wait_answered(self, seq: int, robots, timeout_s: float) -> bool:
         """Block until a command of each of robots answering tick seq (or later) is recorded, or
@@ -190,7 +197,7 @@ class Progress:
     def missing_ticks(self, ticks: int) -> list[tuple[int, int]]:
         """The ticks below `ticks` whose clock is not recorded, as (first, last) ranges."""
         with self._lock:
-            gone = sorted(set(range(ticks)) - self.ticks_recorded)
+            gone = [k for k in range(ticks) if k > self._last_seq or not self._ticks[k >> 3] & (1 << (k & 7))]
         out: list[tuple[int, int]] = []
         for k in gone:
             if out and out[-1][1] == k - 1:
