@@ -87,7 +87,15 @@ def main() -> None:
     ap.add_argument("--live", action="store_true", help="keep a Foxglove client connected throughout")
     ap.add_argument("--every", type=float, default=60.0, help="sampling period [s]")
     ap.add_argument("--out", type=Path, default=None, help="folder for the run and the samples")
+    ap.add_argument("--samples", type=Path, help="only report on the samples.json of an earlier run")
     args = ap.parse_args()
+    if args.samples:
+        d = json.loads(args.samples.read_text())
+        args.n, args.minutes, args.live = d["n"], d["minutes"], d["live"]
+        # a sample taken as the run ended (the file renamed, the supervisor analysing) is not drift
+        kept = [x for x in d["samples"] if x["file_mb"] > 0 and x["sim_t"] < d["minutes"] * 60 - 1]
+        report(kept, d["analyze_s"], 0, "", args.samples.parent, args)
+        return
     out = (args.out or Path("/tmp") / f"fleet-hour-{os.getpid()}").absolute()
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "hour.yaml"
@@ -108,6 +116,8 @@ def main() -> None:
                 state.update(t=float(m[1]), wall=float(m[2]), missed=int(m[3]))
             if "are alive" in line:
                 state["alive"] = True
+            if line.startswith("recorded ") or line.startswith("ticks "):
+                state["ended"] = True
             u = URL.search(line)
             if u:
                 state["url"] = u[1]
@@ -123,9 +133,11 @@ def main() -> None:
         if args.live and state["url"] and not viewer_started:
             threading.Thread(target=viewer, args=(state["url"], stop_viewer, seen), daemon=True).start()
             viewer_started = True
-        if state["alive"] and (folder / "pids.json").exists():
+        part = folder / "run.mcap.part"
+        # while the run runs: once it ends, the supervisor reads the file back (its memory
+        # then is analysis, not drift) and the .part is renamed
+        if state["alive"] and (folder / "pids.json").exists() and part.exists() and not state.get("ended"):
             pids = {**json.loads((folder / "pids.json").read_text()), "supervisor": proc.pid}
-            part = folder / "run.mcap.part"
             s = {"minute": (time.monotonic() - start) / 60.0, "sim_t": state["t"],
                  "lag_s": max(0.0, state["wall"] - state["t"]), "missed": state["missed"],
                  "file_mb": (part.stat().st_size if part.exists() else 0) / 1e6, "viewer_msgs": seen[0],
