@@ -85,3 +85,20 @@ def test_progress_waits_for_the_answers_to_the_last_tick():
     late.start()
     assert p.wait_answered(2, ["r1", "r2"], 10.0)
     late.join()
+
+
+def test_progress_keeps_one_bit_a_tick_and_ignores_ticks_off_the_runs_clock():
+    """The hour-long run found the supervisor growing with every tick (a set of ints): the
+    ticks are a bitmap sized by the run's own clock, whatever the clock topic carries."""
+    from fleet.config_io import parse_experiment
+    from fleet.run.progress import Progress
+    from fleet.wire import keys
+    from fleet.wire.messages import Clock, encode
+    from tests.conftest import experiment
+
+    p = Progress(parse_experiment(experiment(duration_s=3600.0)), "r")
+    assert len(p._ticks) <= 3600 * 20 // 8 + 2  # 9 kB for an hour at 20 Hz
+    for seq in (0, 1, 1, 72000, 72001, 72002, 10**9):
+        p.on_message(keys.clock("r"), encode(Clock(seq=seq, t=0.0)))
+    assert p.recorded() == 4  # 0, 1, 72000 and 72001 (the last tick); the repeat and the rest are not ticks
+    assert p.missing_ticks(3) == [(2, 2)]
