@@ -47,6 +47,14 @@ def test_realtime_through_a_stall_and_a_kill_keeps_every_invariant(tmp_path):
     ok, what = held(check(r, exp))
     assert all(ok.values()), what
     assert "link gap   r2" in r["out"] and r["code"] == 1, r["out"]
+    # one verdict: fleet analyze, from the file alone, fails it for real time as the run did
+    import json
+
+    from fleet.analysis.report import analyze
+
+    summary = json.loads((r["folder"] / "summary.json").read_text())
+    stale = [f for f in summary["failures"] if f.startswith("not real time")]
+    assert stale and [f for f in analyze(r["folder"] / "run.mcap")["failures"] if f.startswith("not real time")] == stale
 
 
 def test_the_motion_invariant_catches_a_robot_that_drove_itself(tmp_path):
