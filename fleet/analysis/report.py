@@ -22,7 +22,7 @@ from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate
 from fleet.control import bodies
 from fleet.control.bodies import MAX_LISTED, contact_record, parse_contact
-from fleet.run.verdict import decide, failures as run_failures
+from fleet.run.verdict import decide, realtime_failures
 
 
 
@@ -156,8 +156,7 @@ def integrity(run: RunData) -> dict:
         failures.append(f"the recording misses {ran - len(run.ticks)} of the {ran} ticks the tracker ran")
     clock = run.exp.clock
     if final is not None and clock.mode == "realtime":  # the real-time bounds, on the tracker's own counts
-        failures += [f for f in run_failures("finished", ran, len(run.ticks), final["counts"], clock.max_lag_s,
-                                             (clock.max_missed_frac, len(run.ids))) if f.startswith("not real time")]
+        failures += realtime_failures(final["counts"], clock.max_lag_s, (clock.max_missed_frac, len(run.ids)))
     stopped = [e for e in run.events if e["kind_of_key"] == "supervisor" and e["kind"] == "stopped"]
     if stopped:  # judged by verdict.decide
         out["reason"] = stopped[-1]["detail"]

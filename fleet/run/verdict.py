@@ -41,10 +41,26 @@ def failures(reason: str, ticks_run: int | None, ticks_recorded: int, tracker_co
              max_lag_s: float | None = None, max_missed: tuple[float, int] | None = None,
              missing: list[tuple[int, int]] | None = None) -> list[str]:
     """What makes the run fail however the formation did: a death, missing ticks, and in
-    realtime a tracker that fell more than max_lag_s behind its wall-clock schedule, or robots
-    steered by stale commands on more than max_missed = (fraction, robots) of their ticks."""
+    realtime (realtime_failures) a tracker behind its schedule or stale commands."""
+    out = realtime_failures(tracker_counts or {}, max_lag_s, max_missed)
+    if reason in DIED:
+        out.append(reason.replace("-", " "))
+    if ticks_run is None and reason != "interrupted":
+        out.append("the tracker's tick count never arrived")
+    elif ticks_run is not None and ticks_recorded < ticks_run:
+        which = ""
+        if missing:
+            shown = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in missing[:5])
+            which = f" (ticks {shown}{', ...' if len(missing) > 5 else ''})"
+        out.append(f"the recording misses {ticks_run - ticks_recorded} of the {ticks_run} ticks the tracker ran{which}")
+    return out
+
+
+def realtime_failures(tc: dict, max_lag_s: float | None, max_missed: tuple[float, int] | None) -> list[str]:
+    """On the tracker's counts: a tracker that fell more than max_lag_s behind its wall-clock
+    schedule, robots steered by stale commands on more than max_missed = (fraction, robots) of
+    their ticks. The supervisor and fleet analyze (from the file) both judge with this."""
     out = []
-    tc = tracker_counts or {}
     lag_ms = tc.get("lag_ms_max", 0)
     if max_lag_s is not None and lag_ms > max_lag_s * 1000:
         out.append(f"not real time: the tracker fell {lag_ms / 1000:.2f} s behind the wall clock "
@@ -56,16 +72,6 @@ def failures(reason: str, ticks_run: int | None, ticks_recorded: int, tracker_co
             out.append(f"not real time: {tc['cmd_missing']} of {robots * (int(tc['ticks']) - 1)} robot-ticks "
                        f"({100 * missed:.1f} %) were steered by a stale command, no answer to the tick before "
                        f"(clock.max_missed_frac {bound:g})")
-    if reason in DIED:
-        out.append(reason.replace("-", " "))
-    if ticks_run is None and reason != "interrupted":
-        out.append("the tracker's tick count never arrived")
-    elif ticks_run is not None and ticks_recorded < ticks_run:
-        which = ""
-        if missing:
-            shown = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in missing[:5])
-            which = f" (ticks {shown}{', ...' if len(missing) > 5 else ''})"
-        out.append(f"the recording misses {ticks_run - ticks_recorded} of the {ticks_run} ticks the tracker ran{which}")
     return out
 
 
