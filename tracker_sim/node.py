@@ -1,24 +1,12 @@
 """The tracker emulator's Zenoh node: publishes fused poses/positions/truth each tick and
-applies commands. Thin shell around tracker_sim.core.TrackerCore.
-
-lockstep: publish tick k, wait until every live agent (liveliness token) has answered tick k
-or tick_timeout_s passes (late/missing counted), then step. It never steps while it has no
-router: if the link went away during a tick, it waits for the reconnect, for the agents and
-the recorder to be back, and publishes the same tick again (counted as a replay).
-realtime: step against the wall clock times time_scale, applying the newest command of each
-robot.
-
-One clock per run, the tracker's (docs/design.md, Trust): a command must answer the current tick
-(lockstep) or a tick within the last stale_s (realtime); one from the future is rejected and
-counted; the watchdog ages a command by the tracker's own time of receipt.
-"""
+applies commands. Thin shell around tracker_sim.core.TrackerCore; the clocks (lockstep,
+realtime) and the commands they take are tracker_sim.clocks."""
 
 from __future__ import annotations
 
 import queue
 import sys
 import threading
-import time
 
 import numpy as np
 import zenoh
@@ -27,17 +15,16 @@ from fleet.control.bodies import ARENA, contact_detail
 from fleet.control.sensing import seen_by, switches
 from fleet.wire import keys
 from fleet.config import Experiment
-from fleet.errors import KeyError_, MessageError
-from fleet.wire.messages import MAX_DETAIL, Clock, Cmd, Event, Pose, Position, Seen, Truth, View, decode, encode
+from fleet.wire.messages import MAX_DETAIL, Clock, Event, Pose, Position, Seen, Truth, View, encode
 from fleet.wire.transport import TokenWatch, flush
+from tracker_sim.clocks import Clocks
 from tracker_sim.core import TrackerCore
 
 COUNT_EVERY_S = 1.0  # sim seconds between 'counts' events
 MAX_TOLD = 20  # contacts told one by one; the rest are counted
-WARN_FIRST = 10  # malformed commands reported one by one; the rest are counted
 
 
-class TrackerNode:
+class TrackerNode(Clocks):
     def __init__(self, session: zenoh.Session, exp: Experiment, run: str, stop: threading.Event,
                  wait_agents_s: float = 30.0, log=None):
         self.s = session
@@ -83,58 +70,6 @@ class TrackerNode:
         self.alive_keys = {keys.alive(run, rid): rid for rid in self.ids}
         self.sub = session.declare_subscriber(keys.all_robots(run, "cmd"), self._on_cmd)
         self.token = session.liveliness().declare_token(keys.tracker_alive(run))
-
-    # -- callbacks: short, and never silent when they fail
-    def _on_cmd(self, sample: zenoh.Sample) -> None:
-        try:
-            item = (str(sample.key_expr), sample.payload.to_bytes())
-            if self.exp.clock.mode == "realtime":
-                self.inbox.put(item)
-                return
-            with self.lock:
-                self._take(*item)
-        except Exception as exc:  # noqa: BLE001 - counted and said, and the tracker goes on
-            self.counts["callback_errors"] += 1
-            if self.counts["callback_errors"] <= WARN_FIRST:
-                self.log(f"command callback failed: {type(exc).__name__}: {exc}")
-
-    def _take(self, key: str, payload: bytes) -> None:
-        """lockstep (under the lock): a command for the tick being collected is applied, one
-        for any other tick is counted late (or from the future); the last one closes the tick."""
-        got = self._decode(key, payload)
-        if got is None:
-            return
-        rid, cmd = got
-        if self.collecting is None:  # between ticks: it answers no tick that is open
-            self._apply(rid, cmd, self.core.tick, count_only=True)
-            return
-        k, answered, pending = self.collecting
-        if rid in answered and cmd.seq == k:
-            self.counts["cmd_duplicate"] += 1
-        elif self._apply(rid, cmd, k):
-            answered.add(rid)
-            if pending <= answered:
-                self.tick_done.set()
-
-    def _decode(self, key: str, payload: bytes):
-        """(rid, Cmd) or None; malformed and foreign commands are counted and dropped."""
-        rid = self._cmd_keys.get(key)
-        if rid is None:
-            try:
-                p = keys.parse(key)
-            except KeyError_:
-                p = None
-            if p is None or p.robot not in self.core.index or p.run != self.run_id:
-                self.counts["cmd_foreign"] += 1
-                return None
-            rid = self._cmd_keys[key] = p.robot  # only the run's own robots' keys are kept: n at most
-        try:
-            return rid, decode(Cmd, payload)
-        except MessageError as exc:
-            self.counts["cmd_malformed"] += 1
-            if self.counts["cmd_malformed"] <= WARN_FIRST:  # then only in the periodic counts
-                self.event("warning", f"dropped cmd from {rid}: {exc}")
-            return None
 
     def event(self, kind: str, detail: str = "", counts=None, t=None) -> None:
         msg = Event(source="tracker", kind=kind, t=self.core.t if t is None else t, detail=detail[:MAX_DETAIL],
@@ -217,166 +152,6 @@ class TrackerNode:
             pub.put(payload)
         self._sent = (seq, out)
         self.counts["ticks_replayed" if replay else "ticks"] += 1
-
-    def live_robots(self) -> set[str]:
-        return {self.alive_keys[k] for k in self.agents.snapshot() if k in self.alive_keys}
-
-    def _apply(self, rid: str, cmd: Cmd, tick: int | None, count_only: bool = False) -> bool:
-        """Apply a command if it answers the tracker's clock; True if it did.
-
-        lockstep (tick given): it must answer exactly the current tick (seq and t). realtime:
-        its tick must not be in the future, nor older than stale_s (a stop is always taken).
-        count_only: lockstep between ticks, nothing is applied, a late answer is counted."""
-        c = self.core
-        if cmd.seq > c.tick or cmd.t > c.t + 1e-9:
-            self.counts["cmd_future"] += 1
-            return False
-        if tick is not None:
-            if count_only or cmd.seq != tick or abs(cmd.t - c.t) > 1e-9:
-                self.counts["cmd_late"] += 1
-                return False
-        elif cmd.t < c.t - self.exp.agent.stale_s and not (cmd.v == 0.0 and cmd.omega == 0.0):
-            self.counts["cmd_stale"] += 1
-            return False
-        return c.set_command(rid, cmd.v, cmd.omega, c.t)  # aged from its receipt, by our clock
-
-    # -- the link to the router (lockstep must not step without it)
-    def link(self) -> tuple[str, ...]:
-        """The routers this session is connected to now (empty while the link is down)."""
-        return tuple(str(z) for z in self.s.info.routers_zid())
-
-    def wait_link(self, expect_agents: set[str], recorder_seen: bool) -> tuple[str, ...]:
-        """Block (stop-aware) until a router is back; then give the agents that were alive and
-        the recorder up to wait_agents_s to re-declare. Returns the new link."""
-        announced = False
-        while not self.link() and not self.stop.is_set():
-            if not announced:
-                self.counts["link_lost"] += 1
-                self.log(f"lost the router at tick {self.core.tick}: waiting (not stepping)")
-                announced = True
-            self.stop.wait(0.05)  # polling the session's link state: zenoh has no event for it
-        end = time.monotonic() + self.wait_agents_s
-        wanted = {k for k, rid in self.alive_keys.items() if rid in expect_agents}
-        self.agents.wait_for(wanted, max(0.0, end - time.monotonic()))
-        truth_pub = self.pubs[self.ids[0]][-1]
-        while recorder_seen and not truth_pub.matching_status.matching and not self.stop.is_set():
-            if time.monotonic() > end:
-                self.log("the recorder did not come back after the reconnect")
-                break
-            self.stop.wait(0.02)
-        if announced:
-            self.event("warning", f"router link back at tick {self.core.tick}; replaying the tick")
-        return self.link()
-
-    def wait_for_agents(self) -> None:
-        wanted = set(self.alive_keys)
-        missing = self.agents.wait_for(wanted, self.wait_agents_s)
-        if missing:
-            names = sorted(self.alive_keys[k] for k in missing)
-            self.log(f"starting without agents {names} (not alive after {self.wait_agents_s:g} s)")
-            self.event("warning", f"agents not alive at start: {names}")
-        self.started_with = {self.alive_keys[k] for k in wanted - missing}
-
-    def run_lockstep(self) -> None:
-        steps = int(round(self.exp.duration_s / self.core.dt))
-        timeout = self.exp.clock.tick_timeout_s
-        link = self.link()
-        for _ in range(steps + 1):
-            if self.stop.is_set():
-                break
-            k = self.core.tick
-            answered: set[str] = set()
-            expected = self.live_robots()
-            replay = False
-            while not self.stop.is_set():
-                recorder_seen = self.pubs[self.ids[0]][-1].matching_status.matching
-                if not self.link():
-                    link = self.wait_link(expected, recorder_seen)
-                with self.lock:  # open tick k before its first message leaves: answers may come at once
-                    self.collecting = (k, answered, self.live_robots() | answered)
-                    self.tick_done.clear()
-                    self.publish_tick(replay)
-                if k == steps:
-                    break
-                missing = self._collect(answered, timeout)
-                if self.link() == link:
-                    break
-                # the router went away (or was replaced) during this tick: what we sent may be
-                # lost; do not step on it
-                link = self.wait_link(expected | answered, recorder_seen)
-                replay = True
-            with self.lock:
-                self.collecting = None
-                if k == steps or self.stop.is_set():
-                    break
-                # every robot alive at the start without a valid answer, whatever the reason (dead,
-                # cut off, late): not only those whose token is still up
-                self.counts["cmd_missing"] += len(missing | (self.started_with - answered))
-                self.core.step()
-                self.tell_contacts()
-                self._maybe_counts()
-
-    def _collect(self, answered: set[str], timeout: float) -> set[str]:
-        """Wait until the callbacks have every live agent's answer to the open tick (they add to
-        answered, and the last one sets tick_done), the timeout passes or the link goes; the
-        missing ones. A dead agent's token going away shrinks what is waited for."""
-        end = time.monotonic() + timeout
-        while not self.stop.is_set():
-            with self.lock:
-                k, _, _ = self.collecting
-                pending = self.live_robots() | answered
-                self.collecting = (k, answered, pending)
-                if pending <= answered:
-                    return set()
-            left = end - time.monotonic()
-            if left <= 0 or not self.link():
-                break
-            self.tick_done.wait(min(left, 0.1))
-        with self.lock:
-            return (self.live_robots() | answered) - answered
-
-    def run_realtime(self) -> None:
-        """Step on the wall clock's schedule; count, per tick, the live robots whose answer to
-        the previous tick had not arrived (missing), answers that came later than that (late),
-        and ticks whose work overran the next tick's start."""
-        steps = int(round(self.exp.duration_s / self.core.dt))
-        period = self.core.dt / self.exp.clock.time_scale
-        start = time.monotonic()
-        for k in range(steps + 1):
-            if self.stop.is_set():
-                break
-            while True:
-                try:
-                    key, payload = self.inbox.get_nowait()
-                except queue.Empty:
-                    break
-                got = self._decode(key, payload)
-                if got is not None:
-                    if got[1].seq < self.core.tick - 1:
-                        self.counts["cmd_late"] += 1
-                    if self._apply(got[0], got[1], None):
-                        self.answered[got[0]] = max(self.answered.get(got[0], -1), got[1].seq)
-            if k > 0:
-                self.counts["cmd_missing"] += sum(self.answered.get(r, -1) < k - 1
-                                                  for r in self.started_with | self.live_robots())
-            self.publish_tick()
-            if k == steps:
-                break
-            self.core.step()
-            self.tell_contacts()
-            self._maybe_counts()
-            # pace against the wall clock (not a synchronisation: the schedule itself)
-            left = start + (k + 1) * period - time.monotonic()
-            if left < 0:
-                self.counts["ticks_overrun"] += 1
-                lag_ms = int(-left * 1000)
-                if lag_ms > self.counts["lag_ms_max"]:
-                    bound_ms = self.exp.clock.max_lag_s * 1000
-                    if self.counts["lag_ms_max"] <= bound_ms < lag_ms:  # say it once, when it happens
-                        self.event("fault", f"realtime: {-left:.2f} s behind the wall clock at t = "
-                                            f"{self.core.t:.2f} s (clock.max_lag_s {self.exp.clock.max_lag_s:g} s)")
-                    self.counts["lag_ms_max"] = lag_ms
-            self.stop.wait(max(0.0, left))
 
     def _maybe_counts(self) -> None:
         every = max(1, int(round(COUNT_EVERY_S / self.core.dt)))
