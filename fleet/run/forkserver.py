@@ -4,7 +4,8 @@ Every agent process imports numpy, pydantic, zenoh and fleet's models (~0.3 s of
 which made start-up grow by ~0.15 s a robot on 2 cores. The server (``python -m
 fleet.run.forkserver``, started by the supervisor as a plain subprocess) imports them once,
 *before any Zenoh session exists anywhere in it* (ZENOH.md: never fork after opening one), and
-forks one child per request. A child starts its own session (setsid), points stdin at
+forks one child per request. A child gets its own process group (set by the server before it
+reports the pid, so a signal to the group can never miss it, and by the child), points stdin at
 /dev/null and stdout/stderr at its log file, and runs the module as ``python -m`` would, so
 it is the same agent as before, with its own process, pid and Zenoh session. Pages are
 shared copy-on-write.
@@ -31,7 +32,7 @@ def _child(req: dict) -> None:
     """In the forked child: become the requested module's process; never returns."""
     code = 1
     try:
-        os.setsid()
+        os.setpgid(0, 0)  # its own group, as the server also sets: whichever runs first wins the race
         null = os.open(os.devnull, os.O_RDONLY)
         log = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(null, 0)
@@ -125,6 +126,10 @@ class Server:
                 pid = os.fork()
                 if pid == 0:
                     _child(req)
+                try:  # here too, before the pid is reported: a killpg(pid) may follow at once
+                    os.setpgid(pid, pid)
+                except OSError:  # it already did (EACCES after exec: not here) or died (ESRCH)
+                    pass
                 self.children.add(pid)
                 self.changed.notify_all()
             self.say({"id": req.get("id"), "pid": pid})
