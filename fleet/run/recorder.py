@@ -26,6 +26,7 @@ _STOP = object()
 BATCH = 256  # samples written per wake-up of the writer thread, at most
 RESERVE_BYTES = 2 << 20  # stop recording with this much disk left, so the file can still be closed and indexed
 SPACE_EVERY_S = 0.5  # how often the free space is looked at
+FLUSH_S = 0.5  # the longest a sample waits to reach the disk (each flush closes a chunk)
 
 
 class DiskFull(OSError):
@@ -41,10 +42,10 @@ def _source_ns(ts: zenoh.Timestamp | None) -> int | None:
 
 class Recorder:
     def __init__(self, session: zenoh.Session, run: str, path, metadata: dict[str, str],
-                 attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float = 0.5,
+                 attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float | None = None,
                  view: ViewSpec | None = None, max_t: float = 1e7):
-        self.writer = RecordingWriter(path, metadata, attachment, flush_s=flush_s, view=view, max_t=max_t)
-        self.flush_s = flush_s
+        self.flush_s = FLUSH_S if flush_s is None else flush_s
+        self.writer = RecordingWriter(path, metadata, attachment, flush_s=self.flush_s, view=view, max_t=max_t)
         self.on_message = on_message
         self.q: queue.SimpleQueue = queue.SimpleQueue()
         self.received = 0

@@ -21,7 +21,10 @@ from tests.integration import netns
 from tests.integration.conftest import ROOT
 
 WHY = netns.unavailable()
-pytestmark = [pytest.mark.lan, pytest.mark.skipif(WHY is not None, reason=f"emulated LAN hosts: {WHY}")]
+# one worker for them all: each test first removes stale namespaces, which would be another
+# worker's live ones
+pytestmark = [pytest.mark.lan, pytest.mark.xdist_group("lan"),
+              pytest.mark.skipif(WHY is not None, reason=f"emulated LAN hosts: {WHY}")]
 PAPER = ROOT / "configs" / "paper"
 PORT = 7447
 
