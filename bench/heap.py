@@ -8,6 +8,10 @@ of Python's blocks, and the types whose count grew most: if Python's blocks are 
 grows, what grows is native (the zenoh session, the MCAP writer, the allocator), not a Python
 object a fix could drop.
 
+With --writer RUN.mcap it instead feeds the recorder's MCAP writer alone (no zenoh, no run)
+with that recording's traffic, re-stamped tick by tick, flushing every 10 ticks (0.5 s at
+20 Hz) as the recorder does, and prints the RSS (after malloc_trim) every 3 000 ticks.
+
 With --tracemalloc it also traces allocation sites (10 frames) and prints those that grew
 most. That makes every allocation slower: on a loaded machine the supervisor then falls
 behind real time and its recorder's backlog grows, which is the profile's cost, not a finding.
@@ -44,7 +48,13 @@ def main() -> None:
     ap.add_argument("--trim", action="store_true",
                     help="call glibc's malloc_trim(0) before each sample: RSS then counts what is in use, "
                          "not what the allocator keeps free")
+    ap.add_argument("--writer", type=Path, help="feed the MCAP writer alone with this recording's traffic")
+    ap.add_argument("--ticks", type=int, default=15000, help="ticks fed with --writer")
+    ap.add_argument("--no-view", action="store_true", help="with --writer: without the viewer channels")
+    ap.add_argument("--no-message-indexes", action="store_true", help="with --writer: emit_message_indexes=False")
     args = ap.parse_args()
+    if args.writer:
+        return feed_writer(args)
     out = (args.out or Path("/tmp") / f"fleet-heap-{os.getpid()}").absolute()
     out.mkdir(parents=True, exist_ok=True)
     cfg = out / "heap.yaml"
@@ -109,6 +119,47 @@ def main() -> None:
         print(f"{stat.size_diff / 1024:+9.1f} kB  {stat.count_diff:+7d} blocks")
         for line in stat.traceback.format(limit=6):
             print("      " + line)
+
+
+def _rss_trimmed() -> float:
+    ctypes.CDLL("libc.so.6").malloc_trim(0)
+    return (proc_stats(os.getpid()) or {"rss_kb": 0})["rss_kb"] / 1024
+
+
+def feed_writer(args) -> None:
+    import functools
+    import json
+
+    import fleet.analysis.recording as rec
+    from fleet.config_io import parse_experiment
+    from fleet.view.viewer import spec_for
+
+    ticks: list[list[tuple[str, dict]]] = []
+    for topic, _t, data in rec.iter_messages(args.writer):  # 100 ticks of traffic, after the start
+        if topic.endswith("/clock"):
+            if len(ticks) >= 300:
+                break
+            ticks.append([])
+        if ticks:
+            ticks[-1].append((topic, json.loads(data)))
+    ticks = ticks[200:]
+    if args.no_message_indexes:
+        rec.MCAPWriteOptions = functools.partial(rec.MCAPWriteOptions, emit_message_indexes=False)
+    view = None if args.no_view else spec_for(parse_experiment(experiment(args.n, 60)))
+    out = (args.out or Path("/tmp") / f"fleet-heap-{os.getpid()}").absolute()
+    w = rec.RecordingWriter(out / "fed.mcap", {"bench": "heap"}, flush_s=1e9, view=view)
+    print(f"{'ticks':>6}  {'RSS [MB]':>8}")
+    for k in range(args.ticks + 1):
+        t = round(k * 0.05, 6)
+        for topic, m in ticks[k % len(ticks)]:
+            w.write(topic, json.dumps({**m, **({"t": t} if "t" in m else {}),
+                                       **({"seq": k} if "seq" in m else {})}).encode())
+        if k % 10 == 0:
+            w.flush()
+        if k % 3000 == 0:
+            print(f"{k:6d}  {_rss_trimmed():8.1f}", flush=True)
+    w.finish()
+    print(f"{_chunks(out / 'fed.mcap')} chunks; viewer errors {w.viewer_errors}")
 
 
 def _chunks(path: Path) -> int:

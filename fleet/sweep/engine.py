@@ -5,7 +5,9 @@ or a local cluster of worker processes (spawned, one thread each) started here. 
 grouped into chunks of one batch structure, so a worker runs each chunk as one array program
 (fleet.sim.simulate_batch); networked points go one at a time, ``parallel`` at once. Each
 finished chunk is appended to the journal (fleet.sweep.table) before the next is awaited:
-interrupted and rerun with the same output, a sweep runs only what is missing.
+interrupted and rerun with the same output, a sweep runs only what is missing. A first SIGINT
+lets the chunks in progress finish and be journaled, then stops the sweep (exit 130); a
+second stops it at once.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -46,6 +50,36 @@ def chunks(points: list[Point], workers: int, networked: bool) -> list[list[Poin
         size = max(1, min(64, math.ceil(len(group) / (4 * max(1, workers)))))
         out += [group[k:k + size] for k in range(0, len(group), size)]
     return out
+
+
+class Interrupt:
+    """SIGINT while a sweep runs: the first is noted, and the sweep stops (KeyboardInterrupt) at
+    the next check, once the chunk in progress is journaled; a second stops it at once. Where the
+    signal lands then never decides what is kept: every chunk that finished is in the journal."""
+
+    def __init__(self):
+        self.asked = False
+        self._old = None
+
+    def __enter__(self) -> "Interrupt":
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._on)
+        return self
+
+    def _on(self, _signum, _frame) -> None:
+        if self.asked:
+            raise KeyboardInterrupt
+        self.asked = True
+        print("fleet sweep: interrupted; finishing the chunk in progress (Ctrl-C again to stop now)",
+              file=sys.stderr, flush=True)
+
+    def check(self) -> None:
+        if self.asked:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
 
 
 class Bar:
@@ -122,25 +156,28 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
     bar = Bar(len(points), len(points) - len(missing), quiet)
     bar.show()
     t0 = time.monotonic()
-    if not distributed:
-        for c in work:
-            rows = run_chunk([p.model_dump() for p in c], networked, runs_dir)
-            journal.append(rows)
-            bar.update(rows)
-    else:
-        from dask.distributed import as_completed
-
-        try:
-            futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
-                       for c in work]
-            for fut in as_completed(futures):
-                rows = fut.result()
+    with Interrupt() as stop:
+        if not distributed:
+            for c in work:
+                rows = run_chunk([p.model_dump() for p in c], networked, runs_dir)
                 journal.append(rows)
                 bar.update(rows)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+                stop.check()
+        else:
+            from dask.distributed import as_completed
+
+            try:
+                futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
+                           for c in work]
+                for fut in as_completed(futures):
+                    rows = fut.result()
+                    journal.append(rows)
+                    bar.update(rows)
+                    stop.check()
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
     bar.show(end=True)
     wall = time.monotonic() - t0
     return finish(spec, points, out, mode) | {"ran": len(pending), "skipped": len(points) - len(missing),

@@ -70,9 +70,9 @@ def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     for line in proc.stderr:  # the progress bar: a line once the first chunk is in the journal
         if re.search(r"\] [1-9]\d*/64 runs", line):
             break
-    # freeze the sweep where it is, interrupt it, let it go: the SIGINT is taken before it can
-    # journal another chunk (it was a race against a Dask worker: the sweep once finished all
-    # 64 runs before the signal landed)
+    # freeze the sweep where it is, interrupt it, let it go: the first SIGINT lets the chunk in
+    # progress finish and be journaled, then the sweep stops (where the signal lands does not
+    # matter: once, under load, the default KeyboardInterrupt was lost and all 64 runs finished)
     os.kill(proc.pid, signal.SIGSTOP)
     watchdog.cancel()
     first = len(journal.read())
@@ -80,8 +80,9 @@ def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     os.kill(proc.pid, signal.SIGCONT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
+    assert "interrupted; finishing the chunk in progress" in err, err  # the first SIGINT lets it finish
     done = len(journal.read())
-    assert 0 < first <= done < 64, (first, done)
+    assert 0 < first <= done <= first + 16 < 64, (first, done)  # at most the chunk in progress more
     again = fleet("sweep", path, "--out", str(out), "--workers", "1", "--quiet")
     assert again.returncode == 0, again.stdout + again.stderr
     assert f"ran {64 - done}, skipped {done}" in again.stdout, again.stdout
