@@ -5,9 +5,9 @@ or a local cluster of worker processes (spawned, one thread each) started here. 
 grouped into chunks of one batch structure, so a worker runs each chunk as one array program
 (fleet.sim.simulate_batch); networked points go one at a time, ``parallel`` at once. Each
 finished chunk is appended to the journal (fleet.sweep.table) before the next is awaited:
-interrupted and rerun with the same output, a sweep runs only what is missing. A first SIGINT
-lets the chunks in progress finish and be journaled, then stops the sweep (exit 130); a
-second stops it at once.
+interrupted and rerun with the same output, a sweep runs only what is missing. In this
+process, a first SIGINT lets the chunk in progress finish and be journaled, then stops the
+sweep (exit 130), and a second stops it at once. On a cluster, SIGINT stops it at once.
 """
 
 from __future__ import annotations
@@ -53,16 +53,18 @@ def chunks(points: list[Point], workers: int, networked: bool) -> list[list[Poin
 
 
 class Interrupt:
-    """SIGINT while a sweep runs: the first is noted, and the sweep stops (KeyboardInterrupt) at
-    the next check, once the chunk in progress is journaled; a second stops it at once. Where the
-    signal lands then never decides what is kept: every chunk that finished is in the journal."""
+    """SIGINT while a sweep runs in this process (defer): the first is noted, and the sweep stops
+    (KeyboardInterrupt) at the next check, once the chunk in progress is journaled; a second
+    stops it at once. Where the signal lands then never decides what is kept. Without defer,
+    SIGINT keeps Python's default (KeyboardInterrupt at once)."""
 
-    def __init__(self):
+    def __init__(self, defer: bool = True):
         self.asked = False
+        self.defer = defer
         self._old = None
 
     def __enter__(self) -> "Interrupt":
-        if threading.current_thread() is threading.main_thread():
+        if self.defer and threading.current_thread() is threading.main_thread():
             self._old = signal.signal(signal.SIGINT, self._on)
         return self
 
@@ -156,7 +158,10 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
     bar = Bar(len(points), len(points) - len(missing), quiet)
     bar.show()
     t0 = time.monotonic()
-    with Interrupt() as stop:
+    # in this process a chunk finishes before a SIGINT stops the sweep; on a cluster the signal
+    # stops the wait at once (a terminal's Ctrl-C reaches local workers too, whose chunks would
+    # never finish), and what finished is already journaled
+    with Interrupt(defer=not distributed) as stop:
         if not distributed:
             for c in work:
                 rows = run_chunk([p.model_dump() for p in c], networked, runs_dir)
@@ -173,7 +178,6 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
                     rows = fut.result()
                     journal.append(rows)
                     bar.update(rows)
-                    stop.check()
             finally:
                 client.close()
                 if cluster is not None:

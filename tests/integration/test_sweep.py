@@ -90,6 +90,29 @@ def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     assert len(journal.read()) == 64 and len(lines) == 64  # nothing ran twice
 
 
+def test_ctrl_c_on_a_local_cluster_sweep_stops_it_with_130_and_keeps_what_finished(tmp_path):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C sends it: the local Dask
+    workers get it too (their chunks will never finish), and the sweep ends at once as
+    interrupted, without a traceback, keeping what finished."""
+    path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 60}")
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "2"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    watchdog = threading.Timer(180, proc.kill)
+    watchdog.start()
+    for line in proc.stderr:  # the first chunk is journaled
+        if re.search(r"\] [1-9]\d*/64 runs", line):
+            break
+    watchdog.cancel()
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err, err
+    done = len(Journal(out).read())
+    assert 0 < done < 64, done
+
+
 def test_a_networked_sweep_runs_fleet_run_in_lockstep_and_equals_the_sim_sweep(tmp_path):
     set_ = "{duration_s: 8, noise.enabled: false, integrator: zoh, record.truth_hz: 20.0}"
     path = sweep_file(tmp_path, "  kappa: [0.05]\n  seed: {count: 2}", set_)
