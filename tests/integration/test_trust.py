@@ -40,7 +40,8 @@ class Run:
 
     def __init__(self, tmp_path: Path, name: str, *extra: str, **over):
         data = small_experiment(name, topology="complete", duration_s=40.0, clock={"mode": "lockstep"},
-                                robots={"count": 3, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}})
+                                robots={"count": 3, "radius": 0.0,  # point robots, as small_experiment's
+                                        "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}})
         data.update(over)
         self.cfg = write_config(tmp_path, data)
         self.folder = tmp_path / "run"
