@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 import tempfile
 from pathlib import Path
 
@@ -142,7 +144,16 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _honour_sigint() -> None:
+    """SIGINT stops a command (exit 130) however it was started. A shell script's background
+    job (`fleet run x.yaml &`, a CI runner) inherits SIGINT ignored, and Python keeps it so:
+    such a run or sweep then ignored `kill -INT` and ran to its end."""
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def main(argv=None) -> int:
+    _honour_sigint()
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

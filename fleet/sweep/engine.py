@@ -134,8 +134,16 @@ def open_client(scheduler: str | None, workers: int):
         except (OSError, TimeoutError, ValueError) as exc:
             raise StartupError(f"--scheduler {scheduler}: cannot reach the Dask scheduler within "
                                f"{SCHEDULER_TIMEOUT_S} s ({type(exc).__name__}: {str(exc)[:200]})") from None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=40)
+    # the workers start with SIGINT ignored: a terminal's Ctrl-C reaches the whole group, and it
+    # is the sweep's to act on (it closes them); else each worker prints a traceback as it dies
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=40)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
     return Client(cluster), cluster
 
 

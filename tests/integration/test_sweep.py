@@ -72,7 +72,8 @@ def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
             break
     # freeze the sweep where it is, interrupt it, let it go: the first SIGINT lets the chunk in
     # progress finish and be journaled, then the sweep stops (where the signal lands does not
-    # matter: once, under load, the default KeyboardInterrupt was lost and all 64 runs finished)
+    # matter; and the sweep takes SIGINT even when started with it ignored, which is how CI once
+    # saw all 64 runs finish after the signal)
     os.kill(proc.pid, signal.SIGSTOP)
     watchdog.cancel()
     first = len(journal.read())
@@ -93,12 +94,19 @@ def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
 def test_ctrl_c_on_a_local_cluster_sweep_stops_it_with_130_and_keeps_what_finished(tmp_path):
     """SIGINT to the whole process group, as a terminal's Ctrl-C sends it: the local Dask
     workers get it too (their chunks will never finish), and the sweep ends at once as
-    interrupted, without a traceback, keeping what finished."""
+    interrupted, without a traceback, keeping what finished, even when it was started with
+    SIGINT ignored."""
     path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 60}")
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "2"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    # started with SIGINT ignored, as a shell script's background job (or a CI runner's) is:
+    # that once made the signal a no-op, and the sweep ran to its end
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "fleet", "sweep", path, "--out", str(out), "--workers", "2"],
+                                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, old)
     watchdog = threading.Timer(180, proc.kill)
     watchdog.start()
     for line in proc.stderr:  # the first chunk is journaled
