@@ -111,6 +111,7 @@ def test_parallel_vision_law_over_zenoh(tmp_path):
     assert summary["passed"] and summary["shape"].startswith("parallel")
 
 
+@pytest.mark.alone  # "the others go on": beside another test's load they too can miss the watchdog
 def test_killed_agent_is_stopped_by_watchdog_others_go_on_and_restart_rejoins(tmp_path):
     cfg = variant(tmp_path, "fig08_circle_complete.yaml", duration_s=40.0, noise={"enabled": False},
                   clock={"mode": "realtime", "time_scale": 2.0, "max_missed_frac": 1.0}, criterion={"kind": "none"})
