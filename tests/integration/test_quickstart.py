@@ -28,7 +28,9 @@ def test_fleet_is_on_the_path_as_the_readme_says(tmp_path):
 
 def test_run_experiment_from_another_folder_takes_paths_from_there(tmp_path):
     (tmp_path / "mine").mkdir()
-    write_config(tmp_path / "mine", small_experiment("elsewhere", duration_s=3.0, criterion={"kind": "none"}))
+    # lockstep: this is about paths, and a 3 s realtime run beside other load can miss real time
+    write_config(tmp_path / "mine", small_experiment("elsewhere", duration_s=3.0, criterion={"kind": "none"},
+                                                     clock={"mode": "lockstep"}))
     cfg = next((tmp_path / "mine").glob("*.yaml"))
     out = new_shell(f"{ROOT}/run-experiment mine/{cfg.name} --out here-run", tmp_path)
     assert out.returncode == 0, out.stdout + out.stderr
