@@ -53,18 +53,16 @@ def chunks(points: list[Point], workers: int, networked: bool) -> list[list[Poin
 
 
 class Interrupt:
-    """SIGINT while a sweep runs in this process (defer): the first is noted, and the sweep stops
+    """SIGINT while a sweep runs in this process: the first is noted, and the sweep stops
     (KeyboardInterrupt) at the next check, once the chunk in progress is journaled; a second
-    stops it at once. Where the signal lands then never decides what is kept. Without defer,
-    SIGINT keeps Python's default (KeyboardInterrupt at once)."""
+    stops it at once. Where the signal lands then never decides what is kept."""
 
-    def __init__(self, defer: bool = True):
+    def __init__(self):
         self.asked = False
-        self.defer = defer
         self._old = None
 
     def __enter__(self) -> "Interrupt":
-        if self.defer and threading.current_thread() is threading.main_thread():
+        if threading.current_thread() is threading.main_thread():
             self._old = signal.signal(signal.SIGINT, self._on)
         return self
 
@@ -166,30 +164,27 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
     bar = Bar(len(points), len(points) - len(missing), quiet)
     bar.show()
     t0 = time.monotonic()
-    # in this process a chunk finishes before a SIGINT stops the sweep; on a cluster the signal
-    # stops the wait at once (a terminal's Ctrl-C reaches local workers too, whose chunks would
-    # never finish), and what finished is already journaled
-    with Interrupt(defer=not distributed) as stop:
-        if not distributed:
+    if not distributed:
+        with Interrupt() as stop:  # a first SIGINT lets the chunk in progress finish
             for c in work:
                 rows = run_chunk([p.model_dump() for p in c], networked, runs_dir)
                 journal.append(rows)
                 bar.update(rows)
                 stop.check()
-        else:
-            from dask.distributed import as_completed
+    else:  # SIGINT stops the wait at once: a terminal's Ctrl-C may have stopped local workers too
+        from dask.distributed import as_completed
 
-            try:
-                futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
-                           for c in work]
-                for fut in as_completed(futures):
-                    rows = fut.result()
-                    journal.append(rows)
-                    bar.update(rows)
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+        try:
+            futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
+                       for c in work]
+            for fut in as_completed(futures):
+                rows = fut.result()
+                journal.append(rows)
+                bar.update(rows)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     bar.show(end=True)
     wall = time.monotonic() - t0
     return finish(spec, points, out, mode) | {"ran": len(pending), "skipped": len(points) - len(missing),
