@@ -79,7 +79,6 @@ class AgentNode:
                 self.subs.append(session.declare_subscriber(
                     keys.position(run, j), lambda s, j=j: self.on_sample("position", j, s)))
         self.tracker = TokenWatch(session, keys.tracker_alive(run))
-        self.tracker_seen = False
         self.tracker_gone_since: float | None = None
         # the token last: whoever sees it may rely on the subscriptions being in place
         self.token = session.liveliness().declare_token(keys.alive(run, rid))
@@ -257,12 +256,14 @@ class AgentNode:
 
     def tracker_finished(self) -> bool:
         """True once the tracker, seen before, has been gone for TRACKER_GRACE_S (a router
-        restart drops every token for a moment; that is not the end of the run)."""
-        if keys.tracker_alive(self.cfg.run) in self.tracker.snapshot():
-            self.tracker_seen = True
+        restart drops every token for a moment; that is not the end of the run). Seen before
+        means ever, not at an earlier look: a short lockstep run can start and end within one
+        idle sleep of this loop, and an agent that missed it would wait for ever."""
+        key = keys.tracker_alive(self.cfg.run)
+        if key in self.tracker.snapshot():
             self.tracker_gone_since = None
             return False
-        if not self.tracker_seen:
+        if not self.tracker.seen(key):
             return False
         if self.tracker_gone_since is None:
             self.tracker_gone_since = time.monotonic()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import threading
@@ -37,6 +38,9 @@ def stop_event() -> StopEvent:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+    # `kill -USR1` prints every thread's stack to stderr: what a node that does not leave is
+    # waiting on, without stopping it
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     if os.environ.get(EXIT_WITH_PARENT) == "1":
         _watch_parent(ev)
     return ev

@@ -142,6 +142,9 @@ class TokenWatch:
     def __init__(self, session: zenoh.Session, key_expr: str):
         self._cond = threading.Condition()
         self.alive: set[str] = set()
+        # every key seen alive, however briefly: a token that came and went between two looks
+        # at alive (a lockstep tracker's whole run can fit in an agent's idle sleep) was there
+        self.ever: set[str] = set()
         self._sub = session.liveliness().declare_subscriber(key_expr, self._on, history=True)
 
     def _on(self, sample: zenoh.Sample) -> None:
@@ -149,6 +152,7 @@ class TokenWatch:
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
                 self.alive.add(key)
+                self.ever.add(key)
             else:
                 self.alive.discard(key)
             self._cond.notify_all()
@@ -168,6 +172,11 @@ class TokenWatch:
     def snapshot(self) -> set[str]:
         with self._cond:
             return set(self.alive)
+
+    def seen(self, key: str) -> bool:
+        """Whether key was ever alive since the watch began."""
+        with self._cond:
+            return key in self.ever
 
     def close(self) -> None:
         self._sub.undeclare()

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -120,14 +121,27 @@ class LanRun:
                 if line is None:
                     break
                 self.lines.append(line)
-            for p in self.hosts.values():  # they leave by themselves once the tracker is gone
-                p.wait(timeout=60)
+            for host, p in self.hosts.items():  # they leave by themselves once the tracker is gone
+                try:
+                    p.wait(timeout=60)
+                except subprocess.TimeoutExpired:
+                    pytest.fail(f"{host} did not leave after the run; its stacks:\n{self._stacks(host)}\n{self.out}")
         finally:
             for p in [self.sup, *self.hosts.values()]:
                 if p.poll() is None:
                     p.kill()
                     p.wait()
         return self.sup.returncode
+
+    def _stacks(self, host: str) -> str:
+        """What a host's process that did not leave is waiting on (faulthandler on SIGUSR1)."""
+        log = self.logs[host]
+        before = log.stat().st_size
+        self.hosts[host].send_signal(signal.SIGUSR1)
+        end = time.monotonic() + 10
+        while time.monotonic() < end and "most recent call first" not in log.read_text(errors="replace")[before:]:
+            time.sleep(0.1)  # polling a file another process writes: the condition has a deadline
+        return log.read_text(errors="replace")[before:]
 
     @property
     def out(self) -> str:
