@@ -164,9 +164,12 @@ def test_a_command_from_the_future_does_not_disable_the_watchdog(tmp_path, runs)
     poses = wait_poses(evil, r.run, "r1", 20)
     os.kill(r.pids()["agent-r1"], signal.SIGKILL)
     pub = evil.declare_publisher(keys.cmd(r.run, "r1"))
-    n = len(poses.items)
-    for k in range(20):  # one per tick, as the robot's poses keep coming
-        assert poses.wait(lambda it, k=k: len(it) >= n + k + 1, 30)
+    for _ in range(20):
+        # one pair per tick, as the robot's poses keep coming: wait for a pose newer than the
+        # last pair's, not for a count (on a loaded machine poses queue up, the pairs then went
+        # out together, and the router's cap on the cmd key kept 9 of 40)
+        n = len(poses.items)
+        assert poses.wait(lambda it, n=n: len(it) > n, 30)
         pub.put(b'{"t": 1e308, "seq": 0, "v": 0.2, "omega": 1.5}')
         pub.put(encode(Cmd(t=1e9, seq=10**9, v=0.2, omega=1.5)))
     r.finish()
