@@ -164,10 +164,7 @@ def test_a_command_from_the_future_does_not_disable_the_watchdog(tmp_path, runs)
     poses = wait_poses(evil, r.run, "r1", 20)
     os.kill(r.pids()["agent-r1"], signal.SIGKILL)
     pub = evil.declare_publisher(keys.cmd(r.run, "r1"))
-    for _ in range(20):
-        # one pair per tick, as the robot's poses keep coming: wait for a pose newer than the
-        # last pair's, not for a count (on a loaded machine poses queue up, the pairs then went
-        # out together, and the router's cap on the cmd key kept 9 of 40)
+    for _ in range(20):  # a pair per tick, as the robot's poses keep coming
         n = len(poses.items)
         assert poses.wait(lambda it, n=n: len(it) > n, 30)
         pub.put(b'{"t": 1e308, "seq": 0, "v": 0.2, "omega": 1.5}')
@@ -175,7 +172,11 @@ def test_a_command_from_the_future_does_not_disable_the_watchdog(tmp_path, runs)
     r.finish()
     assert r.proc.returncode == 1  # an agent died: the run fails, and says so
     s = r.summary()
-    assert s["tracker_counts"]["cmd_future"] >= 20
+    # the router's cap on a cmd key (one put per 50 us) drops some of the pairs' second puts,
+    # more on a loaded machine (33 of 40 passed it unloaded, 18 beside a CPU hog): every one
+    # that passed, as the recording has it, reached the tracker and was refused as future
+    forged = [c for c in r.topics()[keys.cmd(r.run, "r1")] if json.loads(c)["t"] >= 1e9]
+    assert s["tracker_counts"]["cmd_future"] == len(forged) >= 10, (s["tracker_counts"], len(forged))
     truth = [json.loads(p) for p in r.topics()[keys.truth(r.run, "r1")]]
     assert truth[-1]["v"] == 0.0 and truth[-1]["omega"] == 0.0  # stopped by the watchdog
     assert sum(m["v"] == 0.0 for m in truth) > len(truth) / 3  # and stayed stopped
