@@ -146,6 +146,16 @@ class Collector:
 
 
 @pytest.fixture
+def session():
+    """A peer session of its own on loopback, for a node driven in this process (no router)."""
+    conf = zenoh.Config()
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
+    with zenoh.open(conf) as s:
+        yield s
+
+
+@pytest.fixture
 def stack(tmp_path, request):
     cfg = write_config(tmp_path, small_experiment())
     s = (MeshStack if getattr(request, "param", None) == "relay" else Stack)(tmp_path, cfg, "it")

@@ -5,7 +5,6 @@ Nobody stops it on a LAN deployment, so a tracker it failed to notice would keep
 import threading
 
 import pytest
-import zenoh
 
 import agents.node
 from agents.node import AgentNode
@@ -16,15 +15,6 @@ from tests.conftest import experiment
 from tests.integration.conftest import Collector
 
 pytestmark = pytest.mark.integration
-
-
-@pytest.fixture
-def session():
-    conf = zenoh.Config()
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
-    with zenoh.open(conf) as s:
-        yield s
 
 
 def _started(session, run: str, rid: str, clock: str) -> tuple[AgentNode, threading.Thread, Collector]:

@@ -4,7 +4,6 @@ agent answers in its zenoh callback, the lockstep tracker applies commands in th
 import threading
 
 import pytest
-import zenoh
 
 from agents.node import AgentNode
 from fleet.config_io import parse_experiment
@@ -27,15 +26,6 @@ class Sample:
         if self._data is None:
             raise RuntimeError("this payload will not give its bytes")
         return self._data
-
-
-@pytest.fixture
-def session():
-    conf = zenoh.Config()
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
-    with zenoh.open(conf) as s:
-        yield s
 
 
 def test_an_agent_callback_that_fails_is_counted_and_the_agent_goes_on(session):
