@@ -175,9 +175,10 @@ def test_a_command_from_the_future_does_not_disable_the_watchdog(tmp_path, runs)
     # the router's cap on a cmd key (one put per 50 us) drops some of the pairs' second puts,
     # more on a loaded machine (33 of 40 passed it unloaded, 18 beside a CPU hog): every one
     # that passed, as the recording has it, reached the tracker and was refused as future
-    forged = [c for c in r.topics()[keys.cmd(r.run, "r1")] if json.loads(c)["t"] >= 1e9]
+    topics = r.topics()  # the recording, read once
+    forged = [c for c in topics[keys.cmd(r.run, "r1")] if json.loads(c)["t"] >= 1e9]
     assert s["tracker_counts"]["cmd_future"] == len(forged) >= 10, (s["tracker_counts"], len(forged))
-    truth = [json.loads(p) for p in r.topics()[keys.truth(r.run, "r1")]]
+    truth = [json.loads(p) for p in topics[keys.truth(r.run, "r1")]]
     assert truth[-1]["v"] == 0.0 and truth[-1]["omega"] == 0.0  # stopped by the watchdog
     assert sum(m["v"] == 0.0 for m in truth) > len(truth) / 3  # and stayed stopped
 
