@@ -37,7 +37,7 @@ def experiment(n, **over):
 
     side = max(2.0, 0.5 * np.sqrt(n))
     d = {"name": "bench", "seed": 1, "duration_s": 10.0,
-         "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.2}},
+         "robots": {"count": n, "random": {"area": [-side, side, -side, side], "min_separation": 0.4}},
          "topology": "complete" if n <= 50 else "ring",
          "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2}}
     d.update(over)

@@ -29,7 +29,7 @@ from mcap.reader import make_reader
 
 from fleet.errors import KeyError_, RecordingError
 from fleet.view.scan import scan_number
-from fleet.view.viewer import Viewer, ViewSpec
+from fleet.view.viewer import VIEW_TOPICS, Viewer, ViewSpec, view_channel
 from fleet.wire import keys
 from fleet.wire.messages import model_for_topic, schema_for
 
@@ -74,6 +74,7 @@ class RecordingWriter:
         self._lock = threading.Lock()
         self._schemas: dict[str, foxglove.Schema] = {}
         self._routes: dict[str, _Route] = {}
+        self._view_channels: dict[str, foxglove.Channel] = {}
         self.counts: dict[str, int] = {}
         self._flush_s = flush_s
         self._last_flush = time.monotonic()
@@ -147,6 +148,19 @@ class RecordingWriter:
                         self.viewer.on_event(r.name, payload, ns)
                 except Exception:  # noqa: BLE001 - derived pictures must never stop the recording
                     self.viewer_errors += 1
+            if time.monotonic() - self._last_flush >= self._flush_s:
+                self._flush_locked()
+
+    def write_view(self, index: int, payload: bytes, log_time: int) -> None:
+        """Record one viewer message another process encoded (VIEW_TOPICS[index]), as given."""
+        with self._lock:
+            if self._finished:
+                return
+            topic = VIEW_TOPICS[index]
+            channel = self._view_channels.get(topic)
+            if channel is None:
+                channel = self._view_channels[topic] = view_channel(topic, self.context)
+            channel.log(payload, log_time=log_time)
             if time.monotonic() - self._last_flush >= self._flush_s:
                 self._flush_locked()
 

@@ -46,12 +46,12 @@ def python_argv(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", module, *args]
 
 
-def spawn(name: str, argv: list[str], logdir: Path, stdout_pipe: bool = False) -> Child:
+def spawn(name: str, argv: list[str], logdir: Path, stdout_pipe: bool = False, stdin_pipe: bool = False) -> Child:
     logdir.mkdir(parents=True, exist_ok=True)
     log = logdir / f"{name}.log"
     env = {**os.environ, EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}
     with open(log, "ab") as f:
-        proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE if stdout_pipe else f,
+        proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL, stdout=subprocess.PIPE if stdout_pipe else f,
                                 stderr=f, start_new_session=True, env=env)
     return Child(name, proc, log)
 

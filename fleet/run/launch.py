@@ -52,7 +52,10 @@ class Launcher:
             self.children.append(spawn("tracker", python_argv(
                 "tracker_sim", f"--run={self.run}", f"--credentials={self.cred(acl.TRACKER)}",
                 f"--connect={endpoint}", f"--wait-agents={self.startup_s:g}", *self._zenoh_flags()), logs))
-        (self.folder / "pids.json").write_text(json.dumps({c.name: c.pid for c in self.children}))
+        pids = {c.name: c.pid for c in self.children}
+        if getattr(self, "recorder", None) is not None:
+            pids["recorder"] = self.recorder.child.pid
+        (self.folder / "pids.json").write_text(json.dumps(pids))
 
     def _pace(self, agents: transport.TokenWatch, rid: str) -> None:
         """Forked agents start in milliseconds: hundreds at once would all knock on the router

@@ -3,9 +3,9 @@
 The Zenoh callback only queues (key, payload, receive time, source stamp); one writer thread
 owns the MCAP writer, so a slow disk or a burst grows the queue instead of losing samples or
 stalling the session. The writer flushes at least every flush_s seconds, even when idle.
-No payload can stop it: what the progress view makes of a sample (on_message) is guarded, and
-only a failing writer (a full disk) ends the thread, which the supervisor then reports. The
-writer also derives the viewer channels, and its context is what ``--live`` serves.
+No payload can stop it: what on_message makes of a sample (the recorder process books the
+clock and the commands, fleet.run.record) is guarded, and only a failing writer (a full disk)
+ends the thread, which the supervisor then reports.
 """
 
 from __future__ import annotations
@@ -43,9 +43,10 @@ def _source_ns(ts: zenoh.Timestamp | None) -> int | None:
 class Recorder:
     def __init__(self, session: zenoh.Session, run: str, path, metadata: dict[str, str],
                  attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float | None = None,
-                 view: ViewSpec | None = None, max_t: float = 1e7):
+                 view: ViewSpec | None = None, max_t: float = 1e7, start_ns: int | None = None):
         self.flush_s = FLUSH_S if flush_s is None else flush_s
-        self.writer = RecordingWriter(path, metadata, attachment, flush_s=self.flush_s, view=view, max_t=max_t)
+        self.writer = RecordingWriter(path, metadata, attachment, flush_s=self.flush_s, view=view, max_t=max_t,
+                                      start_ns=start_ns)
         self.on_message = on_message
         self.q: queue.SimpleQueue = queue.SimpleQueue()
         self.received = 0

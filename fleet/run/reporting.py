@@ -28,17 +28,19 @@ class Reporting:
         the recording misses."""
         tr = self.child("tracker")
         ran = verdict.tracker_ticks(tr.log if tr is not None else None, progress.tracker_final)
-        recorded = progress.recorded()
+        rec = self.recorder  # what the file holds is the recorder process's to say
+        recorded = rec.recorded() if rec is not None else 0
         rt = self.exp.clock.mode == "realtime"
         tc = self.tracker_counts(progress)
         return {"ticks_run": ran, "ticks_recorded": recorded, "router_restarts": self.router_restarts,
-                "link_gaps_s": progress.gaps(self.exp.tracker.watchdog_s),
+                "link_gaps_s": rec.gaps(self.exp.tracker.watchdog_s) if rec is not None else {},
                 "tracking_error": progress.tracking_error(), "faults": self.faults,
                 "missed_frac": verdict.missed_frac(tc, len(self.ids)) if rt else None,
                 "failures": verdict.failures(reason, ran, recorded, tc,
                                              self.exp.clock.max_lag_s if rt else None,
                                              (self.exp.clock.max_missed_frac, len(self.ids)) if rt else None,
-                                             progress.missing_ticks(ran) if ran else None)}
+                                             (rec.missing_ticks(ran) if rec is not None else [(0, ran - 1)])
+                                             if ran else None)}
 
     def report(self, mcap_path: Path, reason: str, progress: Progress) -> int:
         """The run's one verdict (verdict.decide), written to summary.json, printed, and returned
@@ -64,7 +66,8 @@ class Reporting:
         v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
         summary.update(run=self.run, reason=reason, tracker_counts=tracker_counts,
                        agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
-                       exit_codes={c.name: c.proc.returncode for c in self.children}, **{**observed, **v})
+                       exit_codes={c.name: c.proc.returncode for c in self.children}, processes=self.processes,
+                       **{**observed, **v})
         try:
             (self.folder / "summary.json").write_text(json.dumps(summary, indent=2))
         except OSError as exc:  # a full disk: the console still says everything

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+import foxglove
 import zenoh
 
 from fleet.config import Experiment, resolve
@@ -34,11 +35,12 @@ from fleet.run.launch import Launcher
 from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
-from fleet.run.recorder import Recorder
+from fleet.run.observer import Observer
+from fleet.run.recorder_link import RecorderProcess
 from fleet.run.reporting import Reporting
 from fleet.view import live as live_view
 from fleet.view.live import serve
-from fleet.view.viewer import spec_for
+from fleet.view.viewer import Viewer, spec_for
 from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
 from fleet.wire import acl, keys, transport
 from fleet.wire.lifecycle import stop_event
@@ -97,6 +99,9 @@ class Supervisor(Launcher, Routers, Reporting):
         self.children: list[Child] = []
         self.forks: ForkServer | None = None  # started by execute() when agents run here
         self.router: Child | None = None
+        self.recorder: RecorderProcess | None = None
+        self.processes: dict = {}
+        self.start_ns = 0
         self.endpoint: str | None = None
         self.relays: list[Child] = []  # the mesh's relay routers, and the endpoints they listen on
         self.relay_endpoints: list[str] = []
@@ -152,12 +157,47 @@ class Supervisor(Launcher, Routers, Reporting):
         make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
         return resolved
 
+    def start_recorder(self) -> RecorderProcess:
+        """The recorder process, subscribed and ready (its token seen) before anything runs."""
+        self.start_ns = time.time_ns()  # the recording's timeline starts here; the viewer draws on it
+        rate = self.exp.tracker.pose_hz
+        head = {"metadata": config_metadata(self.exp), "attachment": ["experiment.yaml", self.config_text.decode()],
+                "start_ns": self.start_ns, "max_t": self.exp.duration_s + 1.0,
+                "last_seq": int(round(self.exp.duration_s * rate)) + 1}
+        rec = RecorderProcess(self.folder / "logs", [
+            f"--run={self.run}", f"--credentials={self.cred(acl.SUPERVISOR)}", f"--connect={self.endpoint}",
+            f"--out={self.folder / 'run.mcap'}", *self._zenoh_flags()], head)
+        if not rec.wait_ready(self.startup_s):
+            rec.close(5.0)
+            raise StartupError(f"the recorder did not come up (see {rec.child.log}): {rec.child.tail(2)}")
+        return rec
+
+    def end_recording(self, session: zenoh.Session, observer, live, reason: str) -> None:
+        """Say 'stopped' (the recorder closes once it has recorded it), draw the last frame,
+        and close the file; the live server is let go within its deadline."""
+        recorder = self.recorder
+        self.event(session, "stopped", reason)
+        if observer is not None:
+            observer.close()
+        recorder.close()
+        final = recorder.final or {}
+        self.processes = {  # what the recorder and the observer had to do, for summary.json
+            "recorder": {k: final.get(k) for k in ("received", "max_backlog", "callback_errors")}
+            | {"viewer_frames_lost": recorder.frames_lost, "exit_code": recorder.child.proc.returncode},
+            "observer": None if observer is None else {"max_backlog": observer.max_backlog,
+                                                       "errors": observer.errors}}
+        if live is not None and not live_view.stop(live):
+            self.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
+        if recorder.failure and reason != "recorder-died":
+            self.faults.append(f"the recorder stopped: {recorder.failure}")
+        self.disk_full = recorder.disk_full
+
     def event(self, session: zenoh.Session, kind: str, detail: str = "") -> None:
         session.put(keys.supervisor_events(self.run), encode(Event(source="supervisor", kind=kind, detail=detail)))
 
     # -- run
     def watch(self, progress: Progress, agents: transport.TokenWatch, session: zenoh.Session,
-              recorder: Recorder, resolved: Path, tracker: transport.TokenWatch | None = None) -> str:
+              recorder: RecorderProcess, resolved: Path, tracker: transport.TokenWatch | None = None) -> str:
         """Wait for the end; return why: finished | passed | interrupted | tracker-died |
         router-died | recorder-died | tracker-gone (an external tracker left without its
         'finished' event reaching us)."""
@@ -244,16 +284,18 @@ class Supervisor(Launcher, Routers, Reporting):
         ident = transport.load_identity(self.cred(acl.SUPERVISOR))
         session = zenoh.open(transport.client_config([self.endpoint], ident, self.opts.zenoh_config))
         reason = "not started"
+        live = observer = None
         try:
-            recorder = Recorder(session, self.run, self.folder / "run.mcap", config_metadata(self.exp),
-                                ("experiment.yaml", self.config_text), on_message=progress.on_message,
-                                view=spec_for(self.exp), max_t=self.exp.duration_s + 1.0)
+            self.recorder = recorder = self.start_recorder()
             try:
-                live = serve(recorder.writer.context, *self.opts.live) if self.opts.live else None
-            except StartupError:
-                recorder.close()
+                live_ctx = foxglove.Context() if self.opts.live else None
+                live = serve(live_ctx, *self.opts.live) if self.opts.live else None
+                observer = Observer(session, self.run, progress,
+                                    Viewer(spec_for(self.exp), live_ctx, self.start_ns, sink=recorder.send_view))
+                service = ConfigService(session, self.exp, self.run)
+            except BaseException:
+                self.end_recording(session, observer, live, "not started")
                 raise
-            service = ConfigService(session, self.exp, self.run)
             agents = transport.TokenWatch(session, keys.all_robots(self.run, "alive"))
             tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))
             try:
@@ -277,7 +319,7 @@ class Supervisor(Launcher, Routers, Reporting):
                     # the live agents' answers to the last tick are on their way: record them too
                     up = agents.snapshot()
                     answering = [rid for rid in self.ids if keys.alive(self.run, rid) in up]
-                    progress.wait_answered(int(ran) - 1, answering, ANSWERS_DRAIN_S)
+                    recorder.wait_answered(int(ran) - 1, answering, ANSWERS_DRAIN_S)
             finally:
                 stop_all([c for c in self.children if not c.name.startswith("router")], self.opts.grace_s)
                 # the tracker's last event closes the record of its ticks; let it land, and the
@@ -285,17 +327,11 @@ class Supervisor(Launcher, Routers, Reporting):
                 progress.tracker_done.wait(2.0 if reason in ("finished", "passed", "interrupted") else 0.0)
                 ran = (progress.tracker_final or {}).get("ticks")
                 if ran is not None and reason != "recorder-died":
-                    progress.wait_recorded(int(ran), RECORD_DRAIN_S)
-                self.event(session, "stopped", reason)
+                    recorder.wait_recorded(int(ran), RECORD_DRAIN_S)
                 agents.close()
                 tracker.close()
                 service.close()
-                recorder.close()
-                if live is not None and not live_view.stop(live):
-                    self.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
-                if recorder.failure and reason != "recorder-died":
-                    self.faults.append(f"the recorder stopped: {recorder.failure}")
-                self.disk_full = recorder.disk_full
+                self.end_recording(session, observer, live, reason)
         finally:
             session.close()
         return reason

@@ -9,6 +9,7 @@ payload it cannot read is simply not drawn.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import dataclass
@@ -101,14 +102,46 @@ def _pose(payload: bytes) -> tuple[float, float, float] | None:
     return p if all(math.isfinite(v) for v in p) else None
 
 
+VIEW_TOPICS = (TF, SCENE, LOG, METRICS)  # a frame's topic travels as its index in this tuple
+
+
+def view_channel(topic: str, context: foxglove.Context) -> foxglove.Channel:
+    """A channel for the encoded messages of one viewer topic (the recorder process writes what
+    the supervisor's viewer encoded): the same schema as the typed channel would carry."""
+    from foxglove.messages import FrameTransforms, Log, SceneUpdate
+
+    typed = {TF: FrameTransforms, SCENE: SceneUpdate, LOG: Log}.get(topic)
+    if typed is None:
+        schema = foxglove.Schema(name="fleet.ViewMetrics", encoding="jsonschema", data=json.dumps(METRICS_SCHEMA).encode())
+        return foxglove.Channel(topic, schema=schema, message_encoding="json", context=context)
+    return foxglove.Channel(topic, schema=typed.get_schema(), message_encoding="protobuf", context=context)
+
+
+class _Out:
+    """One viewer topic's outputs: a typed channel on a foxglove context (a recording's, or the
+    live server's) and/or a sink that takes the encoded bytes (topic index, bytes, log time)."""
+
+    __slots__ = ("channel", "sink", "index")
+
+    def __init__(self, channel, sink, index: int):
+        self.channel, self.sink, self.index = channel, sink, index
+
+    def log(self, msg, log_time: int) -> None:
+        if self.channel is not None:
+            self.channel.log(msg, log_time=log_time)
+        if self.sink is not None:
+            self.sink(self.index, json.dumps(msg).encode() if isinstance(msg, dict) else msg.encode(), log_time)
+
+
 class Viewer:
-    def __init__(self, spec: ViewSpec, context: foxglove.Context, start_ns: int):
+    def __init__(self, spec: ViewSpec, context: foxglove.Context | None, start_ns: int, sink=None):
         self.spec = spec
         self.start_ns = start_ns
-        self.tf = FrameTransformsChannel(TF, context=context)
-        self.scene = SceneUpdateChannel(SCENE, context=context)
-        self.log = LogChannel(LOG, context=context)
-        self.metrics = foxglove.Channel(METRICS, schema=METRICS_SCHEMA, context=context)
+        made = context is not None
+        self.tf = _Out(FrameTransformsChannel(TF, context=context) if made else None, sink, 0)
+        self.scene = _Out(SceneUpdateChannel(SCENE, context=context) if made else None, sink, 1)
+        self.log = _Out(LogChannel(LOG, context=context) if made else None, sink, 2)
+        self.metrics = _Out(foxglove.Channel(METRICS, schema=METRICS_SCHEMA, context=context) if made else None, sink, 3)
         self._truth: dict[str, bytes] = {}
         self._est: dict[str, bytes] = {}
         self._tick_ns: int | None = None

@@ -132,7 +132,9 @@ def test_sigint_finishes_the_file_and_leaves_no_child(tmp_path):
     assert not (folder / "secrets").exists()  # removed on this exit path too
 
 
-def test_sigkill_of_the_supervisor_recoverable_file_and_no_orphans(tmp_path):
+def _kill_mid_run(tmp_path, victim: str):
+    """Start a realtime run, SIGKILL `victim` (the supervisor, or a child by its pids.json
+    name) once the progress line passed t = 6 s; return (process, folder, t shown, pids)."""
     proc = _start(tmp_path, _realtime(tmp_path))
     folder = tmp_path / "run"
     try:
@@ -143,29 +145,56 @@ def test_sigkill_of_the_supervisor_recoverable_file_and_no_orphans(tmp_path):
                 last = line
                 if float(line.split("t=")[1].split("/")[0]) > 6:
                     break
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    shown_t = float(last.split("t=")[1].split("/")[0])
-    pids = json.loads((folder / "pids.json").read_text())
+        pids = json.loads((folder / "pids.json").read_text())
+        os.kill(proc.pid if victim == "supervisor" else pids[victim], signal.SIGKILL)
+        if victim == "supervisor":
+            proc.wait()
+    except BaseException:
+        proc.kill()
+        raise
+    return proc, folder, float(last.split("t=")[1].split("/")[0]), pids
+
+
+def test_sigkill_of_the_supervisor_leaves_a_closed_recording_and_no_orphans(tmp_path):
+    """The recorder is a process of its own: the supervisor's death ends its input, and it
+    closes the file with everything it had (no recover needed)."""
+    _proc, folder, shown_t, pids = _kill_mid_run(tmp_path, "supervisor")
+    assert "recorder" in pids
     assert wait_gone(pids.values(), 15) == []  # children notice the parent is gone and leave
-    part = folder / "run.mcap.part"
-    assert part.exists()
-    out = subprocess.run([sys.executable, "-m", "fleet", "recover", str(part), "--out", str(folder / "rec.mcap")],
-                         capture_output=True, text=True, cwd=ROOT)
-    assert out.returncode == 0, out.stderr
-    truth_t = [json.loads(d)["t"] for topic, _t, d in iter_messages(folder / "rec.mcap") if topic.endswith("/truth")]
+    assert (folder / "run.mcap").exists() and not (folder / "run.mcap.part").exists()
+    truth_t = [json.loads(d)["t"] for topic, _t, d in iter_messages(folder / "run.mcap") if topic.endswith("/truth")]
     assert max(truth_t) >= shown_t - 1.0  # all but at most the last second before the kill
-    with open(folder / "rec.mcap", "rb") as f:
-        assert make_reader(f).get_summary().statistics.message_count > 0
-    assert analyze(folder / "rec.mcap")["samples"] > 100
+    with open(folder / "run.mcap", "rb") as f:  # finished: summary, index and valid CRCs
+        assert make_reader(f, validate_crcs=True).get_summary().statistics.message_count > 0
+    assert analyze(folder / "run.mcap")["samples"] > 100
+    assert not (folder / "summary.json").exists()  # nobody judged the run: no verdict claims it
     # the killed run's secrets are still there: the next run into the folder must not reuse them
     assert (folder / "secrets").exists()
     again = fleet_run([str(_realtime(tmp_path)), "--out", str(folder)], timeout=60)
     assert again.returncode == 2 and "already holds a run" in again.stderr, again.stderr
     assert len(again.stderr.strip().splitlines()) == 1 and "Traceback" not in again.stderr
+
+
+def test_sigkill_of_the_recorder_fails_the_run_and_leaves_a_recoverable_file(tmp_path):
+    proc, folder, shown_t, pids = _kill_mid_run(tmp_path, "recorder")
+    try:
+        rest = proc.communicate(timeout=60)[0]
+    finally:
+        proc.kill()
+    assert proc.returncode == 1, rest
+    s = json.loads((folder / "summary.json").read_text())
+    assert s["reason"] == "recorder-died" and s["passed"] is False
+    assert any("recorder" in f for f in s["failures"]), s["failures"]
+    assert "verdict    FAILED" in rest
+    assert pids_alive(pids.values()) == []
+    part = folder / "run.mcap.part"
+    assert part.exists() and not (folder / "run.mcap").exists()
+    out = subprocess.run([sys.executable, "-m", "fleet", "recover", str(part), "--out", str(folder / "rec.mcap")],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    truth_t = [json.loads(d)["t"] for topic, _t, d in iter_messages(folder / "rec.mcap") if topic.endswith("/truth")]
+    assert max(truth_t) >= shown_t - 1.0  # crash-safe: flushed every 0.5 s
+    assert analyze(folder / "rec.mcap")["samples"] > 100
 
 
 def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):

@@ -48,57 +48,62 @@ def test_holes_are_gaps_over_one_and_a_half_periods():
     assert start == cut[99] and abs(length - 1.55) < 1e-9
 
 
-def test_progress_names_the_ticks_the_recording_lacks_and_waits_for_the_last():
+def test_the_tick_book_names_the_ticks_the_recording_lacks_and_waits_for_the_last():
     import threading
 
-    from fleet.run.progress import Progress
-    from fleet.wire import keys
-    from fleet.wire.messages import Clock, encode
-    from fleet.config_io import parse_experiment
-    from tests.conftest import experiment
+    from fleet.run.ticks import TickBook
 
-    p = Progress(parse_experiment(experiment()), "r")
+    b = TickBook(400)
     for seq in (0, 1, 2, 5, 6, 9):
-        p.on_message(keys.clock("r"), encode(Clock(seq=seq, t=seq * 0.05)))
-    assert p.missing_ticks(10) == [(3, 4), (7, 8)]
-    assert not p.wait_recorded(10, 0.01)
-    late = threading.Thread(target=lambda: [p.on_message(keys.clock("r"), encode(Clock(seq=s, t=s * 0.05)))
-                                            for s in (3, 4, 7, 8)])
+        b.on_clock(seq, seq * 0.05)
+    assert b.missing(10) == [(3, 4), (7, 8)]
+    assert not b.wait_ticks(10, 0.01)
+    late = threading.Thread(target=lambda: [b.on_clock(s, s * 0.05) for s in (3, 4, 7, 8)])
     late.start()
-    assert p.wait_recorded(10, 10.0) and p.missing_ticks(10) == []
+    assert b.wait_ticks(10, 10.0) and b.missing(10) == []
     late.join()
+    assert b.recorded() == [(0, 9)]
 
 
-def test_progress_waits_for_the_answers_to_the_last_tick():
+def test_the_tick_book_waits_for_the_answers_to_the_last_tick():
     import threading
 
-    from fleet.config_io import parse_experiment
-    from fleet.run.progress import Progress
-    from fleet.wire import keys
-    from fleet.wire.messages import Cmd, encode
-    from tests.conftest import experiment
+    from fleet.run.ticks import TickBook
 
-    p = Progress(parse_experiment(experiment()), "r")
-    p.on_message(keys.cmd("r", "r1"), encode(Cmd(t=0.1, seq=2, v=0.1, omega=0.0)))
-    assert p.wait_answered(2, ["r1"], 0.01) and not p.wait_answered(2, ["r1", "r2"], 0.01)
-    late = threading.Thread(target=p.on_message, args=(keys.cmd("r", "r2"), encode(Cmd(t=0.1, seq=2, v=0.1, omega=0.0))))
+    b = TickBook(400)
+    b.on_cmd("r1", 2, 0.1)
+    assert b.wait_answered(2, ["r1"], 0.01) and not b.wait_answered(2, ["r1", "r2"], 0.01)
+    late = threading.Thread(target=b.on_cmd, args=("r2", 2, 0.1))
     late.start()
-    assert p.wait_answered(2, ["r1", "r2"], 10.0)
+    assert b.wait_answered(2, ["r1", "r2"], 10.0)
     late.join()
 
 
-def test_progress_keeps_one_bit_a_tick_and_ignores_ticks_off_the_runs_clock():
+def test_the_tick_book_keeps_one_bit_a_tick_and_ignores_ticks_off_the_runs_clock():
     """The hour-long run found the supervisor growing with every tick (a set of ints): the
     ticks are a bitmap sized by the run's own clock, whatever the clock topic carries."""
-    from fleet.config_io import parse_experiment
-    from fleet.run.progress import Progress
-    from fleet.wire import keys
-    from fleet.wire.messages import Clock, encode
-    from tests.conftest import experiment
+    from fleet.run.ticks import TickBook
 
-    p = Progress(parse_experiment(experiment(duration_s=3600.0)), "r")
-    assert len(p._ticks) <= 3600 * 20 // 8 + 2  # 9 kB for an hour at 20 Hz
-    for seq in (0, 1, 1, 72000, 72001, 72002, 10**9):
-        p.on_message(keys.clock("r"), encode(Clock(seq=seq, t=0.0)))
-    assert p.recorded() == 4  # 0, 1, 72000 and 72001 (the last tick); the repeat and the rest are not ticks
-    assert p.missing_ticks(3) == [(2, 2)]
+    b = TickBook(72001)
+    assert len(b._ticks) <= 3600 * 20 // 8 + 2  # 9 kB for an hour at 20 Hz
+    for seq in (0, 1, 1, 72000, 72001, 72002, 10**9, 2.5, None, -1):
+        b.on_clock(seq, 0.0)
+    assert b.n_ticks == 4  # 0, 1, 72000 and 72001 (the last tick); the repeat and the rest are not ticks
+    assert b.missing(3) == [(2, 2)]
+
+
+def test_a_command_gap_is_measured_by_when_the_command_reached_the_recording():
+    """A backlog answered in a burst after a stall is no answer in its time: a command that
+    arrives after newer ticks counts at the newest tick recorded."""
+    from fleet.run.ticks import TickBook
+
+    b = TickBook(400)
+    for k in range(3):
+        b.on_clock(k, k * 0.05)
+        b.on_cmd("r1", k, k * 0.05)
+    for k in range(3, 40):  # two seconds of ticks without an answer
+        b.on_clock(k, k * 0.05)
+    for k in range(3, 40):  # then all the answers at once
+        b.on_cmd("r1", k, k * 0.05)
+    assert b.gaps(1.0) == {"r1": 1.85}
+    assert b.gaps(2.0) == {}

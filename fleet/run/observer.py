@@ -1,0 +1,108 @@
+"""What the supervisor watches of a run while it goes: the progress line and stop-on-pass
+(fleet.run.progress) and the viewer channels (fleet.view.viewer), fed by a subscription of
+its own to the true and fused poses and the events; never the positions, the commands or
+the clock, which only the recorder process takes.
+
+The zenoh callback only queues; one thread does the rest, so a slow viewer or live server
+delays the picture, never the robots or the recording. A bug in either is counted
+(errors), never raised into zenoh.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+
+import zenoh
+
+from fleet.errors import KeyError_
+from fleet.run.progress import Progress
+from fleet.view.scan import scan_number
+from fleet.view.viewer import Viewer
+from fleet.wire import keys
+
+_STOP = object()
+
+
+class Observer:
+    def __init__(self, session: zenoh.Session, run: str, progress: Progress, viewer: Viewer | None):
+        self.run = run
+        self.progress = progress
+        self.viewer = viewer
+        self.errors = 0
+        self.max_backlog = 0
+        self._q: queue.SimpleQueue = queue.SimpleQueue()
+        self._routes: dict[str, tuple[str, str] | None] = {}
+        self._t = 0.0  # the newest sim time seen: where an event without one is drawn
+        self._thread = threading.Thread(target=self._drain, name="observer", daemon=True)
+        self._thread.start()
+        wanted = [keys.all_robots(run, topic) for topic in ("truth", "pose", "view", "events")]
+        wanted += [keys.tracker_events(run), keys.supervisor_events(run)]
+        self.subs = [session.declare_subscriber(k, self._on_sample) for k in wanted]
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        self._q.put((str(sample.key_expr), sample.payload.to_bytes()))
+
+    def _route(self, key: str):
+        r = self._routes.get(key, False)
+        if r is False:
+            try:
+                p = keys.parse(key)
+            except KeyError_:
+                p = None
+            r = None
+            if p is not None and p.run == self.run:
+                if p.is_events:
+                    r = ("events", p.robot if p.kind == "robot" else p.kind)
+                elif p.kind == "robot" and p.topic in ("truth", "pose", "view"):
+                    r = ("truth" if p.topic == "truth" else "pose", p.robot)
+            self._routes[key] = r
+        return r
+
+    def _drain(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is _STOP:
+                return
+            backlog = self._q.qsize()
+            if backlog > self.max_backlog:
+                self.max_backlog = backlog
+            key, payload = item
+            try:
+                self.progress.on_message(key, payload)
+                if self.viewer is not None:
+                    self._view(key, payload)
+            except Exception:  # noqa: BLE001 - the picture must never stop the run
+                self.errors += 1
+
+    def _view(self, key: str, payload: bytes) -> None:
+        r = self._route(key)
+        if r is None:
+            return
+        kind, name = r
+        # on the recording's timeline, as its writer places a sample: at its own t, or (none,
+        # or out of the run) at the newest tick's
+        t = scan_number(payload)
+        if t is None or not 0.0 <= t <= self.progress.exp.duration_s + 1.0:
+            t = self._t
+        elif kind == "truth" and t > self._t:
+            self._t = t
+        ns = self.viewer.start_ns + round(t * 1e9)
+        if kind == "truth":
+            self.viewer.on_truth(name, payload, ns)
+        elif kind == "pose":
+            self.viewer.on_estimate(name, payload)
+        else:
+            self.viewer.on_event(name, payload, ns)
+
+    def close(self) -> None:
+        """Stop taking samples, finish what is queued, and draw the last frame."""
+        for s in self.subs:
+            s.undeclare()
+        self._q.put(_STOP)
+        self._thread.join()
+        if self.viewer is not None:
+            try:
+                self.viewer.emit()
+            except Exception:  # noqa: BLE001
+                self.errors += 1

@@ -1,0 +1,163 @@
+"""The recorder process (python -m fleet.run.record): every sample under fleet/<run>/** into
+the run's MCAP, bytes as received, and nothing else on its path.
+
+It has its own session (the supervisor's identity) and its own interpreter, so the supervisor's
+progress line, viewer and live server never compete with it for a GIL. What it keeps of the
+run's clock (fleet.run.ticks) comes from numbers read out of the bytes, not from decoding.
+
+Talks to the supervisor over its pipes:
+- stdin: one JSON line (metadata, attachment, start_ns, max_t, last_seq), then frames: ``V``
+  + (topic index, log time, length) + the viewer's encoded message, to write on /tf, /scene,
+  /log or /metrics; ``C``: stop, write out the backlog, finish the file. End of file (the
+  supervisor is gone) finishes the file too.
+- stdout: JSON lines: ``{"ready": ...}`` once its subscriber and then its liveliness token are
+  declared (a router that forwards the token has the subscription), a status line when the
+  counts change (at most every STATUS_S), and ``{"final": ...}`` with what the file holds.
+SIGINT and SIGTERM do not stop it: the supervisor decides when the recording ends.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import struct
+import sys
+import threading
+
+from fleet.cli.args import add_zenoh_arguments
+from fleet.run.recorder import Recorder
+from fleet.run.ticks import TickBook
+from fleet.view.scan import scan_number
+from fleet.wire import keys
+from fleet.wire.transport import open_client
+
+STATUS_S = 0.1  # the longest a change of the counts waits to reach the supervisor
+STOPPED_S = 2.0  # the longest the end waits for the supervisor's 'stopped' event to be recorded
+FRAME = struct.Struct(">BQI")  # topic index, log time [ns], payload length
+
+
+def recorder_token(run: str) -> str:
+    return f"{keys.root(run)}/supervisor/recorder"
+
+
+class Book:
+    """Feeds the TickBook from the written samples' bytes (the writer thread calls it)."""
+
+    def __init__(self, run: str, book: TickBook):
+        self.book = book
+        self._kinds: dict[str, tuple[str, str | None] | None] = {}
+        self._clock = keys.clock(run)
+        self._supervisor = keys.supervisor_events(run)
+        self._run = run
+        self.stopped = threading.Event()  # the supervisor's 'stopped' event is recorded
+
+    def _kind(self, key: str):
+        k = self._kinds.get(key, False)
+        if k is False:
+            k = None
+            if key == self._clock:
+                k = ("clock", None)
+            elif key == self._supervisor:
+                k = ("supervisor", None)
+            else:
+                try:
+                    p = keys.parse(key)
+                except Exception:  # noqa: BLE001 - a key of no known form is recorded, not booked
+                    p = None
+                if p is not None and p.run == self._run and p.kind == "robot" and p.topic == "cmd":
+                    k = ("cmd", p.robot)
+            self._kinds[key] = k
+        return k
+
+    def __call__(self, key: str, payload: bytes) -> None:
+        k = self._kind(key)
+        if k is None:
+            return
+        if k[0] == "supervisor":
+            if b'"kind":"stopped"' in payload:
+                self.stopped.set()
+            return
+        seq = scan_number(payload, b'"seq":')
+        if k[0] == "clock":
+            self.book.on_clock(seq, scan_number(payload))
+        else:
+            self.book.on_cmd(k[1], seq, scan_number(payload))
+
+
+def emit(obj: dict) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def status(rec: Recorder, book: TickBook) -> dict:
+    with book.cv:
+        answered = dict(book.answered)
+        ticks = book.n_ticks
+    return {"received": rec.received, "ticks": ticks, "answered": answered, "backlog": rec.q.qsize(),
+            "failure": rec.failure}
+
+
+def read_frames(stream, rec: Recorder, done: threading.Event) -> None:
+    """The supervisor's frames, until 'C' or the end of the pipe."""
+    try:
+        while True:
+            kind = stream.read(1)
+            if kind != b"V":
+                return
+            index, log_time, n = FRAME.unpack(stream.read(FRAME.size))
+            rec.writer.write_view(index, stream.read(n), log_time)
+    except Exception:  # noqa: BLE001 - a broken pipe or frame ends the run's recording, as EOF
+        return
+    finally:
+        done.set()
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m fleet.run.record", description=__doc__.splitlines()[0])
+    p.add_argument("--run", required=True)
+    p.add_argument("--credentials", default=None)
+    p.add_argument("--out", required=True)
+    add_zenoh_arguments(p)
+    args = p.parse_args(argv)
+    # the supervisor ends the recording (stdin); a signal to the group must not cut it short
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    stdin = sys.stdin.buffer
+    head = json.loads(stdin.readline())
+    book = TickBook(int(head["last_seq"]))
+    attachment = head.get("attachment")
+    booked = Book(args.run, book)
+    session = open_client(args, args.credentials)
+    try:
+        rec = Recorder(session, args.run, args.out, head["metadata"],
+                       (attachment[0], attachment[1].encode()) if attachment else None,
+                       on_message=booked, max_t=float(head["max_t"]),
+                       start_ns=int(head["start_ns"]))
+        token = session.liveliness().declare_token(recorder_token(args.run))
+        emit({"ready": True})
+        done = threading.Event()
+        threading.Thread(target=read_frames, args=(stdin, rec, done), name="frames", daemon=True).start()
+        last = None
+        while not done.wait(STATUS_S):
+            now = status(rec, book)
+            if now != last:
+                emit(now)
+                last = now
+        # the supervisor said 'stopped' after every other process had gone: with its event
+        # recorded, so is all they sent before (one router, first in first out)
+        booked.stopped.wait(STOPPED_S)
+        token.undeclare()
+        path = rec.close()
+        emit({"final": True, "path": None if path is None else str(path), "failure": rec.failure,
+              "disk_full": rec.disk_full, "received": rec.received, "max_backlog": rec.max_backlog,
+              "callback_errors": rec.callback_errors, "counts": rec.counts,
+              "ticks": book.n_ticks, "recorded": book.recorded(),
+              "answered": book.answered, "cmd_gap_s": book.cmd_gap_s})
+    finally:
+        session.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

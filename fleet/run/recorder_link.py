@@ -1,0 +1,139 @@
+"""The supervisor's end of the recorder process (fleet.run.record): start it, hand it the
+viewer's frames, follow its counts, and end it.
+
+Everything the verdict needs from the recorder (ticks recorded and which are missing, the
+newest tick each robot's recorded commands answer, link gaps, a failure, a full disk) comes
+from its status lines, so the verdict speaks of the file, not of what the supervisor saw.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+from fleet.run.children import Child, python_argv, spawn
+from fleet.run.record import FRAME
+from fleet.run.ticks import ranges
+
+CLOSE_S = 120.0  # the longest the end of a run waits for the recorder to write out its backlog and close
+
+
+class RecorderProcess:
+    def __init__(self, logdir: Path, args: list[str], head: dict):
+        self.child: Child = spawn("recorder", python_argv("fleet.run.record", *args), logdir,
+                                  stdout_pipe=True, stdin_pipe=True)
+        self._cv = threading.Condition()
+        self.ready = False
+        self.state: dict = {"received": 0, "ticks": 0, "answered": {}, "backlog": 0, "failure": None}
+        self.final: dict | None = None
+        self._eof = False
+        self._pipe = threading.Lock()
+        self.frames_lost = 0  # viewer frames the recorder could no longer take (it had died)
+        threading.Thread(target=self._read, name="recorder-status", daemon=True).start()
+        self._send((json.dumps(head) + "\n").encode())
+
+    def _read(self) -> None:
+        for raw in self.child.proc.stdout:
+            try:
+                msg = json.loads(raw)
+            except ValueError:
+                continue
+            with self._cv:
+                if msg.get("ready"):
+                    self.ready = True
+                elif msg.get("final"):
+                    self.final = msg
+                else:
+                    self.state = msg
+                self._cv.notify_all()
+        with self._cv:
+            self._eof = True
+            self._cv.notify_all()
+
+    def _send(self, data: bytes) -> bool:
+        with self._pipe:
+            try:
+                self.child.proc.stdin.write(data)
+                self.child.proc.stdin.flush()
+                return True
+            except (BrokenPipeError, OSError, ValueError):
+                return False
+
+    def send_view(self, index: int, payload: bytes, log_time: int) -> None:
+        """A viewer message for the recording (fleet.view.viewer's sink)."""
+        if not self._send(b"V" + FRAME.pack(index, log_time, len(payload)) + payload):
+            self.frames_lost += 1
+
+    def wait_ready(self, timeout_s: float) -> bool:
+        with self._cv:
+            return self._cv.wait_for(lambda: self.ready or self._eof, timeout_s) and self.ready
+
+    def alive(self) -> bool:
+        return self.child.alive() and self.state.get("failure") is None
+
+    @property
+    def failure(self) -> str | None:
+        state = self.final or self.state
+        if state.get("failure"):
+            return state["failure"]
+        if not self.child.alive() and self.final is None:
+            return f"the recorder process exited with code {self.child.proc.returncode} (see {self.child.log})"
+        return None
+
+    @property
+    def disk_full(self) -> bool:
+        return bool((self.final or {}).get("disk_full"))
+
+    def wait_recorded(self, ticks: int, timeout_s: float) -> bool:
+        """Block until ticks 0 .. ticks-1 are recorded (their count), or the deadline passes."""
+        with self._cv:
+            return self._cv.wait_for(lambda: self.state["ticks"] >= ticks or self._eof, timeout_s) \
+                and self.state["ticks"] >= ticks
+
+    def wait_answered(self, seq: int, robots, timeout_s: float) -> bool:
+        def done():
+            answered = self.state["answered"]
+            return all(answered.get(r, -1) >= seq for r in robots)
+
+        with self._cv:
+            return self._cv.wait_for(lambda: done() or self._eof, timeout_s) and done()
+
+    def close(self, timeout_s: float = CLOSE_S) -> Path | None:
+        """Tell it to finish (it writes out its backlog first); the file's path, or None."""
+        self._send(b"C")
+        with self._pipe:
+            try:
+                self.child.proc.stdin.close()
+            except OSError:
+                pass
+        with self._cv:
+            self._cv.wait_for(lambda: self.final is not None or self._eof, timeout_s)
+        end = time.monotonic() + 5.0
+        try:
+            self.child.proc.wait(max(0.1, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self.child.proc.kill()
+            self.child.proc.wait()
+        path = (self.final or {}).get("path")
+        return None if path is None else Path(path)
+
+    # what the file holds, once closed (from the final line; the running counts before)
+    def recorded(self) -> int:
+        return int((self.final or self.state)["ticks"])
+
+    def missing_ticks(self, ticks: int) -> list[tuple[int, int]]:
+        have = set()
+        for a, b in (self.final or {}).get("recorded", []):
+            have.update(range(a, min(b, ticks - 1) + 1))
+        return ranges(k for k in range(ticks) if k not in have)
+
+    def gaps(self, longer_than_s: float) -> dict[str, float]:
+        g = (self.final or {}).get("cmd_gap_s", {})
+        return {r: round(v, 3) for r, v in sorted(g.items()) if v > longer_than_s}
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return dict((self.final or {}).get("counts", {}))
