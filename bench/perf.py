@@ -302,14 +302,26 @@ def targets(runs: int = 5) -> None:
         worst.append(missed_pct(r) if "failed" not in r else float("inf"))
     row(f"realtime n = 20, complete, 30 Hz, {runs} runs", "missed " + ", ".join(f"{w:.2f}" for w in worst) + " %",
         "< 1 % in every run", max(worst) < 1)
-    r = fleet_run(config(50, "complete", "realtime", 20.0, True, transport="keys"))
-    failed(r, "recorder n = 50", "") or row("recorder, realtime n = 50, keys",
-        f"recorded {r.get('ticks_recorded')} of {r.get('ticks_run')} ticks; "
-        f"{'kept' if not any('real time' in f for f in r.get('failures', [])) else 'lost'} real time",
-        "0 missing in every run that keeps real time", r.get("ticks_run") == r.get("ticks_recorded"))
+    recorder_rows(row, (20.0,))
     row("end of a run: last tick -> summary on screen", f"n = 5: {end5:.2f} s, n = 50: {end50:.2f} s", "small", True)
     table("issue 23's targets (fleet run on loopback, bare loops above in the same run)",
           ["case", "figure", "target", "met"], rows)
+
+
+def recorder_rows(row, rates) -> None:
+    """Issue 23's recorder target: every tick in the recording of a run that keeps real time.
+    At 20 Hz, n = 50 on keys does not keep real time on 2 cores; the lower rates say whether
+    the recorder keeps up when the run does."""
+    for hz in rates:
+        r = fleet_run(config(50, "complete", "realtime", hz, True, transport="keys"))
+        case = f"recorder, realtime n = 50, keys, {hz:g} Hz"
+        if "failed" in r:
+            row(case, "failed: " + r["failed"][-80:], "", False)
+            continue
+        kept = not any("real time" in f for f in r.get("failures", []))
+        row(case, f"recorded {r.get('ticks_recorded')} of {r.get('ticks_run')} ticks; {'kept' if kept else 'lost'} "
+            f"real time (missed {missed_pct(r):.2f} %, lag {r.get('lag_max', 0):.2f} s)",
+            "0 missing in every run that keeps real time", r.get("ticks_run") == r.get("ticks_recorded"))
 
 
 def main() -> None:
@@ -318,11 +330,23 @@ def main() -> None:
     ap.add_argument("--largest", nargs="*", type=int, metavar="N", help="also try lockstep ring runs of these sizes")
     ap.add_argument("--issue12", action="store_true", help="the older table of issue 12's cases (after the targets)")
     ap.add_argument("--runs", type=int, default=5, help="realtime n = 20 runs in the targets table")
+    ap.add_argument("--recorder", action="store_true",
+                    help="only the recorder's rows: n = 50 on keys at 20, 10 and 5 Hz")
     args = ap.parse_args()
     import os
 
     print(f"machine: {platform.machine()}, {platform.system()} {platform.release()}, "
           f"python {platform.python_version()}, {os.cpu_count()} cores")
+    if args.recorder:
+        rows = []
+
+        def row(case, figure, target, met):
+            rows.append((case, figure, target, "yes" if met else "NO"))
+            print("  " + " | ".join(rows[-1]), flush=True)
+
+        recorder_rows(row, (20.0, 10.0, 5.0))
+        table("the recorder at n = 50, keys (fleet run on loopback)", ["case", "figure", "target", "met"], rows)
+        return
     targets(args.runs)
     if not args.issue12:
         return

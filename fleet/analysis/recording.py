@@ -180,6 +180,12 @@ class RecordingWriter:
         self._writer.flush()
         self._last_flush = time.monotonic()
 
+    def flush_if_due(self) -> None:
+        """flush() when the last flush is flush_s old (an idle writer's timer)."""
+        with self._lock:
+            if not self._finished and time.monotonic() - self._last_flush >= self._flush_s:
+                self._flush_locked()
+
     def flush(self) -> None:
         """Close the open chunk and push it to disk (bounds the loss if killed)."""
         with self._lock:

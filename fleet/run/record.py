@@ -94,7 +94,7 @@ def status(rec: Recorder, book: TickBook) -> dict:
     with book.cv:
         answered = dict(book.answered)
         ticks = book.n_ticks
-    return {"received": rec.received, "ticks": ticks, "answered": answered, "backlog": rec.q.qsize(),
+    return {"received": rec.received, "ticks": ticks, "answered": answered, "backlog": rec.max_backlog,
             "failure": rec.failure}
 
 

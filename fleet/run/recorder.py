@@ -1,17 +1,18 @@
 """The recorder: every sample under fleet/<run>/** into the run's MCAP, bytes as received.
 
-The Zenoh callback only queues (key, payload, receive time, source stamp); one writer thread
-owns the MCAP writer, so a slow disk or a burst grows the queue instead of losing samples or
-stalling the session. The writer flushes at least every flush_s seconds, even when idle.
-No payload can stop it: what on_message makes of a sample (the recorder process books the
-clock and the commands, fleet.run.record) is guarded, and only a failing writer (a full disk)
-ends the thread, which the supervisor then reports.
+The subscriber delivers into its own FIFO channel (zenoh's handler, in Rust); one writer
+thread pulls from it and owns the MCAP writer, so no Python runs on zenoh's threads and a
+sample costs no hand-off between Python threads (a callback and a queue cost 2-3 times the
+CPU a sample, docs/benchmarks.md). A slow disk or a burst fills the channel, and past its
+capacity holds the session back, instead of losing samples. A timer flushes at least every
+flush_s seconds, even when idle. No payload can stop it: what on_message makes of a sample
+(the recorder process books the clock and the commands, fleet.run.record) is guarded, and
+only a failing writer (a full disk) ends the thread, which the supervisor then reports.
 """
 
 from __future__ import annotations
 
 import errno
-import queue
 import shutil
 import threading
 import time
@@ -22,8 +23,7 @@ from fleet.wire import keys
 from fleet.analysis.recording import RecordingWriter
 from fleet.view.viewer import ViewSpec
 
-_STOP = object()
-BATCH = 256  # samples written per wake-up of the writer thread, at most
+CAPACITY = 1 << 16  # samples the channel holds while the writer is behind
 RESERVE_BYTES = 2 << 20  # stop recording with this much disk left, so the file can still be closed and indexed
 SPACE_EVERY_S = 0.5  # how often the free space is looked at
 FLUSH_S = 0.5  # the longest a sample waits to reach the disk (each flush closes a chunk)
@@ -48,20 +48,33 @@ class Recorder:
         self.writer = RecordingWriter(path, metadata, attachment, flush_s=self.flush_s, view=view, max_t=max_t,
                                       start_ns=start_ns)
         self.on_message = on_message
-        self.q: queue.SimpleQueue = queue.SimpleQueue()
         self.received = 0
-        self.max_backlog = 0
+        self.max_backlog = 0  # the most samples found waiting at once
         self.callback_errors = 0
         self.failure: str | None = None
         self.disk_full = False  # the writer failed with ENOSPC (or EDQUOT): the disk, not the data
         self._progress = threading.Condition()
+        self._closing = threading.Event()
+        self._stopping = False
+        self._session = session
+        # close() puts here from this session (only the supervisor's identity may put under
+        # supervisor/**): the writer, blocked in the channel's recv, ends on it and undeclares
+        self._stop_key = f"{keys.root(run)}/supervisor/recorder/stop"
+        self.sub = session.declare_subscriber(keys.everything(run), zenoh.handlers.FifoChannel(CAPACITY))
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
-        self.sub = session.declare_subscriber(keys.everything(run), self._on_sample)
+        self._timer = threading.Thread(target=self._flusher, name="recorder-flush", daemon=True)
+        self._timer.start()
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        # short: the conversions wait for the writer thread
-        self.q.put((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns(), sample.timestamp))
+    def _flusher(self) -> None:
+        """Idle or not, what was written reaches the disk within flush_s (bounds a crash's loss)."""
+        while not self._closing.wait(self.flush_s):
+            if not self._thread.is_alive():
+                return
+            try:
+                self.writer.flush_if_due()
+            except Exception:  # noqa: BLE001 - the writer thread meets the same error and reports it
+                return
 
     def _drain(self) -> None:
         try:
@@ -71,6 +84,11 @@ class Recorder:
             self.disk_full = (getattr(exc, "errno", None) in (errno.ENOSPC, errno.EDQUOT)
                               or self._free() < RESERVE_BYTES)
             self.failure = str(exc) if isinstance(exc, DiskFull) else f"{type(exc).__name__}: {exc}"
+        finally:
+            try:  # here: a thread blocked in recv holds the subscriber; an undrained one would stall the session
+                self.sub.undeclare()
+            except zenoh.ZError:
+                pass
 
     def _free(self) -> int:
         try:
@@ -78,45 +96,46 @@ class Recorder:
         except OSError:
             return 1 << 62
 
+    def _published(self, n: int) -> None:
+        with self._progress:
+            self.received += n
+            self._progress.notify_all()
+
     def _write_all(self) -> None:
         checked = 0.0
+        written = 0  # written since the count was last published (once the channel is empty)
+        waiting = 0  # samples found waiting since the channel was last empty
+        write, on_message, sub = self.writer.write, self.on_message, self.sub
         while True:
+            try:
+                s = sub.try_recv()
+                if s is None:  # caught up: say so, then block for the next
+                    self._published(written)
+                    written = waiting = 0
+                    s = sub.recv()
+                else:
+                    waiting += 1
+                    if waiting > self.max_backlog:
+                        self.max_backlog = waiting
+            except zenoh.ZError:  # the session closed under us
+                break
+            key, payload = str(s.key_expr), s.payload.to_bytes()
+            if self._stopping and key == self._stop_key:
+                break
+            write(key, payload, time.time_ns(), _source_ns(s.timestamp))
+            written += 1
+            if on_message is not None:
+                try:
+                    on_message(key, payload)
+                except Exception:  # noqa: BLE001 - a bug in the bookkeeping must not silence the recording
+                    self.callback_errors += 1
             now = time.monotonic()
             if now - checked >= SPACE_EVERY_S:  # stop while the file can still be finished
                 checked = now
                 free = self._free()
                 if free < RESERVE_BYTES:
                     raise DiskFull(self.writer.part.parent, free)
-            try:
-                batch = [self.q.get(timeout=self.flush_s)]
-            except queue.Empty:
-                self.writer.flush()
-                continue
-            try:  # take what has queued meanwhile: one wake-up and one notify per batch
-                while len(batch) < BATCH:
-                    batch.append(self.q.get_nowait())
-            except queue.Empty:
-                pass
-            backlog = self.q.qsize() + len(batch)
-            if backlog > self.max_backlog:
-                self.max_backlog = backlog
-            done = 0
-            for item in batch:
-                if item is _STOP:
-                    break
-                done += 1
-                key, payload, recv_ns, stamp = item
-                self.writer.write(key, payload, recv_ns, _source_ns(stamp))
-                if self.on_message is not None:
-                    try:
-                        self.on_message(key, payload)
-                    except Exception:  # a bug in the live view must not silence the recording
-                        self.callback_errors += 1
-            with self._progress:
-                self.received += done
-                self._progress.notify_all()
-            if done < len(batch):
-                return
+        self._published(written)
 
     def alive(self) -> bool:
         return self._thread.is_alive()
@@ -138,9 +157,12 @@ class Recorder:
 
     def close(self):
         """Stop receiving, write out the backlog, finish the file. Returns its path."""
-        self.sub.undeclare()
-        self.q.put(_STOP)
+        self._stopping = True
+        if self._thread.is_alive():
+            self._session.put(self._stop_key, b"stop")  # what the channel holds before it is written
         self._thread.join()
+        self._closing.set()
+        self._timer.join()
         if self.failure is not None and not self.disk_full:
             return None
         try:  # a full disk stopped us with room left to close the file: it stays readable
