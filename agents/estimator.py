@@ -19,6 +19,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -38,6 +39,13 @@ class Track:
         """Insert a sample; False (ignored) if that stamp is already held or it is non-finite."""
         if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(y)):
             return False
+        ts = self.t
+        if not ts or t > ts[-1]:  # the usual case, the newest stamp: appended, no search
+            ts.append(t)
+            self.xy.append((x, y))
+            if len(ts) > MAX_SAMPLES:
+                del ts[0], self.xy[0]
+            return True
         k = bisect.bisect_left(self.t, t)
         if k < len(self.t) and self.t[k] == t:
             return False
@@ -52,7 +60,10 @@ class Track:
 
     def at(self, t: float):
         """The sample stamped exactly t, or None."""
-        k = bisect.bisect_left(self.t, t)
+        ts = self.t
+        if ts and ts[-1] == t:  # the usual case: the tick being answered is the newest
+            return self.xy[-1]
+        k = bisect.bisect_left(ts, t)
         if k < len(self.t) and self.t[k] == t:
             return self.xy[k]
         return None
@@ -79,9 +90,9 @@ class Track:
         return coef[0], coef[1]
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """Visual measurements of one neighbour at one instant; flow/loom NaN if not estimable."""
+class Measurement(NamedTuple):
+    """Visual measurements of one neighbour at one instant; flow/loom NaN if not estimable.
+    (A tuple: one is made per neighbour per tick, and a frozen dataclass cost 1 us each.)"""
 
     rid: str
     range: float
@@ -162,11 +173,13 @@ class VisualEstimator:
         v_i = self.own.fit(t, self.window_s)[1] if rates else None
         out, stale = [], []
         chosen = self.tracks.items() if only is None else [(r, self.tracks[r]) for r in only if r in self.tracks]
+        stale_s, atan2, pi, sqrt = self.stale_s, math.atan2, math.pi, math.sqrt
         for rid, track in chosen:
-            if t - track.newest() > self.stale_s or track.newest() == -math.inf:
+            ts = track.t
+            if not ts or t - ts[-1] > stale_s:
                 stale.append(rid)
                 continue
-            exact = track.at(t)
+            exact = track.xy[-1] if ts[-1] == t else track.at(t)
             fit = track.fit(t, self.window_s) if rates or exact is None else None
             if exact is None and fit is None:
                 stale.append(rid)
@@ -177,7 +190,7 @@ class VisualEstimator:
             if l2 <= 0.0:
                 stale.append(rid)
                 continue
-            bearing = (math.atan2(ry, rx) - theta + math.pi) % TWO_PI - math.pi  # wrap_angle, to [-pi, pi)
+            bearing = (atan2(ry, rx) - theta + pi) % TWO_PI - pi  # wrap_angle, to [-pi, pi)
             young = rates and not self.mature(track, t)
             if young:  # only ever in switching mode
                 self.counts["rates_immature"] += 1
@@ -187,6 +200,6 @@ class VisualEstimator:
                 dx, dy = float(fit[1][0] - v_i[0]), float(fit[1][1] - v_i[1])
                 flow = (rx * dy - ry * dx) / l2 - omega_self
                 loom = (rx * dx + ry * dy) / l2
-            out.append(Measurement(rid, math.sqrt(l2), bearing, flow, loom))
+            out.append(Measurement(rid, sqrt(l2), bearing, flow, loom))
         self.counts["stale_neighbour"] += len(stale)
         return out, stale
