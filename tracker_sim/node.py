@@ -24,6 +24,9 @@ COUNT_EVERY_S = 1.0  # sim seconds between 'counts' events
 MAX_TOLD = 20  # contacts told one by one; the rest are counted
 
 
+FLUSH_S = 60.0  # the longest the tracker waits for its last ticks to reach the router (wait_before_close)
+
+
 class TrackerNode(Clocks):
     def __init__(self, session: zenoh.Session, exp: Experiment, run: str, stop: threading.Event,
                  wait_agents_s: float = 30.0, log=None):
@@ -170,7 +173,11 @@ class TrackerNode(Clocks):
         self.flush()
         return counts
 
-    def flush(self, timeout_s: float = 2.0) -> bool:
+    def flush(self, timeout_s: float = FLUSH_S) -> bool:
+        """Wait until this run's last ticks have left for the router. Behind a slow link (a
+        recorder catching up holds the router back, which holds this session back) they can be
+        seconds behind: closing the session sooner drops them (the last 110 ticks of a run that
+        fell behind were missing from its recording with 2 s, docs/benchmarks.md)."""
         return flush(self.s, keys.tracker_config(self.run_id), timeout_s)
 
     def close(self) -> None:

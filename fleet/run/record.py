@@ -33,7 +33,7 @@ from fleet.wire import keys
 from fleet.wire.transport import open_client
 
 STATUS_S = 0.1  # the longest a change of the counts waits to reach the supervisor
-STOPPED_S = 2.0  # the longest the end waits for the supervisor's 'stopped' event to be recorded
+STOPPED_S = 2.0  # the longest the end waits, with no sample coming, for the supervisor's 'stopped' event
 FRAME = struct.Struct(">BQI")  # topic index, log time [ns], payload length
 
 
@@ -146,7 +146,10 @@ def main(argv=None) -> int:
                 last = now
         # the supervisor said 'stopped' after every other process had gone: with its event
         # recorded, so is all they sent before (one router, first in first out)
-        booked.stopped.wait(STOPPED_S)
+        # (behind a backlog it comes late: wait as long as samples keep coming)
+        seen = -1
+        while not booked.stopped.wait(STOPPED_S) and rec.received != seen and rec.alive():
+            seen = rec.received
         token.undeclare()
         path = rec.close()
         emit({"final": True, "path": None if path is None else str(path), "failure": rec.failure,

@@ -23,6 +23,7 @@ from fleet.wire import keys
 from fleet.analysis.recording import RecordingWriter
 from fleet.view.viewer import ViewSpec
 
+PUBLISH_EVERY = 256  # samples written between updates of `received` while behind (and each time caught up)
 CAPACITY = 1 << 16  # samples the channel holds while the writer is behind
 RESERVE_BYTES = 2 << 20  # stop recording with this much disk left, so the file can still be closed and indexed
 SPACE_EVERY_S = 0.5  # how often the free space is looked at
@@ -124,6 +125,9 @@ class Recorder:
                 break
             write(key, payload, time.time_ns(), _source_ns(s.timestamp))
             written += 1
+            if written >= PUBLISH_EVERY:  # a long backlog still shows its progress
+                self._published(written)
+                written = 0
             if on_message is not None:
                 try:
                     on_message(key, payload)

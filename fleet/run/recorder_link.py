@@ -87,11 +87,19 @@ class RecorderProcess:
     def disk_full(self) -> bool:
         return bool((self.final or {}).get("disk_full"))
 
-    def wait_recorded(self, ticks: int, timeout_s: float) -> bool:
-        """Block until ticks 0 .. ticks-1 are recorded (their count), or the deadline passes."""
+    def wait_recorded(self, ticks: int, stall_s: float) -> bool:
+        """Block until ticks 0 .. ticks-1 are recorded (their count), or the recorder has
+        written nothing for stall_s: a recorder behind a backlog is waited for as long as it
+        makes progress (the recording is then complete), one that is stuck is not."""
         with self._cv:
-            return self._cv.wait_for(lambda: self.state["ticks"] >= ticks or self._eof, timeout_s) \
-                and self.state["ticks"] >= ticks
+            seen = -1
+            while self.state["ticks"] < ticks and not self._eof:
+                if self.state["received"] == seen:
+                    return False
+                seen = self.state["received"]
+                self._cv.wait_for(lambda: self.state["ticks"] >= ticks or self._eof
+                                  or self.state["received"] != seen, stall_s)
+            return self.state["ticks"] >= ticks
 
     def wait_answered(self, seq: int, robots, timeout_s: float) -> bool:
         def done():

@@ -47,7 +47,7 @@ from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
 
 ANSWERS_DRAIN_S = 2.0  # the longest the end of a run waits for the live agents' answers to the last tick
-RECORD_DRAIN_S = 10.0  # the longest the end of a run waits for ticks still on their way to the recorder
+RECORD_STALL_S = 10.0  # the end of a run waits for the ticks on their way to the recorder while it writes; this long idle, no more
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 # what a run folder holds once a run has used it: such a folder is never reused
 RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
@@ -327,7 +327,7 @@ class Supervisor(Launcher, Routers, Reporting):
                 progress.tracker_done.wait(2.0 if reason in ("finished", "passed", "interrupted") else 0.0)
                 ran = (progress.tracker_final or {}).get("ticks")
                 if ran is not None and reason != "recorder-died":
-                    recorder.wait_recorded(int(ran), RECORD_DRAIN_S)
+                    recorder.wait_recorded(int(ran), RECORD_STALL_S)
                 agents.close()
                 tracker.close()
                 service.close()

@@ -29,7 +29,20 @@ def _base(mode: str, config_file: str | None) -> zenoh.Config:
     cfg.insert_json5("scouting/multicast/enabled", "false")
     cfg.insert_json5("timestamping/enabled", json.dumps({"router": True, "peer": True, "client": True}))
     cfg.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    key = "transport/link/tx/queue/congestion_control/block/wait_before_close"
+    if json.loads(cfg.get_json(key)) == ZENOH_BLOCK_CLOSE_US:  # unless the user's file says otherwise
+        cfg.insert_json5(key, str(BLOCK_CLOSE_US))
     return cfg
+
+
+# How long a put that must arrive (CongestionControl.BLOCK: poses, commands, the recording)
+# may wait for a slow link before zenoh closes that link. Zenoh's 5 s closed the recorder's
+# link of a run that had fallen behind (its CPU starved by 50 agents) and the samples queued
+# for it were lost: holes in the middle of a recording (docs/benchmarks.md). A dead peer is
+# found by its lease (LEASE_MS) long before this; a live but slow one now holds its senders
+# back (the run then says "not real time") instead of losing data.
+ZENOH_BLOCK_CLOSE_US = 5_000_000
+BLOCK_CLOSE_US = 60_000_000
 
 
 # dialling a router. Short and nearly flat on purpose: with the router's half-open links at
