@@ -25,6 +25,7 @@ MAX_TOLD = 20  # contacts told one by one; the rest are counted
 
 
 FLUSH_S = 60.0  # the longest the tracker waits for its last ticks to reach the router (wait_before_close)
+STOP_FLUSH_S = 2.0  # the same after a stop
 
 
 class TrackerNode(Clocks):
@@ -169,8 +170,10 @@ class TrackerNode(Clocks):
         else:
             self.run_realtime()
         counts = self.all_counts()
-        self.event("finished" if not self.stop.is_set() else "stopped", counts=counts)
-        self.flush()
+        stopped = self.stop.is_set()
+        self.event("finished" if not stopped else "stopped", counts=counts)
+        # a stop (a signal, or the supervisor gone: nobody may answer the flush) waits briefly
+        self.flush(STOP_FLUSH_S if stopped else FLUSH_S)
         return counts
 
     def flush(self, timeout_s: float = FLUSH_S) -> bool:

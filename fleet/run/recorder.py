@@ -106,7 +106,7 @@ class Recorder:
         checked = 0.0
         written = 0  # written since the count was last published (once the channel is empty)
         waiting = 0  # samples found waiting since the channel was last empty
-        write, on_message, sub = self.writer.write, self.on_message, self.sub
+        on_message, sub = self.on_message, self.sub
         while True:
             try:
                 s = sub.try_recv()
@@ -123,7 +123,7 @@ class Recorder:
             key, payload = str(s.key_expr), s.payload.to_bytes()
             if self._stopping and key == self._stop_key:
                 break
-            write(key, payload, time.time_ns(), _source_ns(s.timestamp))
+            self.writer.write(key, payload, time.time_ns(), _source_ns(s.timestamp))
             written += 1
             if written >= PUBLISH_EVERY:  # a long backlog still shows its progress
                 self._published(written)

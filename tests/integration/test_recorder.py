@@ -34,3 +34,4 @@ def test_burst_into_a_slow_writer_loses_nothing(stack, tmp_path):
     with open(path, "rb") as f:
         got = [m.data for _s, c, m in make_reader(f).iter_messages(log_time_order=False) if not c.topic.startswith("/")]
     assert sorted(got) == sorted(payloads)
+
