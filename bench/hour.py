@@ -209,7 +209,7 @@ def report(samples: list[dict], analyze_s: float, analyze_code: int, tail: str, 
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(2, 2, figsize=(11, 7))
-        roles = {"tracker": "tracker", "supervisor": "supervisor", "router": "router"}
+        roles = {"tracker": "tracker", "supervisor": "supervisor", "recorder": "recorder", "router": "router"}
         for name in names:
             rss = [(s["minute"], s["procs"][name]["rss_kb"] / 1024) for s in samples if name in s["procs"]]
             if name in roles or name == "agent-r1":

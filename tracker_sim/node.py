@@ -15,7 +15,8 @@ from fleet.control.bodies import ARENA, contact_detail
 from fleet.control.sensing import seen_by, switches
 from fleet.wire import keys
 from fleet.config import Experiment
-from fleet.wire.messages import MAX_DETAIL, Clock, Event, Pose, Position, Seen, Truth, View, encode
+from fleet.wire.messages import (MAX_DETAIL, Clock, Event, Pose, Position, Seen, Truth, View, encode, encode_view,
+                                 seen_bytes)
 from fleet.wire.transport import TokenWatch, flush
 from tracker_sim.clocks import Clocks
 from tracker_sim.core import TrackerCore
@@ -137,15 +138,16 @@ class TrackerNode(Clocks):
         seen_by = self.seen_now(replay)
         near = self.near_now(seen_by) if self.safety_range is not None else None
         # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)
-        as_seen = {rid: Seen(id=rid, x=e.x, y=e.y) for rid, e in ests.items()} if self.views else {}
+        # (and each encoded once: the views are spliced from those bytes, fleet.wire.messages.encode_view)
+        as_seen = {rid: seen_bytes(Seen(id=rid, x=e.x, y=e.y)) for rid, e in ests.items()} if self.views else {}
         for rid in self.ids:
             est = ests[rid]
             x, y, th, v, om = c.truth(rid)
             if self.views:
                 p_view, p_truth = self.pubs[rid]
-                extra = {"near": [as_seen[j] for j in near[rid]]} if near is not None and near[rid] else {}
-                out.append((p_view, encode(View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov),
-                                                seen=[as_seen[j] for j in seen_by[rid]], **extra))))
+                head = View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov))
+                out.append((p_view, encode_view(head, [as_seen[j] for j in seen_by[rid]],
+                                                [as_seen[j] for j in near[rid]] if near is not None else ())))
             else:
                 p_pos, p_pose, p_truth = self.pubs[rid]
                 out.append((p_pos, encode(Position(seq=seq, t=t, x=est.x, y=est.y))))

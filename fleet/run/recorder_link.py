@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import subprocess
 import threading
-import time
 from pathlib import Path
 
 from fleet.run.children import Child, python_argv, spawn
@@ -119,14 +118,20 @@ class RecorderProcess:
                 pass
         with self._cv:
             self._cv.wait_for(lambda: self.final is not None or self._eof, timeout_s)
-        end = time.monotonic() + 5.0
+        if self.final is None:  # it never finished the file: do not leave it writing
+            self.reap(0.0)
+        path = (self.final or {}).get("path")  # the file is finished once the final line is out
+        return None if path is None else Path(path)
+
+    def reap(self, timeout_s: float = 5.0) -> int:
+        """Wait for the process to leave (its session and interpreter close after the final
+        line: no need to hold the summary for that), killing it past timeout_s."""
         try:
-            self.child.proc.wait(max(0.1, end - time.monotonic()))
+            self.child.proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
             self.child.proc.kill()
             self.child.proc.wait()
-        path = (self.final or {}).get("path")
-        return None if path is None else Path(path)
+        return self.child.proc.returncode
 
     # what the file holds, once closed (from the final line; the running counts before)
     def recorded(self) -> int:

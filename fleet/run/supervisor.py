@@ -183,7 +183,7 @@ class Supervisor(Launcher, Routers, Reporting):
         final = recorder.final or {}
         self.processes = {  # what the recorder and the observer had to do, for summary.json
             "recorder": {k: final.get(k) for k in ("received", "max_backlog", "callback_errors")}
-            | {"viewer_frames_lost": recorder.frames_lost, "exit_code": recorder.child.proc.returncode},
+            | {"viewer_frames_lost": recorder.frames_lost},
             "observer": None if observer is None else {"max_backlog": observer.max_backlog,
                                                        "errors": observer.errors}}
         if live is not None and not live_view.stop(live):
@@ -273,7 +273,11 @@ class Supervisor(Launcher, Routers, Reporting):
             finally:
                 # per-run secrets are of no use once the run is over, wherever it ended
                 shutil.rmtree(self.secrets, ignore_errors=True)
-        return self.report(mcap_path, reason, progress)
+        try:
+            return self.report(mcap_path, reason, progress)
+        finally:
+            if self.recorder is not None:
+                self.recorder.reap()
 
     def _execute(self, resolved: Path, progress: Progress) -> str:
         locators = self.start_router(resolved, self.listen)

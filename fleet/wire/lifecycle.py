@@ -34,7 +34,12 @@ def stop_event() -> StopEvent:
     ev = StopEvent()
 
     def handler(_signum, _frame):
-        ev.set()
+        # not ev.set() here: the handler runs in the main thread between two bytecodes, and if
+        # that thread is inside the event's own wait (holding its condition's lock, which is
+        # not reentrant) set() would wait for that lock for ever: the node would never stop
+        # (a SIGTERM test timed out once under load; tests/unit/test_lifecycle.py pins the
+        # window). A thread takes the lock once the main thread lets go of it.
+        threading.Thread(target=ev.set, name="stop", daemon=True).start()
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)

@@ -56,3 +56,26 @@ def test_saturation_stays_within_limits(v, om, vmax, wmax):
 def test_cmd_round_trip(t, seq, v, om):
     m = Cmd(t=t, seq=seq, v=v, omega=om)
     assert decode(Cmd, encode(m)) == m
+
+
+_finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+_seen = st.builds(lambda i, x, y: (f"r{i}", x, y), st.integers(0, 999), _finite, _finite)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seq=st.integers(0, 10**9), t=_finite, pose=st.tuples(_finite, _finite, _finite),
+       cov=st.lists(_finite, min_size=9, max_size=9), seen=st.lists(_seen, max_size=12),
+       near=st.lists(_seen, max_size=5))
+def test_a_spliced_view_is_byte_identical_to_the_model_encoding(seq, t, pose, cov, seen, near):
+    """The tracker splices each tick's views from Seen entries encoded once (encode_view):
+    the bytes must be exactly what encode(View(...)) makes, so the recording, the replay of a
+    tick and lockstep determinism cannot tell the two apart."""
+    from fleet.wire.messages import Seen, View, decode, encode, encode_view, seen_bytes
+
+    as_seen = [Seen(id=i, x=x, y=y) for i, x, y in seen]
+    as_near = [Seen(id=i, x=x, y=y) for i, x, y in near]
+    full = encode(View(seq=seq, t=t, x=pose[0], y=pose[1], theta=pose[2], cov=cov, seen=as_seen, near=as_near))
+    head = View(seq=seq, t=t, x=pose[0], y=pose[1], theta=pose[2], cov=cov)
+    spliced = encode_view(head, [seen_bytes(s) for s in as_seen], [seen_bytes(s) for s in as_near])
+    assert spliced == full
+    assert decode(View, spliced, 1 << 20) == decode(View, full, 1 << 20)

@@ -38,3 +38,21 @@ def test_usr1_prints_the_stacks_and_the_node_runs_on_until_stopped(sig):
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+HELD = """
+import signal, threading
+from fleet.wire.lifecycle import stop_event
+stop = stop_event()
+with stop._cond:  # where a signal can land: inside the event's own wait, its lock held
+    signal.getsignal(signal.SIGTERM)(signal.SIGTERM, None)
+    print("handler returned", flush=True)
+print("stopped" if stop.wait(10) else "not stopped", flush=True)
+"""
+
+
+def test_a_stop_signal_landing_inside_the_events_own_wait_does_not_hang_the_node():
+    """A signal handler runs in the main thread between two bytecodes; one that set the event
+    itself would wait for ever for the lock that very thread holds."""
+    p = subprocess.run([sys.executable, "-c", HELD], cwd=ROOT, capture_output=True, text=True, timeout=30)
+    assert p.stdout.split("\n")[:2] == ["handler returned", "stopped"], p.stdout + p.stderr
