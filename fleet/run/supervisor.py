@@ -36,6 +36,7 @@ from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.observer import Observer
+from fleet.run.record import recorder_token
 from fleet.run.recorder_link import RecorderProcess
 from fleet.run.reporting import Reporting
 from fleet.view import live as live_view
@@ -157,8 +158,10 @@ class Supervisor(Launcher, Routers, Reporting):
         make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
         return resolved
 
-    def start_recorder(self) -> RecorderProcess:
-        """The recorder process, subscribed and ready (its token seen) before anything runs."""
+    def start_recorder(self, session: zenoh.Session) -> RecorderProcess:
+        """The recorder process, subscribed and ready before anything runs: its token, declared
+        after its subscriber on the same link, has come through the router, so the router
+        routes to it everything published from now on."""
         self.start_ns = time.time_ns()  # the recording's timeline starts here; the viewer draws on it
         rate = self.exp.tracker.pose_hz
         head = {"metadata": config_metadata(self.exp), "attachment": ["experiment.yaml", self.config_text.decode()],
@@ -167,7 +170,13 @@ class Supervisor(Launcher, Routers, Reporting):
         rec = RecorderProcess(self.folder / "logs", [
             f"--run={self.run}", f"--credentials={self.cred(acl.SUPERVISOR)}", f"--connect={self.endpoint}",
             f"--out={self.folder / 'run.mcap'}", *self._zenoh_flags()], head)
-        if not rec.wait_ready(self.startup_s):
+        token = recorder_token(self.run)
+        watch = transport.TokenWatch(session, token)
+        try:
+            up = rec.wait_ready(self.startup_s) and not watch.wait_for({token}, self.startup_s)
+        finally:
+            watch.close()
+        if not up:
             rec.close(5.0)
             raise StartupError(f"the recorder did not come up (see {rec.child.log}): {rec.child.tail(2)}")
         return rec
@@ -290,7 +299,7 @@ class Supervisor(Launcher, Routers, Reporting):
         reason = "not started"
         live = observer = None
         try:
-            self.recorder = recorder = self.start_recorder()
+            self.recorder = recorder = self.start_recorder(session)
             try:
                 live_ctx = foxglove.Context() if self.opts.live else None
                 live = serve(live_ctx, *self.opts.live) if self.opts.live else None
