@@ -15,7 +15,6 @@ import threading
 
 import zenoh
 
-from fleet.errors import KeyError_
 from fleet.run.progress import Progress
 from fleet.view.scan import scan_number
 from fleet.view.viewer import Viewer
@@ -46,10 +45,7 @@ class Observer:
     def _route(self, key: str):
         r = self._routes.get(key, False)
         if r is False:
-            try:
-                p = keys.parse(key)
-            except KeyError_:
-                p = None
+            p = keys.try_parse(key)
             r = None
             if p is not None and p.run == self.run:
                 if p.is_events:

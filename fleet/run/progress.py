@@ -19,7 +19,7 @@ import numpy as np
 from fleet.analysis import metrics as M
 from fleet.analysis.summary import criterion_mask, series
 from fleet.config import Experiment
-from fleet.errors import KeyError_, MessageError
+from fleet.errors import MessageError
 from fleet.view.scan import scan_number
 from fleet.wire import keys
 from fleet.wire.messages import Event, Pose, Truth, View, decode, view_bytes
@@ -54,10 +54,7 @@ class Progress:
     def _parse(self, key: str) -> keys.Parsed | None:
         p = self._parsed.get(key, False)
         if p is False:
-            try:
-                p = keys.parse(key)
-            except KeyError_:
-                p = None
+            p = keys.try_parse(key)
             if p is not None and (p.run != self.run or (p.kind == "robot" and p.robot not in self.index)):
                 p = None  # not this run's, or a robot it does not have
             self._parsed[key] = p

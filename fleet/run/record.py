@@ -61,10 +61,7 @@ class Book:
             elif key == self._supervisor:
                 k = ("supervisor", None)
             else:
-                try:
-                    p = keys.parse(key)
-                except Exception:  # noqa: BLE001 - a key of no known form is recorded, not booked
-                    p = None
+                p = keys.try_parse(key)  # a key of no known form is recorded, not booked
                 if p is not None and p.run == self._run and p.kind == "robot" and p.topic == "cmd":
                     k = ("cmd", p.robot)
             self._kinds[key] = k

@@ -127,6 +127,14 @@ class Parsed(NamedTuple):
         return self.topic == "events"
 
 
+def try_parse(key: str) -> Parsed | None:
+    """parse(key), or None for a key of no fleet form (a recorded topic, a stray sample)."""
+    try:
+        return parse(key)
+    except KeyError_:
+        return None
+
+
 def parse(key: str) -> Parsed:
     """Split a fleet key into its parts; raise KeyError_ for anything else."""
     parts = str(key).split("/")
