@@ -2,6 +2,8 @@
 
 import time
 
+import zenoh
+
 from mcap.reader import make_reader
 
 from fleet.wire import keys
@@ -23,7 +25,10 @@ def test_burst_into_a_slow_writer_loses_nothing(stack, tmp_path):
 
     rec.writer.write = slow_write
     tr = stack.open("tracker")
-    pubs = [tr.declare_publisher(keys.pose(RUN, f"r{i}")) for i in range(1, 6)]
+    # BLOCK, as the tracker and agents publish: with zenoh's default (DROP) a publisher under
+    # load drops its own puts after 1 ms in a full queue, whatever the recorder does
+    pubs = [tr.declare_publisher(keys.pose(RUN, f"r{i}"), congestion_control=zenoh.CongestionControl.BLOCK)
+            for i in range(1, 6)]
     n = 3000
     payloads = [f'{{"seq": {k}}}'.encode() for k in range(n)]
     for k, p in enumerate(payloads):  # as fast as the publisher can go
