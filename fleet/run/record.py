@@ -82,9 +82,17 @@ class Book:
             self.book.on_cmd(k[1], seq, scan_number(payload))
 
 
+_orphaned = threading.Event()  # stdout is gone (the supervisor died): the file is still finished
+
+
 def emit(obj: dict) -> None:
-    sys.stdout.write(json.dumps(obj) + "\n")
-    sys.stdout.flush()
+    if _orphaned.is_set():
+        return
+    try:
+        sys.stdout.write(json.dumps(obj) + "\n")
+        sys.stdout.flush()
+    except (BrokenPipeError, OSError, ValueError):
+        _orphaned.set()
 
 
 def status(rec: Recorder, book: TickBook) -> dict:
