@@ -32,7 +32,7 @@ from fleet.view.scan import scan_number
 from fleet.wire import keys
 from fleet.wire.transport import open_client
 
-STATUS_S = 0.1  # the longest a change of the counts waits to reach the supervisor
+STATUS_S = 0.02  # the longest a change of the counts waits to reach the supervisor (the end of a run waits on them)
 STOPPED_S = 2.0  # the longest the end waits, with no sample coming, for the supervisor's 'stopped' event
 FRAME = struct.Struct(">BQI")  # topic index, log time [ns], payload length
 
