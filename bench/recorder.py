@@ -20,8 +20,8 @@ from pathlib import Path
 import zenoh
 
 from bench.cpu import cpu_s
-from bench.run import _mix, table
-from fleet.wire import keys, transport
+from bench.run import table
+from fleet.wire import transport
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = "benchrec"
@@ -29,7 +29,7 @@ RUN = "benchrec"
 PUBLISHER = """
 import sys, time, zenoh
 from bench.run import _mix
-from fleet.wire import keys, transport
+from fleet.wire import transport
 from fleet.wire.messages import Clock, encode
 ids, hz, ticks = {ids!r}, {hz!r}, {ticks!r}
 per = 4 * len(ids)
