@@ -29,7 +29,7 @@ RUN = "benchrec"
 PUBLISHER = """
 import sys, time, zenoh
 from bench.run import _mix
-from fleet.wire import transport
+from fleet.wire import keys, transport
 from fleet.wire.messages import Clock, encode
 ids, hz, ticks = {ids!r}, {hz!r}, {ticks!r}
 per = 4 * len(ids)
