@@ -148,8 +148,7 @@ class RecordingWriter:
                         self.viewer.on_event(r.name, payload, ns)
                 except Exception:  # noqa: BLE001 - derived pictures must never stop the recording
                     self.viewer_errors += 1
-            if time.monotonic() - self._last_flush >= self._flush_s:
-                self._flush_locked()
+            self._flush_if_due_locked()
 
     def write_view(self, index: int, payload: bytes, log_time: int) -> None:
         """Record one viewer message another process encoded (VIEW_TOPICS[index]), as given."""
@@ -161,8 +160,7 @@ class RecordingWriter:
             if channel is None:
                 channel = self._view_channels[topic] = view_channel(topic, self.context)
             channel.log(payload, log_time=log_time)
-            if time.monotonic() - self._last_flush >= self._flush_s:
-                self._flush_locked()
+            self._flush_if_due_locked()
 
     def note(self, name: str, kind: str, detail: str, t: float) -> None:
         """A line on /log that no events key carried (fleet sim's own start and end)."""
@@ -180,11 +178,15 @@ class RecordingWriter:
         self._writer.flush()
         self._last_flush = time.monotonic()
 
+    def _flush_if_due_locked(self) -> None:
+        if time.monotonic() - self._last_flush >= self._flush_s:
+            self._flush_locked()
+
     def flush_if_due(self) -> None:
         """flush() when the last flush is flush_s old (an idle writer's timer)."""
         with self._lock:
-            if not self._finished and time.monotonic() - self._last_flush >= self._flush_s:
-                self._flush_locked()
+            if not self._finished:
+                self._flush_if_due_locked()
 
     def flush(self) -> None:
         """Close the open chunk and push it to disk (bounds the loss if killed)."""

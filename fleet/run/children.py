@@ -51,8 +51,9 @@ def spawn(name: str, argv: list[str], logdir: Path, stdout_pipe: bool = False, s
     log = logdir / f"{name}.log"
     env = {**os.environ, EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}
     with open(log, "ab") as f:
-        proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL, stdout=subprocess.PIPE if stdout_pipe else f,
-                                stderr=f, start_new_session=True, env=env)
+        proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL,
+                                stdout=subprocess.PIPE if stdout_pipe else f, stderr=f, start_new_session=True,
+                                env=env)
     return Child(name, proc, log)
 
 

@@ -53,7 +53,7 @@ class Launcher:
                 "tracker_sim", f"--run={self.run}", f"--credentials={self.cred(acl.TRACKER)}",
                 f"--connect={endpoint}", f"--wait-agents={self.startup_s:g}", *self._zenoh_flags()), logs))
         pids = {c.name: c.pid for c in self.children}
-        if getattr(self, "recorder", None) is not None:
+        if self.recorder is not None:
             pids["recorder"] = self.recorder.child.pid
         (self.folder / "pids.json").write_text(json.dumps(pids))
 

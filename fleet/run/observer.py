@@ -25,13 +25,11 @@ _STOP = object()
 
 class Observer:
     def __init__(self, session: zenoh.Session, run: str, progress: Progress, viewer: Viewer | None):
-        self.run = run
         self.progress = progress
         self.viewer = viewer
         self.errors = 0
         self.max_backlog = 0
         self._q: queue.SimpleQueue = queue.SimpleQueue()
-        self._routes: dict[str, tuple[str, str] | None] = {}
         self._t = 0.0  # the newest sim time seen: where an event without one is drawn
         self._thread = threading.Thread(target=self._drain, name="observer", daemon=True)
         self._thread.start()
@@ -41,19 +39,6 @@ class Observer:
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self._q.put((str(sample.key_expr), sample.payload.to_bytes()))
-
-    def _route(self, key: str):
-        r = self._routes.get(key, False)
-        if r is False:
-            p = keys.try_parse(key)
-            r = None
-            if p is not None and p.run == self.run:
-                if p.is_events:
-                    r = ("events", p.robot if p.kind == "robot" else p.kind)
-                elif p.kind == "robot" and p.topic in ("truth", "pose", "view"):
-                    r = ("truth" if p.topic == "truth" else "pose", p.robot)
-            self._routes[key] = r
-        return r
 
     def _drain(self) -> None:
         while True:
@@ -72,10 +57,11 @@ class Observer:
                 self.errors += 1
 
     def _view(self, key: str, payload: bytes) -> None:
-        r = self._route(key)
-        if r is None:
+        p = self.progress.parsed(key)  # the key parsed once, for both
+        if p is None or not (p.is_events or p.topic in ("truth", "pose", "view")):
             return
-        kind, name = r
+        kind = "events" if p.is_events else "truth" if p.topic == "truth" else "pose"
+        name = p.robot if p.kind == "robot" else p.kind
         # on the recording's timeline, as its writer places a sample: at its own t, or (none,
         # or out of the run) at the newest tick's
         t = scan_number(payload)

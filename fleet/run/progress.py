@@ -51,7 +51,8 @@ class Progress:
         self.held_since: float | None = None
         self._checked_t: float | None = None
 
-    def _parse(self, key: str) -> keys.Parsed | None:
+    def parsed(self, key: str) -> keys.Parsed | None:
+        """The key's parts if it is one of this run's (and of a robot it has), else None; once per key."""
         p = self._parsed.get(key, False)
         if p is False:
             p = keys.try_parse(key)
@@ -64,7 +65,7 @@ class Progress:
         """Called by the observer thread for every sample it takes; never raises on a payload.
         Poses are kept as bytes and decoded when a complete row of truth is judged, at
         CHECK_EVERY_S of sim time: the supervisor decodes a few rows a second, not every tick."""
-        p = self._parse(key)
+        p = self.parsed(key)
         if p is None:
             return
         try:

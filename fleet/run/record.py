@@ -37,10 +37,6 @@ STOPPED_S = 2.0  # the longest the end waits, with no sample coming, for the sup
 FRAME = struct.Struct(">BQI")  # topic index, log time [ns], payload length
 
 
-def recorder_token(run: str) -> str:
-    return f"{keys.root(run)}/supervisor/recorder"
-
-
 class Book:
     """Feeds the TickBook from the written samples' bytes (the writer thread calls it)."""
 
@@ -99,7 +95,7 @@ def status(rec: Recorder, book: TickBook) -> dict:
     with book.cv:
         answered = dict(book.answered)
         ticks = book.n_ticks
-    return {"received": rec.received, "ticks": ticks, "answered": answered, "backlog": rec.max_backlog,
+    return {"received": rec.received, "ticks": ticks, "answered": answered, "max_backlog": rec.max_backlog,
             "failure": rec.failure}
 
 
@@ -139,7 +135,7 @@ def main(argv=None) -> int:
                        (attachment[0], attachment[1].encode()) if attachment else None,
                        on_message=booked, max_t=float(head["max_t"]),
                        start_ns=int(head["start_ns"]))
-        token = session.liveliness().declare_token(recorder_token(args.run))
+        token = session.liveliness().declare_token(keys.recorder_alive(args.run))
         emit({"ready": True})
         done = threading.Event()
         threading.Thread(target=read_frames, args=(stdin, rec, done), name="frames", daemon=True).start()

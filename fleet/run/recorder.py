@@ -55,12 +55,10 @@ class Recorder:
         self.failure: str | None = None
         self.disk_full = False  # the writer failed with ENOSPC (or EDQUOT): the disk, not the data
         self._progress = threading.Condition()
-        self._closing = threading.Event()
-        self._stopping = False
+        self._closing = threading.Event()  # close() was called: the flush timer ends, and the stop put ends the writer
         self._session = session
-        # close() puts here from this session (only the supervisor's identity may put under
-        # supervisor/**): the writer, blocked in the channel's recv, ends on it and undeclares
-        self._stop_key = f"{keys.root(run)}/supervisor/recorder/stop"
+        # close() puts here from this session: the writer, blocked in the channel's recv, ends on it
+        self._stop_key = keys.recorder_stop(run)
         self.sub = session.declare_subscriber(keys.everything(run), zenoh.handlers.FifoChannel(CAPACITY))
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
@@ -121,7 +119,7 @@ class Recorder:
             except zenoh.ZError:  # the session closed under us
                 break
             key, payload = str(s.key_expr), s.payload.to_bytes()
-            if self._stopping and key == self._stop_key:
+            if key == self._stop_key and self._closing.is_set():
                 break
             self.writer.write(key, payload, time.time_ns(), _source_ns(s.timestamp))
             written += 1
@@ -161,11 +159,10 @@ class Recorder:
 
     def close(self):
         """Stop receiving, write out the backlog, finish the file. Returns its path."""
-        self._stopping = True
+        self._closing.set()
         if self._thread.is_alive():
             self._session.put(self._stop_key, b"stop")  # what the channel holds before it is written
         self._thread.join()
-        self._closing.set()
         self._timer.join()
         if self.failure is not None and not self.disk_full:
             return None

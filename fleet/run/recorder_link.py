@@ -15,7 +15,7 @@ from pathlib import Path
 
 from fleet.run.children import Child, python_argv, spawn
 from fleet.run.record import FRAME
-from fleet.run.ticks import ranges
+from fleet.run.ticks import gaps_over, missing_from
 
 CLOSE_S = 120.0  # the longest the end of a run waits for the recorder to write out its backlog and close
 
@@ -26,7 +26,7 @@ class RecorderProcess:
                                   stdout_pipe=True, stdin_pipe=True)
         self._cv = threading.Condition()
         self.ready = False
-        self.state: dict = {"received": 0, "ticks": 0, "answered": {}, "backlog": 0, "failure": None}
+        self.state: dict = {"received": 0, "ticks": 0, "answered": {}, "max_backlog": 0, "failure": None}
         self.final: dict | None = None
         self._eof = False
         self._pipe = threading.Lock()
@@ -138,15 +138,7 @@ class RecorderProcess:
         return int((self.final or self.state)["ticks"])
 
     def missing_ticks(self, ticks: int) -> list[tuple[int, int]]:
-        have = set()
-        for a, b in (self.final or {}).get("recorded", []):
-            have.update(range(a, min(b, ticks - 1) + 1))
-        return ranges(k for k in range(ticks) if k not in have)
+        return missing_from([tuple(r) for r in (self.final or {}).get("recorded", [])], ticks)
 
     def gaps(self, longer_than_s: float) -> dict[str, float]:
-        g = (self.final or {}).get("cmd_gap_s", {})
-        return {r: round(v, 3) for r, v in sorted(g.items()) if v > longer_than_s}
-
-    @property
-    def counts(self) -> dict[str, int]:
-        return dict((self.final or {}).get("counts", {}))
+        return gaps_over((self.final or {}).get("cmd_gap_s", {}), longer_than_s)

@@ -36,7 +36,6 @@ from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.observer import Observer
-from fleet.run.record import recorder_token
 from fleet.run.recorder_link import RecorderProcess
 from fleet.run.reporting import Reporting
 from fleet.view import live as live_view
@@ -170,7 +169,7 @@ class Supervisor(Launcher, Routers, Reporting):
         rec = RecorderProcess(self.folder / "logs", [
             f"--run={self.run}", f"--credentials={self.cred(acl.SUPERVISOR)}", f"--connect={self.endpoint}",
             f"--out={self.folder / 'run.mcap'}", *self._zenoh_flags()], head)
-        token = recorder_token(self.run)
+        token = keys.recorder_alive(self.run)
         watch = transport.TokenWatch(session, token)
         try:
             up = rec.wait_ready(self.startup_s) and not watch.wait_for({token}, self.startup_s)

@@ -23,6 +23,20 @@ def ranges(ks) -> list[tuple[int, int]]:
     return out
 
 
+def missing_from(recorded: list[tuple[int, int]], ticks: int) -> list[tuple[int, int]]:
+    """The ticks below `ticks` outside the recorded (first, last) ranges, as ranges."""
+    have = bytearray(ticks)
+    for a, b in recorded:
+        for k in range(a, min(b, ticks - 1) + 1):
+            have[k] = 1
+    return ranges(k for k in range(ticks) if not have[k])
+
+
+def gaps_over(cmd_gap_s: dict[str, float], longer_than_s: float) -> dict[str, float]:
+    """The robots whose longest gap between commands exceeds longer_than_s (rounded, sorted)."""
+    return {r: round(g, 3) for r, g in sorted(cmd_gap_s.items()) if g > longer_than_s}
+
+
 class TickBook:
     def __init__(self, last_seq: int):
         # one bit a tick (an hour at 20 Hz is 9 kB; a set of ints grew by 10 MB an hour,
@@ -65,9 +79,7 @@ class TickBook:
 
     def missing(self, ticks: int) -> list[tuple[int, int]]:
         """The ticks below `ticks` whose clock is not recorded, as (first, last) ranges."""
-        with self.cv:
-            return ranges(k for k in range(ticks)
-                          if k > self.last_seq or not self._ticks[k >> 3] & (1 << (k & 7)))
+        return missing_from(self.recorded(), ticks)
 
     def recorded(self) -> list[tuple[int, int]]:
         """The ticks whose clock is recorded, as (first, last) ranges."""
@@ -76,7 +88,7 @@ class TickBook:
 
     def gaps(self, longer_than_s: float) -> dict[str, float]:
         with self.cv:
-            return {r: round(g, 3) for r, g in sorted(self.cmd_gap_s.items()) if g > longer_than_s}
+            return gaps_over(self.cmd_gap_s, longer_than_s)
 
     def wait_ticks(self, ticks: int, timeout_s: float) -> bool:
         with self.cv:

@@ -112,6 +112,17 @@ def supervisor_events(run: str) -> str:
     return f"{root(run)}/supervisor/events"
 
 
+def recorder_alive(run: str) -> str:
+    """The recorder process's liveliness token (declared after its subscriber)."""
+    return f"{root(run)}/supervisor/recorder"
+
+
+def recorder_stop(run: str) -> str:
+    """The recorder's put to itself that ends its writer's wait (only the supervisor's
+    identity may put under supervisor/**); never recorded."""
+    return f"{root(run)}/supervisor/recorder/stop"
+
+
 def tracker_alive(run: str) -> str:
     return f"{root(run)}/tracker/alive"
 
