@@ -1,5 +1,7 @@
 """The supervisor's end of the recorder process (fleet.run.record): start it, hand it the
-viewer's frames, follow its counts, and end it.
+viewer's frames, follow its counts, and end it (RecorderProcess; Recording, a mixin of
+fleet.run.supervisor.Supervisor, whose state it uses: run, exp, folder, cred, endpoint,
+startup_s, faults).
 
 Everything the verdict needs from the recorder (ticks recorded and which are missing, the
 newest tick each robot's recorded commands answer, link gaps, a failure, a full disk) comes
@@ -11,11 +13,18 @@ from __future__ import annotations
 import json
 import subprocess
 import threading
+import time
 from pathlib import Path
 
+import zenoh
+
+from fleet.config_io import config_metadata
+from fleet.errors import StartupError
 from fleet.run.children import Child, python_argv, spawn
 from fleet.run.record import FRAME
 from fleet.run.ticks import gaps_over, missing_from
+from fleet.view import live as live_view
+from fleet.wire import acl, keys, transport
 
 CLOSE_S = 120.0  # the longest the end of a run waits for the recorder to write out its backlog and close
 
@@ -142,3 +151,51 @@ class RecorderProcess:
 
     def gaps(self, longer_than_s: float) -> dict[str, float]:
         return gaps_over((self.final or {}).get("cmd_gap_s", {}), longer_than_s)
+
+
+class Recording:
+    """Starting and ending a run's recording (a mixin of Supervisor: it also uses its event,
+    say and _zenoh_flags)."""
+
+    def start_recorder(self, session: zenoh.Session) -> RecorderProcess:
+        """The recorder process, subscribed and ready before anything runs: its token, declared
+        after its subscriber on the same link, has come through the router, so the router
+        routes to it everything published from now on."""
+        self.start_ns = time.time_ns()  # the recording's timeline starts here; the viewer draws on it
+        rate = self.exp.tracker.pose_hz
+        head = {"metadata": config_metadata(self.exp), "attachment": ["experiment.yaml", self.config_text.decode()],
+                "start_ns": self.start_ns, "max_t": self.exp.duration_s + 1.0,
+                "last_seq": int(round(self.exp.duration_s * rate)) + 1}
+        rec = RecorderProcess(self.folder / "logs", [
+            f"--run={self.run}", f"--credentials={self.cred(acl.SUPERVISOR)}", f"--connect={self.endpoint}",
+            f"--out={self.folder / 'run.mcap'}", *self._zenoh_flags()], head)
+        token = keys.recorder_alive(self.run)
+        watch = transport.TokenWatch(session, token)
+        try:
+            up = rec.wait_ready(self.startup_s) and not watch.wait_for({token}, self.startup_s)
+        finally:
+            watch.close()
+        if not up:
+            rec.close(5.0)
+            raise StartupError(f"the recorder did not come up (see {rec.child.log}): {rec.child.tail(2)}")
+        return rec
+
+    def end_recording(self, session: zenoh.Session, observer, live, reason: str) -> None:
+        """Say 'stopped' (the recorder closes once it has recorded it), draw the last frame,
+        and close the file; the live server is let go within its deadline."""
+        recorder = self.recorder
+        self.event(session, "stopped", reason)
+        if observer is not None:
+            observer.close()
+        recorder.close()
+        final = recorder.final or {}
+        self.processes = {  # what the recorder and the observer had to do, for summary.json
+            "recorder": {k: final.get(k) for k in ("received", "max_backlog", "callback_errors")}
+            | {"viewer_frames_lost": recorder.frames_lost},
+            "observer": None if observer is None else {"max_backlog": observer.max_backlog,
+                                                       "errors": observer.errors}}
+        if live is not None and not live_view.stop(live):
+            self.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
+        if recorder.failure and reason != "recorder-died":
+            self.faults.append(f"the recorder stopped: {recorder.failure}")
+        self.disk_full = recorder.disk_full

@@ -28,7 +28,6 @@ import foxglove
 import zenoh
 
 from fleet.config import Experiment, resolve
-from fleet.config_io import config_metadata
 from fleet.errors import StartupError
 from fleet.run.children import Child, ForkServer, stop_all
 from fleet.run.launch import Launcher
@@ -36,9 +35,8 @@ from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.progress import Progress
 from fleet.run.observer import Observer
-from fleet.run.recorder_link import RecorderProcess
+from fleet.run.recorder_link import RecorderProcess, Recording
 from fleet.run.reporting import Reporting
-from fleet.view import live as live_view
 from fleet.view.live import serve
 from fleet.view.viewer import Viewer, spec_for
 from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
@@ -86,7 +84,7 @@ def check_run_folder(folder: Path) -> None:
         raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
 
 
-class Supervisor(Launcher, Routers, Reporting):
+class Supervisor(Launcher, Routers, Recording, Reporting):
     def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
         self.exp = resolve(exp)
         self.opts = opts
@@ -156,49 +154,6 @@ class Supervisor(Launcher, Routers, Reporting):
         hosts = [endpoint_host(ep) for ep in self.listen + ([self.advertise] if self.advertise else [])]
         make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
         return resolved
-
-    def start_recorder(self, session: zenoh.Session) -> RecorderProcess:
-        """The recorder process, subscribed and ready before anything runs: its token, declared
-        after its subscriber on the same link, has come through the router, so the router
-        routes to it everything published from now on."""
-        self.start_ns = time.time_ns()  # the recording's timeline starts here; the viewer draws on it
-        rate = self.exp.tracker.pose_hz
-        head = {"metadata": config_metadata(self.exp), "attachment": ["experiment.yaml", self.config_text.decode()],
-                "start_ns": self.start_ns, "max_t": self.exp.duration_s + 1.0,
-                "last_seq": int(round(self.exp.duration_s * rate)) + 1}
-        rec = RecorderProcess(self.folder / "logs", [
-            f"--run={self.run}", f"--credentials={self.cred(acl.SUPERVISOR)}", f"--connect={self.endpoint}",
-            f"--out={self.folder / 'run.mcap'}", *self._zenoh_flags()], head)
-        token = keys.recorder_alive(self.run)
-        watch = transport.TokenWatch(session, token)
-        try:
-            up = rec.wait_ready(self.startup_s) and not watch.wait_for({token}, self.startup_s)
-        finally:
-            watch.close()
-        if not up:
-            rec.close(5.0)
-            raise StartupError(f"the recorder did not come up (see {rec.child.log}): {rec.child.tail(2)}")
-        return rec
-
-    def end_recording(self, session: zenoh.Session, observer, live, reason: str) -> None:
-        """Say 'stopped' (the recorder closes once it has recorded it), draw the last frame,
-        and close the file; the live server is let go within its deadline."""
-        recorder = self.recorder
-        self.event(session, "stopped", reason)
-        if observer is not None:
-            observer.close()
-        recorder.close()
-        final = recorder.final or {}
-        self.processes = {  # what the recorder and the observer had to do, for summary.json
-            "recorder": {k: final.get(k) for k in ("received", "max_backlog", "callback_errors")}
-            | {"viewer_frames_lost": recorder.frames_lost},
-            "observer": None if observer is None else {"max_backlog": observer.max_backlog,
-                                                       "errors": observer.errors}}
-        if live is not None and not live_view.stop(live):
-            self.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
-        if recorder.failure and reason != "recorder-died":
-            self.faults.append(f"the recorder stopped: {recorder.failure}")
-        self.disk_full = recorder.disk_full
 
     def event(self, session: zenoh.Session, kind: str, detail: str = "") -> None:
         session.put(keys.supervisor_events(self.run), encode(Event(source="supervisor", kind=kind, detail=detail)))
