@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Create .venv and install the project (with test and plot extras) when missing or stale.
+# Create .venv and install the project (with the test, plot and ros2 extras) when missing or stale.
 # Sourced by ./run-experiment and ./run-tests; needs only python3 (>= 3.11). Says in one line
 # what it is doing; pip's own output goes to .venv/install.log and is shown only if it fails.
 set -euo pipefail
@@ -12,7 +12,7 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 if [ ! -f "$stamp" ] || [ "$here/pyproject.toml" -nt "$stamp" ]; then
   echo "fleet: installing fleet and its dependencies into $venv (about a minute; log: $venv/install.log) ..." >&2
-  if ! { "$venv/bin/python" -m pip install --upgrade pip && "$venv/bin/python" -m pip install -e "$here[test,plots]"; } \
+  if ! { "$venv/bin/python" -m pip install --upgrade pip && "$venv/bin/python" -m pip install -e "$here[test,plots,ros2]"; } \
       >"$venv/install.log" 2>&1; then
     echo "fleet: the install failed; the end of $venv/install.log:" >&2
     tail -n 30 "$venv/install.log" >&2

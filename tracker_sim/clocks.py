@@ -207,7 +207,7 @@ class Clocks:
         period = self.core.dt / self.exp.clock.time_scale
         start = time.monotonic()
         for k in range(steps + 1):
-            if self.stop.is_set():
+            if self.stop.is_set() or (self.world.live and self.world.ended):
                 break
             while True:
                 try:

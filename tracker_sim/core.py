@@ -1,9 +1,12 @@
-"""The tracker emulator's core: every robot's plant, camera, odometry and EKF (pure).
+"""The tracker's core (pure): every robot's EKF, gating and re-acquisition, the commands it
+holds and the watchdog, over one world (tracker_sim.worlds: the emulated plant and sensors, or
+a lab's ROS 2 robots and mocap).
 
-One tick = 1/pose_hz of sim time, integrated in physics_substeps exact arcs with the latest
-command held (zero-order hold), saturated to the robot limits; a robot whose newest command
-is older than watchdog_s stops. Deterministic for a seed: the only randomness is one
-numpy Generator, drawn in a fixed order.
+sim: one tick = 1/pose_hz of sim time, integrated by the world in physics_substeps exact arcs
+with the latest command held (zero-order hold), saturated to the robot limits; a robot whose
+newest command is older than watchdog_s stops. Deterministic for a seed: the world's one
+numpy Generator, drawn in a fixed order. A live world (ros2): a tick sends the held commands
+and ``observe`` brings the EKF to the wall clock's now from what the sensors reported.
 """
 
 from __future__ import annotations
@@ -14,10 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.config import Experiment, resolve
-from fleet.control.bodies import Bodies
-from fleet.control.kinematics import arc_step
 from tracker_sim import ekf
-from tracker_sim.sensors import Cameras, Odometry, Slips
+from tracker_sim.worlds import make_world
 
 
 REACQUIRE_AFTER = 6  # gated fixes in a row that agree (0.2 s at 30 Hz); outliers 0.5 m off agree with nothing
@@ -32,57 +33,41 @@ class Estimate:
 
 
 class TrackerCore:
-    def __init__(self, exp: Experiment):
+    def __init__(self, exp: Experiment, world=None, log=None):
         exp = resolve(exp)
         self.exp = exp
         self.ids = exp.robots.id_list()
         self.index = {rid: k for k, rid in enumerate(self.ids)}
         n = len(self.ids)
-        poses = exp.robots.poses
-        self.state = np.array([[p.x, p.y, p.theta] for p in poses], float)
         self.v = np.zeros(n)  # applied (saturated) command
         self.omega = np.zeros(n)
         self.cmd_t = np.full(n, -math.inf)  # sim time the newest valid command was received
         self.t = 0.0
         self.tick = 0
         self.dt = 1.0 / exp.tracker.pose_hz
-        self.rng = np.random.default_rng([exp.seed, 0x7EAC])
-        noise = exp.noise
-        cam = noise.camera
-        self.noisy = noise.enabled
-        # each robot's constant tracker bias, drawn once from its own stream (seeded)
-        brng = np.random.default_rng([exp.seed, 0xB1A5])
-        bias = brng.normal(size=(n, 3)) * [cam.bias_xy, cam.bias_xy, math.radians(cam.bias_theta_deg)]
-        self.cameras = Cameras(n, cam.rate_hz, cam.sigma_xy, math.radians(cam.sigma_theta_deg), cam.dropout,
-                               cam.outlier, cam.latency_s, bias=bias, corr_xy=cam.correlated_xy,
-                               corr_theta=math.radians(cam.correlated_theta_deg), corr_s=cam.correlation_s,
-                               lost_rate_hz=cam.lost_rate_hz, lost_s=cam.lost_s)
-        odo = noise.odometry
-        self.odometry = Odometry(odo.wheel_base, odo.sigma_wheel)
-        self.slips = Slips(n, odo.slip_rate_hz, odo.slip_s, odo.slip_fraction)
-        # fixes come latency_s late: the filter keeps that much history to fuse them in place
-        horizon = cam.latency_s + 2.0 * self.dt / exp.tracker.physics_substeps
-        s0 = ekf.init((0.0, 0.0, 0.0), cam.sigma_xy, math.radians(cam.sigma_theta_deg))
-        self.filter = ekf.BatchFilter(self.state, np.broadcast_to(s0.P, (n, 3, 3)), horizon)
-        # a new track starts with the camera's own uncertainty, its bias and correlated error included
-        self._P_new = np.diag([cam.sigma_xy ** 2 + cam.bias_xy ** 2 + cam.correlated_xy ** 2] * 2
-                              + [math.radians(cam.sigma_theta_deg) ** 2 + math.radians(cam.bias_theta_deg) ** 2
-                                 + math.radians(cam.correlated_theta_deg) ** 2])
-        # consecutive fixes of one robot agree within this: white noise of two fixes (4 sigma), the
-        # correlated error's change and the motion between frames
-        self._agree_m = 4 * math.sqrt(2) * cam.sigma_xy + cam.correlated_xy + 2 * exp.robots.speed / cam.rate_hz
-        self._R, self._Q = self.cameras.measurement_cov(), self.odometry.input_cov()  # constant for the run
         self.counts = {"fixes": 0, "fixes_gated": 0, "watchdog_stops": 0, "commands": 0, "commands_rejected": 0,
                        "contacts": 0, "contact_stops": 0, "reacquired": 0}
+        self.world = world if world is not None else make_world(exp, self.counts, log)
+        w = self.world
+        self.noisy = w.live or exp.noise.enabled  # a real world's poses are always estimates
+        s0 = ekf.init((0.0, 0.0, 0.0), *w.fix_sigma)
+        self.filter = ekf.BatchFilter(w.state, np.broadcast_to(s0.P, (n, 3, 3)), w.horizon_s)
+        self._P_new, self._agree_m = w.P_new, w.agree_m
+        self._R, self._Q = w.R, w.Q  # constant for the run
         # re-acquisition: a run of gated fixes that agree with each other says the estimate, not
         # the camera, is wrong (after a lost track or a slip); an outlier agrees with nothing
         self._gated_run = np.zeros(n, int)
         self._last_gated = np.full((n, 2), np.nan)
         self._stopped = np.zeros(n, bool)
-        lim = exp.robots
-        # bodies: contacts judged on the true poses, substep by substep (fleet.control.bodies)
-        self.bodies = Bodies(n, lim.radius, lim.on_contact, None if exp.arena is None else exp.arena.area,
-                             reach=2 * lim.speed * self.dt)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The world's true poses (n, 3) as far as it knows them (docs/design.md, Worlds)."""
+        return self.world.state
+
+    @property
+    def bodies(self):
+        return self.world.bodies
 
     def set_command(self, rid: str, v: float, omega: float, t_received: float) -> bool:
         """Hold a new command for robot rid, received at sim time t_received (the tracker's own
@@ -107,50 +92,78 @@ class TrackerCore:
         return stale
 
     def step(self) -> None:
-        """Advance one tick of sim time."""
+        """Advance one tick of sim time (a live world: send the tick's commands; its clock is the wall's)."""
+        if self.world.live:
+            return self._step_live()
         subs = self.exp.tracker.physics_substeps
         h = self.dt / subs
-        bodies = self.bodies if self.bodies.active else None
-        if bodies is not None:
-            bodies.near_pairs(self.state[:, :2])
+        w = self.world
+        w.begin_tick()
         for _ in range(subs):
-            stale = self._watchdog()
-            still = stale if bodies is None else stale | bodies.crashed
+            still = self._watchdog() | w.held()
             v = np.where(still, 0.0, self.v)
             om = np.where(still, 0.0, self.omega)
-            x, y, th = arc_step(self.state[:, 0], self.state[:, 1], self.state[:, 2], v, om, h)
-            new = np.stack([x, y, th], axis=1)
-            if bodies is not None:
-                new = self._touch(bodies, new, h)
-            self.state = new
+            w.move(v, om, self.t, h)
             self.t += h
             if self.noisy:
                 self._sense(v, om, h)
         self.tick += 1
         self.t = self.tick * self.dt  # no drift from repeated addition
 
-    def _touch(self, bodies: Bodies, new, h):
-        """Contacts over this substep; a robot that touched (on_contact stop) stays where it
-        touched, its heading as far as it had turned."""
-        xy = bodies.step(self.state[:, :2], new[:, :2], self.t, self.t + h)
-        self.counts["contacts"] = bodies.count
-        self.counts["contact_stops"] = int(bodies.crashed.sum())
-        if bodies.mode == "stop" and bodies.crashed.any():
-            f = bodies.stop_at
-            new = new.copy()
-            new[:, :2] = xy
-            new[:, 2] = np.where(f < 1.0, self.state[:, 2] + f * (new[:, 2] - self.state[:, 2]), new[:, 2])
-        return new
+    def _step_live(self) -> None:
+        """A live world: the held commands (zero where the watchdog or the world holds a robot)
+        go out now and steer the robots until the next tick."""
+        still = self._watchdog() | self.world.held()
+        self.world.command(np.where(still, 0.0, self.v), np.where(still, 0.0, self.omega))
+        self.tick += 1
+        self.t = self.tick * self.dt
+
+    def start_live(self) -> None:
+        """A live world at tick 0: every track starts at the robot's newest fix."""
+        x0 = self.world.first_poses()
+        self.filter = ekf.BatchFilter(x0, np.broadcast_to(self._P_new, (len(self.ids), 3, 3)),
+                                      self.world.horizon_s)
+
+    def observe(self) -> None:
+        """A live world: bring every robot's EKF to the tracker's time from what arrived
+        since the last tick, substep by substep with the newest odometry by then, each fix
+        fused at its capture time (a fix within half a substep of the filter's time is fused
+        there; an older one in place, re-predicting to now)."""
+        w = self.world
+        if not w.live:
+            return
+        odometry, fixes = w.observe(self.t)
+        f = self.filter
+        subs = self.exp.tracker.physics_substeps
+        h = (self.t - f.t) / subs if self.t > f.t else 0.0
+        pending = sorted(fixes, key=lambda fx: fx[0])
+        i = 0
+        for j in range(subs + 1):
+            while i < len(pending) and (h == 0.0 or pending[i][0] <= f.t + h / 2 or j == subs):
+                captured, k, z = pending[i]
+                self._fuse_one(captured if captured < f.t - h / 2 else f.t, k, z)
+                i += 1
+            if j == subs or h == 0.0:
+                break
+            v, om = odometry(f.t + h)
+            f.predict(v, om, h, self._Q)
+        f.t = self.t  # the same instant, without the substeps' rounding
+
+    def _fuse_one(self, captured: float, k: int, z) -> None:
+        robots = np.array([k])
+        z = np.asarray(z, float)[None]
+        accepted, _ = self.filter.fuse(robots, z, self._R, captured)
+        self.counts["fixes"] += 1
+        self.counts["fixes_gated"] += int(1 - accepted.sum())
+        self._reacquire(captured, robots, z, accepted)
 
     def stopped(self) -> np.ndarray:
-        """Robots the plant holds still: watchdog-stopped, or stopped by a contact."""
-        return self._stopped | self.bodies.crashed
+        """Robots held still: watchdog-stopped, or by the world (a contact, a lost sensor)."""
+        return self._stopped | self.world.held()
 
     def _sense(self, v, om, h) -> None:
         """Odometry, camera frames and every robot's EKF, as arrays over robots."""
-        odo = self.odometry.measure(v, om, self.rng, self.slips.step(self.t, h, self.rng))
-        self.cameras.sample(self.t, self.state, self.rng)
-        arrived = self.cameras.arrived(self.t)
+        odo, arrived = self.world.sense(v, om, self.t, h)
         self.filter.predict(*odo, h, self._Q)
         for captured, robots, z in arrived:
             accepted, _ = self.filter.fuse(robots, z, self._R, captured)
@@ -185,6 +198,6 @@ class TrackerCore:
     def truth(self, rid: str) -> tuple[float, float, float, float, float]:
         """(x, y, theta, v, omega) actually executed over the last substep."""
         k = self.index[rid]
-        stale = self._stopped[k] or self.bodies.crashed[k]
+        stale = self._stopped[k] or self.world.held()[k]
         return (float(self.state[k, 0]), float(self.state[k, 1]), float(self.state[k, 2]),
                 0.0 if stale else float(self.v[k]), 0.0 if stale else float(self.omega[k]))

@@ -33,12 +33,16 @@ class TrackerNode(Clocks):
     def __init__(self, session: zenoh.Session, exp: Experiment, run: str, stop: threading.Event,
                  wait_agents_s: float = 30.0, log=None):
         self.s = session
-        self.core = TrackerCore(exp)
+        self.log = log or (lambda msg: print(f"tracker: {msg}", file=sys.stderr, flush=True))
+        self.core = TrackerCore(exp, log=self.log)
+        self.world = self.core.world
+        if self.world.live:  # its ROS 2 traffic, in and out, goes to the recording as it crossed DDS
+            self._ros_pubs: dict[str, zenoh.Publisher] = {}
+            self.world.record = self._record_ros
         self.exp = self.core.exp
         self.run_id = run
         self.stop = stop
         self.wait_agents_s = wait_agents_s
-        self.log = log or (lambda msg: print(f"tracker: {msg}", file=sys.stderr, flush=True))
         self.ids = self.core.ids
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()  # realtime: commands, drained once a tick
         # lockstep: the callback that delivers a tick's last command closes the tick (one wake-up
@@ -80,6 +84,18 @@ class TrackerNode(Clocks):
         msg = Event(source="tracker", kind=kind, t=self.core.t if t is None else t, detail=detail[:MAX_DETAIL],
                     counts=counts or {})
         self.events_pub.put(encode(msg))
+
+    def _record_ros(self, topic: str, type_name: str, data: bytes) -> None:
+        pub = self._ros_pubs.get(topic)
+        if pub is None:
+            pub = self._ros_pubs[topic] = self.s.declare_publisher(
+                keys.ros2(self.run_id, type_name, topic), congestion_control=zenoh.CongestionControl.BLOCK)
+        pub.put(data)
+
+    def tell_world(self) -> None:
+        """The world's faults (a robot whose sensors went quiet) on tracker/events."""
+        while self.world.live and self.world.faults:
+            self.event("fault", self.world.faults.pop(0))
 
     def tell_contacts(self) -> None:
         """Each new contact as a fault on tracker/events (its time, the pair), the first
@@ -134,7 +150,11 @@ class TrackerNode(Clocks):
             return
         t = c.t
         out = []
+        c.observe()  # a live world: the EKF brought to now from what its sensors reported
+        self.tell_world()
         ests = {rid: c.estimate(rid) for rid in self.ids}
+        if self.world.live:
+            self.world.publish_estimates(t, list(ests.values()))
         seen_by = self.seen_now(replay)
         near = self.near_now(seen_by) if self.safety_range is not None else None
         # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)
@@ -165,18 +185,37 @@ class TrackerNode(Clocks):
             self.event("counts", counts=self.all_counts())
 
     def run(self) -> dict[str, int]:
-        self.event("started", f"{len(self.ids)} robots, {self.exp.clock.mode}")
-        self.wait_for_agents()
-        if self.exp.clock.mode == "lockstep":
-            self.run_lockstep()
-        else:
-            self.run_realtime()
+        self.event("started", f"{len(self.ids)} robots, {self.exp.clock.mode}, world {self.exp.world.kind}")
+        try:
+            self.wait_for_agents()
+            if self.exp.clock.mode == "lockstep":
+                self.run_lockstep()
+            elif not self.world.live or self.start_world():
+                self.run_realtime()
+        finally:
+            if self.world.live:  # the run's end, a stop, a dead supervisor, an error: every robot at zero
+                self.world.stop_all()
         counts = self.all_counts()
         stopped = self.stop.is_set()
         self.event("finished" if not stopped else "stopped", counts=counts)
         # a stop (a signal, or the supervisor gone: nobody may answer the flush) waits briefly
         self.flush(STOP_FLUSH_S if stopped else FLUSH_S)
         return counts
+
+    def start_world(self) -> bool:
+        """A live world: wait for every robot's first fix and odometry, then start every track
+        there. A robot that never reports is a fault (the run ends, failed, naming it)."""
+        cfg = self.exp.world.ros2
+        missing = self.world.wait_ready(cfg.start_timeout_s, self.stop)
+        if self.stop.is_set():
+            return False
+        if missing:
+            self.event("fault", f"world: robots without sensors at the start after {cfg.start_timeout_s:g} s: "
+                                f"{', '.join(missing)}; nothing was commanded")
+            self.core.counts["sensor_lost"] = self.core.counts.get("sensor_lost", 0) + len(missing)
+            return False
+        self.core.start_live()
+        return True
 
     def flush(self, timeout_s: float = FLUSH_S) -> bool:
         """Wait until this run's last ticks have left for the router. Behind a slow link (a
@@ -186,6 +225,8 @@ class TrackerNode(Clocks):
         return flush(self.s, keys.tracker_config(self.run_id), timeout_s)
 
     def close(self) -> None:
+        if self.world.live:
+            self.world.close()
         self.token.undeclare()
         self.sub.undeclare()
         self.agents.close()

@@ -48,10 +48,10 @@ _CLOCK_TOPICS = {"truth", "pose", "position", "view"}  # tracker-only keys (ACL)
 class _Route:
     """What one topic is, parsed once: its schema and its part in the timeline and the view."""
 
-    __slots__ = ("channel", "log", "clock", "view", "name")
+    __slots__ = ("channel", "log", "clock", "view", "name", "cdr")
 
-    def __init__(self, channel, clock: bool, view: str | None, name: str | None):
-        self.channel, self.clock, self.view, self.name = channel, clock, view, name
+    def __init__(self, channel, clock: bool, view: str | None, name: str | None, cdr: bool = False):
+        self.channel, self.clock, self.view, self.name, self.cdr = channel, clock, view, name, cdr
         # Channel.log(bytes) forwards to base.log(bytes, log_time, sink): call it directly
         # (the recorder's hot path; the wrapper only dispatches on the payload's type)
         self.log = channel.base.log
@@ -96,9 +96,28 @@ class RecordingWriter:
                                 media_type="application/yaml", data=data)
         self.flush()
 
+    def _ros2_route(self, topic: str, type_name: str, ros_topic: str) -> _Route:
+        """A ROS 2 world's channel: the ROS topic, its ros2msg schema, CDR bytes as they came."""
+        from fleet.wire.ros2msg import definition
+
+        schema = self._schemas.get(type_name)
+        if schema is None:
+            try:
+                data = definition(type_name).encode()
+            except (FileNotFoundError, ValueError):
+                data = b""  # no definition here: the bytes are kept all the same
+            schema = self._schemas[type_name] = foxglove.Schema(name=type_name, encoding="ros2msg", data=data)
+        channel = foxglove.Channel(ros_topic, schema=schema, message_encoding="cdr", context=self.context)
+        r = self._routes[topic] = _Route(channel, False, None, None, cdr=True)
+        self.counts[topic] = 0
+        return r
+
     def _route(self, topic: str) -> _Route:
         r = self._routes.get(topic)
         if r is None:
+            ros = keys.ros2_topic(topic)
+            if ros is not None:
+                return self._ros2_route(topic, *ros)
             model = model_for_topic(topic)
             sname = model.__name__ if model else "fleet.Raw"
             schema = self._schemas.get(sname)
@@ -128,7 +147,7 @@ class RecordingWriter:
             if self._finished:
                 return
             r = self._routes.get(topic) or self._route(topic)
-            t = scan_number(payload)
+            t = None if r.cdr else scan_number(payload)  # a ROS 2 message sits at the timeline's now
             if t is None or not 0.0 <= t <= self._max_t:
                 t = self._now_t
             elif r.clock and t > self._now_t:

@@ -108,7 +108,8 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
     cmds = keys.all_robots(run, "cmd")
     grant(TRACKER, [
         # publish poses, positions, views, truth, clock and events
-        _rule("tracker-publish", ["put"], ["ingress"], robot_keys + [keys.clock(run), keys.tracker_events(run)]),
+        _rule("tracker-publish", ["put"], ["ingress"], robot_keys + [keys.clock(run), keys.tracker_events(run),
+                                                                     keys.all_ros2(run)]),
         # receive every robot's command
         _rule("tracker-cmd-sub", ["declare_subscriber"], ["ingress"], [cmds]),
         _rule("tracker-cmd-in", ["put"], ["egress"], [cmds]),
@@ -167,7 +168,8 @@ def payload_limits(run: str) -> list[dict]:
     """The router's low_pass_filter: puts larger than a key's bound are dropped at ingress."""
     from fleet.wire.messages import MAX_BYTES, MAX_EVENT_BYTES, view_bytes
 
-    data = [keys.all_robots(run, t) for t in ("pose", "position", "truth", "cmd")] + [keys.clock(run)]
+    data = [keys.all_robots(run, t) for t in ("pose", "position", "truth", "cmd")] + [keys.clock(run),
+                                                                                       keys.all_ros2(run)]
     events = [keys.all_robots(run, "events"), keys.tracker_events(run), keys.supervisor_events(run)]
     return [
         {"id": "size-data", "messages": ["put"], "flows": ["ingress"], "key_exprs": data, "size_limit": MAX_BYTES},

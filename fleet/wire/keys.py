@@ -127,6 +127,26 @@ def tracker_alive(run: str) -> str:
     return f"{root(run)}/tracker/alive"
 
 
+ROS2 = "ros2"  # fleet/<run>/ros2/<pkg>/msg/<Type>/<topic>: a ROS 2 world's traffic, CDR bytes, for the recording
+
+
+def ros2(run: str, type_name: str, topic: str) -> str:
+    """The key a ROS 2 message of type pkg/msg/Type on topic travels to the recorder on."""
+    return f"{root(run)}/{ROS2}/{type_name}/{topic.strip('/')}"
+
+
+def all_ros2(run: str) -> str:
+    return f"{root(run)}/{ROS2}/**"
+
+
+def ros2_topic(key: str) -> tuple[str, str] | None:
+    """(type name, ROS topic) of a ros2 key, None for any other key."""
+    parts = str(key).split("/")
+    if len(parts) < 7 or parts[0] != "fleet" or parts[2] != ROS2 or parts[4] != "msg":
+        return None
+    return "/".join(parts[3:6]), "/" + "/".join(parts[6:])
+
+
 class Parsed(NamedTuple):
     run: str
     kind: str  # 'robot', 'config', 'clock', 'tracker', 'supervisor'

@@ -1,0 +1,346 @@
+"""A lab's world over ROS 2 (rclpy, Fast DDS): the robots' bases and the mocap.
+
+Per robot: commands out on its cmd_vel (Twist or TwistStamped, reliable, depth 1), wheel
+odometry in (nav_msgs/Odometry), mocap fixes in (geometry_msgs/PoseStamped, best effort /
+sensor data), and fleet's fused pose out (PoseWithCovarianceStamped) for RViz and
+``ros2 topic echo``. It lives in the tracker's process, beside its Zenoh session: a fix goes
+to the EKF and the command goes to the base without a hop between processes, and the tracker's
+own identity in the ACL covers it (docs/design.md, Worlds).
+
+Callbacks only queue the message's bytes (raw subscriptions); the tracker's main thread
+decodes them once a tick, checks them (tracker_sim.worlds.ros2_checks), hands the bytes to
+the recording as they came, and drops what fails, counted by reason. Stamps are the lab's
+clock (ROS time = the system clock): a fix's capture time on the tracker's clock is
+(stamp - t0), t0 the wall time of tick 0.
+
+Stopping: every exit path of the tracker ends in ``stop_all`` (zero velocity to every robot,
+``stop_repeats`` times, each waited for until the bases acknowledged it); a robot whose
+odometry or fixes stop arriving for ``sensor_timeout_s`` is held at zero (and the others with
+it under ``on_sensor_loss: stop-all``). A tracker killed outright sends nothing: the bases'
+own cmd_vel timeout stops them (README, Real robots).
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import sys
+import threading
+import time
+
+import numpy as np
+
+from fleet.control.bodies import Bodies
+from tracker_sim.worlds import dds
+from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
+
+REASONS = ("nonfinite", "quaternion", "frame", "future", "old", "implausible", "malformed", "unmapped")
+
+
+def topics_for(exp) -> dict[str, dict[str, str | None]]:
+    """Each robot's topics: its overrides, else the templates with its id (its mocap name for mocap)."""
+    cfg = exp.world.ros2
+    out = {}
+    for rid in exp.robots.id_list():
+        r = cfg.robots.get(rid)
+        name = (r.mocap_name if r is not None else None) or rid
+        t = cfg.topics
+        out[rid] = {"cmd": (r and r.cmd) or t.cmd.replace("{id}", rid),
+                    "odom": (r and r.odom) or t.odom.replace("{id}", rid),
+                    "mocap": (r and r.mocap) or t.mocap.replace("{id}", name),
+                    "truth": t.truth.replace("{id}", rid) if t.truth else None,
+                    "fused": t.fused.replace("{id}", rid)}
+    return out
+
+
+class Ros2World:
+    live = True
+
+    def __init__(self, exp, counts: dict, log=None):
+        self.exp = exp
+        self.cfg = cfg = exp.world.ros2
+        self.counts = counts
+        self.log = log or (lambda msg: print(f"tracker: {msg}", file=sys.stderr, flush=True))
+        self.ids = exp.robots.id_list()
+        n = len(self.ids)
+        self.truth_source = "truth topic" if cfg.topics.truth else "mocap"
+        counts.update({f"ros_{r}": 0 for r in REASONS}, ros_fixes=0, ros_odometry=0, ros_truth=0,
+                      ros_cmd_sent=0, ros_stops=0, sensor_lost=0)
+        self.record = None  # set by the tracker node: (topic, type name, bytes) -> None
+        self.faults: list[str] = []  # new fault lines for tracker/events, taken by the node
+        self.ended = False  # stop-all after a lost sensor: the run is over
+        self.state = np.array([[p.x, p.y, p.theta] for p in exp.robots.poses], float)
+        self.offsets = [(cfg.robots[rid].offset if rid in cfg.robots else (0.0, 0.0, 0.0)) for rid in self.ids]
+        self.horizon_s = cfg.max_fix_age_s
+        sxy, sth = cfg.fix_sigma_xy, math.radians(cfg.fix_sigma_theta_deg)
+        self.fix_sigma = (sxy, sth)
+        self.R = np.diag([sxy ** 2, sxy ** 2, sth ** 2])
+        self.Q = np.diag([cfg.odom_sigma_v ** 2, cfg.odom_sigma_omega ** 2])
+        self.P_new = 4.0 * self.R  # a new track: the fix's own uncertainty, with room for the marker offset's
+        self.agree_m = 4 * math.sqrt(2) * sxy + 2 * exp.robots.speed * 0.1
+        lim = exp.robots
+        self.bodies = Bodies(n, lim.radius, lim.on_contact, None if exp.arena is None else exp.arena.area,
+                             reach=2 * lim.speed / exp.tracker.pose_hz)
+        self.lost = np.zeros(n, bool)
+        self._hold_all = False
+        self.t0_ns = time.time_ns()
+        self.now_t = 0.0
+        mono = time.monotonic()
+        self.last_fix = np.full(n, mono)  # monotonic receipt of each robot's newest good fix / odometry
+        self.last_odom = np.full(n, mono)
+        self.has_fix = np.zeros(n, bool)
+        self.has_odom = np.zeros(n, bool)
+        self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
+        self.odom_vw = np.zeros((n, 2))  # held odometry twist
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        self.topics = topics_for(exp)
+        self._stopped_sent = False
+        self._start_ros()
+
+    # -- the ROS 2 side
+    def _start_ros(self) -> None:
+        dds.confine(self.cfg.network)
+        try:
+            import rclpy
+            from rclpy.executors import SingleThreadedExecutor
+            from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+            from rclpy.serialization import deserialize_message, serialize_message
+            from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
+            from nav_msgs.msg import Odometry
+        except ImportError as exc:  # the base install has no ROS: say how to get it
+            from fleet.errors import StartupError
+
+            raise StartupError(f"world.kind ros2 needs ROS 2 for Python (pip install -e '.[ros2]'): {exc}") from None
+        self._ser, self._de = serialize_message, deserialize_message
+        self.msg = {"PoseStamped": PoseStamped, "Odometry": Odometry, "Twist": Twist, "TwistStamped": TwistStamped,
+                    "PoseWithCovarianceStamped": PoseWithCovarianceStamped}
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=self.cfg.domain_id)
+        self.node = rclpy.create_node("fleet_tracker", context=self.ctx)
+        reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        cmd_type = self.msg[self.cfg.cmd_type]
+        self.cmd_type_name = f"geometry_msgs/msg/{self.cfg.cmd_type}"
+        self.cmd_pubs, self.fused_pubs, self.subs = [], [], []
+        for k, rid in enumerate(self.ids):
+            tp = self.topics[rid]
+            self.cmd_pubs.append(self.node.create_publisher(cmd_type, tp["cmd"], reliable1))
+            self.fused_pubs.append(self.node.create_publisher(PoseWithCovarianceStamped, tp["fused"], reliable1))
+            for kind, typ in (("odom", Odometry), ("mocap", PoseStamped), ("truth", PoseStamped)):
+                if tp[kind] is None:
+                    continue
+                self.subs.append(self.node.create_subscription(
+                    typ, tp[kind], self._queue(kind, k, tp[kind]), qos_profile_sensor_data, raw=True))
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self.spinner = threading.Thread(target=self._spin, name="ros2-spin", daemon=True)
+        self.spinner.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - the context shut down (close), or rclpy failed: the tracker times out
+            pass
+
+    def _queue(self, kind: str, k: int, topic: str):
+        put = self.inbox.put
+
+        def on_message(data: bytes) -> None:  # short: the bytes and the receipt time, nothing decoded here
+            put((kind, k, topic, data, time.monotonic()))
+        return on_message
+
+    # -- what arrived
+    def _drain(self) -> tuple[list, list]:
+        """Decode and check everything queued: (odometry [(t, k, v, omega)], fixes [(t, k, z)])."""
+        odometry, fixes = [], []
+        now_ns = time.time_ns()
+        cfg = self.cfg
+        while True:
+            try:
+                kind, k, topic, data, received = self.inbox.get_nowait()
+            except queue.Empty:
+                break
+            typ = "nav_msgs/msg/Odometry" if kind == "odom" else "geometry_msgs/msg/PoseStamped"
+            if self.record is not None:
+                self.record(topic, typ, data)  # as it came, also when it is dropped (forensics)
+            try:
+                m = self._de(data, self.msg["Odometry" if kind == "odom" else "PoseStamped"])
+            except Exception:  # noqa: BLE001 - a payload that is not what the topic says
+                self.counts["ros_malformed"] += 1
+                continue
+            stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            t = (stamp - self.t0_ns) / 1e9
+            if kind == "odom":
+                tw = m.twist.twist
+                got = check_odometry(tw.linear.x, tw.angular.z, stamp, now_ns, cfg.max_fix_age_s, cfg.future_s,
+                                     10.0 * self.exp.robots.speed + 1.0)
+                if isinstance(got, str):
+                    self.counts[f"ros_{got}"] += 1
+                    continue
+                self.counts["ros_odometry"] += 1
+                self.has_odom[k] = True
+                self.last_odom[k] = received
+                odometry.append((t, k, *got))
+                continue
+            pz = m.pose
+            got = check_fix((pz.position.x, pz.position.y, pz.position.z),
+                            (pz.orientation.x, pz.orientation.y, pz.orientation.z, pz.orientation.w),
+                            m.header.frame_id, stamp, now_ns, cfg.frame_id, cfg.max_fix_age_s, cfg.future_s,
+                            self.offsets[k] if kind == "mocap" else (0.0, 0.0, 0.0))
+            if isinstance(got, str):
+                self.counts[f"ros_{got}"] += 1
+                continue
+            if kind == "truth":
+                self.counts["ros_truth"] += 1
+                self.state[k] = got
+                continue
+            self.counts["ros_fixes"] += 1
+            self.has_fix[k] = True
+            self.last_fix[k] = received
+            self.fix_pose[k] = got
+            if self.truth_source == "mocap":
+                self.state[k] = got
+            fixes.append((t, k, got))
+        return odometry, fixes
+
+    def wait_ready(self, timeout_s: float, stop: threading.Event) -> list[str]:
+        """Wait until every robot has a fix and odometry (or timeout_s); the robots still
+        missing one, each with what it lacks."""
+        end = time.monotonic() + timeout_s
+        while not stop.is_set():
+            self._drain()
+            if (self.has_fix.all() and self.has_odom.all()) or time.monotonic() > end:
+                break
+            stop.wait(0.02)  # polling the queue the ROS thread fills (the world's start, once)
+        return [f"{rid} ({'no fix' if not self.has_fix[k] else ''}{' and ' if not (self.has_fix[k] or self.has_odom[k]) else ''}"
+                f"{'no odometry' if not self.has_odom[k] else ''})"
+                for k, rid in enumerate(self.ids) if not (self.has_fix[k] and self.has_odom[k])]
+
+    def first_poses(self) -> np.ndarray:
+        """Tick 0: the tracker's clock starts now; every track at its robot's newest fix."""
+        self.t0_ns = time.time_ns()
+        now = time.monotonic()
+        self.last_fix[:] = np.maximum(self.last_fix, now - 1e-3)
+        self.last_odom[:] = np.maximum(self.last_odom, now - 1e-3)
+        return np.where(np.isfinite(self.fix_pose), self.fix_pose, self.state)
+
+    def observe(self, t_now: float):
+        """What arrived since the last call: (odometry(t) -> (v, omega) arrays held at time t,
+        fixes [(capture t, robot, body pose)] on the tracker's clock); the sensor watchdog and
+        the contacts on the world's state, as of t_now."""
+        prev_xy = self.state[:, :2].copy()
+        t_prev = self.now_t
+        odometry, fixes = self._drain()
+        self.now_t = t_now
+        self._sensor_watch()
+        if self.bodies.active:
+            self.bodies.near_pairs(prev_xy)
+            self.bodies.step(prev_xy, self.state[:, :2].copy(), t_prev, t_now)
+            self.counts["contacts"] = self.bodies.count
+            self.counts["contact_stops"] = int(self.bodies.crashed.sum())
+        odometry.sort(key=lambda s: s[0])
+        pos = [0]
+        held = self.odom_vw
+
+        def at(t: float):
+            while pos[0] < len(odometry) and odometry[pos[0]][0] <= t + 1e-9:
+                _, k, v, om = odometry[pos[0]]
+                held[k] = (v, om)
+                pos[0] += 1
+            return held[:, 0].copy(), held[:, 1].copy()
+        self._finish = lambda: at(math.inf)  # what is left updates the held twist for the next tick
+        return at, fixes
+
+    def _sensor_watch(self) -> None:
+        now = time.monotonic()
+        timeout = self.cfg.sensor_timeout_s
+        for k, rid in enumerate(self.ids):
+            if self.lost[k]:
+                continue
+            what = [w for w, last in (("mocap fix", self.last_fix[k]), ("odometry", self.last_odom[k]))
+                    if now - last > timeout]
+            if what:
+                self.lost[k] = True
+                self.counts["sensor_lost"] += 1
+                others = "; every robot stopped, the run ends" if self.cfg.on_sensor_loss == "stop-all" else ""
+                self.faults.append(f"world: robot {rid} lost: no {' and no '.join(what)} for {timeout:g} s at "
+                                   f"t = {self.now_t:.2f} s; stopped{others}")
+                if self.cfg.on_sensor_loss == "stop-all":
+                    self._hold_all = True
+                    self.ended = True
+
+    def held(self) -> np.ndarray:
+        if self._hold_all:
+            return np.ones(len(self.ids), bool)
+        return self.lost | self.bodies.crashed
+
+    # -- what goes out
+    def _twist(self, v: float, om: float):
+        if self.cfg.cmd_type == "TwistStamped":
+            m = self.msg["TwistStamped"]()
+            now = time.time_ns()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(now, 1_000_000_000)
+            m.header.frame_id = "base_link"
+            tw = m.twist
+        else:
+            m = tw = self.msg["Twist"]()
+        tw.linear.x, tw.angular.z = float(v), float(om)
+        return m
+
+    def command(self, v, om) -> None:
+        """Each robot's held command to its base, now (NaN never: the tracker saturates finite ones)."""
+        if getattr(self, "_finish", None) is not None:
+            self._finish()
+        v = np.where(np.isfinite(v), v, 0.0)
+        om = np.where(np.isfinite(om), om, 0.0)
+        for k, pub in enumerate(self.cmd_pubs):
+            m = self._twist(v[k], om[k])
+            pub.publish(m)
+            if self.record is not None:
+                self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, self._ser(m))
+        self.counts["ros_cmd_sent"] += len(self.cmd_pubs)
+
+    def publish_estimates(self, t: float, ests) -> None:
+        """fleet's fused poses on the lab's ROS 2 network (PoseWithCovarianceStamped)."""
+        stamp = divmod(self.t0_ns + int(round(t * 1e9)), 1_000_000_000)
+        for k, e in enumerate(ests):
+            m = self.msg["PoseWithCovarianceStamped"]()
+            m.header.stamp.sec, m.header.stamp.nanosec = stamp
+            m.header.frame_id = self.cfg.frame_id
+            m.pose.pose.position.x, m.pose.pose.position.y = e.x, e.y
+            (m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z,
+             m.pose.pose.orientation.w) = quaternion_of_yaw(e.theta)
+            cov = [0.0] * 36
+            for i, a in enumerate((0, 1, 5)):  # x, y, yaw of the 6x6 (x y z roll pitch yaw)
+                for j, b in enumerate((0, 1, 5)):
+                    cov[6 * a + b] = e.cov[3 * i + j]
+            m.pose.covariance = cov
+            self.fused_pubs[k].publish(m)
+
+    def stop_all(self) -> None:
+        """Zero velocity to every robot, stop_repeats times, each waited for until the bases
+        acknowledged it (reliable QoS; a base that is gone acknowledges nothing: 0.2 s each)."""
+        from rclpy.duration import Duration
+
+        if not self.ctx.ok():
+            return
+        n = len(self.ids)
+        for _ in range(self.cfg.stop_repeats):
+            self.command(np.zeros(n), np.zeros(n))
+            for pub in self.cmd_pubs:
+                try:
+                    pub.wait_for_all_acked(Duration(seconds=0.2))
+                except Exception:  # noqa: BLE001 - the context is going: the next repeat or the base timeout
+                    pass
+        self.counts["ros_stops"] += 1
+
+    def close(self) -> None:
+        try:
+            self.stop_all()
+        finally:
+            import rclpy
+
+            if self.ctx.ok():
+                self.executor.shutdown(timeout_sec=1.0)
+                self.node.destroy_node()
+                rclpy.shutdown(context=self.ctx)
+            self.spinner.join(timeout=2.0)
