@@ -220,6 +220,8 @@ class Clocks:
                         self.counts["cmd_late"] += 1
                     if self._apply(got[0], got[1], None):
                         self.answered[got[0]] = max(self.answered.get(got[0], -1), got[1].seq)
+                        if self.world.live:
+                            self.answered_tick(got[0], got[1].seq)
             if k > 0:
                 self.counts["cmd_missing"] += sum(self.answered.get(r, -1) < k - 1
                                                   for r in self.started_with | self.live_robots())
@@ -227,6 +229,8 @@ class Clocks:
             if k == steps:
                 break
             self.core.step()
+            if self.world.live:
+                self.sent_commands()
             self.tell_contacts()
             self._maybe_counts()
             # pace against the wall clock (not a synchronisation: the schedule itself)

@@ -120,6 +120,7 @@ class TrackerCore:
 
     def start_live(self) -> None:
         """A live world at tick 0: every track starts at the robot's newest fix."""
+        self.newest_capture = np.full(len(self.ids), -math.inf)
         x0 = self.world.first_poses()
         self.filter = ekf.BatchFilter(x0, np.broadcast_to(self._P_new, (len(self.ids), 3, 3)),
                                       self.world.horizon_s)
@@ -153,6 +154,8 @@ class TrackerCore:
         robots = np.array([k])
         z = np.asarray(z, float)[None]
         accepted, _ = self.filter.fuse(robots, z, self._R, captured)
+        if accepted[0]:  # the newest capture each robot's estimate holds (the fix -> cmd_vel latency)
+            self.newest_capture[k] = max(self.newest_capture[k], captured)
         self.counts["fixes"] += 1
         self.counts["fixes_gated"] += int(1 - accepted.sum())
         self._reacquire(captured, robots, z, accepted)

@@ -4,9 +4,11 @@ realtime) and the commands they take are tracker_sim.clocks."""
 
 from __future__ import annotations
 
+import math
 import queue
 import sys
 import threading
+import time
 
 import numpy as np
 import zenoh
@@ -36,6 +38,9 @@ class TrackerNode(Clocks):
         self.log = log or (lambda msg: print(f"tracker: {msg}", file=sys.stderr, flush=True))
         self.core = TrackerCore(exp, log=self.log)
         self.world = self.core.world
+        self._captures: dict[int, np.ndarray] = {}  # live: tick -> newest fix capture each pose held
+        self._answer = np.full(len(self.core.ids), np.nan)  # live: capture behind each robot's newest command
+        self.latency_ms: list[float] = []  # live: fix capture -> the cmd_vel it led to [ms]
         if self.world.live:  # its ROS 2 traffic, in and out, goes to the recording as it crossed DDS
             self._ros_pubs: dict[str, zenoh.Publisher] = {}
             self.world.record = self._record_ros
@@ -92,6 +97,26 @@ class TrackerNode(Clocks):
                 keys.ros2(self.run_id, type_name, topic), congestion_control=zenoh.CongestionControl.BLOCK)
         pub.put(data)
 
+    def answered_tick(self, rid: str, seq: int) -> None:
+        """live: robot rid's command answers tick seq; its cmd_vel goes out at the next step."""
+        cap = self._captures.get(seq)
+        if cap is not None and math.isfinite(cap[self.core.index[rid]]):
+            self._answer[self.core.index[rid]] = cap[self.core.index[rid]]
+
+    def sent_commands(self) -> None:
+        """live, right after the step sent the commands: the latency of each new answer."""
+        now_t = (time.time_ns() - self.world.t0_ns) / 1e9
+        fresh = np.isfinite(self._answer)
+        self.latency_ms.extend(((now_t - self._answer[fresh]) * 1000).tolist())
+        self._answer[:] = np.nan
+
+    def latency_counts(self) -> dict[str, int]:
+        if not self.latency_ms:
+            return {}
+        p50, p99 = np.percentile(self.latency_ms, [50, 99])
+        return {"fix_to_cmd_ms_p50": int(round(p50)), "fix_to_cmd_ms_p99": int(round(p99)),
+                "fix_to_cmd_samples": len(self.latency_ms)}
+
     def tell_world(self) -> None:
         """The world's faults (a robot whose sensors went quiet) on tracker/events."""
         while self.world.live and self.world.faults:
@@ -120,7 +145,7 @@ class TrackerNode(Clocks):
         return out
 
     def all_counts(self) -> dict[str, int]:
-        return {**self.counts, **self.core.counts}
+        return {**self.counts, **self.core.counts, **self.latency_counts()}
 
     def seen_now(self, replay: bool) -> dict[str, list[str]]:
         """Whom each robot sees this tick: its graph neighbours, or (sensing) those of them its
@@ -155,6 +180,8 @@ class TrackerNode(Clocks):
         ests = {rid: c.estimate(rid) for rid in self.ids}
         if self.world.live:
             self.world.publish_estimates(t, list(ests.values()))
+            self._captures[seq] = c.newest_capture.copy()  # what this tick's poses hold, for the latency
+            self._captures.pop(seq - 100, None)
         seen_by = self.seen_now(replay)
         near = self.near_now(seen_by) if self.safety_range is not None else None
         # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)

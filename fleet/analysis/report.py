@@ -163,6 +163,16 @@ def integrity(run: RunData) -> dict:
     return out
 
 
+def truth_source(exp) -> str:
+    """What the recording's truth channels hold: the world's truth, or (a lab) the mocap's fixes."""
+    if exp.world.kind == "sim":
+        return "the simulated plant"
+    topic = exp.world.ros2.topics.truth
+    if topic:
+        return f"the ROS 2 world's truth topic ({topic})"
+    return "the mocap fixes in the body frame (no ground truth: a lab's run)"
+
+
 def analyze(path, run: RunData | None = None) -> dict:
     """The same summary schema as fleet sim and fleet run print (``run``: the file already loaded)."""
     run = run or load(path)
@@ -172,7 +182,12 @@ def analyze(path, run: RunData | None = None) -> dict:
     out["messages"] = sum(run.counts.values())
     out["malformed_messages"] = run.malformed
     out["recording"] = integrity(run)
+    out["truth_source"] = truth_source(run.exp)
+    # a ROS 2 world's faults (a robot whose sensors went quiet: stopped) fail the run, from the file too
+    out["world_faults"] = [e["detail"] for e in run.events if e["kind_of_key"] == "tracker" and e["kind"] == "fault"
+                           and str(e.get("detail", "")).startswith("world:")]
     v = decide(out["recording"].get("reason", "finished"), out["criterion"], out["formation_passed"],
-               out["recording"]["failures"] + ([out["contact_failure"]] if out["contact_failure"] else []))
+               out["recording"]["failures"] + ([out["contact_failure"]] if out["contact_failure"] else [])
+               + out["world_faults"])
     out.update(passed=v["passed"], verdict=v["verdict"], failures=v["failures"])
     return out

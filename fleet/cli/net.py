@@ -107,3 +107,7 @@ def add_commands(sub) -> None:
 
     cli_run.add_commands(sub)
 
+    from fleet.cli.testworld import add_command as add_testworld
+
+    add_testworld(sub)
+

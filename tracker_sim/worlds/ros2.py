@@ -53,6 +53,14 @@ def topics_for(exp) -> dict[str, dict[str, str | None]]:
     return out
 
 
+def executor(ctx):
+    """rclpy's single-threaded executor. (rclpy.experimental.EventsExecutor delivered nothing
+    to these subscriptions here, Kilted wheels: docs/ros2.md.)"""
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor(context=ctx)
+
+
 class Ros2World:
     live = True
 
@@ -102,7 +110,6 @@ class Ros2World:
         dds.confine(self.cfg.network)
         try:
             import rclpy
-            from rclpy.executors import SingleThreadedExecutor
             from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
             from rclpy.serialization import deserialize_message, serialize_message
             from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
@@ -130,7 +137,7 @@ class Ros2World:
                     continue
                 self.subs.append(self.node.create_subscription(
                     typ, tp[kind], self._queue(kind, k, tp[kind]), qos_profile_sensor_data, raw=True))
-        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor = executor(self.ctx)
         self.executor.add_node(self.node)
         self.spinner = threading.Thread(target=self._spin, name="ros2-spin", daemon=True)
         self.spinner.start()

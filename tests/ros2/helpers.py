@@ -1,0 +1,118 @@
+"""A ROS 2 test world and a `fleet run` against it, as real processes (loopback-confined DDS)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+FIG08 = ROOT / "configs" / "paper" / "fig08_circle_complete.yaml"
+
+
+def ros2_experiment(name: str, domain_id: int, duration_s: float = 40.0, **over) -> dict:
+    """Fig. 8's robots (Scarab bodies, safety on) on a ros2 world judged on the test world's truth."""
+    d = yaml.safe_load(FIG08.read_text())
+    d.update(name=name, duration_s=duration_s, clock={"mode": "realtime"},
+             world={"kind": "ros2", "ros2": {"domain_id": domain_id, "network": "loopback",
+                                             "topics": {"truth": "/testworld/{id}/truth"},
+                                             "robots": {"r1": {"mocap_name": "scarab_a", "offset": [0.03, 0.0, 90.0]}}}})
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(d.get(k), dict):
+            d[k] = {**d[k], **v}
+        else:
+            d[k] = v
+    return d
+
+
+def write(folder: Path, data: dict) -> Path:
+    p = folder / f"{data['name']}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def resolved(path: Path):
+    from fleet.config import resolve
+    from fleet.config_io import load_experiment
+
+    return resolve(load_experiment(path))
+
+
+def start_run(config: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "fleet", "run", str(config), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def truth_rows(log_dir: Path, rid: str) -> list[dict]:
+    f = log_dir / f"{rid}.jsonl"
+    if not f.exists():
+        return []
+    rows = []
+    for line in f.read_text().splitlines():
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            pass  # the line being written
+    return rows
+
+
+def wait_until(cond, timeout_s: float, what: str, every_s: float = 0.1):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        got = cond()
+        if got:
+            return got
+        time.sleep(every_s)  # polling files the test world writes: there is no event to wait on
+    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+
+
+def moving(log_dir: Path, ids) -> bool:
+    """Every robot has driven (v != 0) in its newest rows."""
+    return all(any(r["v"] != 0.0 for r in truth_rows(log_dir, rid)[-3:]) for rid in ids)
+
+
+def stopped_since(log_dir: Path, rid: str, hold_s: float = 0.6) -> int | None:
+    """The wall time [ns] from which the robot's truth shows v = omega = 0 to its newest row,
+    if that stretch is at least hold_s long; else None."""
+    rows = truth_rows(log_dir, rid)
+    if not rows:
+        return None
+    k = len(rows)
+    while k > 0 and rows[k - 1]["v"] == 0.0 and rows[k - 1]["omega"] == 0.0:
+        k -= 1
+    if k == len(rows):
+        return None
+    since = rows[k]["wall_ns"]
+    return since if rows[-1]["wall_ns"] - since >= hold_s * 1e9 else None
+
+
+def all_stopped(log_dir: Path, ids, hold_s: float = 0.6) -> dict[str, int] | None:
+    got = {rid: stopped_since(log_dir, rid, hold_s) for rid in ids}
+    return got if all(v is not None for v in got.values()) else None
+
+
+def kill_group(p: subprocess.Popen, sig) -> None:
+    try:
+        os.killpg(p.pid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def finish(p: subprocess.Popen, timeout_s: float = 60.0) -> tuple[int, str]:
+    try:
+        out, _ = p.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        kill_group(p, signal.SIGKILL)
+        out, _ = p.communicate()
+    return p.returncode, out
+
+
+def pid_of(out: Path, name: str) -> int:
+    """A child's pid from the run folder's pids.json (the supervisor writes it once all started)."""
+    return int(json.loads((out / "pids.json").read_text())[name])

@@ -1,0 +1,176 @@
+"""fleet on a real ROS 2 graph: the test world (one rclpy process per robot, one for the mocap)
+stands in for a lab's hardware; fleet's tracker talks to it over Fast DDS, confined to
+loopback. Stops are judged on the test world's own ground truth."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.ros2.helpers import (all_stopped, finish, kill_group, moving, pid_of, resolved, ros2_experiment,
+                                start_run, stopped_since, wait_until, write)
+from tracker_sim.testworld.launch import TestWorld
+
+pytest.importorskip("rclpy", reason="the [ros2] extra (./run-tests installs it)")
+IDS = ["r1", "r2", "r3", "r4", "r5"]
+
+
+def _world(tmp_path: Path, data: dict):
+    cfg = write(tmp_path, data)
+    logs = tmp_path / "truth"
+    return cfg, logs, TestWorld(resolved(cfg), logs)
+
+
+@pytest.mark.slow
+def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain_id):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    data = ros2_experiment("fig08-ros2", domain_id, duration_s=150.0,
+                           criterion={"stop_on_pass": True})
+    cfg, logs, world = _world(tmp_path, data)
+    try:
+        code, out = finish(start_run(cfg, tmp_path / "run"), timeout_s=240)
+    finally:
+        world.stop()
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert code == 0, out[-3000:]
+    assert summary["formation_passed"] and summary["verdict"] == "passed"
+    assert summary["contacts"]["count"] == 0 if isinstance(summary.get("contacts"), dict) else True
+    assert "contacts   none" in out
+    assert "truth      the ROS 2 world's truth topic" in out
+    # the ROS 2 traffic, in and out, decodes with an independent ROS 2 decoder (ros2msg + CDR)
+    seen = {}
+    with open(tmp_path / "run" / "run.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        topics = ["/r2/cmd_vel", "/r2/odom", "/vrpn_mocap/scarab_a/pose", "/testworld/r3/truth"]
+        for schema, channel, _msg, decoded in reader.iter_decoded_messages(topics=topics):
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            seen.setdefault(channel.topic, decoded)
+    assert set(seen) == set(topics)
+    assert seen["/vrpn_mocap/scarab_a/pose"].header.frame_id == "world"
+    assert type(seen["/r2/cmd_vel"]).__name__ == "Twist"
+
+
+FAULTS = {  # what is done -> (which robots must stop, bound [s] from the fault to standing still)
+    "supervisor-sigint": (IDS, 1.5),
+    "supervisor-sigkill": (IDS, 1.5),  # the tracker sees its parent gone (0.2 s) and stops them all
+    "tracker-sigkill": (IDS, 1.5),  # nothing sends zero: the bases' own cmd_vel timeout (0.5 s)
+    "agent-sigkill": (["r3"], 1.5),  # the tracker's watchdog (0.5 s) holds r3 at zero
+    "robot-killed": (["r1", "r2", "r4", "r5"], 2.5),  # r3's sensors go quiet: sensor_timeout_s 1 s, stop-all
+    "mocap-silent": (IDS, 2.5),  # r2 unseen for 3 s: a fault at 1 s, every robot stopped
+}
+
+
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_every_robot_stops_on_every_exit_path(tmp_path, domain_id, fault):
+    data = ros2_experiment(f"stop-{fault}", domain_id, duration_s=60.0, criterion={"kind": "none"})
+    cfg, logs, world = _world(tmp_path, data)
+    out_dir = tmp_path / "run"
+    run = start_run(cfg, out_dir)
+    try:
+        wait_until(lambda: moving(logs, IDS), 60, "every robot driving")
+        if fault == "mocap-silent":
+            _inject_bad_input(domain_id)
+        at = time.time_ns()
+        if fault == "supervisor-sigint":
+            run.send_signal(signal.SIGINT)
+        elif fault == "supervisor-sigkill":
+            run.send_signal(signal.SIGKILL)
+        elif fault == "tracker-sigkill":
+            kill_group_pid(pid_of(out_dir, "tracker"))
+        elif fault == "agent-sigkill":
+            kill_group_pid(pid_of(out_dir, "agent-r3"))
+        elif fault == "robot-killed":
+            world.kill("robot-r3")
+        elif fault == "mocap-silent":
+            _silence("r2", 3.0, domain_id)  # returns once the mocap acknowledged it
+            at = time.time_ns()
+        which, bound = FAULTS[fault]
+        stops = wait_until(lambda: all_stopped(logs, which), 15, f"{which} standing still after {fault}")
+        delays = {rid: (ns - at) / 1e9 for rid, ns in stops.items()}
+        assert max(delays.values()) <= bound, delays
+        if fault == "agent-sigkill":  # the others drive on
+            assert moving(logs, [r for r in IDS if r != "r3"])
+    finally:
+        if run.poll() is None and fault not in ("supervisor-sigkill",):
+            run.send_signal(signal.SIGINT)
+        code, out = finish(run, 60)
+        world.stop()
+    if fault in ("robot-killed", "mocap-silent"):
+        lost = "r3" if fault == "robot-killed" else "r2"
+        assert code == 1, out[-2000:]
+        assert f"robot {lost} lost" in out, out[-2000:]
+        summary = json.loads((out_dir / "summary.json").read_text())
+        assert summary["verdict"] == "failed"
+    if fault == "mocap-silent":  # every kind of bad input dropped and counted, none fused
+        tc = json.loads((out_dir / "summary.json").read_text())["tracker_counts"]
+        for reason in ("nonfinite", "quaternion", "future", "old", "frame"):
+            assert tc[f"ros_{reason}"] > 0, (reason, tc)
+
+
+def kill_group_pid(pid: int) -> None:
+    import os
+
+    os.kill(pid, signal.SIGKILL)
+
+
+def _helper(*args) -> None:
+    here = Path(__file__).parent
+    done = subprocess.run([sys.executable, str(here / args[0]), *map(str, args[1:])], capture_output=True,
+                          text=True, timeout=60, cwd=here.parents[1])
+    assert done.returncode == 0 and "done" in done.stdout, done.stderr[-2000:]
+
+
+def _inject_bad_input(domain_id: int) -> None:
+    _helper("inject.py", "/vrpn_mocap/r2/pose", "/r2/odom", domain_id)
+
+
+def _silence(body: str, seconds: float, domain_id: int) -> None:
+    _helper("silence.py", body, seconds, domain_id)
+
+
+def test_ros2_traffic_never_leaves_the_machine(tmp_path, domain_id):
+    """A confined ROS 2 process sends nothing on any interface but loopback (sniffed as root)."""
+    if not hasattr(socket, "AF_PACKET"):
+        pytest.skip("no AF_PACKET sockets here")
+    try:
+        sniff = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.ntohs(0x0003))
+    except PermissionError:
+        pytest.skip("sniffing needs root")
+    data = ros2_experiment("confined", domain_id)
+    cfg, logs, world = _world(tmp_path, data)  # five robots and the mocap, all confined
+    leaked, seen = [], 0
+    try:
+        sniff.settimeout(0.2)
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end:
+            try:
+                pkt, addr = sniff.recvfrom(65535)
+            except socket.timeout:
+                continue
+            if addr[0] == "lo":
+                seen += _is_rtps(pkt)
+                continue
+            if _is_rtps(pkt):
+                leaked.append(addr[0])
+    finally:
+        sniff.close()
+        world.stop()
+    assert not leaked, f"RTPS packets left on {sorted(set(leaked))}"
+    assert seen > 0  # and the processes did talk, on loopback
+
+
+def _is_rtps(pkt: bytes) -> bool:
+    """An Ethernet frame carrying UDP whose payload starts with the RTPS magic."""
+    if len(pkt) < 14 + 20 + 8 + 4 or pkt[12:14] != b"\x08\x00" or pkt[14 + 9] != 17:
+        return False
+    ihl = (pkt[14] & 0x0F) * 4
+    return pkt[14 + ihl + 8:14 + ihl + 12] == b"RTPS"

@@ -1,0 +1,97 @@
+"""The test world's motion capture: one PoseStamped per rigid body, as vrpn_mocap publishes.
+
+Sees each robot's true pose (its truth topic) and reports its marker's pose (the body pose
+times the marker's mounting offset) at rate_hz, latency_s after the capture (the header stamp
+is the capture time), with Gaussian noise and dropouts, in frame 'world'. A body whose truth
+has gone quiet (its robot is gone) is not reported. std_msgs/String "NAME SECONDS" on
+/testworld/mocap/silence hides one body for that long (a fault test's occlusion).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections import deque
+
+import numpy as np
+
+from tracker_sim.testworld.common import ns_of, set_yaw, spin, stamp_of, start, stop_event, yaw
+
+SILENCE_TOPIC = "/testworld/mocap/silence"
+STALE_S = 0.25  # a body whose truth is older than this is not seen
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m tracker_sim.testworld.mocap")
+    p.add_argument("--body", action="append", default=[], metavar="NAME=TRUTH=POSE=DX,DY,DYAW_DEG",
+                   help="a rigid body: its name, the truth topic it follows, its pose topic, its marker offset")
+    p.add_argument("--rate", type=float, default=30.0)
+    p.add_argument("--latency", type=float, default=0.015)
+    p.add_argument("--sigma-xy", type=float, default=0.002)
+    p.add_argument("--sigma-theta-deg", type=float, default=0.5)
+    p.add_argument("--dropout", type=float, default=0.02)
+    p.add_argument("--frame", default="world")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--domain-id", type=int, default=0)
+    p.add_argument("--network", choices=("loopback", "system"), default="loopback")
+    a = p.parse_args(argv)
+    stop = stop_event()
+    rclpy, ctx, node = start("testworld_mocap", a.domain_id, a.network)
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import qos_profile_sensor_data
+    from std_msgs.msg import String
+
+    rng = np.random.default_rng(a.seed)
+    bodies = []
+    for spec in a.body:
+        name, truth, pose, off = spec.split("=")
+        dx, dy, dyaw = (float(v) for v in off.split(","))
+        b = {"name": name, "history": deque(maxlen=64), "pub": node.create_publisher(PoseStamped, pose,
+                                                                                      qos_profile_sensor_data),
+             "offset": (dx, dy, math.radians(dyaw)), "silent_until": -math.inf}
+        node.create_subscription(PoseStamped, truth, lambda m, b=b: b["history"].append(
+            (ns_of(m.header), m.pose.position.x, m.pose.position.y, yaw(m.pose.orientation))), qos_profile_sensor_data)
+        bodies.append(b)
+    by_name = {b["name"]: b for b in bodies}
+
+    def on_silence(m):
+        try:
+            name, seconds = m.data.split()
+            by_name[name]["silent_until"] = time.monotonic() + float(seconds)
+        except (ValueError, KeyError):
+            pass
+    node.create_subscription(String, SILENCE_TOPIC, on_silence, 10)
+
+    def frame():
+        now_ns = time.time_ns()
+        capture = now_ns - int(a.latency * 1e9)
+        mono = time.monotonic()
+        for b in bodies:
+            h = b["history"]
+            if not h or now_ns - h[-1][0] > STALE_S * 1e9 or mono < b["silent_until"] or rng.random() < a.dropout:
+                continue
+            # the truth sample nearest before the capture time
+            sample = next((s for s in reversed(h) if s[0] <= capture), h[0])
+            stamp, x, y, th = sample
+            dx, dy, dyaw = b["offset"]
+            c, s = math.cos(th), math.sin(th)
+            mx = x + c * dx - s * dy + a.sigma_xy * rng.normal()
+            my = y + s * dx + c * dy + a.sigma_xy * rng.normal()
+            mth = th + dyaw + math.radians(a.sigma_theta_deg) * rng.normal()
+            m = PoseStamped()
+            stamp_of(stamp, m.header)
+            m.header.frame_id = a.frame
+            m.pose.position.x, m.pose.position.y = mx, my
+            set_yaw(m.pose.orientation, mth)
+            b["pub"].publish(m)
+
+    node.create_timer(1.0 / a.rate, frame)
+    print("ready", flush=True)
+    spin(rclpy, ctx, node, stop)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
