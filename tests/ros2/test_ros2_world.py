@@ -33,8 +33,9 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    data = ros2_experiment("fig08-ros2", domain_id, duration_s=150.0,
-                           criterion={"stop_on_pass": True})
+    # the paper's Fig. 8 (seed 1): strict settling at ~67 s on the test world (86 s in fleet sim),
+    # then held for hold_s
+    data = ros2_experiment("fig08-ros2", domain_id, duration_s=110.0)
     cfg, logs, world = _world(tmp_path, data)
     try:
         code, out = finish(start_run(cfg, tmp_path / "run"), timeout_s=240)
@@ -43,8 +44,7 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert code == 0, out[-3000:]
     assert summary["formation_passed"] and summary["verdict"] == "passed"
-    assert summary["contacts"]["count"] == 0 if isinstance(summary.get("contacts"), dict) else True
-    assert "contacts   none" in out
+    assert summary["contacts"]["count"] == 0 and "contacts   none" in out
     assert "truth      the ROS 2 world's truth topic" in out
     # the ROS 2 traffic, in and out, decodes with an independent ROS 2 decoder (ros2msg + CDR)
     seen = {}
