@@ -44,16 +44,22 @@ def run_one(n: int, duration_s: float, domain: int) -> dict:
         cfg.write_text(yaml.safe_dump(experiment(n, duration_s, domain)))
         world = TestWorld(resolve(load_experiment(cfg)), tmp / "truth")
         try:
+            before = world.cpu_s()
             done = subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(tmp / "run")],
                                   capture_output=True, text=True, timeout=duration_s + 300)
+            after = world.cpu_s()
         finally:
             world.stop()
+        wall = duration_s
         s = json.loads((tmp / "run" / "summary.json").read_text())
     tc = s["tracker_counts"]
     ticks = max(1, int(tc["ticks"]) - 1)
     dropped = sum(v for k, v in tc.items() if k.startswith("ros_") and k[4:] in
                   ("nonfinite", "quaternion", "frame", "future", "old", "implausible", "malformed"))
+    world_cpu = sum(after.get(k, 0.0) - before.get(k, 0.0) for k in after)
     return {"n": n, "exit": done.returncode, "ticks": tc["ticks"],
+            "tracker_ms_tick": tc.get("cpu_ms", 0) / max(1, int(tc["ticks"])),
+            "world_cores": world_cpu / wall,
             "in_time_pct": 100 * (1 - tc.get("cmd_missing", 0) / (n * ticks)),
             "p50": tc.get("fix_to_cmd_ms_p50"), "p99": tc.get("fix_to_cmd_ms_p99"),
             "lag_ms": tc.get("lag_ms_max"), "fixes": tc.get("ros_fixes"), "gated": tc.get("fixes_gated"),
@@ -69,12 +75,13 @@ def main(argv=None) -> int:
     print(f"# bench.ros2 on {platform.node()} ({platform.machine()}, {platform.python_version()}), "
           f"{a.duration:g} s real time per run")
     print("| n | exit | ticks | answered in time | fix -> cmd_vel p50 / p99 | largest lag | fixes fused / gated | "
-          "ROS input dropped | contacts |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "ROS input dropped | contacts | tracker CPU a tick | test world CPU |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for k, n in enumerate(a.n):
         r = run_one(n, a.duration, a.domain + k)
         print(f"| {r['n']} | {r['exit']} | {r['ticks']} | {r['in_time_pct']:.2f} % | {r['p50']} / {r['p99']} ms | "
-              f"{r['lag_ms']} ms | {r['fixes']} / {r['gated']} | {r['dropped']} | {r['contacts']} |", flush=True)
+              f"{r['lag_ms']} ms | {r['fixes']} / {r['gated']} | {r['dropped']} | {r['contacts']} | "
+              f"{r['tracker_ms_tick']:.2f} ms | {r['world_cores']:.2f} cores |", flush=True)
     return 0
 
 

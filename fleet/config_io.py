@@ -249,5 +249,9 @@ def config_metadata(exp: Experiment) -> dict[str, str]:
 
 def experiment_from_metadata(meta: dict[str, str]) -> Experiment:
     """Inverse of config_metadata (the resolved experiment)."""
-    doc = json.loads(meta["json"])
+    from fleet.wire.messages import loads_bounded
+
+    doc = loads_bounded(meta["json"].encode(), "fleet.config metadata", max_depth=16)
+    if not isinstance(doc, dict) or not isinstance(doc.get("experiment"), dict):
+        raise ConfigError("fleet.config metadata: no experiment object")
     return parse_experiment(doc["experiment"], "fleet.config metadata")

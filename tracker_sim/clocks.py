@@ -214,14 +214,7 @@ class Clocks:
                     key, payload = self.inbox.get_nowait()
                 except queue.Empty:
                     break
-                got = self._decode(key, payload)
-                if got is not None:
-                    if got[1].seq < self.core.tick - 1:
-                        self.counts["cmd_late"] += 1
-                    if self._apply(got[0], got[1], None):
-                        self.answered[got[0]] = max(self.answered.get(got[0], -1), got[1].seq)
-                        if self.world.live:
-                            self.answered_tick(got[0], got[1].seq)
+                self._take_realtime(key, payload)
             if k > 0:
                 self.counts["cmd_missing"] += sum(self.answered.get(r, -1) < k - 1
                                                   for r in self.started_with | self.live_robots())
@@ -244,4 +237,37 @@ class Clocks:
                         self.event("fault", f"realtime: {-left:.2f} s behind the wall clock at t = "
                                             f"{self.core.t:.2f} s (clock.max_lag_s {self.exp.clock.max_lag_s:g} s)")
                     self.counts["lag_ms_max"] = lag_ms
-            self.stop.wait(max(0.0, left))
+            if self.world.live:
+                self._commands_until(start + (k + 1) * period)
+            else:
+                self.stop.wait(max(0.0, left))
+
+    def _take_realtime(self, key: str, payload: bytes) -> bool:
+        """realtime: apply one command if it answers the clock; True if it did."""
+        got = self._decode(key, payload)
+        if got is None:
+            return False
+        if got[1].seq < self.core.tick - 1:
+            self.counts["cmd_late"] += 1
+        if not self._apply(got[0], got[1], None):
+            return False
+        self.answered[got[0]] = max(self.answered.get(got[0], -1), got[1].seq)
+        if self.world.live:
+            self.answered_tick(got[0], got[1].seq)
+        return True
+
+    def _commands_until(self, deadline: float) -> None:
+        """A live world between ticks: each command goes to its robot's base as it arrives,
+        not at the next tick (that tick sends it again, with the others)."""
+        while not self.stop.is_set():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            try:  # the stop is looked at every 50 ms: a SimpleQueue has no way to be woken by it
+                key, payload = self.inbox.get(timeout=min(left, 0.05))
+            except queue.Empty:
+                continue
+            got = self._cmd_keys.get(key)
+            if self._take_realtime(key, payload):
+                self.core.send_now(got if got is not None else self._cmd_keys[key])
+                self.sent_commands()

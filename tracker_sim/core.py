@@ -118,6 +118,12 @@ class TrackerCore:
         self.tick += 1
         self.t = self.tick * self.dt
 
+    def send_now(self, rid: str) -> None:
+        """A live world: robot rid's held command to its base now (zero where held)."""
+        k = self.index[rid]
+        still = self._stopped[k] or self.world.held()[k]
+        self.world.command_one(k, 0.0 if still else self.v[k], 0.0 if still else self.omega[k])
+
     def start_live(self) -> None:
         """A live world at tick 0: every track starts at the robot's newest fix."""
         self.newest_capture = np.full(len(self.ids), -math.inf)

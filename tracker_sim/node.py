@@ -145,7 +145,8 @@ class TrackerNode(Clocks):
         return out
 
     def all_counts(self) -> dict[str, int]:
-        return {**self.counts, **self.core.counts, **self.latency_counts()}
+        live = {"cpu_ms": int(time.process_time() * 1000)} if self.world.live else {}
+        return {**self.counts, **self.core.counts, **self.latency_counts(), **live}
 
     def seen_now(self, replay: bool) -> dict[str, list[str]]:
         """Whom each robot sees this tick: its graph neighbours, or (sensing) those of them its

@@ -291,8 +291,11 @@ def _iter_raw(path):
         except Exception:  # noqa: BLE001 - a truncated file fails with many error types
             summary = None
         if summary is not None:
-            for _s, c, m in reader.iter_messages(log_time_order=False):
-                yield c.topic, m
+            try:
+                for _s, c, m in reader.iter_messages(log_time_order=False):
+                    yield c.topic, m
+            except Exception:  # noqa: BLE001 - a damaged chunk: read as far as it goes (wholeness says why)
+                pass
             return
     from mcap.records import Channel, Message
 
@@ -351,8 +354,14 @@ def iter_received(path):
     order: list[str] = []
     for topic, m in _iter_raw(path):
         if topic == RECEIPTS:
-            r = json.loads(m.data)
-            receipts += zip(r["topic"], r["wall_ns"])
+            from fleet.errors import MessageError
+            from fleet.wire.messages import loads_bounded
+
+            try:  # bounded, as every JSON read from a file: a hostile batch is skipped
+                r = loads_bounded(m.data, "receipts", max_depth=3)
+                receipts += zip(r["topic"], r["wall_ns"])
+            except (MessageError, KeyError, TypeError):
+                continue
         elif not topic.startswith("/"):
             msgs[topic].append((m.log_time, m.data))
             order.append(topic)
@@ -398,8 +407,7 @@ def recover(src, dst) -> dict:
 def _copy_records(src: Path, w, counts: dict) -> None:
     from mcap.records import Attachment, Channel, Message, Metadata, Schema
 
-    w.start(profile="", library="fleet recover")
-    w.start(profile="", library="fleet recover")
+    w.start(profile="", library="fleet recover")  # once: a second start writes the magic and header again
     schema_map: dict[int, int] = {}
     schemas: dict[int, Schema] = {}
     chan_map: dict[int, int] = {}

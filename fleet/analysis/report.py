@@ -14,10 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from fleet.wire import keys
-from fleet.wire.messages import Clock, Event, Truth, decode
+from fleet.wire.messages import Clock, Event, Truth, decode, loads_bounded
+
+METADATA_DEPTH = 16  # the resolved experiment nests 6 deep (world.ros2.robots.<id>.offset)
 from fleet.config import Experiment
 from fleet.config_io import experiment_from_metadata
-from fleet.errors import KeyError_, MessageError, RecordingError
+from fleet.errors import ConfigError, KeyError_, MessageError, RecordingError
+from fleet.analysis.wholeness import WHOLE, file_state
 from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate
 from fleet.control import bodies
@@ -41,18 +44,22 @@ class RunData:
     ticks: set[int] | None = None  # the tracker's clock seqs recorded (None: no clock channel, fleet sim)
     v: np.ndarray | None = None  # (T, n) the executed speeds on the truth
     contacts: dict | None = None  # the contact record (fleet.control.bodies), filled by load
+    file: dict | None = None  # is the file whole (fleet.analysis.wholeness.file_state)
 
 
 def load(path) -> RunData:
     """Truth samples of every robot, aligned on their stamps (incomplete stamps dropped)."""
     if not Path(path).is_file():
         raise RecordingError(f"{path}: no such recording")
+    state = file_state(path)
     meta = read_metadata(path)
-    try:
-        doc = json.loads(meta["json"])
+    try:  # the same bounded loader as the wire: no metadata can raise past here
+        doc = loads_bounded(meta["json"].encode(), "fleet.config metadata", max_depth=METADATA_DEPTH)
+        if not isinstance(doc, dict):
+            raise ValueError("not a JSON object")
         exp = experiment_from_metadata(meta)
-    except (KeyError, ValueError) as exc:
-        raise RecordingError(f"{path}: unreadable fleet.config metadata: {exc}") from None
+    except (KeyError, ValueError, TypeError, MessageError, ConfigError) as exc:
+        raise RecordingError(f"{path}: unreadable fleet.config metadata: {str(exc).splitlines()[0][:200]}") from None
     ids = list(doc["ids"])
     index = {rid: k for k, rid in enumerate(ids)}
     by_t: dict[float, dict[int, tuple[float, float, float]]] = {}
@@ -83,7 +90,7 @@ def load(path) -> RunData:
         raise RecordingError(f"{path}: no complete truth sample of all {len(ids)} robots")
     arr = np.array([[by_t[t][k] for k in range(len(ids))] for t in stamps], float)
     run = RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
-                  counts, events, malformed, ticks, arr[:, :, 3])
+                  counts, events, malformed, ticks, arr[:, :, 3], file=state)
     run.contacts = contacts_of(run) or _sim_contacts(meta)
     if run.contacts is None:  # neither the tracker's nor fleet sim's record: judged between the samples
         area = exp.arena.area if exp.arena is not None else None
@@ -94,7 +101,7 @@ def load(path) -> RunData:
 def _sim_contacts(meta: dict) -> dict | None:
     """fleet sim's own contact record (metadata ``sim_contacts``), if the file has a valid one."""
     try:
-        rec = json.loads(meta["sim_contacts"])
+        rec = loads_bounded(meta["sim_contacts"].encode(), "sim_contacts", max_depth=METADATA_DEPTH)
         return contact_record(int(rec["count"]), rec["first_t"], list(rec["pairs"]), int(rec["stopped_robots"]))
     except (KeyError, ValueError, TypeError):
         return None
@@ -132,6 +139,25 @@ def holes(t: np.ndarray) -> list[tuple[float, float]]:
     return [(float(t[k]), float(dt[k])) for k in big]
 
 
+def run_end(run: RunData) -> float:
+    """Where the run says it ended [s]: the tracker's last event (finished, or stopped early by a
+    stop-on-pass, a signal or a lost robot), else (fleet sim) duration_s."""
+    final = next((e for e in reversed(run.events) if e["kind_of_key"] == "tracker"
+                  and e["kind"] in ("finished", "stopped") and e.get("t") is not None), None)
+    return float(final["t"]) if final is not None else float(run.exp.duration_s)
+
+
+def ends_early(run: RunData) -> str | None:
+    """'the file ends at t = 10.2 s of 20.0' when the truth stops more than 1.5 sampling periods
+    before the run's end (a cut file, or a recovered one); None when it reaches it."""
+    end = run_end(run)
+    period = float(np.median(np.diff(run.t))) if len(run.t) > 2 else 1.0 / run.exp.record.truth_hz
+    last = float(run.t[-1])
+    if last < end - HOLE_FACTOR * period - 1e-9:
+        return f"the file ends at t = {last:.1f} s of {end:.1f}"
+    return None
+
+
 def integrity(run: RunData) -> dict:
     """What the recording itself says about whether the run was observed: holes in the truth
     timeline, ticks the tracker says it ran against those recorded, and how the supervisor
@@ -144,6 +170,7 @@ def integrity(run: RunData) -> dict:
         failures.append(f"the recording has {len(gaps)} hole(s) in its timeline, the longest {length:.2f} s "
                         f"at t = {start:.2f} s")
     out: dict = {"holes": [[round(s, 6), round(g, 6)] for s, g in gaps], "failures": failures}
+    out["ends_early"] = ends_early(run)
     if run.ticks is None:  # fleet sim: no tracker, no supervisor
         return out
     tracker = [e for e in run.events if e["kind_of_key"] == "tracker"]
@@ -189,5 +216,27 @@ def analyze(path, run: RunData | None = None) -> dict:
     v = decide(out["recording"].get("reason", "finished"), out["criterion"], out["formation_passed"],
                out["recording"]["failures"] + ([out["contact_failure"]] if out["contact_failure"] else [])
                + out["world_faults"])
-    out.update(passed=v["passed"], verdict=v["verdict"], failures=v["failures"])
+    out["file_state"] = run.file
+    v = whole_or_not(v, run.file, out["recording"]["ends_early"])
+    out.update(passed=v["passed"], verdict=v["verdict"], failures=v["failures"], exit_code=v["exit_code"])
+    if v.get("verdict_detail"):
+        out["verdict_detail"] = v["verdict_detail"]
     return out
+
+
+def whole_or_not(v: dict, file: dict | None, early: str | None) -> dict:
+    """A file that is not whole, or whose truth ends before the run did, is analysed as far as it
+    goes and never passes: DAMAGED (a CRC, a count, a record) or INCOMPLETE (cut short, or
+    recovered: the run's end is not in it), exit 1. An interrupted run stays interrupted."""
+    if file is not None and file["state"] != WHOLE:
+        verdict, detail = file["state"], file["detail"]
+        if early and file["state"] != "damaged":
+            detail = f"{early}; {detail}"
+    elif early:
+        verdict, detail = "incomplete", early
+    else:
+        return v
+    if v["verdict"] == "interrupted":
+        return {**v, "failures": [f"the recording is {verdict}: {detail}"] + v["failures"]}
+    return {"passed": False, "verdict": verdict, "verdict_detail": detail, "exit_code": 1,
+            "failures": [f"the recording is {verdict}: {detail}"] + v["failures"]}

@@ -81,6 +81,11 @@ def _cmd_recover(args) -> int:
     src = Path(args.file)
     dst = Path(args.out) if args.out else src.with_name(src.name.removesuffix(".part").removesuffix(".mcap") + ".recovered.mcap")
     counts = recover(src, dst)
+    if counts["messages"] == 0:
+        dst.unlink(missing_ok=True)
+        print(f"fleet: error: {src}: no message intact to recover ({counts['metadata']} metadata records); "
+              f"nothing written", file=sys.stderr)
+        return 1
     print(f"recovered {counts['messages']} messages on {counts['channels']} channels "
           f"({counts['metadata']} metadata, {counts['attachments']} attachments) -> {dst}")
     return 0

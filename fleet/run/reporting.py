@@ -65,6 +65,7 @@ class Reporting:
             if summary.get("contact_failure"):
                 failures.append(summary["contact_failure"])
         v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
+        summary.pop("verdict_detail", None)  # the run's verdict is decide's: what it saw, and the file
         summary.update(run=self.run, reason=reason, tracker_counts=tracker_counts,
                        agent_counts=progress.agent_counts, died=self.died, malformed_by_key=progress.malformed,
                        exit_codes={c.name: c.proc.returncode for c in self.children}, processes=self.processes,

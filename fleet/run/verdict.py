@@ -128,4 +128,5 @@ def decide(reason: str, criterion: str, formation_passed: bool, failures: list[s
 
 def verdict_lines(v: dict) -> list[str]:
     """The console's closing lines: each failure, then the verdict."""
-    return [f"FAILED     {f}" for f in v["failures"]] + [f"verdict    {v['verdict'].upper()}"]
+    detail = f" ({v['verdict_detail']})" if v.get("verdict_detail") else ""
+    return [f"FAILED     {f}" for f in v["failures"]] + [f"verdict    {v['verdict'].upper()}{detail}"]

@@ -93,6 +93,18 @@ class TestWorld:
                 ev.set()
         ev.set()  # it ended: the waiter sees poll() is not None
 
+    def cpu_s(self) -> dict[str, float]:
+        """CPU seconds (user + system) each live process has used so far (/proc; Linux)."""
+        tick = os.sysconf("SC_CLK_TCK")
+        out = {}
+        for name, p in self.procs.items():
+            try:
+                fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out[name] = (int(fields[11]) + int(fields[12])) / tick
+            except (OSError, IndexError, ValueError):
+                pass
+        return out
+
     def kill(self, name: str, sig=signal.SIGKILL) -> None:
         os.killpg(self.procs[name].pid, sig)
 

@@ -7,9 +7,11 @@ sensor data), and fleet's fused pose out (PoseWithCovarianceStamped) for RViz an
 to the EKF and the command goes to the base without a hop between processes, and the tracker's
 own identity in the ACL covers it (docs/design.md, Worlds).
 
-Callbacks only queue the message's bytes (raw subscriptions); the tracker's main thread
-decodes them once a tick, checks them (tracker_sim.worlds.ros2_checks), hands the bytes to
-the recording as they came, and drops what fails, counted by reason. Stamps are the lab's
+No executor and no thread: once a tick the tracker's main thread takes what each subscription
+holds (raw CDR bytes, a queue of SUB_DEPTH per topic), decodes it, checks it
+(tracker_sim.worlds.ros2_checks), hands the bytes to the recording as they came, and drops what
+fails, counted by reason. (rclpy's executor, woken once a message, cost the tracker about a
+third of a core at n = 5 and fell behind at n = 20: docs/ros2.md.) Stamps are the lab's
 clock (ROS time = the system clock): a fix's capture time on the tracker's clock is
 (stamp - t0), t0 the wall time of tick 0.
 
@@ -23,7 +25,6 @@ own cmd_vel timeout stops them (README, Real robots).
 from __future__ import annotations
 
 import math
-import queue
 import sys
 import threading
 import time
@@ -34,7 +35,12 @@ from fleet.control.bodies import Bodies
 from tracker_sim.worlds import dds
 from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
 
+SUB_DEPTH = 50  # messages a subscription keeps between two ticks (a 120 Hz mocap: 6 a tick at 20 Hz)
 REASONS = ("nonfinite", "quaternion", "frame", "future", "old", "implausible", "malformed", "unmapped")
+
+
+def _never_called(_msg) -> None:  # subscriptions are taken from, never spun
+    pass
 
 
 def topics_for(exp) -> dict[str, dict[str, str | None]]:
@@ -51,14 +57,6 @@ def topics_for(exp) -> dict[str, dict[str, str | None]]:
                     "truth": t.truth.replace("{id}", rid) if t.truth else None,
                     "fused": t.fused.replace("{id}", rid)}
     return out
-
-
-def executor(ctx):
-    """rclpy's single-threaded executor. (rclpy.experimental.EventsExecutor delivered nothing
-    to these subscriptions here, Kilted wheels: docs/ros2.md.)"""
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor(context=ctx)
 
 
 class Ros2World:
@@ -100,7 +98,6 @@ class Ros2World:
         self.has_odom = np.zeros(n, bool)
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.topics = topics_for(exp)
         self._stopped_sent = False
         self._start_ros()
@@ -110,7 +107,7 @@ class Ros2World:
         dds.confine(self.cfg.network)
         try:
             import rclpy
-            from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+            from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
             from rclpy.serialization import deserialize_message, serialize_message
             from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
             from nav_msgs.msg import Odometry
@@ -125,6 +122,9 @@ class Ros2World:
         rclpy.init(context=self.ctx, domain_id=self.cfg.domain_id)
         self.node = rclpy.create_node("fleet_tracker", context=self.ctx)
         reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        # sensor data (best effort: matches reliable and best-effort publishers), deep enough for a tick
+        sensor = QoSProfile(depth=SUB_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
+                            history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
         cmd_type = self.msg[self.cfg.cmd_type]
         self.cmd_type_name = f"geometry_msgs/msg/{self.cfg.cmd_type}"
         self.cmd_pubs, self.fused_pubs, self.subs = [], [], []
@@ -135,25 +135,19 @@ class Ros2World:
             for kind, typ in (("odom", Odometry), ("mocap", PoseStamped), ("truth", PoseStamped)):
                 if tp[kind] is None:
                     continue
-                self.subs.append(self.node.create_subscription(
-                    typ, tp[kind], self._queue(kind, k, tp[kind]), qos_profile_sensor_data, raw=True))
-        self.executor = executor(self.ctx)
-        self.executor.add_node(self.node)
-        self.spinner = threading.Thread(target=self._spin, name="ros2-spin", daemon=True)
-        self.spinner.start()
+                sub = self.node.create_subscription(typ, tp[kind], _never_called, sensor, raw=True)
+                self.subs.append((kind, k, tp[kind], sub))
 
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - the context shut down (close), or rclpy failed: the tracker times out
-            pass
-
-    def _queue(self, kind: str, k: int, topic: str):
-        put = self.inbox.put
-
-        def on_message(data: bytes) -> None:  # short: the bytes and the receipt time, nothing decoded here
-            put((kind, k, topic, data, time.monotonic()))
-        return on_message
+    def _taken(self):
+        """Everything the subscriptions hold now: (kind, robot, topic, CDR bytes, receipt time)."""
+        now = time.monotonic()
+        for kind, k, topic, sub in self.subs:
+            with sub.handle:
+                while True:
+                    got = sub.handle.take_message(sub.msg_type, True)
+                    if got is None:
+                        break
+                    yield kind, k, topic, got[0], now
 
     # -- what arrived
     def _drain(self) -> tuple[list, list]:
@@ -161,11 +155,7 @@ class Ros2World:
         odometry, fixes = [], []
         now_ns = time.time_ns()
         cfg = self.cfg
-        while True:
-            try:
-                kind, k, topic, data, received = self.inbox.get_nowait()
-            except queue.Empty:
-                break
+        for kind, k, topic, data, received in self._taken():
             typ = "nav_msgs/msg/Odometry" if kind == "odom" else "geometry_msgs/msg/PoseStamped"
             if self.record is not None:
                 self.record(topic, typ, data)  # as it came, also when it is dropped (forensics)
@@ -217,7 +207,7 @@ class Ros2World:
             self._drain()
             if (self.has_fix.all() and self.has_odom.all()) or time.monotonic() > end:
                 break
-            stop.wait(0.02)  # polling the queue the ROS thread fills (the world's start, once)
+            stop.wait(0.02)  # polling the subscriptions (the world's start, once)
         return [f"{rid} ({'no fix' if not self.has_fix[k] else ''}{' and ' if not (self.has_fix[k] or self.has_odom[k]) else ''}"
                 f"{'no odometry' if not self.has_odom[k] else ''})"
                 for k, rid in enumerate(self.ids) if not (self.has_fix[k] and self.has_odom[k])]
@@ -306,6 +296,14 @@ class Ros2World:
                 self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, self._ser(m))
         self.counts["ros_cmd_sent"] += len(self.cmd_pubs)
 
+    def command_one(self, k: int, v: float, om: float) -> None:
+        """One robot's command to its base now (an agent's answer as it arrives)."""
+        m = self._twist(v if math.isfinite(v) else 0.0, om if math.isfinite(om) else 0.0)
+        self.cmd_pubs[k].publish(m)
+        if self.record is not None:
+            self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, self._ser(m))
+        self.counts["ros_cmd_sent"] += 1
+
     def publish_estimates(self, t: float, ests) -> None:
         """fleet's fused poses on the lab's ROS 2 network (PoseWithCovarianceStamped)."""
         stamp = divmod(self.t0_ns + int(round(t * 1e9)), 1_000_000_000)
@@ -347,7 +345,5 @@ class Ros2World:
             import rclpy
 
             if self.ctx.ok():
-                self.executor.shutdown(timeout_sec=1.0)
                 self.node.destroy_node()
                 rclpy.shutdown(context=self.ctx)
-            self.spinner.join(timeout=2.0)
