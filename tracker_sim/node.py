@@ -121,6 +121,8 @@ class TrackerNode(Clocks):
         """The world's faults (a robot whose sensors went quiet) on tracker/events."""
         while self.world.live and self.world.faults:
             self.event("fault", self.world.faults.pop(0))
+        while self.world.live and self.world.warnings:
+            self.event("warning", self.world.warnings.pop(0))
 
     def tell_contacts(self) -> None:
         """Each new contact as a fault on tracker/events (its time, the pair), the first
@@ -235,6 +237,7 @@ class TrackerNode(Clocks):
         there. A robot that never reports is a fault (the run ends, failed, naming it)."""
         cfg = self.exp.world.ros2
         missing = self.world.wait_ready(cfg.start_timeout_s, self.stop)
+        self.tell_world()
         if self.stop.is_set():
             return False
         if missing:

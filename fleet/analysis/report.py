@@ -7,7 +7,6 @@ short by a kill.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from dataclasses import dataclass
 
@@ -149,7 +148,11 @@ def run_end(run: RunData) -> float:
 
 def ends_early(run: RunData) -> str | None:
     """'the file ends at t = 10.2 s of 20.0' when the truth stops more than 1.5 sampling periods
-    before the run's end (a cut file, or a recovered one); None when it reaches it."""
+    before the run's end (a cut file, or a recovered one); None when it reaches it, or when the
+    file holds the run's end itself: the supervisor's 'stopped' event, its last word, saying why
+    the run ended (a dead router, a stop-on-pass), which the verdict then judges."""
+    if any(e["kind_of_key"] == "supervisor" and e["kind"] == "stopped" for e in run.events):
+        return None
     end = run_end(run)
     period = float(np.median(np.diff(run.t))) if len(run.t) > 2 else 1.0 / run.exp.record.truth_hz
     last = float(run.t[-1])

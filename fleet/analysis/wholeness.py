@@ -24,7 +24,7 @@ def _bytes(n: int) -> str:
 
 def file_state(path) -> dict:
     """{'state': whole | incomplete | damaged, 'detail': why, 'size': bytes, 'messages': read}."""
-    from mcap.exceptions import EndOfFile, McapError
+    from mcap.exceptions import EndOfFile
     from mcap.records import Chunk, DataEnd, Footer, Message, Statistics
     from mcap.stream_reader import StreamReader, breakup_chunk
 
@@ -54,7 +54,7 @@ def file_state(path) -> dict:
                     data_end = (start, rec.data_section_crc)
                 elif isinstance(rec, Footer):
                     footer, footer_at = rec, start
-        except (EndOfFile, EOFError, struct.error) as exc:  # a record runs past the last byte: a cut
+        except (EndOfFile, EOFError, struct.error):  # a record runs past the last byte: a cut
             return _state(INCOMPLETE, f"the file ends at byte {_bytes(size)} without its summary (cut short)",
                           size, counts)
         except Exception as exc:  # noqa: BLE001 - the reader's own error types vary with the damage

@@ -6,6 +6,12 @@ import os
 
 import pytest
 
+try:  # never a silent skip: ./run-tests installs the [ros2] extra, so its absence is a broken install
+    import rclpy  # noqa: F401
+except ImportError as exc:
+    raise pytest.UsageError(f"tests/ros2 need the [ros2] extra (pip install -e '.[ros2]'; ./run-tests installs it): "
+                            f"{exc}") from None
+
 pytestmark = [pytest.mark.integration, pytest.mark.alone]
 _domains = itertools.count(int(os.environ.get("FLEET_TEST_ROS_DOMAIN", "40")))
 

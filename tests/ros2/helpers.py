@@ -77,9 +77,10 @@ def moving(log_dir: Path, ids) -> bool:
     return all(any(r["v"] != 0.0 for r in truth_rows(log_dir, rid)[-3:]) for rid in ids)
 
 
-def stopped_since(log_dir: Path, rid: str, hold_s: float = 0.6) -> int | None:
-    """The wall time [ns] from which the robot's truth shows v = omega = 0 to its newest row,
-    if that stretch is at least hold_s long; else None."""
+def stopped_row(log_dir: Path, rid: str, hold_s: float = 0.6) -> dict | None:
+    """The first row of the robot's newest stretch of v = omega = 0, if that stretch is at least
+    hold_s long; else None. Its timed_out says whether the base's own cmd_vel timeout stopped it
+    (True) or a zero command did (False)."""
     rows = truth_rows(log_dir, rid)
     if not rows:
         return None
@@ -88,12 +89,18 @@ def stopped_since(log_dir: Path, rid: str, hold_s: float = 0.6) -> int | None:
         k -= 1
     if k == len(rows):
         return None
-    since = rows[k]["wall_ns"]
-    return since if rows[-1]["wall_ns"] - since >= hold_s * 1e9 else None
+    return rows[k] if rows[-1]["wall_ns"] - rows[k]["wall_ns"] >= hold_s * 1e9 else None
 
 
-def all_stopped(log_dir: Path, ids, hold_s: float = 0.6) -> dict[str, int] | None:
-    got = {rid: stopped_since(log_dir, rid, hold_s) for rid in ids}
+def stopped_since(log_dir: Path, rid: str, hold_s: float = 0.6) -> int | None:
+    """The wall time [ns] from which the robot has stood still (stopped_row), or None."""
+    row = stopped_row(log_dir, rid, hold_s)
+    return None if row is None else row["wall_ns"]
+
+
+def all_stopped(log_dir: Path, ids, hold_s: float = 0.6) -> dict[str, dict] | None:
+    """Each robot's first standing row (stopped_row), once every one of them stands still."""
+    got = {rid: stopped_row(log_dir, rid, hold_s) for rid in ids}
     return got if all(v is not None for v in got.values()) else None
 
 

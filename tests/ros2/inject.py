@@ -20,6 +20,7 @@ def main() -> int:
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node("inject", context=ctx)
     fix_pub = node.create_publisher(PoseStamped, mocap_topic, qos_profile_sensor_data)
+    ghost = node.create_publisher(PoseStamped, "/vrpn_mocap/ghost_body/pose", qos_profile_sensor_data)
     odo_pub = node.create_publisher(Odometry, odom_topic, qos_profile_sensor_data)
     end = time.monotonic() + 10
     while (fix_pub.get_subscription_count() < 1 or odo_pub.get_subscription_count() < 1) and time.monotonic() < end:
@@ -43,6 +44,9 @@ def main() -> int:
         o.twist.twist.linear.x = math.nan
         odo_pub.publish(o)
         time.sleep(0.05)  # pacing bursts of datagrams, not synchronisation
+    for _ in range(30):  # a rigid body no robot maps to, up while the tracker scans the graph (every 0.5 s)
+        ghost.publish(fix())
+        time.sleep(0.05)  # pacing
     print("done", flush=True)
     node.destroy_node()
     rclpy.shutdown(context=ctx)

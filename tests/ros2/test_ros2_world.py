@@ -14,11 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.ros2.helpers import (all_stopped, finish, kill_group, moving, pid_of, resolved, ros2_experiment,
-                                start_run, stopped_since, wait_until, write)
+from tests.ros2.helpers import (all_stopped, finish, moving, pid_of, resolved, ros2_experiment,
+                                start_run, wait_until, write)
 from tracker_sim.testworld.launch import TestWorld
 
-pytest.importorskip("rclpy", reason="the [ros2] extra (./run-tests installs it)")
 IDS = ["r1", "r2", "r3", "r4", "r5"]
 
 
@@ -39,6 +38,9 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     cfg, logs, world = _world(tmp_path, data)
     try:
         code, out = finish(start_run(cfg, tmp_path / "run"), timeout_s=240)
+        # the run's end: every robot stopped by fleet's zero, not by its base's timeout
+        stops = wait_until(lambda: all_stopped(logs, IDS, hold_s=0.3), 10, "every robot standing at the end")
+        assert not any(row["timed_out"] for row in stops.values()), stops
     finally:
         world.stop()
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
@@ -55,17 +57,24 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
             assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
             seen.setdefault(channel.topic, decoded)
     assert set(seen) == set(topics)
+    last = {}  # the last commands each base got: the stop, more than once
+    with open(tmp_path / "run" / "run.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _s, channel, _m, m in reader.iter_decoded_messages(topics=[f"/{r}/cmd_vel" for r in IDS]):
+            last.setdefault(channel.topic, []).append((m.linear.x, m.angular.z))
+    assert all(cmds[-3:] == [(0.0, 0.0)] * 3 for cmds in last.values()), {t: c[-4:] for t, c in last.items()}
     assert seen["/vrpn_mocap/scarab_a/pose"].header.frame_id == "world"
     assert type(seen["/r2/cmd_vel"]).__name__ == "Twist"
 
 
-FAULTS = {  # what is done -> (which robots must stop, bound [s] from the fault to standing still)
-    "supervisor-sigint": (IDS, 1.5),
-    "supervisor-sigkill": (IDS, 1.5),  # the tracker sees its parent gone (0.2 s) and stops them all
-    "tracker-sigkill": (IDS, 1.5),  # nothing sends zero: the bases' own cmd_vel timeout (0.5 s)
-    "agent-sigkill": (["r3"], 1.5),  # the tracker's watchdog (0.5 s) holds r3 at zero
-    "robot-killed": (["r1", "r2", "r4", "r5"], 2.5),  # r3's sensors go quiet: sensor_timeout_s 1 s, stop-all
-    "mocap-silent": (IDS, 2.5),  # r2 unseen for 3 s: a fault at 1 s, every robot stopped
+FAULTS = {  # what is done -> (which robots must stop, bound [s] from the fault to standing still,
+    #                  stopped by fleet's zero (False) or by the base's own cmd_vel timeout (True))
+    "supervisor-sigint": (IDS, 1.5, False),
+    "supervisor-sigkill": (IDS, 1.5, False),  # the tracker sees its parent gone (0.2 s) and stops them all
+    "tracker-sigkill": (IDS, 1.5, True),  # nothing can send zero: the bases' own cmd_vel timeout (0.5 s)
+    "agent-sigkill": (["r3"], 1.5, False),  # the tracker's watchdog (0.5 s) holds r3 at zero
+    "robot-killed": (["r1", "r2", "r4", "r5"], 2.5, False),  # r3's sensors go quiet: sensor_timeout_s 1 s
+    "mocap-silent": (IDS, 2.5, False),  # r2 unseen for 3 s: a fault at 1 s, every robot stopped
 }
 
 
@@ -93,14 +102,15 @@ def test_every_robot_stops_on_every_exit_path(tmp_path, domain_id, fault):
         elif fault == "mocap-silent":
             _silence("r2", 3.0, domain_id)  # returns once the mocap acknowledged it
             at = time.time_ns()
-        which, bound = FAULTS[fault]
+        which, bound, by_timeout = FAULTS[fault]
         stops = wait_until(lambda: all_stopped(logs, which), 15, f"{which} standing still after {fault}")
-        delays = {rid: (ns - at) / 1e9 for rid, ns in stops.items()}
+        delays = {rid: (row["wall_ns"] - at) / 1e9 for rid, row in stops.items()}
         assert max(delays.values()) <= bound, delays
+        assert {rid: row["timed_out"] for rid, row in stops.items()} == {rid: by_timeout for rid in which}
         if fault == "agent-sigkill":  # the others drive on
             assert moving(logs, [r for r in IDS if r != "r3"])
     finally:
-        if run.poll() is None and fault not in ("supervisor-sigkill",):
+        if run.poll() is None and fault == "agent-sigkill":  # the only fault after which the run goes on
             run.send_signal(signal.SIGINT)
         code, out = finish(run, 60)
         world.stop()
@@ -112,7 +122,7 @@ def test_every_robot_stops_on_every_exit_path(tmp_path, domain_id, fault):
         assert summary["verdict"] == "failed"
     if fault == "mocap-silent":  # every kind of bad input dropped and counted, none fused
         tc = json.loads((out_dir / "summary.json").read_text())["tracker_counts"]
-        for reason in ("nonfinite", "quaternion", "future", "old", "frame"):
+        for reason in ("nonfinite", "quaternion", "future", "old", "frame", "unmapped"):
             assert tc[f"ros_{reason}"] > 0, (reason, tc)
 
 

@@ -136,3 +136,46 @@ def test_a_cut_at_any_offset_never_passes(good, tmp_path, fraction):
     except RecordingError:
         return  # nothing to judge: exit 2, never PASSED
     assert s["passed"] is (n == len(data)), (n, s["verdict"])
+
+
+def _metadata_only(tmp_path: Path, name: str, text: str) -> Path:
+    from mcap.writer import Writer
+
+    path = tmp_path / name
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        w.add_metadata("fleet.config", {"json": text, "version": "1"})
+        w.finish()
+    return path
+
+
+@pytest.mark.parametrize("make", ["empty", "random", "text", "directory", "1e308", "no-truth"])
+def test_files_that_were_never_recordings_are_one_line_exit_2(good, tmp_path, make):
+    import os
+
+    path = tmp_path / f"{make}.mcap"
+    if make == "empty":
+        path.write_bytes(b"")
+    elif make == "random":
+        path.write_bytes(os.urandom(4096))
+    elif make == "text":
+        path.write_text("not an mcap\n" * 50)
+    elif make == "directory":
+        path.mkdir()
+    elif make == "1e308":
+        meta = json.loads(_read_meta(good))
+        meta["experiment"]["duration_s"] = 1e308
+        path = _metadata_only(tmp_path, "1e308.mcap", json.dumps(meta))
+    else:  # the good file's metadata, no message at all
+        path = _metadata_only(tmp_path, "no-truth.mcap", _read_meta(good))
+    done = fleet("analyze", path, "--no-plots")
+    assert done.returncode == 2, (make, done.stdout, done.stderr)
+    err = done.stderr.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1 and str(path) in err, err
+
+
+def _read_meta(path: Path) -> str:
+    from fleet.analysis.recording import read_metadata
+
+    return read_metadata(path)["json"]

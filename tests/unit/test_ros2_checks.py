@@ -106,3 +106,26 @@ def test_the_ros2_topics_follow_templates_and_overrides():
     assert t["r1"] == {"cmd": "/r1/cmd_vel", "odom": "/r1/odom", "mocap": "/vrpn_mocap/r1/pose", "truth": None,
                        "fused": "/fleet/r1/pose"}
     assert t["r2"]["cmd"] == "/base_two/cmd_vel" and t["r2"]["mocap"] == "/vrpn_mocap/scarab_b/pose"
+
+
+def test_the_readme_real_robots_snippet_validates(tmp_path):
+    import re
+    from pathlib import Path
+
+    from fleet.config_io import load_experiment
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    block = next(b for b in re.findall(r"```yaml\n(.*?)```", readme, re.S) if "kind: ros2" in b)
+    cfg = tmp_path / "lab.yaml"
+    cfg.write_text(yaml.safe_dump({**BASE, **yaml.safe_load(block)}))
+    exp = load_experiment(cfg)
+    assert exp.world.ros2.cmd_type == "TwistStamped" and exp.world.ros2.robots["r1"].mocap_name == "scarab_a"
+
+
+def test_the_shipped_ros2_config_validates():
+    from pathlib import Path
+
+    from fleet.config_io import load_experiment
+
+    exp = load_experiment(Path(__file__).resolve().parents[2] / "configs" / "ros2" / "fig08_testworld.yaml")
+    assert exp.world.kind == "ros2" and exp.world.ros2.topics.truth == "/testworld/{id}/truth"

@@ -2,7 +2,7 @@
 
 Takes Twist or TwistStamped on its cmd_vel (linear.x, angular.z, saturated to its limits) and
 stops when the newest is older than cmd_timeout_s, as Kobuki and TurtleBot bases do. Integrates
-exact arcs at 50 Hz, publishes wheel odometry (nav_msgs/Odometry: the twist from noisy
+exact arcs at 25 Hz, publishes wheel odometry (nav_msgs/Odometry: the twist from noisy
 wheel speeds, with slip events where one wheel's encoder reads off, and the pose integrated
 from it) and its ground truth (PoseStamped in 'world'), both at 25 Hz. --log writes the truth
 as JSON lines (tests judge stops on it).
@@ -20,8 +20,8 @@ import numpy as np
 
 from tracker_sim.testworld.common import set_yaw, spin, stamp_of, start, stop_event
 
-STEP_S = 0.02  # exact arcs: the step's length costs no accuracy
-PUBLISH_EVERY = 2  # steps: 25 Hz odometry and truth (a Kobuki publishes odometry at 20-50 Hz)
+STEP_S = 0.04  # exact arcs: the step's length costs no accuracy; a command acts within 40 ms
+PUBLISH_EVERY = 1  # steps: 25 Hz odometry and truth (a Kobuki publishes odometry at 20-50 Hz)
 
 
 def main(argv=None) -> int:
@@ -109,9 +109,9 @@ def main(argv=None) -> int:
         t.pose.position.x, t.pose.position.y = state["x"], state["y"]
         set_yaw(t.pose.orientation, state["th"])
         truth_pub.publish(t)
-        if log is not None and state["k"] % (PUBLISH_EVERY * 2) == 0:
+        if log is not None:
             log.write(json.dumps({"wall_ns": ns, "x": state["x"], "y": state["y"], "theta": state["th"],
-                                  "v": v, "omega": w}) + "\n")
+                                  "v": v, "omega": w, "timed_out": not fresh}) + "\n")
 
     node.create_timer(STEP_S, tick)
     print("ready", flush=True)

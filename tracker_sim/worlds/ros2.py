@@ -35,6 +35,7 @@ from fleet.control.bodies import Bodies
 from tracker_sim.worlds import dds
 from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
 
+SCAN_S = 0.5  # how often the ROS graph is scanned for unmapped rigid bodies [s]
 SUB_DEPTH = 50  # messages a subscription keeps between two ticks (a 120 Hz mocap: 6 a tick at 20 Hz)
 REASONS = ("nonfinite", "quaternion", "frame", "future", "old", "implausible", "malformed", "unmapped")
 
@@ -74,6 +75,9 @@ class Ros2World:
                       ros_cmd_sent=0, ros_stops=0, sensor_lost=0)
         self.record = None  # set by the tracker node: (topic, type name, bytes) -> None
         self.faults: list[str] = []  # new fault lines for tracker/events, taken by the node
+        self.warnings: list[str] = []  # new warning lines (an unmapped rigid body), taken by the node
+        self.unmapped: set[str] = set()
+        self._scanned = -math.inf
         self.ended = False  # stop-all after a lost sensor: the run is over
         self.state = np.array([[p.x, p.y, p.theta] for p in exp.robots.poses], float)
         self.offsets = [(cfg.robots[rid].offset if rid in cfg.robots else (0.0, 0.0, 0.0)) for rid in self.ids]
@@ -99,6 +103,10 @@ class Ros2World:
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
         self.topics = topics_for(exp)
+        import re
+
+        self._mocap_pattern = re.compile("^" + re.escape(cfg.topics.mocap).replace(re.escape("{id}"), "[A-Za-z0-9_]+")
+                                         + "$")
         self._stopped_sent = False
         self._start_ros()
 
@@ -199,12 +207,34 @@ class Ros2World:
             fixes.append((t, k, got))
         return odometry, fixes
 
+    def _scan_bodies(self) -> None:
+        """Rigid bodies the mocap publishes that no robot maps to (a mocap_name typo, a stray
+        marker set): their topics, matched on the mocap template, from the ROS graph every
+        SCAN_S. fleet never subscribes to them, so they cannot reach the EKF; each is counted
+        (ros_unmapped) and told once."""
+        now = time.monotonic()
+        if now - self._scanned < SCAN_S:
+            return
+        self._scanned = now
+        mapped = {self.topics[rid]["mocap"] for rid in self.ids}
+        try:
+            names = self.node.get_topic_names_and_types()
+        except Exception:  # noqa: BLE001 - the graph is not there yet (or going): next scan
+            return
+        for name, _types in names:
+            if name not in mapped and name not in self.unmapped and self._mocap_pattern.match(name):
+                self.unmapped.add(name)
+                self.counts["ros_unmapped"] += 1
+                self.warnings.append(f"world: the mocap publishes {name}, which no robot maps to "
+                                     f"(world.ros2.robots.<id>.mocap_name)")
+
     def wait_ready(self, timeout_s: float, stop: threading.Event) -> list[str]:
         """Wait until every robot has a fix and odometry (or timeout_s); the robots still
         missing one, each with what it lacks."""
         end = time.monotonic() + timeout_s
         while not stop.is_set():
             self._drain()
+            self._scan_bodies()
             if (self.has_fix.all() and self.has_odom.all()) or time.monotonic() > end:
                 break
             stop.wait(0.02)  # polling the subscriptions (the world's start, once)
@@ -227,6 +257,7 @@ class Ros2World:
         prev_xy = self.state[:, :2].copy()
         t_prev = self.now_t
         odometry, fixes = self._drain()
+        self._scan_bodies()
         self.now_t = t_now
         self._sensor_watch()
         if self.bodies.active:
