@@ -121,7 +121,8 @@ class TrackerCore:
     def send_now(self, rid: str) -> None:
         """A live world: robot rid's held command to its base now (zero where held)."""
         k = self.index[rid]
-        still = self._stopped[k] or self.world.held()[k]
+        stale = self.t - self.cmd_t[k] > self.exp.tracker.watchdog_s + 1e-9  # as of now, not of the last tick
+        still = stale or self.world.held()[k]
         self.world.command_one(k, 0.0 if still else self.v[k], 0.0 if still else self.omega[k])
 
     def start_live(self) -> None:
