@@ -50,7 +50,12 @@ def _message(err: dict, model) -> str:
         near = difflib.get_close_matches(err["input"], allowed, n=1, cutoff=0.6)
         return (f"{err['input']!r} is not one of {', '.join(allowed)}"
                 + (f" (did you mean {near[0]!r}?)" if near else ""))
-    return err["msg"].removeprefix("Value error, ")
+    msg = err["msg"].removeprefix("Value error, ")
+    given = err.get("input")
+    if err["type"].endswith(("_parsing", "_type")) and isinstance(given, (str, int, float, bool)) \
+            and not isinstance(given, dict) and len(repr(given)) <= 60:
+        msg += f" (got {given!r})"  # what the author wrote, as YAML read it
+    return msg
 
 
 def _fields_at(model, loc) -> list[str]:

@@ -182,7 +182,10 @@ def format_summary(summary: dict) -> str:
                      f"loose {'%.1f s' % sl if sl is not None else 'not reached'}")
     if "potential_monotone" in summary:
         lines.append(f"potential  {'monotone decrease' if summary['potential_monotone'] else 'not monotone'}"
-                     f" (largest climb {summary['potential_max_rise']:.3g})")
+                     f" (largest climb {summary['potential_max_rise']:.3g})"
+                     + ("; expected: f (eq. 20) rises with these laws even without noise, and more on "
+                        "noisy fused poses (docs/paper-notes.md, Fig. 9); not a failure"
+                        if not summary["potential_monotone"] else ""))
     if summary["criterion"] == "none":
         lines.append("criterion  none: no criterion to pass (criterion.kind: none)")
     else:

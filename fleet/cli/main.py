@@ -152,9 +152,27 @@ def _honour_sigint() -> None:
         signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
+def _unknown_command(parser: argparse.ArgumentParser, argv: list[str]) -> str | None:
+    """'unknown command ...; did you mean ...?' for a first word that is no command (argparse
+    of Python 3.11 only lists them all), or None."""
+    import difflib
+
+    first = next((a for a in argv if not a.startswith("-")), None)
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    if first is None or first in sub.choices or argv.index(first) != 0:
+        return None
+    near = difflib.get_close_matches(first, list(sub.choices), n=1, cutoff=0.5)
+    return f"unknown command {first!r}" + (f"; did you mean {near[0]!r}?" if near else "") + " (fleet --help lists them)"
+
+
 def main(argv=None) -> int:
     _honour_sigint()
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    unknown = _unknown_command(parser, list(sys.argv[1:] if argv is None else argv))
+    if unknown is not None:
+        print(f"fleet: error: {unknown}", file=sys.stderr)
+        return 2
+    args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (ConfigError, StartupError, RecordingError, KeyError_) as exc:

@@ -17,6 +17,7 @@ which, with counts.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sys
 import time
@@ -82,16 +83,42 @@ def check_run_folder(folder: Path) -> None:
     found = [name for name in RUN_FILES if (folder / name).exists() or (folder / name).is_symlink()]
     if found:
         raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
+    if folder.is_dir():
+        held = sorted(p.name for p in folder.iterdir())
+        if held:
+            shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
+            raise StartupError(f"--out {folder}: is not empty ({shown}); give a new or empty folder")
+
+
+def claim_run_folder(exp: Experiment, runs: Path) -> tuple[str, Path]:
+    """The run id and its new folder under runs/ when no --out was given: <name>-<stamp>, or
+    <name>-<stamp>-2, -3, ... when another run took that second's folder (made here, at once,
+    so two runs started together never share one)."""
+    runs.mkdir(parents=True, exist_ok=True)
+    base = run_id(exp)
+    for k in range(1, 1000):
+        run = base if k == 1 else f"{base}-{k}"
+        try:
+            os.mkdir(runs / run, 0o755)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise StartupError(f"{runs}: cannot make the run folder: {exc.strerror}") from None
+        return run, runs / run
+    raise StartupError(f"{runs}: 999 runs of {exp.name} started within one second")
 
 
 class Supervisor(Launcher, Routers, Recording, Reporting):
     def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
         self.exp = resolve(exp)
         self.opts = opts
-        self.run = run_id(self.exp)
         # absolute: every path printed says where it is, wherever the user stands
-        self.folder = (Path(opts.out) if opts.out else Path("runs") / self.run).absolute()
-        check_run_folder(self.folder)
+        if opts.out:
+            self.run = run_id(self.exp)
+            self.folder = Path(opts.out).absolute()
+            check_run_folder(self.folder)
+        else:
+            self.run, self.folder = claim_run_folder(self.exp, Path("runs").absolute())
         self.secrets = self.folder / "secrets"
         self.config_text = config_text
         self.children: list[Child] = []
@@ -223,7 +250,8 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
         try:
             resolved = self.write_run_files()
             self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.name}"
-                     f"{' + avoidance' if self.exp.avoidance.enabled else ''}, {self.exp.clock.mode}, "
+                     f"{' + avoidance' if self.exp.avoidance.enabled else ''}"
+                     f"{' + safety filter' if self.exp.safety.enabled else ''}, {self.exp.clock.mode}, "
                      f"{self.exp.duration_s:g} s -> {self.folder}")
             if self.opts.fork_agents and self.local_agents:  # its imports overlap the router's start
                 self.forks = ForkServer(self.folder / "logs")

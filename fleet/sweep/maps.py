@@ -92,7 +92,7 @@ def heatmaps(rows: list[dict], a: str, b: str, name: str, outdir: Path) -> list[
                 ax.text(j, i, text, ha="center", va="center", fontsize=8, color=_ink(im, v))
         fig.colorbar(im, ax=ax, label=unit)
         runs = int(count.max()) if count.size else 0
-        ax.set_title(f"{name}: {what} over {a} x {b}\n({runs} runs a cell, over the other axes)", fontsize=10)
+        ax.set_title(f"{name}: {what} over {a} x {b}\n({runs} run{'' if runs == 1 else 's'} a cell, over the other axes)", fontsize=10)
         path = outdir / f"{name}-{what}-{a}-{b}.png".replace("/", "_")
         fig.savefig(path, dpi=110)
         plt.close(fig)
