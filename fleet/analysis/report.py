@@ -207,7 +207,7 @@ def analyze(path, run: RunData | None = None) -> dict:
     """The same summary schema as fleet sim and fleet run print (``run``: the file already loaded)."""
     run = run or load(path)
     out = evaluate(run.exp, run.t, run.xy, run.theta, run.contacts, run.v)
-    out["file"] = str(path)
+    out["file"] = Path(path).name  # the file's name, never a machine's absolute path (it is committed)
     out["robots"] = run.ids
     out["messages"] = sum(run.counts.values())
     out["malformed_messages"] = run.malformed

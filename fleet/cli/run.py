@@ -94,10 +94,13 @@ def _cmd_recover(args) -> int:
 def _cmd_reproduce(args) -> int:
     from fleet.analysis.reproduce import reproduce
 
-    configs, out = Path(args.configs or "configs/paper"), Path(args.out or "docs/paper")
+    from datetime import datetime, timezone
+
+    # a new folder by default: the committed docs/paper/ changes only when asked (--out docs/paper)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    configs, out = Path(args.configs or "configs/paper"), Path(args.out or f"reproduce-{stamp}")
     if args.configs is None and not configs.is_dir():  # outside the clone: the clone's own
-        clone = Path(__file__).resolve().parents[2]
-        configs, out = clone / "configs" / "paper", (Path(args.out) if args.out else clone / "docs" / "paper")
+        configs = Path(__file__).resolve().parents[2] / "configs" / "paper"
     if not configs.is_dir():
         raise ConfigError(f"--configs {configs}: not a folder of experiments (the clone's configs/paper)")
     print(reproduce(configs.absolute(), out.absolute(), animate=args.animate))
@@ -108,7 +111,8 @@ def add_commands(sub) -> None:
     s = sub.add_parser("reproduce", help="run every paper experiment with fleet sim and fleet run; table + plots")
     s.add_argument("--configs", help="folder of the paper's experiments (default configs/paper here, else the "
                                      "clone's)")
-    s.add_argument("--out", help="folder for the table and the plots (default docs/paper beside the configs)")
+    s.add_argument("--out", help="folder for the table and the plots (default a new reproduce-<stamp>/ here; "
+                                 "--out docs/paper refreshes the committed copy)")
     s.add_argument("--animate", action="store_true", help="also write each fleet run as a video")
     s.set_defaults(func=_cmd_reproduce)
 

@@ -45,6 +45,8 @@ def chunk_starts(path: Path) -> list[int]:
 def test_a_whole_recording_passes(good):
     done = fleet("analyze", good, "--no-plots")
     assert done.returncode == 0 and "verdict    PASSED" in done.stdout, done.stdout
+    js = json.loads(fleet("analyze", good, "--no-plots", "--json").stdout)
+    assert js["file"] == "quick.mcap" and js["file_state"]["state"] == "whole"  # a name, not this machine's path
 
 
 @pytest.mark.parametrize("fraction", [0.5, 0.9, 0.99])
