@@ -52,7 +52,8 @@ def _simulated(pts: list[Point]) -> list[dict]:
 
 
 def _networked(p: Point, runs_dir: Path) -> dict:
-    from fleet.analysis.report import load
+    from fleet.analysis.report import ends_early, load
+    from fleet.analysis.wholeness import WHOLE
 
     t0 = time.perf_counter()
     doc = json.loads(json.dumps(p.experiment))
@@ -82,5 +83,9 @@ def _networked(p: Point, runs_dir: Path) -> dict:
     res = outcome(experiment_of(p), run.t, run.xy, run.theta, counts, run.contacts, run.v)
     res["run_exit"] = proc.returncode  # 1: ran, criterion not met (or a process died: see the run)
     res["cmd_missing"] = summary.get("tracker_counts", {}).get("cmd_missing")
-    res["run_dir"] = str(folder)
+    res["run_dir"] = folder.name  # under the sweep's runs folder: no machine's absolute path in a row
+    # no file fools a row either: a recording that is not whole, or ends before the run did, never passes
+    res["recording"] = run.file["state"] if run.file["state"] != WHOLE else ("incomplete" if ends_early(run) else WHOLE)
+    if res["recording"] != WHOLE:
+        res["passed"] = False
     return _row(p, "run", time.perf_counter() - t0, res)

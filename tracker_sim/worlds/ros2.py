@@ -25,6 +25,7 @@ own cmd_vel timeout stops them (README, Real robots).
 from __future__ import annotations
 
 import math
+import re
 import sys
 import threading
 import time
@@ -103,11 +104,8 @@ class Ros2World:
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
         self.topics = topics_for(exp)
-        import re
-
         self._mocap_pattern = re.compile("^" + re.escape(cfg.topics.mocap).replace(re.escape("{id}"), "[A-Za-z0-9_]+")
                                          + "$")
-        self._stopped_sent = False
         self._start_ros()
 
     # -- the ROS 2 side
@@ -126,8 +124,12 @@ class Ros2World:
         self._ser, self._de = serialize_message, deserialize_message
         self.msg = {"PoseStamped": PoseStamped, "Odometry": Odometry, "Twist": Twist, "TwistStamped": TwistStamped,
                     "PoseWithCovarianceStamped": PoseWithCovarianceStamped}
+        from rclpy.signals import SignalHandlerOptions
+
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=self.cfg.domain_id)
+        # the tracker owns SIGINT and SIGTERM (its stop event): rclpy's handlers would shut the
+        # context down first, and the last zeros could not be sent
+        rclpy.init(context=self.ctx, domain_id=self.cfg.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("fleet_tracker", context=self.ctx)
         reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
         # sensor data (best effort: matches reliable and best-effort publishers), deep enough for a tick
