@@ -355,8 +355,7 @@ ROS_DOMAIN_MAX = 232  # ROS 2 domain ids a Fast DDS participant can take on Linu
 
 
 def _topic(value: str, what: str, needs_id: bool) -> str:
-    import re
-
+    """A ROS 2 topic name (with {id} where one topic a robot is needed), or ValueError."""
     if not re.match(ROS_TOPIC, value) or "//" in value or value.endswith("/"):
         raise ValueError(f"{what} {value!r} is not a ROS 2 topic name")
     if needs_id and "{id}" not in value:

@@ -53,7 +53,7 @@ def _message(err: dict, model) -> str:
     msg = err["msg"].removeprefix("Value error, ")
     given = err.get("input")
     if err["type"].endswith(("_parsing", "_type")) and isinstance(given, (str, int, float, bool)) \
-            and not isinstance(given, dict) and len(repr(given)) <= 60:
+            and len(repr(given)) <= 60:
         msg += f" (got {given!r})"  # what the author wrote, as YAML read it
     return msg
 
@@ -252,11 +252,20 @@ def config_metadata(exp: Experiment) -> dict[str, str]:
     return {"json": json.dumps(doc, sort_keys=True), "version": __version__}
 
 
-def experiment_from_metadata(meta: dict[str, str]) -> Experiment:
-    """Inverse of config_metadata (the resolved experiment)."""
+METADATA_DEPTH = 16  # the resolved experiment nests 6 deep (world.ros2.robots.<id>.offset)
+
+
+def metadata_doc(meta: dict[str, str]) -> dict:
+    """The fleet.config record's JSON, through the wire's bounded loader (a file is untrusted
+    input: MessageError or ConfigError, never another exception)."""
     from fleet.wire.messages import loads_bounded
 
-    doc = loads_bounded(meta["json"].encode(), "fleet.config metadata", max_depth=16)
+    doc = loads_bounded(meta["json"].encode(), "fleet.config metadata", max_depth=METADATA_DEPTH)
     if not isinstance(doc, dict) or not isinstance(doc.get("experiment"), dict):
         raise ConfigError("fleet.config metadata: no experiment object")
-    return parse_experiment(doc["experiment"], "fleet.config metadata")
+    return doc
+
+
+def experiment_from_metadata(meta: dict[str, str], doc: dict | None = None) -> Experiment:
+    """Inverse of config_metadata (the resolved experiment); doc: metadata_doc(meta), if read already."""
+    return parse_experiment((doc or metadata_doc(meta))["experiment"], "fleet.config metadata")

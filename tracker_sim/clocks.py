@@ -242,19 +242,20 @@ class Clocks:
             else:
                 self.stop.wait(max(0.0, left))
 
-    def _take_realtime(self, key: str, payload: bytes) -> bool:
-        """realtime: apply one command if it answers the clock; True if it did."""
+    def _take_realtime(self, key: str, payload: bytes) -> str | None:
+        """realtime: apply one command if it answers the clock; the robot's id if it did."""
         got = self._decode(key, payload)
         if got is None:
-            return False
-        if got[1].seq < self.core.tick - 1:
+            return None
+        rid, cmd = got
+        if cmd.seq < self.core.tick - 1:
             self.counts["cmd_late"] += 1
-        if not self._apply(got[0], got[1], None):
-            return False
-        self.answered[got[0]] = max(self.answered.get(got[0], -1), got[1].seq)
+        if not self._apply(rid, cmd, None):
+            return None
+        self.answered[rid] = max(self.answered.get(rid, -1), cmd.seq)
         if self.world.live:
-            self.answered_tick(got[0], got[1].seq)
-        return True
+            self.answered_tick(rid, cmd.seq)
+        return rid
 
     def _commands_until(self, deadline: float) -> None:
         """A live world between ticks: each command goes to its robot's base as it arrives,
@@ -267,7 +268,7 @@ class Clocks:
                 key, payload = self.inbox.get(timeout=min(left, 0.05))
             except queue.Empty:
                 continue
-            got = self._cmd_keys.get(key)
-            if self._take_realtime(key, payload):
-                self.core.send_now(got if got is not None else self._cmd_keys[key])
+            rid = self._take_realtime(key, payload)
+            if rid is not None:
+                self.core.send_now(rid)
                 self.sent_commands()

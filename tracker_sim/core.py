@@ -83,9 +83,13 @@ class TrackerCore:
         self.counts["commands"] += 1
         return True
 
+    def _stale(self, cmd_t):
+        """Commands received at cmd_t that the watchdog no longer takes, as of now."""
+        return (self.t - cmd_t) > self.exp.tracker.watchdog_s + 1e-9
+
     def _watchdog(self) -> np.ndarray:
         """Robots whose command is too old (or absent) get v = omega = 0."""
-        stale = (self.t - self.cmd_t) > self.exp.tracker.watchdog_s + 1e-9
+        stale = self._stale(self.cmd_t)
         newly = stale & ~self._stopped & np.isfinite(self.cmd_t)
         self.counts["watchdog_stops"] += int(newly.sum())
         self._stopped = stale
@@ -121,8 +125,7 @@ class TrackerCore:
     def send_now(self, rid: str) -> None:
         """A live world: robot rid's held command to its base now (zero where held)."""
         k = self.index[rid]
-        stale = self.t - self.cmd_t[k] > self.exp.tracker.watchdog_s + 1e-9  # as of now, not of the last tick
-        still = stale or self.world.held()[k]
+        still = self._stale(self.cmd_t[k]) or self.world.held()[k]  # as of now, not of the last tick
         self.world.command_one(k, 0.0 if still else self.v[k], 0.0 if still else self.omega[k])
 
     def start_live(self) -> None:

@@ -119,9 +119,11 @@ class TrackerNode(Clocks):
 
     def tell_world(self) -> None:
         """The world's faults (a robot whose sensors went quiet) on tracker/events."""
-        while self.world.live and self.world.faults:
+        if not self.world.live:
+            return
+        while self.world.faults:
             self.event("fault", self.world.faults.pop(0))
-        while self.world.live and self.world.warnings:
+        while self.world.warnings:
             self.event("warning", self.world.warnings.pop(0))
 
     def tell_contacts(self) -> None:
@@ -243,7 +245,7 @@ class TrackerNode(Clocks):
         if missing:
             self.event("fault", f"world: robots without sensors at the start after {cfg.start_timeout_s:g} s: "
                                 f"{', '.join(missing)}; nothing was commanded")
-            self.core.counts["sensor_lost"] = self.core.counts.get("sensor_lost", 0) + len(missing)
+            self.core.counts["sensor_lost"] += len(missing)
             return False
         self.core.start_live()
         return True

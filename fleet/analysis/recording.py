@@ -352,11 +352,11 @@ def iter_received(path):
     msgs: dict[str, deque] = defaultdict(deque)
     receipts: list[tuple[str, int]] = []
     order: list[str] = []
+    from fleet.errors import MessageError
+    from fleet.wire.messages import loads_bounded
+
     for topic, m in _iter_raw(path):
         if topic == RECEIPTS:
-            from fleet.errors import MessageError
-            from fleet.wire.messages import loads_bounded
-
             try:  # bounded, as every JSON read from a file: a hostile batch is skipped
                 r = loads_bounded(m.data, "receipts", max_depth=3)
                 receipts += zip(r["topic"], r["wall_ns"])

@@ -14,12 +14,10 @@ import numpy as np
 
 from fleet.wire import keys
 from fleet.wire.messages import Clock, Event, Truth, decode, loads_bounded
-
-METADATA_DEPTH = 16  # the resolved experiment nests 6 deep (world.ros2.robots.<id>.offset)
 from fleet.config import Experiment
-from fleet.config_io import experiment_from_metadata
+from fleet.config_io import METADATA_DEPTH, experiment_from_metadata, metadata_doc
 from fleet.errors import ConfigError, KeyError_, MessageError, RecordingError
-from fleet.analysis.wholeness import WHOLE, file_state
+from fleet.analysis.wholeness import DAMAGED, INCOMPLETE, WHOLE, file_state
 from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate
 from fleet.control import bodies
@@ -53,10 +51,8 @@ def load(path) -> RunData:
     state = file_state(path)
     meta = read_metadata(path)
     try:  # the same bounded loader as the wire: no metadata can raise past here
-        doc = loads_bounded(meta["json"].encode(), "fleet.config metadata", max_depth=METADATA_DEPTH)
-        if not isinstance(doc, dict):
-            raise ValueError("not a JSON object")
-        exp = experiment_from_metadata(meta)
+        doc = metadata_doc(meta)
+        exp = experiment_from_metadata(meta, doc)
     except (KeyError, ValueError, TypeError, MessageError, ConfigError) as exc:
         raise RecordingError(f"{path}: unreadable fleet.config metadata: {str(exc).splitlines()[0][:200]}") from None
     ids = list(doc["ids"])
@@ -227,16 +223,23 @@ def analyze(path, run: RunData | None = None) -> dict:
     return out
 
 
+def recording_state(run: RunData) -> str:
+    """whole, damaged or incomplete: the file itself, then whether its truth reaches the run's end."""
+    if run.file is not None and run.file["state"] != WHOLE:
+        return run.file["state"]
+    return INCOMPLETE if ends_early(run) else WHOLE
+
+
 def whole_or_not(v: dict, file: dict | None, early: str | None) -> dict:
     """A file that is not whole, or whose truth ends before the run did, is analysed as far as it
     goes and never passes: DAMAGED (a CRC, a count, a record) or INCOMPLETE (cut short, or
     recovered: the run's end is not in it), exit 1. An interrupted run stays interrupted."""
     if file is not None and file["state"] != WHOLE:
         verdict, detail = file["state"], file["detail"]
-        if early and file["state"] != "damaged":
+        if early and file["state"] != DAMAGED:
             detail = f"{early}; {detail}"
     elif early:
-        verdict, detail = "incomplete", early
+        verdict, detail = INCOMPLETE, early
     else:
         return v
     if v["verdict"] == "interrupted":

@@ -157,9 +157,9 @@ def _unknown_command(parser: argparse.ArgumentParser, argv: list[str]) -> str | 
     of Python 3.11 only lists them all), or None."""
     import difflib
 
-    first = next((a for a in argv if not a.startswith("-")), None)
+    first = argv[0] if argv and not argv[0].startswith("-") else None
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    if first is None or first in sub.choices or argv.index(first) != 0:
+    if first is None or first in sub.choices:
         return None
     near = difflib.get_close_matches(first, list(sub.choices), n=1, cutoff=0.5)
     return f"unknown command {first!r}" + (f"; did you mean {near[0]!r}?" if near else "") + " (fleet --help lists them)"

@@ -52,7 +52,7 @@ def _simulated(pts: list[Point]) -> list[dict]:
 
 
 def _networked(p: Point, runs_dir: Path) -> dict:
-    from fleet.analysis.report import ends_early, load
+    from fleet.analysis.report import load, recording_state
     from fleet.analysis.wholeness import WHOLE
 
     t0 = time.perf_counter()
@@ -85,7 +85,7 @@ def _networked(p: Point, runs_dir: Path) -> dict:
     res["cmd_missing"] = summary.get("tracker_counts", {}).get("cmd_missing")
     res["run_dir"] = folder.name  # under the sweep's runs folder: no machine's absolute path in a row
     # no file fools a row either: a recording that is not whole, or ends before the run did, never passes
-    res["recording"] = run.file["state"] if run.file["state"] != WHOLE else ("incomplete" if ends_early(run) else WHOLE)
+    res["recording"] = recording_state(run)
     if res["recording"] != WHOLE:
         res["passed"] = False
     return _row(p, "run", time.perf_counter() - t0, res)

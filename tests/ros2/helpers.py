@@ -104,6 +104,19 @@ def all_stopped(log_dir: Path, ids, hold_s: float = 0.6) -> dict[str, dict] | No
     return got if all(v is not None for v in got.values()) else None
 
 
+def ros_node(name: str, domain_id: int):
+    """(rclpy, context, node) of a test's helper process, confined to loopback as the test world's are."""
+    from tracker_sim.testworld.common import start
+
+    return start(name, domain_id, "loopback")
+
+
+def wait_matched(*pubs, timeout_s: float = 10.0) -> None:
+    """Until every publisher has a subscriber (rclpy has no event for it: its count is polled)."""
+    wait_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), timeout_s, "a matching subscriber",
+               every_s=0.02)
+
+
 def kill_group(p: subprocess.Popen, sig) -> None:
     try:
         os.killpg(p.pid, sig)

@@ -5,26 +5,20 @@ import math
 import sys
 import time
 
-from tracker_sim.worlds import dds
+from tests.ros2.helpers import ros_node, wait_matched
 
 
 def main() -> int:
     mocap_topic, odom_topic, domain = sys.argv[1], sys.argv[2], int(sys.argv[3])
-    dds.confine("loopback")
-    import rclpy
+    rclpy, ctx, node = ros_node("inject", domain)
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Odometry
     from rclpy.qos import qos_profile_sensor_data
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = rclpy.create_node("inject", context=ctx)
     fix_pub = node.create_publisher(PoseStamped, mocap_topic, qos_profile_sensor_data)
     ghost = node.create_publisher(PoseStamped, "/vrpn_mocap/ghost_body/pose", qos_profile_sensor_data)
     odo_pub = node.create_publisher(Odometry, odom_topic, qos_profile_sensor_data)
-    end = time.monotonic() + 10
-    while (fix_pub.get_subscription_count() < 1 or odo_pub.get_subscription_count() < 1) and time.monotonic() < end:
-        time.sleep(0.05)  # matching status is polled: rclpy has no event for it
+    wait_matched(fix_pub, odo_pub)
 
     def fix(x=0.5, y=0.5, q=(0.0, 0.0, 0.0, 1.0), frame="world", dt_s=0.0):
         m = PoseStamped()

@@ -1,27 +1,20 @@
 """Hide one rigid body from the test world's mocap for a while (a test's helper process)."""
 
 import sys
-import time
 
-from tracker_sim.worlds import dds
+from tests.ros2.helpers import ros_node, wait_matched
 
 
 def main() -> int:
     body, seconds, domain = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
-    dds.confine("loopback")
-    import rclpy
+    rclpy, ctx, node = ros_node("silence", domain)
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
 
     from tracker_sim.testworld.mocap import SILENCE_TOPIC
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = rclpy.create_node("silence", context=ctx)
     pub = node.create_publisher(String, SILENCE_TOPIC, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    end = time.monotonic() + 10
-    while pub.get_subscription_count() < 1 and time.monotonic() < end:
-        time.sleep(0.02)  # matching status is polled: rclpy has no event for it
+    wait_matched(pub)
     pub.publish(String(data=f"{body} {seconds}"))
     from rclpy.duration import Duration
 

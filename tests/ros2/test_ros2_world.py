@@ -137,19 +137,18 @@ def kill_group_pid(pid: int) -> None:
     os.kill(pid, signal.SIGKILL)
 
 
-def _helper(*args) -> None:
-    here = Path(__file__).parent
-    done = subprocess.run([sys.executable, str(here / args[0]), *map(str, args[1:])], capture_output=True,
-                          text=True, timeout=60, cwd=here.parents[1])
+def _helper(module: str, *args) -> None:
+    done = subprocess.run([sys.executable, "-m", f"tests.ros2.{module}", *map(str, args)], capture_output=True,
+                          text=True, timeout=60, cwd=Path(__file__).parents[2])
     assert done.returncode == 0 and "done" in done.stdout, done.stderr[-2000:]
 
 
 def _inject_bad_input(domain_id: int) -> None:
-    _helper("inject.py", "/vrpn_mocap/r2/pose", "/r2/odom", domain_id)
+    _helper("inject", "/vrpn_mocap/r2/pose", "/r2/odom", domain_id)
 
 
 def _silence(body: str, seconds: float, domain_id: int) -> None:
-    _helper("silence.py", body, seconds, domain_id)
+    _helper("silence", body, seconds, domain_id)
 
 
 def test_ros2_traffic_never_leaves_the_machine(tmp_path, domain_id):

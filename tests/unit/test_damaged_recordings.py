@@ -84,10 +84,11 @@ def test_a_byte_flipped_anywhere_else_is_damaged_too(good, tmp_path):
         assert done.returncode in (1, 2) and "PASSED" not in done.stdout and "Traceback" not in done.stderr, at
 
 
-def hostile(tmp_path: Path, text: str) -> Path:
+def hostile(tmp_path: Path, text: str, name: str = "hostile.mcap") -> Path:
+    """A well-formed MCAP holding only a fleet.config record with this JSON text."""
     from mcap.writer import Writer
 
-    path = tmp_path / "hostile.mcap"
+    path = tmp_path / name
     with open(path, "wb") as f:
         w = Writer(f)
         w.start()
@@ -140,17 +141,6 @@ def test_a_cut_at_any_offset_never_passes(good, tmp_path, fraction):
     assert s["passed"] is (n == len(data)), (n, s["verdict"])
 
 
-def _metadata_only(tmp_path: Path, name: str, text: str) -> Path:
-    from mcap.writer import Writer
-
-    path = tmp_path / name
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start()
-        w.add_metadata("fleet.config", {"json": text, "version": "1"})
-        w.finish()
-    return path
-
 
 @pytest.mark.parametrize("make", ["empty", "random", "text", "directory", "1e308", "no-truth"])
 def test_files_that_were_never_recordings_are_one_line_exit_2(good, tmp_path, make):
@@ -168,9 +158,9 @@ def test_files_that_were_never_recordings_are_one_line_exit_2(good, tmp_path, ma
     elif make == "1e308":
         meta = json.loads(_read_meta(good))
         meta["experiment"]["duration_s"] = 1e308
-        path = _metadata_only(tmp_path, "1e308.mcap", json.dumps(meta))
+        path = hostile(tmp_path, json.dumps(meta), "1e308.mcap")
     else:  # the good file's metadata, no message at all
-        path = _metadata_only(tmp_path, "no-truth.mcap", _read_meta(good))
+        path = hostile(tmp_path, _read_meta(good), "no-truth.mcap")
     done = fleet("analyze", path, "--no-plots")
     assert done.returncode == 2, (make, done.stdout, done.stderr)
     err = done.stderr.strip()

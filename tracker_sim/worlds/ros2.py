@@ -38,6 +38,8 @@ from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion
 
 SCAN_S = 0.5  # how often the ROS graph is scanned for unmapped rigid bodies [s]
 SUB_DEPTH = 50  # messages a subscription keeps between two ticks (a 120 Hz mocap: 6 a tick at 20 Hz)
+KIND_TYPES = {"odom": ("nav_msgs/msg/Odometry", "Odometry"), "mocap": ("geometry_msgs/msg/PoseStamped", "PoseStamped"),
+              "truth": ("geometry_msgs/msg/PoseStamped", "PoseStamped")}  # what each subscription carries
 REASONS = ("nonfinite", "quaternion", "frame", "future", "old", "implausible", "malformed", "unmapped")
 
 
@@ -79,7 +81,7 @@ class Ros2World:
         self.warnings: list[str] = []  # new warning lines (an unmapped rigid body), taken by the node
         self.unmapped: set[str] = set()
         self._scanned = -math.inf
-        self.ended = False  # stop-all after a lost sensor: the run is over
+        self.ended = False  # stop-all after a lost sensor: every robot held, the run is over
         self.state = np.array([[p.x, p.y, p.theta] for p in exp.robots.poses], float)
         self.offsets = [(cfg.robots[rid].offset if rid in cfg.robots else (0.0, 0.0, 0.0)) for rid in self.ids]
         self.horizon_s = cfg.max_fix_age_s
@@ -93,7 +95,6 @@ class Ros2World:
         self.bodies = Bodies(n, lim.radius, lim.on_contact, None if exp.arena is None else exp.arena.area,
                              reach=2 * lim.speed / exp.tracker.pose_hz)
         self.lost = np.zeros(n, bool)
-        self._hold_all = False
         self.t0_ns = time.time_ns()
         self.now_t = 0.0
         mono = time.monotonic()
@@ -103,6 +104,7 @@ class Ros2World:
         self.has_odom = np.zeros(n, bool)
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
+        self._odom_pending: list = []  # odometry samples (t, k, v, omega) not yet reached by the EKF
         self.topics = topics_for(exp)
         self._mocap_pattern = re.compile("^" + re.escape(cfg.topics.mocap).replace(re.escape("{id}"), "[A-Za-z0-9_]+")
                                          + "$")
@@ -142,10 +144,10 @@ class Ros2World:
             tp = self.topics[rid]
             self.cmd_pubs.append(self.node.create_publisher(cmd_type, tp["cmd"], reliable1))
             self.fused_pubs.append(self.node.create_publisher(PoseWithCovarianceStamped, tp["fused"], reliable1))
-            for kind, typ in (("odom", Odometry), ("mocap", PoseStamped), ("truth", PoseStamped)):
+            for kind, (_name, cls) in KIND_TYPES.items():
                 if tp[kind] is None:
                     continue
-                sub = self.node.create_subscription(typ, tp[kind], _never_called, sensor, raw=True)
+                sub = self.node.create_subscription(self.msg[cls], tp[kind], _never_called, sensor, raw=True)
                 self.subs.append((kind, k, tp[kind], sub))
 
     def _taken(self):
@@ -166,11 +168,11 @@ class Ros2World:
         now_ns = time.time_ns()
         cfg = self.cfg
         for kind, k, topic, data, received in self._taken():
-            typ = "nav_msgs/msg/Odometry" if kind == "odom" else "geometry_msgs/msg/PoseStamped"
+            type_name, cls = KIND_TYPES[kind]
             if self.record is not None:
-                self.record(topic, typ, data)  # as it came, also when it is dropped (forensics)
+                self.record(topic, type_name, data)  # as it came, also when it is dropped (forensics)
             try:
-                m = self._de(data, self.msg["Odometry" if kind == "odom" else "PoseStamped"])
+                m = self._de(data, self.msg[cls])
             except Exception:  # noqa: BLE001 - a payload that is not what the topic says
                 self.counts["ros_malformed"] += 1
                 continue
@@ -240,9 +242,9 @@ class Ros2World:
             if (self.has_fix.all() and self.has_odom.all()) or time.monotonic() > end:
                 break
             stop.wait(0.02)  # polling the subscriptions (the world's start, once)
-        return [f"{rid} ({'no fix' if not self.has_fix[k] else ''}{' and ' if not (self.has_fix[k] or self.has_odom[k]) else ''}"
-                f"{'no odometry' if not self.has_odom[k] else ''})"
-                for k, rid in enumerate(self.ids) if not (self.has_fix[k] and self.has_odom[k])]
+        lacks = [[what for what, has in (("no fix", self.has_fix[k]), ("no odometry", self.has_odom[k])) if not has]
+                 for k in range(len(self.ids))]
+        return [f"{rid} ({' and '.join(lack)})" for rid, lack in zip(self.ids, lacks) if lack]
 
     def first_poses(self) -> np.ndarray:
         """Tick 0: the tracker's clock starts now; every track at its robot's newest fix."""
@@ -267,17 +269,20 @@ class Ros2World:
             self.bodies.step(prev_xy, self.state[:, :2].copy(), t_prev, t_now)
             self.counts["contacts"] = self.bodies.count
             self.counts["contact_stops"] = int(self.bodies.crashed.sum())
-        odometry.sort(key=lambda s: s[0])
-        pos = [0]
+        pending = self._odom_pending
+        pending.extend(odometry)
+        pending.sort(key=lambda s: s[0])
         held = self.odom_vw
 
         def at(t: float):
-            while pos[0] < len(odometry) and odometry[pos[0]][0] <= t + 1e-9:
-                _, k, v, om = odometry[pos[0]]
+            """The twist each robot's odometry held at t; samples stamped later wait for the next tick."""
+            used = 0
+            while used < len(pending) and pending[used][0] <= t + 1e-9:
+                _, k, v, om = pending[used]
                 held[k] = (v, om)
-                pos[0] += 1
+                used += 1
+            del pending[:used]
             return held[:, 0].copy(), held[:, 1].copy()
-        self._finish = lambda: at(math.inf)  # what is left updates the held twist for the next tick
         return at, fixes
 
     def _sensor_watch(self) -> None:
@@ -295,11 +300,10 @@ class Ros2World:
                 self.faults.append(f"world: robot {rid} lost: no {' and no '.join(what)} for {timeout:g} s at "
                                    f"t = {self.now_t:.2f} s; stopped{others}")
                 if self.cfg.on_sensor_loss == "stop-all":
-                    self._hold_all = True
                     self.ended = True
 
     def held(self) -> np.ndarray:
-        if self._hold_all:
+        if self.ended:
             return np.ones(len(self.ids), bool)
         return self.lost | self.bodies.crashed
 
@@ -317,20 +321,13 @@ class Ros2World:
         return m
 
     def command(self, v, om) -> None:
-        """Each robot's held command to its base, now (NaN never: the tracker saturates finite ones)."""
-        if getattr(self, "_finish", None) is not None:
-            self._finish()
-        v = np.where(np.isfinite(v), v, 0.0)
-        om = np.where(np.isfinite(om), om, 0.0)
-        for k, pub in enumerate(self.cmd_pubs):
-            m = self._twist(v[k], om[k])
-            pub.publish(m)
-            if self.record is not None:
-                self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, self._ser(m))
-        self.counts["ros_cmd_sent"] += len(self.cmd_pubs)
+        """Each robot's held command to its base, now."""
+        for k in range(len(self.cmd_pubs)):
+            self.command_one(k, float(v[k]), float(om[k]))
 
     def command_one(self, k: int, v: float, om: float) -> None:
-        """One robot's command to its base now (an agent's answer as it arrives)."""
+        """One robot's command to its base now (a tick's, or an agent's answer as it arrives);
+        NaN never reaches a motor."""
         m = self._twist(v if math.isfinite(v) else 0.0, om if math.isfinite(om) else 0.0)
         self.cmd_pubs[k].publish(m)
         if self.record is not None:
