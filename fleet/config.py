@@ -211,10 +211,21 @@ class Criterion(Strict):
     kind: Literal["auto", "circle", "parallel", "none"] = Field(
         "auto", description="formation to check; auto: circle for circular laws, parallel otherwise"
     )
-    center_tol: float = Field(0.05, gt=0, description="circle: max distance of any centre c_i from their mean [m]")
-    radius_tol: float = Field(0.05, gt=0, description="circle: max |distance to centre - v/omega0| [m]")
-    spacing_tol_deg: float = Field(5.0, gt=0, description="circle: max deviation of phase gaps from 360/n [deg]")
-    heading_tol_deg: float = Field(2.0, gt=0, description="parallel: max heading deviation from the mean [deg]")
+    center_tol: float | None = Field(None, gt=0, description="circle: max distance of any centre c_i from their "
+                                                            "mean [m]; none: max(5 cm, noise_factor x the fused "
+                                                            "centre error) (fleet.analysis.tolerances)")
+    radius_tol: float | None = Field(None, gt=0, description="circle: max |distance to centre - v/omega0| [m]; "
+                                                            "none: as center_tol")
+    spacing_tol_deg: float | None = Field(None, gt=0, description="circle: max deviation of phase gaps from 360/n "
+                                                                 "[deg]; none: max(5 deg, noise_factor x sqrt 2 x "
+                                                                 "the fused centre error / radius)")
+    heading_tol_deg: float | None = Field(None, gt=0, description="parallel: max heading deviation from the mean "
+                                                                 "[deg]; none: max(2 deg, noise_factor x the fused "
+                                                                 "heading error)")
+    noise_factor: float = Field(3.0, ge=0, le=100.0, description="unset tolerances are this many times the fused "
+                                                                 "pose error the robots steer on (the configured "
+                                                                 "tracker's; 0 in fleet sim), never below the "
+                                                                 "paper's; 0: always the paper's")
     stop_on_pass: bool = Field(False, description="fleet run: stop once the criterion has held for hold_s")
     hold_s: float = Field(5.0, ge=0, description="how long the criterion must hold to count as reached [s]")
     allow_contact: bool = Field(False, description="true: a run whose robots touched (or left the arena) may "

@@ -26,10 +26,9 @@ safety:                      # the barrier filter under the law (fleet.control.s
                               # unchanged until then; off (with criterion.allow_contact) for the
                               # bare law, whose robots touch in most seeds (docs/safety.md)
 criterion:
-  kind: circle               # one common circle (centres within 5 cm), radius 1 m +- 5 cm,
-  center_tol: 0.05           # phases evenly spaced within 5 deg, holding for 5 s
-  radius_tol: 0.05
-  spacing_tol_deg: 5.0
+  kind: circle               # one common circle: centres within 5 cm, radius 1 m +- 5 cm, phases
+                             # evenly spaced within 5 deg, holding for 5 s (the paper's tolerances,
+                             # which 3 x this tracker's fused error is within: fleet.analysis.tolerances)
   hold_s: 5.0
 clock:
   mode: lockstep             # fleet run: deterministic, as fast as the network allows

@@ -28,7 +28,8 @@ safety:                      # the barrier filter under the law (fleet.control.s
                               # bare law, whose robots touch in most seeds (docs/safety.md)
 criterion:
   kind: parallel
-  heading_tol_deg: 2.0       # every heading within 2 deg of the mean, holding 5 s
+                             # every heading within 2 deg of the mean, holding 5 s (the paper's
+                             # tolerance, which 3 x this tracker's fused error is within)
   hold_s: 5.0
 clock:
   mode: lockstep

@@ -25,10 +25,9 @@ avoidance:
   d0: 1.454                  # only used for the potential metric (Fig. 9a)
 criterion:
   allow_contact: true        # the bare law's contacts are reported, not failed
-  kind: circle               # one common circle (centres within 5 cm), radius 1 m +- 5 cm,
-  center_tol: 0.05           # phases evenly spaced within 5 deg, holding for 5 s
-  radius_tol: 0.05
-  spacing_tol_deg: 5.0
+  kind: circle               # one common circle: centres within 5 cm, radius 1 m +- 5 cm, phases
+                             # evenly spaced within 5 deg, holding for 5 s (the paper's tolerances,
+                             # which 3 x this tracker's fused error is within: fleet.analysis.tolerances)
   hold_s: 5.0
 clock:
   mode: lockstep             # fleet run: deterministic, as fast as the network allows

@@ -27,7 +27,8 @@ avoidance:
 criterion:
   allow_contact: true        # the bare law's contacts are reported, not failed
   kind: parallel
-  heading_tol_deg: 2.0       # every heading within 2 deg of the mean, holding 5 s
+                             # every heading within 2 deg of the mean, holding 5 s (the paper's
+                             # tolerance, which 3 x this tracker's fused error is within)
   hold_s: 5.0
 clock:
   mode: lockstep

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fleet.analysis.report import RunData, load
+from fleet.analysis.report import RunData, load, tolerances_of
 from fleet.analysis.summary import evaluate, series
 from fleet.control.sensing import edge_list, seen_by
 from fleet.errors import KeyError_
@@ -145,7 +145,8 @@ def metrics(run: RunData, name: str, outdir: Path) -> Path:
     """Order parameter, the criterion's shape errors, distances; settling times marked."""
     plt = _pyplot()
     s = series(run.exp, run.xy, run.theta)
-    summ = evaluate(run.exp, run.t, run.xy, run.theta, run.contacts, run.v)
+    tol = tolerances_of(run)
+    summ = evaluate(run.exp, run.t, run.xy, run.theta, run.contacts, run.v, tol)
     fig, axes = plt.subplots(3, 1, figsize=(8.5, 8), sharex=True, layout="constrained")
     axes[0].plot(run.t, s["R"], label="|p| (order parameter)")
     axes[0].set_ylabel("|p|")
@@ -154,12 +155,12 @@ def metrics(run: RunData, name: str, outdir: Path) -> Path:
         axes[1].semilogy(run.t, np.maximum(s["centre_spread"], 1e-6), label="centre spread [m]")
         axes[1].semilogy(run.t, np.maximum(s["radius_error"], 1e-6), label="radius error [m]")
         axes[1].semilogy(run.t, np.maximum(np.degrees(s["spacing_error"]), 1e-6), label="spacing error [deg]")
-        c = run.exp.criterion
-        axes[1].axhline(c.center_tol, color="C0", ls=":", lw=0.8)
-        axes[1].axhline(c.spacing_tol_deg, color="C2", ls=":", lw=0.8)
+        axes[1].axhline(tol.centre, color="C0", ls=":", lw=0.8)
+        axes[1].axhline(tol.radius, color="C1", ls=":", lw=0.8)
+        axes[1].axhline(math.degrees(tol.spacing), color="C2", ls=":", lw=0.8)
     else:
         axes[1].semilogy(run.t, np.maximum(np.degrees(s["heading_spread"]), 1e-6), label="heading spread [deg]")
-        axes[1].axhline(run.exp.criterion.heading_tol_deg, color="C0", ls=":", lw=0.8)
+        axes[1].axhline(math.degrees(tol.heading), color="C0", ls=":", lw=0.8)
     axes[1].set_ylabel("shape error")
     axes[1].grid(alpha=0.3, which="both")
     axes[2].plot(run.t, s["min_distance"], label="all pairs")

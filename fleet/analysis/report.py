@@ -20,6 +20,7 @@ from fleet.errors import ConfigError, KeyError_, MessageError, RecordingError
 from fleet.analysis.wholeness import DAMAGED, INCOMPLETE, WHOLE, file_state
 from fleet.analysis.recording import iter_messages, read_metadata
 from fleet.analysis.summary import evaluate
+from fleet.analysis.tolerances import Tolerances, exact, for_tracker
 from fleet.control import bodies
 from fleet.control.bodies import MAX_LISTED, contact_record, parse_contact
 from fleet.run.verdict import decide, realtime_failures
@@ -189,6 +190,12 @@ def integrity(run: RunData) -> dict:
     return out
 
 
+def tolerances_of(run: RunData) -> Tolerances:
+    """The strict tolerances for the poses the recorded robots steered on: a networked run's
+    (it has the tracker's clock) the configured tracker's fused poses, fleet sim's exact ones."""
+    return for_tracker(run.exp) if run.ticks is not None else exact(run.exp)
+
+
 def truth_source(exp) -> str:
     """What the recording's truth channels hold: the world's truth, or (a lab) the mocap's fixes."""
     if exp.world.kind == "sim":
@@ -202,7 +209,7 @@ def truth_source(exp) -> str:
 def analyze(path, run: RunData | None = None) -> dict:
     """The same summary schema as fleet sim and fleet run print (``run``: the file already loaded)."""
     run = run or load(path)
-    out = evaluate(run.exp, run.t, run.xy, run.theta, run.contacts, run.v)
+    out = evaluate(run.exp, run.t, run.xy, run.theta, run.contacts, run.v, tolerances_of(run))
     out["file"] = Path(path).name  # the file's name, never a machine's absolute path (it is committed)
     out["robots"] = run.ids
     out["messages"] = sum(run.counts.values())

@@ -8,6 +8,8 @@ import math
 import numpy as np
 
 from fleet.analysis import metrics as M
+from fleet.analysis import tolerances
+from fleet.analysis.tolerances import Tolerances
 from fleet.config import Experiment
 from fleet.control import bodies
 from fleet.control.equilibria import radius_from
@@ -46,16 +48,17 @@ def series(exp: Experiment, xy, theta, graph=None) -> dict[str, np.ndarray]:
     return M.series(xy, theta, exp.robots.speed, omega0, graph.edges, exp.avoidance.d0, radius)
 
 
-def criterion_mask(exp: Experiment, s: dict[str, np.ndarray]):
-    """(strict, loose) boolean masks of the experiment's formation criterion, or (None, None)."""
+def criterion_mask(exp: Experiment, s: dict[str, np.ndarray], tol: Tolerances | None = None):
+    """(strict, loose) boolean masks of the experiment's formation criterion, or (None, None);
+    ``tol`` the strict tolerances (fleet.analysis.tolerances; none: fleet sim's exact poses)."""
     kind = exp.criterion_kind()
-    c = exp.criterion
+    tol = tol or tolerances.exact(exp)
     if kind == "circle":
-        strict = (s["centre_spread"] <= c.center_tol) & (s["radius_error"] <= c.radius_tol) & (
-            s["spacing_error"] <= math.radians(c.spacing_tol_deg))
+        strict = (s["centre_spread"] <= tol.centre) & (s["radius_error"] <= tol.radius) & (
+            s["spacing_error"] <= tol.spacing)
         return strict, s["R"] <= LOOSE_P
     if kind == "parallel":
-        return s["heading_spread"] <= math.radians(c.heading_tol_deg), s["R"] >= LOOSE_R
+        return s["heading_spread"] <= tol.heading, s["R"] >= LOOSE_R
     return None, None
 
 
@@ -88,15 +91,18 @@ def contact_failure(exp: Experiment, contacts: dict) -> str | None:
             f"(criterion.allow_contact: true accepts them)")
 
 
-def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None) -> dict:
+def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None,
+             tol: Tolerances | None = None) -> dict:
     """The run summary: final metrics, settling times, final shape, contacts (the plant's
     record, else judged between the samples), pass/fail (JSON-ready). ``passed`` is the
-    formation's criterion and no contact (unless allowed); ``formation_passed`` the first alone."""
+    formation's criterion and no contact (unless allowed); ``formation_passed`` the first alone.
+    ``tol``: the strict tolerances for the poses the robots steered on (none: exact, fleet sim)."""
     t = np.asarray(t, float)
     xy = np.asarray(xy, float)
     theta = np.asarray(theta, float)
     s = series(exp, xy, theta)
-    strict, loose = criterion_mask(exp, s)
+    tol = tol or tolerances.exact(exp)
+    strict, loose = criterion_mask(exp, s, tol)
     out: dict = {"criterion": exp.criterion_kind(), "samples": int(len(t)), "avoidance": exp.avoidance.enabled,
                  "t_end": float(t[-1]) if len(t) else 0.0}
     out["final"] = {k: float(v[-1]) for k, v in s.items()} if len(t) else {}
@@ -108,6 +114,7 @@ def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None
         out["potential_max_rise"] = float(np.max(pot - np.minimum.accumulate(pot)))
         out["potential_monotone"] = bool(np.all(np.diff(pot) <= 1e-6 * max(1.0, abs(pot[0]))))
     if strict is not None:
+        out["tolerances"] = tol.as_dict()
         settle = M.settling_time(t, strict)
         out["settling_time"] = settle
         out["settling_time_loose"] = M.settling_time(t, loose)
@@ -177,6 +184,8 @@ def format_summary(summary: dict) -> str:
         lines.append(f"stalls     {st['robots']} robot(s) stood still for {STALL_S:g} s or more (longest "
                      f"{st['longest_s']:.1f} s), {st['at_end']} at the end")
     if summary["criterion"] != "none":
+        if summary.get("tolerances"):
+            lines.append(tolerances.describe(summary["tolerances"], summary["criterion"]))
         st, sl = summary["settling_time"], summary["settling_time_loose"]
         lines.append(f"settling   strict {'%.1f s' % st if st is not None else 'not reached'}, "
                      f"loose {'%.1f s' % sl if sl is not None else 'not reached'}")

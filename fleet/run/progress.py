@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import math
 import threading
+from concurrent.futures import Future
 
 import numpy as np
 
 from fleet.analysis import metrics as M
 from fleet.analysis.summary import criterion_mask, series
+from fleet.analysis.tolerances import Tolerances, for_tracker
 from fleet.config import Experiment
 from fleet.errors import MessageError
 from fleet.view.scan import scan_number
@@ -50,6 +52,20 @@ class Progress:
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
         self._checked_t: float | None = None
+        # the strict tolerances follow from the configured tracker's fused error, measured on the
+        # tracker's own core (~1 s): measured while the processes start, not in a callback
+        self._tol: Future = Future()
+        threading.Thread(target=self._tolerances, name="tolerances", daemon=True).start()
+
+    def _tolerances(self) -> None:
+        try:
+            self._tol.set_result(for_tracker(self.exp))
+        except BaseException as exc:  # noqa: BLE001 - handed to the first caller
+            self._tol.set_exception(exc)
+
+    @property
+    def tolerances(self) -> Tolerances:
+        return self._tol.result()
 
     def parsed(self, key: str) -> keys.Parsed | None:
         """The key's parts if it is one of this run's (and of a robot it has), else None; once per key."""
@@ -161,7 +177,7 @@ class Progress:
 
     def criterion_holds(self) -> bool:
         """The experiment's strict criterion at the newest sample (the same code as the summary)."""
-        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None]))
+        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None]), self.tolerances)
         return bool(strict is not None and strict[0])
 
     def passed_and_held(self) -> bool:

@@ -17,14 +17,15 @@ COLUMNS = ("passed", "settling_time", "settling_time_loose", "final_R", "final_c
            "final_radius_error", "final_spacing_error_deg", "final_heading_spread_deg", "polygon",
            "polygon_step_error_deg", "closest_approach", "closest_neighbour_approach", "shape",
            "sensing_switches", "sensing_alone", "formation_passed", "contacts", "first_contact_t", "stalled_robots",
-           "safety_active")
+           "safety_active", "tol_centre", "tol_spacing_deg", "tol_heading_deg")
 
 
-def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None) -> dict:
+def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, tol=None) -> dict:
     """pass/fail, settling times, final shape, the ring polygon {n/d} (ring graphs under a
     circling law; "none" if the steps are uneven), the closest approach over the run, the
-    contacts (the plant's record; passed is false on one unless allowed) and stalled robots."""
-    s = evaluate(exp, t, xy, theta, contacts, v)
+    contacts (the plant's record; passed is false on one unless allowed) and stalled robots.
+    ``tol``: the strict tolerances (a networked run's tracker; none: fleet sim's exact poses)."""
+    s = evaluate(exp, t, xy, theta, contacts, v, tol)
     f = s["final"]
     counts = counts or {}
     row = {
@@ -48,6 +49,9 @@ def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None) -
         "first_contact_t": s["contacts"]["first_t"],
         "stalled_robots": s["stalls"]["robots"] if "stalls" in s else None,
         "safety_active": counts.get("safety_active"),
+        "tol_centre": s.get("tolerances", {}).get("centre"),
+        "tol_spacing_deg": _deg(s.get("tolerances", {}).get("spacing")),
+        "tol_heading_deg": _deg(s.get("tolerances", {}).get("heading")),
     }
     if exp.topology.kind == "ring" and exp.law.name.startswith("circular"):
         fit = M.circle_fit(np.asarray(xy)[-1], np.asarray(theta)[-1], exp.robots.speed, exp.law.omega0)

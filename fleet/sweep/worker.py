@@ -52,7 +52,7 @@ def _simulated(pts: list[Point]) -> list[dict]:
 
 
 def _networked(p: Point, runs_dir: Path) -> dict:
-    from fleet.analysis.report import load, recording_state
+    from fleet.analysis.report import load, recording_state, tolerances_of
     from fleet.analysis.wholeness import WHOLE
 
     t0 = time.perf_counter()
@@ -80,7 +80,7 @@ def _networked(p: Point, runs_dir: Path) -> dict:
     active = [c.get("safety_active") for c in (summary.get("agent_counts") or {}).values() if isinstance(c, dict)]
     if any(a is not None for a in active):
         counts["safety_active"] = sum(a or 0 for a in active)
-    res = outcome(experiment_of(p), run.t, run.xy, run.theta, counts, run.contacts, run.v)
+    res = outcome(experiment_of(p), run.t, run.xy, run.theta, counts, run.contacts, run.v, tolerances_of(run))
     res["run_exit"] = proc.returncode  # 1: ran, criterion not met (or a process died: see the run)
     res["cmd_missing"] = summary.get("tracker_counts", {}).get("cmd_missing")
     res["run_dir"] = folder.name  # under the sweep's runs folder: no machine's absolute path in a row

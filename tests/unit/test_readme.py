@@ -30,12 +30,13 @@ def _yaml_blocks() -> list[str]:
 
 
 def test_the_writing_an_experiment_example_validates_and_passes_as_written(tmp_path):
-    """Every snippet runs as shown (issue 25: the 7-robot ring needed ~520 s, the text said 120)."""
+    """Every snippet runs as shown (issue 25: the 7-robot ring needed ~520 s, the text said 120);
+    fleet sim here, fleet run in tests/integration/test_readme_run.py (issue 35)."""
     import yaml
 
     from fleet.analysis.summary import evaluate
 
-    text = next(b for b in _yaml_blocks() if b.startswith("name: my-ring"))
+    text = next(b for b in _yaml_blocks() if b.startswith("name: my-circle"))
     path = tmp_path / "my.yaml"
     path.write_text(text)
     from fleet.config_io import load_experiment
