@@ -14,6 +14,9 @@ from __future__ import annotations
 import functools
 import json
 import math
+from typing import NamedTuple
+
+import numpy as np
 
 from fleet.config import Experiment
 
@@ -23,22 +26,33 @@ SETTLE_S = 5.0  # the EKF's convergence from its first fix, not part of the stea
 CALIBRATION_SEED = 20261220
 
 
-def fused_error(exp: Experiment) -> tuple[float, float]:
-    """(position error [m], heading error [rad]) RMS of the fused poses the configured tracker
-    publishes: the 2-D distance and the angle between fused pose and truth. (0, 0) when the
-    tracker publishes the truth (noise off)."""
+class FusedError(NamedTuple):
+    xy: float  # RMS distance of the fused position from the truth [m]
+    theta: float  # RMS fused heading error [rad]
+    velocity: float  # RMS error of a velocity fitted to the fused positions over the agent's window [m/s]
+
+
+def fused_error(exp: Experiment) -> FusedError:
+    """The RMS error of the fused poses the configured tracker publishes, and of the velocity an
+    agent's estimator fits to them (least squares over agent.derivative_window_s, as the flow
+    and loom of law (18) are). Zeros when the tracker publishes the truth (noise off)."""
     if exp.world.kind == "ros2":
         r = exp.world.ros2
-        return math.sqrt(2.0) * r.fix_sigma_xy, math.radians(r.fix_sigma_theta_deg)
+        # a fix's white error through a least-squares slope of N points over the window
+        window = exp.agent.derivative_window_s
+        points = max(2, int(round(window * exp.tracker.pose_hz)))
+        slope = math.sqrt(2.0 * 12.0 / (points * window ** 2)) * r.fix_sigma_xy
+        return FusedError(math.sqrt(2.0) * r.fix_sigma_xy, math.radians(r.fix_sigma_theta_deg), slope)
     if not exp.noise.enabled:
-        return 0.0, 0.0
+        return FusedError(0.0, 0.0, 0.0)
     circling = exp.law.name.startswith("circular")
     return _measured(exp.noise.model_dump_json(), exp.tracker.model_dump_json(), exp.robots.speed,
-                     exp.law.omega0 if circling else 0.0, exp.robots.omega_max)
+                     exp.law.omega0 if circling else 0.0, exp.robots.omega_max, exp.agent.derivative_window_s)
 
 
 @functools.lru_cache(maxsize=32)
-def _measured(noise_json: str, tracker_json: str, speed: float, omega0: float, omega_max: float):
+def _measured(noise_json: str, tracker_json: str, speed: float, omega0: float, omega_max: float,
+              window_s: float) -> FusedError:
     from tracker_sim.core import TrackerCore
 
     n = CALIBRATION_ROBOTS
@@ -50,10 +64,10 @@ def _measured(noise_json: str, tracker_json: str, speed: float, omega0: float, o
            "topology": "complete", "law": {"name": "parallel-vision", "kappa": -0.1},
            "noise": json.loads(noise_json), "tracker": json.loads(tracker_json)}
     core = TrackerCore(Experiment.model_validate(doc))
-    ticks = int(round(CALIBRATION_S * core.exp.tracker.pose_hz))
-    settle = int(round(SETTLE_S * core.exp.tracker.pose_hz))
-    sq_xy = sq_th = 0.0
-    count = 0
+    hz = core.exp.tracker.pose_hz
+    ticks, settle = int(round(CALIBRATION_S * hz)), int(round(SETTLE_S * hz))
+    est = np.zeros((ticks - settle, n, 3))
+    true = np.zeros((ticks - settle, n, 3))
     for k in range(ticks):
         for i, rid in enumerate(core.ids):
             # the arcs the experiment drives, and some turning about them (a formation forming)
@@ -61,9 +75,17 @@ def _measured(noise_json: str, tracker_json: str, speed: float, omega0: float, o
         core.step()
         if k < settle:
             continue
-        for rid in core.ids:
-            est, (x, y, th, _v, _w) = core.estimate(rid), core.truth(rid)
-            sq_xy += (est.x - x) ** 2 + (est.y - y) ** 2
-            sq_th += math.remainder(est.theta - th, 2 * math.pi) ** 2
-            count += 1
-    return math.sqrt(sq_xy / count), math.sqrt(sq_th / count)
+        for i, rid in enumerate(core.ids):
+            e = core.estimate(rid)
+            est[k - settle, i] = (e.x, e.y, e.theta)
+            true[k - settle, i] = core.truth(rid)[:3]
+    exy = float(np.sqrt(np.mean(np.sum((est[..., :2] - true[..., :2]) ** 2, axis=-1))))
+    eth = float(np.sqrt(np.mean(np.angle(np.exp(1j * (est[..., 2] - true[..., 2]))) ** 2)))
+    # the least-squares slope over the window, fitted to the fused and to the true positions
+    w = max(2, int(round(window_s * hz)))
+    tt = (np.arange(w) - (w - 1) / 2) / hz
+    kernel = tt / np.sum(tt * tt)
+    err = est[..., :2] - true[..., :2]
+    slopes = np.stack([np.tensordot(kernel, err[j:j + w], axes=(0, 0)) for j in range(len(err) - w + 1)])
+    ev = float(np.sqrt(np.mean(np.sum(slopes ** 2, axis=-1))))
+    return FusedError(exy, eth, ev)

@@ -27,8 +27,9 @@ avoidance:
 criterion:
   allow_contact: true        # the bare law's contacts are reported, not failed
   kind: parallel
-                             # every heading within 2 deg of the mean, holding 5 s (the paper's
-                             # tolerance, which 3 x this tracker's fused error is within)
+  heading_tol_deg: 2.0       # every heading within 2 deg of the mean, holding 5 s: the paper's,
+                             # set (3 x this tracker's heading error would be 2.4 deg: law (18)
+                             # turns by velocities fitted to fused positions; fleet.analysis.tolerances)
   hold_s: 5.0
 clock:
   mode: lockstep

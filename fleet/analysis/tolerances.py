@@ -5,8 +5,10 @@ tracker tells each robot where it is: with a fused position error e_xy and headi
 e_theta (RMS, tracker_sim.calibration), a robot's true circle centre c = x + (v/omega0) n(theta)
 sits off the one it steers to by e_c = sqrt(e_xy^2 + (r e_theta)^2) (r = v/|omega0|), its
 distance to the common centre off r by as much, its phase about the centre off by e_c / r, and
-a gap between two phases by sqrt(2) e_c / r. Each tolerance is NOISE_FACTOR (3) times that
-error, never below the paper's (5 cm, 5 cm, 5 deg; 2 deg for headings): 3 RMS is passed by a
+a gap between two phases by sqrt(2) e_c / r. The parallel law (18) turns each robot to its
+neighbours' velocities as its estimator fits them to their fused positions (error e_v, of a
+velocity v): its heading is off by e_h = sqrt(e_theta^2 + (e_v / v)^2 / d) over d neighbours
+on average. Each tolerance is NOISE_FACTOR (3) times that error, never below the paper's (5 cm, 5 cm, 5 deg; 2 deg for headings): 3 RMS is passed by a
 formed fleet in all but ~1e-4 of robot-samples, while a formation that is off by more than the
 tracker can explain still fails. docs/design.md, Criterion, has the derivation and the sweep
 that checks it.
@@ -36,7 +38,9 @@ class Tolerances:
     heading: float  # parallel: max heading deviation from the mean [rad]
     error_xy: float  # the fused position error they follow from [m] (0: exact poses)
     error_theta: float  # ... and heading error [rad]
+    error_velocity: float  # ... and of the velocity fitted to fused positions [m/s]
     centre_error: float  # e_c [m]
+    heading_error: float  # e_h [rad]
     sensed: str  # where the error comes from
     factor: float
     how: dict  # each tolerance: "paper", "noise", "set" or "capped"
@@ -47,32 +51,37 @@ class Tolerances:
 
 def exact(exp: Experiment) -> Tolerances:
     """fleet sim's: the robots steer on the exact poses."""
-    return derive(exp, 0.0, 0.0, "exact poses (fleet sim)")
+    return derive(exp, 0.0, 0.0, "exact poses (fleet sim)", 0.0)
 
 
 def for_tracker(exp: Experiment) -> Tolerances:
     """A networked run's: the robots steer on the configured tracker's fused poses."""
     from tracker_sim.calibration import fused_error
 
-    exy, eth = fused_error(exp)
+    err = fused_error(exp)
     if exp.world.kind == "ros2":
         sensed = "the mocap noise the ROS 2 world's EKF is told (world.ros2.fix_sigma_*)"
     elif exp.noise.enabled:
         sensed = "the configured tracker (tracker_sim.calibration)"
     else:
         sensed = "exact poses (noise off)"
-    return derive(exp, exy, eth, sensed)
+    return derive(exp, err.xy, err.theta, sensed, err.velocity)
 
 
-def derive(exp: Experiment, error_xy: float, error_theta: float, sensed: str) -> Tolerances:
+def derive(exp: Experiment, error_xy: float, error_theta: float, sensed: str,
+           error_velocity: float = 0.0) -> Tolerances:
     c = exp.criterion
     k = c.noise_factor
     n = exp.robots.n
     circling = exp.law.name.startswith("circular")
     r = exp.robots.speed / abs(exp.law.omega0) if circling else 0.0
     ec = math.hypot(error_xy, r * error_theta)
+    eh = error_theta
+    if exp.law.name == "parallel-vision":  # the flow it turns by is fitted to fused positions
+        degree = 2 * len(exp.graph().edges) / n
+        eh = math.sqrt(error_theta ** 2 + (error_velocity / exp.robots.speed) ** 2 / degree)
     want = {"centre": k * ec, "radius": k * ec, "spacing": k * math.sqrt(2.0) * ec / r if r else 0.0,
-            "heading": k * error_theta}
+            "heading": k * eh}
     caps = {"centre": r / 4, "radius": r / 4, "spacing": 2 * math.pi / n / 3, "heading": HEADING_CAP}
     set_by_user = {"centre": c.center_tol, "radius": c.radius_tol,
                    "spacing": None if c.spacing_tol_deg is None else math.radians(c.spacing_tol_deg),
@@ -85,8 +94,8 @@ def derive(exp: Experiment, error_xy: float, error_theta: float, sensed: str) ->
             out[name] = max(floor, min(want[name], caps[name]))
             how[name] = ("capped" if want[name] > max(caps[name], floor)
                          else "noise" if want[name] > floor else "paper")
-    return Tolerances(out["centre"], out["radius"], out["spacing"], out["heading"], error_xy, error_theta, ec,
-                      sensed, k, how)
+    return Tolerances(out["centre"], out["radius"], out["spacing"], out["heading"], error_xy, error_theta,
+                      error_velocity, ec, eh, sensed, k, how)
 
 
 def describe(tol: dict, kind: str) -> str:
@@ -109,6 +118,9 @@ def describe(tol: dict, kind: str) -> str:
             why = f"the paper's tolerances: {tol['factor']:g} x the fused error ({err}) is within them"
         elif kind == "circle":
             why = f"{tol['factor']:g} x the fused centre error {tol['centre_error'] * 100:.1f} cm ({err})"
+        elif tol["heading_error"] > tol["error_theta"]:
+            why = (f"{tol['factor']:g} x the heading error {math.degrees(tol['heading_error']):.1f} deg ({err}; "
+                   f"velocities fitted to fused positions {tol['error_velocity'] * 100:.1f} cm/s off)")
         else:
             why = f"{tol['factor']:g} x the fused heading error ({err})"
     if "set" in kinds:

@@ -28,13 +28,29 @@ def test_the_paper_configs_keep_the_papers_tolerances(name):
     exp = load_experiment(ROOT / "configs" / "paper" / f"{name}.yaml")
     tol = T.for_tracker(exp)
     assert (tol.centre, tol.radius, tol.spacing, tol.heading) == (0.05, 0.05, math.radians(5), math.radians(2))
-    assert set(tol.how.values()) == {"paper"}  # derived (not set), and within the paper's: its white tracker
+    # derived (not set) and within the paper's, for its white tracker; fig12 sets its 2 deg (below)
+    assert set(tol.how.values()) == ({"paper", "set"} if "parallel" in name else {"paper"})
     assert 0 < tol.error_xy < 0.006 and 0 < tol.error_theta < math.radians(1.0)
+
+
+def test_the_parallel_vision_law_counts_the_velocity_its_estimator_fits():
+    # law (18) turns by its neighbours' flow, fitted to their fused positions: the heading it
+    # holds is off by more than the fused heading alone (fig12 keeps the paper's 2 deg by setting it)
+    exp = load_experiment(ROOT / "configs" / "paper" / "fig12_parallel_vision.yaml")
+    assert exp.criterion.heading_tol_deg == 2.0 and T.for_tracker(exp).how["heading"] == "set"
+    free = exp.model_copy(update={"criterion": exp.criterion.model_copy(update={"heading_tol_deg": None})})
+    tol = T.for_tracker(free)
+    err = fused_error(free)
+    degree = 2 * len(free.graph().edges) / free.robots.n
+    assert tol.heading_error == pytest.approx(math.sqrt(err.theta ** 2 + (err.velocity / 0.2) ** 2 / degree))
+    assert tol.heading == pytest.approx(3 * tol.heading_error) and tol.heading > math.radians(2.0)
+    assert "velocities fitted to fused positions" in T.describe(tol.as_dict(), "parallel")
 
 
 def test_the_default_tracker_widens_them_to_three_times_its_fused_error():
     exp = _exp(noise={"enabled": True})
-    exy, eth = fused_error(exp)
+    exy, eth, ev = fused_error(exp)
+    assert 0 < ev < 0.05
     assert 0.01 < exy < 0.04 and math.radians(1) < eth < math.radians(4)  # the default's ~2 cm, ~2 deg
     tol = T.for_tracker(exp)
     r = exp.robots.speed / exp.law.omega0
