@@ -36,6 +36,8 @@ class Launcher:
         logs = self.folder / "logs"
         forked: list[str] = []
         for index, rid in enumerate(self.ids):
+            if self.stop.is_set():  # Ctrl-C while starting: start no more
+                break
             if rid not in self.external:
                 cred = self.cred(acl.robot_user(rid))
                 args = [f"--run={self.run}", f"--id={rid}", f"--credentials={cred}",
@@ -48,7 +50,7 @@ class Launcher:
                     forked.append(rid)
                 else:
                     self.children.append(spawn(f"agent-{rid}", python_argv("agents", *args), logs))
-        if "tracker" not in self.external:
+        if "tracker" not in self.external and not self.stop.is_set():
             self.children.append(spawn("tracker", python_argv(
                 "tracker_sim", f"--run={self.run}", f"--credentials={self.cred(acl.TRACKER)}",
                 f"--connect={endpoint}", f"--wait-agents={self.startup_s:g}", *self._zenoh_flags()), logs))
@@ -80,13 +82,17 @@ class Launcher:
                 c = dead[0]
                 raise StartupError(f"agent {c.name[6:]} exited with code {c.proc.returncode} before coming up "
                                    f"(see {c.log}): {c.tail(2)}")
+            if self.stop.is_set():  # Ctrl-C while the processes start: act on it now
+                return
             if not missing:
                 break
-            if time.monotonic() >= end or self.stop.is_set():
+            if time.monotonic() >= end:
                 names = sorted(wanted[k] for k in missing)
                 raise StartupError(f"robots {names} did not come up within {self.startup_s:g} s "
                                    f"(no liveliness token on {keys.all_robots(self.run, 'alive')})")
         left = max(0.1, end - time.monotonic())
+        if self.stop.is_set():
+            return
         if tracker.wait_for({keys.tracker_alive(self.run)}, left):
             c = self.child("tracker")
             raise StartupError("the tracker did not come up" + (f" (see {c.log}): {c.tail(2)}" if c else ""))

@@ -304,6 +304,10 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
                         self.say("  " + cmd)
                 self.start_processes(self.endpoint, agents)
                 self.wait_tokens(agents, tracker)
+                if self.stop.is_set():  # interrupted while starting: stop now, not after the first ticks
+                    self.say("interrupted while the processes started; stopping them")
+                    reason = "interrupted"
+                    return reason
                 self.event(session, "started", f"all {len(self.ids)} robots alive")
                 self.say(f"all {len(self.ids)} agents and the tracker are alive")
                 reason = self.watch(progress, agents, session, recorder, resolved, tracker)

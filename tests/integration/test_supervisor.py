@@ -93,8 +93,8 @@ def test_bad_config_exits_2_before_starting_anything(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-def _start(tmp_path, cfg):
-    return subprocess.Popen([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(tmp_path / "run")],
+def _start(tmp_path, cfg, *flags):
+    return subprocess.Popen([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(tmp_path / "run"), *flags],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -130,6 +130,29 @@ def test_sigint_finishes_the_file_and_leaves_no_child(tmp_path):
     pids = json.loads((folder / "pids.json").read_text())
     assert pids_alive(pids.values()) == []
     assert not (folder / "secrets").exists()  # removed on this exit path too
+
+
+def test_sigint_while_the_processes_start_stops_the_run_then_not_after_its_first_ticks(tmp_path):
+    """Issue 35: a Ctrl-C during start-up was acted on only once every process was alive (51
+    ticks recorded). r3 is started on 'another host' that never comes: the supervisor waits
+    for it, is interrupted, and stops at once, 130, no tick run and no child left."""
+    proc = _start(tmp_path, quick(tmp_path), "--external", "r3", "--startup-timeout", "120")
+    try:
+        text = _wait_line(proc, "start these on their hosts")
+        assert "start these on their hosts" in text, text
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, rest
+    assert time.monotonic() - t0 < 20  # not the 120 s start-up deadline
+    assert "interrupted while the processes started" in rest and "Traceback" not in rest
+    folder = tmp_path / "run"
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["verdict"] == "interrupted" and not summary.get("ticks_recorded")
+    assert pids_alive(json.loads((folder / "pids.json").read_text()).values()) == []
 
 
 def _kill_mid_run(tmp_path, victim: str):
