@@ -136,7 +136,8 @@ def trajectories(run: RunData, name: str, outdir: Path, at=None, trail_s: float 
                                                                 else "no contact")) if run.exp.robots.radius > 0 else ""
     fig.suptitle(f"{name}: trajectories ({what}) and {graph}{bodies}")
     out = outdir / f"{name}-trajectories.png"
-    fig.savefig(out, dpi=110)
+    # equal-aspect panels in a row leave constrained layout short of room: the x label was clipped
+    fig.savefig(out, dpi=110, bbox_inches="tight", pad_inches=0.1)
     plt.close(fig)
     return out
 
