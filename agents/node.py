@@ -26,7 +26,7 @@ import zenoh
 
 from agents.estimator import VisualEstimator
 from agents.policy import Decision, decide, stop as stop_decision
-from fleet.control.safety import Barrier, filter_one
+from fleet.control.safety import Barrier, Deadlocks, filter_one
 from fleet.wire import keys
 from fleet.wire.acl import EVENT_HZ
 from fleet.errors import MessageError, StartupError
@@ -61,10 +61,14 @@ class AgentNode:
         # the safety filter (fleet.control.safety): on the own fused pose and the positions the
         # view of the same tick lists (neighbours and the proximity sensor's robots)
         self.barrier = (Barrier.make(cfg.safety, cfg.radius, cfg.speed, cfg.pose_hz, cfg.latency_s,
-                                     None if cfg.arena is None else cfg.arena.area) if cfg.safety.enabled else None)
+                                     None if cfg.arena is None else cfg.arena.area, cfg.omega_max)
+                        if cfg.safety.enabled else None)
         self.surroundings: tuple[float, tuple, list] | None = None  # (t, own (x, y, theta), others' (x, y))
+        self.deadlocks = None
         if self.barrier is not None:
-            self.counts.update(safety_active=0, safety_infeasible=0, safety_near=0)
+            self.counts.update(safety_active=0, safety_infeasible=0, safety_near=0, deadlocks=0)
+            # from what this robot knows: its law's speed and the speed its filter let it drive
+            self.deadlocks = Deadlocks(1, self.barrier.tau, self.barrier.deadlock_s)
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.cmd_pub = session.declare_publisher(keys.cmd(run, rid), **pub)
         self.events_pub = session.declare_publisher(keys.robot_events(run, rid), **pub)
@@ -220,19 +224,30 @@ class AgentNode:
         self.publish(seq, t, d)
 
     def filtered(self, t: float, d: Decision) -> Decision:
-        """The law's command through the safety filter: v limited so that no pair within range
-        closes in faster than its barrier allows; omega as the law says (it keeps turning)."""
+        """The law's command through the safety filter: the (v, omega) nearest the law's that no
+        pair within range breaks its barrier with (steering: fleet.control.safety); a robot in
+        deadlock heads for the open side through the same filter."""
         got = self.surroundings
         if got is None or got[0] != t:  # no view of this tick (cannot happen: the view is the tick)
             return stop_decision("no surroundings for this tick")
         _, (x, y, theta), others = got
-        f = filter_one(self.barrier, d.v, d.omega, (x, y), theta, others)
+        before = int(self.deadlocks.episodes[0])
+        f = filter_one(self.barrier, d.v, d.omega, (x, y), theta, others, self.deadlocks)
         self.counts["safety_near"] += f.near
+        if int(self.deadlocks.episodes[0]) != before:
+            self.counts["deadlocks"] += 1
+            self.event("warning", f"deadlock: stood {self.barrier.deadlock_s:g} s while the law wanted "
+                                  f"{d.v:g} m/s; heading for the open side", t)
+        dl = self.deadlocks.summary()  # counts are integers on the wire: milliseconds
+        self.counts.update(deadlock_ms=int(round(1000 * dl["deadlock_s"])),
+                           deadlock_longest_ms=int(round(1000 * dl["deadlock_longest_s"])),
+                           deadlocked_at_end=dl["deadlocked_at_end"])
         if not f.active:
             return d
         self.counts["safety_active"] += 1
         self.counts["safety_infeasible"] += int(f.infeasible)
-        return d._replace(v=f.v, reason="safety: braked" if f.infeasible else "safety")
+        return d._replace(v=f.v, omega=f.omega,
+                          reason="safety: braked" if f.infeasible else "safety: deadlock" if f.deadlocked else "safety")
 
     def publish(self, seq: int, t: float, d: Decision) -> None:
         self.last_cmd = encode(Cmd(t=t, seq=seq, v=d.v, omega=d.omega, safe=d.safe))

@@ -267,6 +267,18 @@ class Safety(Strict):
                                                                       "1.9 deg RMS, 9.2 at the 99.9th percentile)")
     latency_s: float | None = Field(None, ge=0, le=5.0, description="command latency the margin covers [s] "
                                                                      "(none: 0 in lockstep, one tick in realtime)")
+    steer: bool = Field(True, description="true: the filter chooses v and omega together and turns a robot away "
+                                          "from the robots ahead of it; false: it limits v only (omega the law's), "
+                                          "which brakes dense fleets into a standstill (docs/safety.md)")
+    lookahead: float = Field(0.5, gt=0, le=10.0, description="steer: a turn is judged by the speed the barrier "
+                                                             "would allow along the heading it reaches this long "
+                                                             "ahead, so that turning away buys speed [s]")
+    deadlock_s: float = Field(2.0, gt=0, le=600.0, description="a robot that stands (under 10 % of its speed) "
+                                                               "this long while its law wants it to move is in "
+                                                               "deadlock, and heads for the open side [s]")
+    resolve_deadlocks: bool = Field(True, description="a robot in deadlock heads for the open side (through the "
+                                                      "filter, so no closer to anyone than it allows); false: "
+                                                      "deadlocks are only reported")
 
 
 class Camera(Strict):
@@ -569,7 +581,36 @@ class Experiment(Strict):
                 check_arena(self.arena, self.robots.radius, self.robots.id_list(), self.robots.poses)
             except ConfigError as exc:
                 raise ValueError(str(exc)) from None
+        self._circle_fits()
         return self
+
+    def _circle_fits(self) -> None:
+        """A circle the bodies cannot share, asked for by a criterion that then cannot pass, is a
+        config error with the numbers (issue 33: it stalled silently). Only for a run that would
+        fail for it: bodies, a circle criterion, and the filter on or contacts not allowed."""
+        if not (self.law.name.startswith("circular") and self.criterion_kind() == "circle"
+                and self.robots.radius > 0 and (self.safety.enabled or not self.criterion.allow_contact)):
+            return
+        r = self.robots.speed / abs(self.law.omega0)
+        gap = safe_distance(self) if self.safety.enabled else 2 * self.robots.radius
+        n = self.robots.n
+        fits = circle_capacity(r, gap)
+        if n > fits:
+            need = gap / (2 * math.sin(math.pi / n))
+            what = (f"at margin {self.safety.margin:g} m ({gap:.2f} m apart)" if self.safety.enabled
+                    else "touching")
+            raise ValueError(f"a {r:.2f} m circle (robots.speed / |law.omega0|) holds at most {fits} robots of "
+                             f"radius {self.robots.radius:g} m {what}; this experiment has {n}: the circle cannot "
+                             f"form (give a radius of at least {need:.2f} m, |omega0| <= "
+                             f"{self.robots.speed / need:.4g}, or criterion.kind none to study it)")
+        if self.arena is not None:
+            x0, x1, y0, y1 = self.arena.area
+            room = min(x1 - x0, y1 - y0) - 2 * (self.robots.radius + (self.safety.margin / 2 if self.safety.enabled
+                                                                     else 0.0))
+            if 2 * r > room:
+                raise ValueError(f"a {r:.2f} m circle (robots.speed / |law.omega0|) needs {2 * r:.2f} m across; the "
+                                 f"arena leaves its centres {room:.2f} m (less the bodies and half the margin): "
+                                 f"the circle cannot form in it")
 
     def latency_s(self) -> float:
         """The command latency the safety margin covers: configured, or 0 in lockstep (the
@@ -616,6 +657,16 @@ class Experiment(Strict):
         if self.criterion.kind != "auto":
             return self.criterion.kind
         return "circle" if self.law.name.startswith("circular") else "parallel"
+
+
+def circle_capacity(radius: float, gap: float) -> int:
+    """The most robots a circle of this radius holds with their centres gap apart (chords
+    2 r sin(pi / n) >= gap)."""
+    if gap <= 0:
+        return 10**9
+    if gap > 2 * radius:
+        return 1
+    return max(1, int(math.floor(math.pi / math.asin(min(1.0, gap / (2 * radius))) + 1e-9)))
 
 
 def safe_distance(exp: "Experiment") -> float:

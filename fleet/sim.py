@@ -20,7 +20,7 @@ import numpy as np
 from fleet.config import Experiment, resolve
 from fleet.control import laws
 from fleet.control.bodies import Bodies
-from fleet.control.safety import Barrier, filter_all
+from fleet.control.safety import Barrier, Deadlocks, filter_all
 from fleet.control.kinematics import arc_step, rk4_step
 from fleet.control.measurements import all_pairs, offsets
 from fleet.control.sensing import switches, visible
@@ -176,6 +176,9 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
                      reach=2 * e.robots.speed * dt) for e in exps]
     bars = [Barrier.of(e.model_copy(update={"tracker": e.tracker.model_copy(update={"pose_hz": 1.0 / dt})}))
             for e in exps] if e0.safety.enabled else None
+    # each robot's deadlock monitor, from its own law's speed and filtered speed (as each agent's)
+    locks = [Deadlocks(e.robots.n, dt, bars[b].deadlock_s) for b, e in enumerate(exps)] if bars else None
+    steered = None  # the filter's turn rates, held over the step where it changed the law's
     v_now = np.broadcast_to(np.asarray(speed, float), state.shape[:-1]).copy()
     filt = {"active": np.zeros(len(exps), int), "infeasible": np.zeros(len(exps), int)}
     steps = int(round(e0.duration_s / dt))
@@ -192,7 +195,8 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
 
     def deriv(_t, s):
         out = formation_omega(p, adj, s[..., :2], s[..., 2], omega)
-        om = np.where(crashed, 0.0, out.omega) if bodies_on else out.omega
+        om = out.omega if steered is None else np.where(steered[0], steered[1], out.omega)
+        om = np.where(crashed, 0.0, om) if bodies_on else om
         return np.stack([v_now * np.cos(s[..., 2]), v_now * np.sin(s[..., 2]), om], axis=-1)
 
     bodies_on = any(b.active for b in bodies)
@@ -200,7 +204,9 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
         out = formation_omega(p, adj, state[..., :2], state[..., 2], omega)
         omega = out.omega
         if bars is not None:
-            v_now = _filtered(bars, p.speed, omega, state, filt, single)
+            v_now, om_f = _filtered(bars, p.speed, omega, state, filt, single, locks)
+            steered = (om_f != omega, om_f)
+            omega = om_f
         if bodies_on:
             v_now = np.where(crashed, 0.0, v_now)
             omega = np.where(crashed, 0.0, omega)
@@ -242,28 +248,30 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
             counts.update(sensing_switches=int(sense["switches"][b]), sensing_alone=int(sense["alone"][b]),
                           sensing_edges_mean=round(float(sense["edges"][b]) / (steps + 1), 3))
         if bars is not None:
-            counts.update(safety_active=int(filt["active"][b]), safety_infeasible=int(filt["infeasible"][b]))
+            counts.update(safety_active=int(filt["active"][b]), safety_infeasible=int(filt["infeasible"][b]),
+                          **locks[b].summary())
         results.append(SimResult(e, t, xy[:, b], th[:, b], om[:, b], counts, vv[:, b],
                                  bodies[b].record(e.robots.id_list())))
     return results
 
 
-def _filtered(bars, v_nom, omega, state, filt, single):
-    """v of every robot through its safety filter (fleet.control.safety.filter_all), per
-    experiment (the barriers' numbers may differ); counts robot-steps filtered and braked."""
+def _filtered(bars, v_nom, omega, state, filt, single, locks):
+    """(v, omega) of every robot through its safety filter (fleet.control.safety.filter_all),
+    per experiment (the barriers' numbers may differ), each robot's deadlock monitor with it;
+    counts robot-steps filtered and braked."""
     if single:
-        f = filter_all(bars[0], v_nom, omega, state[..., :2], state[..., 2])
+        f = filter_all(bars[0], v_nom, omega, state[..., :2], state[..., 2], locks[0])
         filt["active"][0] += int(np.sum(f.active))
         filt["infeasible"][0] += int(np.sum(f.infeasible))
-        return f.v
-    v = np.empty(state.shape[:-1])
+        return f.v, f.omega
+    v, om = np.empty(state.shape[:-1]), np.empty(state.shape[:-1])
     for b, bar in enumerate(bars):
         vb = v_nom if np.ndim(v_nom) == 0 else v_nom[b]
-        f = filter_all(bar, vb, omega[b], state[b, :, :2], state[b, :, 2])
-        v[b] = f.v
+        f = filter_all(bar, vb, omega[b], state[b, :, :2], state[b, :, 2], locks[b])
+        v[b], om[b] = f.v, f.omega
         filt["active"][b] += int(np.sum(f.active))
         filt["infeasible"][b] += int(np.sum(f.infeasible))
-    return v
+    return v, om
 
 
 def _contacts(bodies, before, state, t0, dt, single):

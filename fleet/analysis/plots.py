@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.analysis.report import RunData, load, tolerances_of
-from fleet.analysis.summary import evaluate, series
+from fleet.analysis.summary import STALL_FRACTION, evaluate, series
 from fleet.control.sensing import edge_list, seen_by
 from fleet.errors import KeyError_
 from fleet.wire import keys
@@ -168,6 +168,15 @@ def metrics(run: RunData, name: str, outdir: Path) -> Path:
     axes[2].plot(run.t, s["min_neighbour_distance"], label="neighbours")
     axes[2].set_ylabel("min distance [m]")
     axes[2].set_xlabel("t [s]")
+    if run.v is not None and run.exp.safety.enabled:  # stalls and deadlocks: who stood, when
+        standing = np.sum(np.abs(run.v) < STALL_FRACTION * run.exp.robots.speed, axis=-1)
+        twin = axes[2].twinx()
+        twin.fill_between(run.t, standing, step="post", color="C4", alpha=0.18, lw=0)
+        twin.set_ylabel(f"robots standing (of {run.v.shape[-1]})", color="C4", fontsize=8)
+        twin.set_ylim(0, max(1, run.v.shape[-1]) * 1.05)
+        dl = summ.get("stalls") or {}
+        axes[2].set_title(f"shaded: robots under {STALL_FRACTION:g} of their speed (stalled robots "
+                          f"{dl.get('robots', 0)}, {dl.get('at_end', 0)} at the end)", fontsize=8)
     r = run.exp.robots.radius
     if r > 0:  # bodies touch under 2 r; each contact a red cross at its time
         axes[2].axhline(2 * r, color="red", ls=":", lw=0.9, label=f"contact (2 r = {2 * r:g} m)")

@@ -81,6 +81,19 @@ def stalls(t, v, speed: float) -> dict:
             "at_end": int(np.sum(slow[-1])) if len(t) else 0}
 
 
+def deadlock_totals(counts: list[dict]) -> dict | None:
+    """Deadlocks over robots (fleet.control.safety.Deadlocks): fleet sim's counts (seconds) or
+    each agent's (milliseconds on the wire). None when no count says (filter off)."""
+    rows = [c for c in counts if isinstance(c, dict) and "deadlocks" in c]
+    if not rows:
+        return None
+    sec = [c.get("deadlock_s", c.get("deadlock_ms", 0) / 1000) for c in rows]
+    longest = [c.get("deadlock_longest_s", c.get("deadlock_longest_ms", 0) / 1000) for c in rows]
+    return {"episodes": int(sum(c["deadlocks"] for c in rows)), "seconds": round(float(sum(sec)), 3),
+            "longest_s": round(float(max(longest, default=0.0)), 3),
+            "at_end": int(sum(c.get("deadlocked_at_end", 0) for c in rows))}
+
+
 def contact_failure(exp: Experiment, contacts: dict) -> str | None:
     """The failure a run's contacts make (None if none, or criterion.allow_contact)."""
     if not contacts["count"] or exp.criterion.allow_contact:
@@ -183,6 +196,12 @@ def format_summary(summary: dict) -> str:
     if st is not None and st["robots"]:
         lines.append(f"stalls     {st['robots']} robot(s) stood still for {STALL_S:g} s or more (longest "
                      f"{st['longest_s']:.1f} s), {st['at_end']} at the end")
+    dl = summary.get("deadlocks")
+    if dl is not None:
+        lines.append(f"deadlocks  {dl['episodes']}" + (
+            f" (a robot stood {dl['longest_s']:.1f} s at most while its law wanted to move; {dl['seconds']:.1f} "
+            f"robot-s in all; {dl['at_end']} still at the end)" if dl["episodes"] else
+            " (no robot stood while its law wanted to move)"))
     if summary["criterion"] != "none":
         if summary.get("tolerances"):
             lines.append(tolerances.describe(summary["tolerances"], summary["criterion"]))

@@ -55,6 +55,10 @@ def _cmd_sim(args) -> int:
     result = simulate(exp)
     summary = evaluate(result.exp, result.t, result.xy, result.theta, result.contacts, result.v)
     summary["counts"] = result.counts
+    from fleet.analysis.summary import deadlock_totals
+
+    if (dl := deadlock_totals([result.counts])) is not None:
+        summary["deadlocks"] = dl
     live = live_address(args.live)
     if live is not None and not args.out:
         args.out = str(Path(tempfile.mkdtemp(prefix="fleet-sim-")) / f"{exp.name}.mcap")

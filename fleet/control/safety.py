@@ -50,19 +50,26 @@ class Barrier(NamedTuple):
     range: float  # proximity sensor range [m]
     v_max: float  # |v| limit [m/s]
     arena: tuple[float, float, float, float] | None = None
+    omega_max: float = 1.5  # |omega| limit [rad/s]: the turn rates the steering filter tries
+    lookahead: float = 0.5  # a turn is judged by the speed it allows this long ahead [s]
+    steer: bool = False  # choose (v, omega) together (else v only, omega the law's)
+    deadlock_s: float = 2.0  # standing this long while the law wants to move: a deadlock [s]
+    resolve: bool = True  # a robot in deadlock heads for the open side (else only reported)
 
     @classmethod
     def of(cls, exp) -> "Barrier":
         return cls.make(exp.safety, exp.robots.radius, exp.robots.speed, exp.tracker.pose_hz, exp.latency_s(),
-                        None if exp.arena is None else exp.arena.area)
+                        None if exp.arena is None else exp.arena.area, exp.robots.omega_max)
 
     @classmethod
-    def make(cls, sf, radius: float, speed: float, pose_hz: float, latency_s: float, arena=None) -> "Barrier":
+    def make(cls, sf, radius: float, speed: float, pose_hz: float, latency_s: float, arena=None,
+             omega_max: float = 1.5) -> "Barrier":
         """From the config's numbers (an Experiment's, or an AgentConfig's: the same formula)."""
         tau = 1.0 / pose_hz
         return cls(2 * radius + sf.margin + 2 * speed * latency_s, radius + sf.margin / 2 + speed * latency_s, tau,
                    1.0 - math.exp(-sf.gain * tau), 2 * math.sin(math.radians(sf.heading_error_deg) / 2), sf.range,
-                   speed, None if arena is None else tuple(arena))
+                   speed, None if arena is None else tuple(arena), omega_max, sf.lookahead, sf.steer, sf.deadlock_s,
+                   sf.resolve_deadlocks)
 
 
 def displacement(theta, omega, tau: float):
@@ -87,9 +94,11 @@ def _interval(ag, spread, b):
 
 class Filtered(NamedTuple):
     v: np.ndarray | float
-    active: np.ndarray | bool  # the filter changed v
-    infeasible: np.ndarray | bool  # no v met every constraint: braked
+    active: np.ndarray | bool  # the filter changed the command
+    infeasible: np.ndarray | bool  # no command met every constraint: stopped (cannot happen; counted)
     near: np.ndarray | int  # robots within range
+    omega: np.ndarray | float | None = None  # the turn rate chosen (the law's unless steering)
+    deadlocked: np.ndarray | bool = False  # the robot is resolving a deadlock (fleet.control.safety.Deadlocks)
 
 
 def pair_limits(bar: Barrier, delta, in_range, g):
@@ -129,43 +138,176 @@ def combine(v_nom, lo, hi, v_max):
     return v, infeasible
 
 
-def filter_one(bar: Barrier, v_nom: float, omega: float, xy, theta: float, others) -> Filtered:
+def filter_one(bar: Barrier, v_nom: float, omega: float, xy, theta: float, others,
+               deadlocks: "Deadlocks | None" = None) -> Filtered:
     """One robot's filter (an agent's): its own fused pose, the law's (v, omega), and the fused
-    positions (k, 2) of the robots its proximity sensor reports."""
+    positions (k, 2) of the robots its proximity sensor reports. The same arithmetic as
+    filter_all's row for that robot (networked runs equal fleet sim)."""
     others = np.asarray(others, float).reshape(-1, 2)
     own = np.asarray(xy, float)
-    delta = own[None, :] - others
-    in_range = np.hypot(delta[:, 0], delta[:, 1]) <= bar.range
-    if not in_range.any() and bar.arena is None:
-        return Filtered(v_nom, False, False, 0)  # nothing near: the law's command, untouched
-    g = displacement(theta, omega, bar.tau)
-    lo, hi = pair_limits(bar, delta, in_range, g)
-    lo, hi = (np.max(lo, initial=-np.inf), np.min(hi, initial=np.inf))
-    if bar.arena is not None:
-        wlo, whi = wall_limits(bar, own, g)
-        lo, hi = max(lo, float(wlo)), min(hi, float(whi))
-    v, infeasible = combine(v_nom, lo, hi, bar.v_max)
-    v = float(v)
-    return Filtered(v, v != v_nom, bool(infeasible), int(in_range.sum()))
+    delta = (own[None, :] - others)[None]  # (1, k, 2)
+    in_range = np.hypot(delta[..., 0], delta[..., 1]) <= bar.range
+    if not in_range.any() and bar.arena is None and (deadlocks is None or not bar.resolve
+                                                     or not deadlocks.active.any()):
+        if deadlocks is not None:
+            deadlocks.update(np.array([v_nom], float), np.array([v_nom], float))
+        return Filtered(v_nom, False, False, 0, omega)  # nothing near: the law's command, untouched
+    f = _filter(bar, np.array([v_nom], float), np.array([omega], float), own[None], np.array([theta], float),
+                delta, in_range, deadlocks)
+    v, om = float(f.v[0]), float(f.omega[0])
+    return Filtered(v, bool(f.active[0]), bool(f.infeasible[0]), int(f.near[0]), om, bool(f.deadlocked[0]))
 
 
-def filter_all(bar: Barrier, v_nom, omega, xy, theta) -> Filtered:
+def filter_all(bar: Barrier, v_nom, omega, xy, theta, deadlocks: "Deadlocks | None" = None) -> Filtered:
     """Every robot's filter at once (fleet sim, the reference): xy (..., n, 2), theta and
     omega (..., n); each robot sees the others within range, as its sensor would."""
     delta = xy[..., :, None, :] - xy[..., None, :, :]  # (..., n, n, 2): own minus the other's
     n = xy.shape[-2]
     in_range = (np.hypot(delta[..., 0], delta[..., 1]) <= bar.range) & ~np.eye(n, dtype=bool)
-    near = in_range.sum(axis=-1)
     v_nom = np.broadcast_to(np.asarray(v_nom, float), np.shape(theta))
-    if not in_range.any() and bar.arena is None:
-        return Filtered(v_nom, np.zeros(np.shape(theta), bool), np.zeros(np.shape(theta), bool), near)
-    g = displacement(theta, omega, bar.tau)
-    lo, hi = pair_limits(bar, delta, in_range, g)
+    omega = np.broadcast_to(np.asarray(omega, float), np.shape(theta))
+    if not in_range.any() and bar.arena is None and (deadlocks is None or not bar.resolve
+                                                     or not deadlocks.active.any()):
+        if deadlocks is not None:
+            deadlocks.update(v_nom, v_nom)
+        none = np.zeros(np.shape(theta), bool)
+        return Filtered(v_nom, none, none, in_range.sum(axis=-1), omega, none)
+    return _filter(bar, v_nom, omega, xy, np.asarray(theta, float), delta, in_range, deadlocks)
+
+
+def _filter(bar: Barrier, v_nom, omega, xy, theta, delta, in_range, deadlocks) -> Filtered:
+    """Rows (..., n) of robots, each with the offsets delta (..., n, k, 2) to the k others
+    (own minus other) and which are in range: the filtered (v, omega)."""
+    near = in_range.sum(axis=-1)
+    law_v, law_omega = v_nom, omega
+    resolving = np.zeros(np.shape(theta), bool)
+    if deadlocks is not None and bar.resolve:  # in deadlock: head for the open side, the filter keeping it safe
+        resolving = deadlocks.active.reshape(np.shape(theta))
+        omega = np.where(resolving, open_side(bar, theta, delta, in_range), omega)
+    if bar.steer:
+        v, om, infeasible = _steer(bar, v_nom, omega, xy, theta, delta, in_range)
+    else:
+        g = displacement(theta, omega, bar.tau)
+        lo, hi = pair_limits(bar, delta, in_range, g)
+        lo, hi = lo.max(axis=-1), hi.min(axis=-1)
+        if bar.arena is not None:
+            wlo, whi = wall_limits(bar, xy, g)
+            lo, hi = np.maximum(lo, wlo), np.minimum(hi, whi)
+        v, infeasible = combine(v_nom, lo, hi, bar.v_max)
+        om = omega
+    # nothing in range and no arena: the law's command, bit for bit (as the early return does)
+    none_near = (near == 0) if bar.arena is None else np.zeros(np.shape(theta), bool)
+    none_near &= ~resolving
+    v = np.where(none_near, law_v, v)
+    om = np.where(none_near, law_omega, om)
+    if deadlocks is not None:
+        deadlocks.update(law_v, v)
+    active = (v != law_v) | (om != law_omega)
+    return Filtered(v, active, infeasible & ~none_near, near, om, resolving)
+
+
+CANDIDATES = 15  # turn rates the steering filter tries, evenly over [-omega_max, omega_max] (0 among them)
+TURN_WEIGHT = 0.25  # cost of a turn across the whole range against braking from full speed
+CLOCKWISE = 1e-3  # the rotational rule: of two equal choices every robot takes the clockwise one
+
+
+def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
+    """The command nearest the law's (v, omega) in the set that keeps every pair safe.
+
+    The law's command whenever the exact barrier admits it (the filter acts where the brake-only
+    one would). Otherwise each candidate turn rate (the law's and CANDIDATES across the limits)
+    gets the exact one-tick barrier's interval of v (pair_limits / wall_limits: it holds v = 0,
+    turning on the spot moves no centre) and the speed it allows now; and it is judged by the
+    speed the same barrier would allow along the heading that turn reaches after lookahead
+    seconds: turning away from a robot ahead buys speed, turning towards it costs it, so the
+    robot steers instead of only braking. The candidate with the least cost (both speeds'
+    shortfall, the turn's change from the law's, and the clockwise rule for ties) wins. Safety is
+    the exact barrier's, whichever candidate wins. Returns (v, omega, infeasible)."""
+    grid = np.linspace(-bar.omega_max, bar.omega_max, CANDIDATES)
+    cand = np.concatenate([omega[..., None], np.broadcast_to(grid, np.shape(omega) + (CANDIDATES,))], axis=-1)
+    lo, hi = _limits(bar, xy, delta, in_range, displacement(theta[..., None], cand, bar.tau))
+    ok = lo <= hi  # holds v = 0 always
+    v_c = np.clip(v_nom[..., None], lo, np.maximum(lo, hi))
+    ahead = theta[..., None] + cand * bar.lookahead
+    flo, fhi = _limits(bar, xy, delta, in_range, displacement(ahead, cand, bar.tau))
+    v_f = np.clip(v_nom[..., None], flo, np.maximum(flo, fhi))
+    cost = ((((v_c - v_nom[..., None]) ** 2 + (v_f - v_nom[..., None]) ** 2) / bar.v_max ** 2)
+            + TURN_WEIGHT * ((cand - omega[..., None]) / (2 * bar.omega_max)) ** 2 + CLOCKWISE * cand / bar.omega_max)
+    cost = np.where(ok, cost, np.inf)
+    law_ok = ok[..., 0] & (v_c[..., 0] == v_nom)
+    pick = np.where(law_ok, 0, np.argmin(cost, axis=-1))
+    v = np.take_along_axis(v_c, pick[..., None], axis=-1)[..., 0]
+    om = np.take_along_axis(cand, pick[..., None], axis=-1)[..., 0]
+    infeasible = ~np.any(ok, axis=-1)
+    v, om = np.where(infeasible, 0.0, v), np.where(infeasible, 0.0, om)
+    return v, om, infeasible
+
+
+def _limits(bar: Barrier, xy, delta, in_range, g):
+    """The exact barriers' interval of v for displacements g (..., n, C, 2), within the limits."""
+    lo, hi = pair_limits(bar, delta[..., None, :, :], in_range[..., None, :], g)  # (..., n, C, k)
     lo, hi = lo.max(axis=-1), hi.min(axis=-1)
     if bar.arena is not None:
-        wlo, whi = wall_limits(bar, xy, g)
+        wlo, whi = wall_limits(bar, xy[..., None, :], g)
         lo, hi = np.maximum(lo, wlo), np.minimum(hi, whi)
-    v, infeasible = combine(v_nom, lo, hi, bar.v_max)
-    none_near = (near == 0) if bar.arena is None else np.zeros(np.shape(theta), bool)
-    v = np.where(none_near, v_nom, v)
-    return Filtered(v, v != v_nom, infeasible & ~none_near, near)
+    return np.maximum(lo, -bar.v_max), np.minimum(hi, bar.v_max)
+
+
+def open_side(bar: Barrier, theta, delta, in_range):
+    """The turn rate that heads a robot for the open side: away from the robots in range,
+    weighted by nearness (the sum of delta / |delta|^2), at up to omega_max; where that is no
+    direction (boxed in evenly, or alone), the rotational rule: clockwise."""
+    d2 = np.maximum(np.sum(delta * delta, axis=-1), 1e-12)
+    w = np.where(in_range, 1.0 / d2, 0.0)
+    away = np.sum(delta * w[..., None], axis=-2)  # (..., n, 2)
+    strength = np.hypot(away[..., 0], away[..., 1])
+    err = np.angle(np.exp(1j * (np.arctan2(away[..., 1], away[..., 0]) - theta)))
+    toward = np.clip(4.0 * err, -bar.omega_max, bar.omega_max)
+    return np.where(strength > 1e-6, toward, -bar.omega_max)
+
+
+STAND = 0.1  # a robot under this share of its law's speed stands
+MOVED_S = 1.0  # a deadlock ends when the robot has moved at half its law's speed this long
+
+
+class Deadlocks:
+    """Deadlock detection for n robots, each from what it knows: its law's speed and the speed
+    the filter let it drive. A robot that stands (v < STAND of its law's v, the law wanting v >
+    0) for deadlock_s is in deadlock; it then turns for the open side (open_side) until it has
+    driven at half its law's speed for MOVED_S, and the episode ends. The filter still chooses
+    its command, so the resolution cannot bring two bodies closer than the barrier allows.
+    Counts every episode, its length (from the first tick it stood) and the longest."""
+
+    def __init__(self, n: int, tau: float, detect_s: float):
+        self.tau, self.detect_s = tau, detect_s
+        self.stood = np.zeros(n)
+        self.moved = np.zeros(n)
+        self.active = np.zeros(n, bool)
+        self.length = np.zeros(n)
+        self.episodes = np.zeros(n, int)
+        self.total_s = np.zeros(n)
+        self.longest_s = np.zeros(n)
+
+    def update(self, v_law, v) -> None:
+        v_law, v = np.ravel(v_law), np.ravel(v)
+        standing = (v_law > 0) & (np.abs(v) < STAND * v_law)
+        self.stood = np.where(standing, self.stood + self.tau, 0.0)
+        start = ~self.active & (self.stood >= self.detect_s - 1e-9)
+        self.length = np.where(start, self.stood, self.length)
+        self.episodes += start
+        self.active |= start
+        going = self.active & ~start
+        self.length = np.where(going, self.length + self.tau, self.length)
+        self.moved = np.where(self.active & (np.abs(v) >= 0.5 * v_law), self.moved + self.tau, 0.0)
+        done = self.active & (self.moved >= MOVED_S - 1e-9)
+        self.total_s += np.where(done, self.length, 0.0)
+        self.longest_s = np.maximum(self.longest_s, np.where(self.active, self.length, 0.0))
+        self.active &= ~done
+        self.moved = np.where(done, 0.0, self.moved)
+
+    def summary(self) -> dict:
+        """Episodes, seconds in deadlock (the open ones to now), the longest, and those open."""
+        total = self.total_s + np.where(self.active, self.length, 0.0)
+        return {"deadlocks": int(self.episodes.sum()), "deadlock_s": round(float(total.sum()), 3),
+                "deadlock_longest_s": round(float(self.longest_s.max(initial=0.0)), 3),
+                "deadlocked_at_end": int(self.active.sum())}

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from fleet.analysis import metrics as M
-from fleet.analysis.summary import evaluate
+from fleet.analysis.summary import deadlock_totals, evaluate
 from fleet.config import Experiment
 
 POLYGON_TOL = 0.1  # rad: every ring step within this of 2 pi d / n counts as the polygon {n/d}
@@ -17,7 +17,8 @@ COLUMNS = ("passed", "settling_time", "settling_time_loose", "final_R", "final_c
            "final_radius_error", "final_spacing_error_deg", "final_heading_spread_deg", "polygon",
            "polygon_step_error_deg", "closest_approach", "closest_neighbour_approach", "shape",
            "sensing_switches", "sensing_alone", "formation_passed", "contacts", "first_contact_t", "stalled_robots",
-           "safety_active", "tol_centre", "tol_spacing_deg", "tol_heading_deg")
+           "safety_active", "tol_centre", "tol_spacing_deg", "tol_heading_deg", "stalled_at_end",
+           "deadlocks", "deadlock_s", "deadlock_longest_s")
 
 
 def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, tol=None) -> dict:
@@ -26,6 +27,7 @@ def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, t
     contacts (the plant's record; passed is false on one unless allowed) and stalled robots.
     ``tol``: the strict tolerances (a networked run's tracker; none: fleet sim's exact poses)."""
     s = evaluate(exp, t, xy, theta, contacts, v, tol)
+    dl = deadlock_totals(counts.get("agents", [counts]) if counts else [])
     f = s["final"]
     counts = counts or {}
     row = {
@@ -49,6 +51,10 @@ def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, t
         "first_contact_t": s["contacts"]["first_t"],
         "stalled_robots": s["stalls"]["robots"] if "stalls" in s else None,
         "safety_active": counts.get("safety_active"),
+        "stalled_at_end": s["stalls"]["at_end"] if "stalls" in s else None,
+        "deadlocks": (dl or {}).get("episodes"),
+        "deadlock_s": (dl or {}).get("seconds"),
+        "deadlock_longest_s": (dl or {}).get("longest_s"),
         "tol_centre": s.get("tolerances", {}).get("centre"),
         "tol_spacing_deg": _deg(s.get("tolerances", {}).get("spacing")),
         "tol_heading_deg": _deg(s.get("tolerances", {}).get("heading")),

@@ -37,6 +37,7 @@ ALIASES = {
     "noise": "noise.enabled", "range": "sensing.range", "fov": "sensing.fov_deg", "fov_deg": "sensing.fov_deg",
     "occlusion": "sensing.occlusion", "heading": "robots.random.heading", "law": "law.name",
     "safety": "safety.enabled", "radius": "robots.radius", "margin": "safety.margin",
+    "filter": "safety",  # a whole safety mapping a value: bare law, brake-only filter, steering filter
 }
 MAX_ROWS = 100_000  # each point is validated as an experiment before anything runs (~0.1 ms a point)
 

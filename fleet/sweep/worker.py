@@ -77,7 +77,9 @@ def _networked(p: Point, runs_dir: Path) -> dict:
     summary = json.loads(summary_path.read_text())
     run = load(folder / "run.mcap")
     counts = dict(summary.get("tracker_counts") or {})
-    active = [c.get("safety_active") for c in (summary.get("agent_counts") or {}).values() if isinstance(c, dict)]
+    agents = [c for c in (summary.get("agent_counts") or {}).values() if isinstance(c, dict)]
+    counts["agents"] = agents  # each agent's deadlock counts (outcome sums them)
+    active = [c.get("safety_active") for c in agents]
     if any(a is not None for a in active):
         counts["safety_active"] = sum(a or 0 for a in active)
     res = outcome(experiment_of(p), run.t, run.xy, run.theta, counts, run.contacts, run.v, tolerances_of(run))

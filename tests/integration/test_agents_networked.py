@@ -67,6 +67,28 @@ def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fi
           f"(fleet sim {ref.counts['safety_active']})")
 
 
+def test_a_dense_start_under_the_steering_filter_equals_fleet_sim_deadlocks_and_all(tmp_path):
+    """Issue 33: ten agent processes drawn into 2 x 2 m steer (v and omega) and resolve their
+    deadlocks exactly as fleet sim's batched filter does, tick for tick."""
+    data = yaml.safe_load((ROOT / "configs" / "safety" / "dense10.yaml").read_text())
+    data.update(duration_s=40.0, seed=3, noise={"enabled": False}, criterion={"kind": "none"})
+    cfg = tmp_path / "dense10.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run")], timeout=600)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    run = load(tmp_path / "run" / "run.mcap")
+    ref = sim_reference(cfg, 20.0)
+    assert np.array_equal(run.t, ref.t)
+    err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
+    assert err < 1e-9, err
+    assert summary["contacts"]["count"] == 0 == ref.contacts["count"]
+    counts = summary["agent_counts"].values()
+    assert sum(c["safety_active"] for c in counts) == ref.counts["safety_active"] > 0
+    assert summary["deadlocks"]["episodes"] == ref.counts["deadlocks"]
+    assert "deadlocks  " in out.stdout
+
+
 def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_who_was_seen(tmp_path):
     """Fig. 8 with a 120-degree camera, range and occlusion: directed, switching neighbours. The
     tracker judges who sees whom on the true poses each tick, sends each robot only those, and

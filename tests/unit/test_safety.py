@@ -9,26 +9,29 @@ from hypothesis import given, settings, strategies as st
 
 from fleet.config import Safety
 from fleet.control.kinematics import arc_step
-from fleet.control.safety import Barrier, filter_all, filter_one
+from fleet.control.safety import Barrier, Deadlocks, filter_all, filter_one
 
 R, V, W, HZ = 0.15, 0.2, 1.5, 20.0
 
 
-def barrier(margin=0.05, gain=5.0, heading_error_deg=5.0, latency=0.0, arena=None, rng=1.0):
+def barrier(margin=0.05, gain=5.0, heading_error_deg=5.0, latency=0.0, arena=None, rng=1.0, steer=False):
+    """The brake-only filter (safety.steer false) unless steer: these tests pin its guarantees,
+    which the steering filter keeps (tests/unit/test_steering.py)."""
     return Barrier.make(Safety(enabled=True, margin=margin, gain=gain, heading_error_deg=heading_error_deg,
-                               range=rng), R, V, HZ, latency, arena)
+                               range=rng, steer=steer), R, V, HZ, latency, arena, W)
 
 
-def run(bar, xy, theta, v_nom, omega, steps, filtered=None):
-    """Step every robot with its filtered v (filtered: which robots run the filter; the others
-    keep v_nom, e.g. a parked robot at 0). Returns the positions over time."""
+def run(bar, xy, theta, v_nom, omega, steps, filtered=None, deadlocks=None):
+    """Step every robot with its filtered (v, omega) (filtered: which robots run the filter;
+    the others keep the law's, e.g. a parked robot at 0). Returns the positions over time."""
     xy, theta = np.array(xy, float), np.array(theta, float)
     v_nom, omega = np.broadcast_to(v_nom, theta.shape).astype(float), np.broadcast_to(omega, theta.shape).astype(float)
     path = [xy.copy()]
     for _ in range(steps):
-        f = filter_all(bar, v_nom, omega, xy, theta)
+        f = filter_all(bar, v_nom, omega, xy, theta, deadlocks)
         v = f.v if filtered is None else np.where(filtered, f.v, v_nom)
-        x, y, theta = arc_step(xy[:, 0], xy[:, 1], theta, v, omega, bar.tau)
+        om = f.omega if filtered is None else np.where(filtered, f.omega, omega)
+        x, y, theta = arc_step(xy[:, 0], xy[:, 1], theta, v, om, bar.tau)
         xy = np.stack([x, y], axis=1)
         path.append(xy.copy())
     return np.array(path)
@@ -102,16 +105,17 @@ def test_nothing_in_range_leaves_the_command_untouched_bit_for_bit():
     assert f.v == 0.2 and not f.active and f.near == 1
 
 
-def test_each_agent_computes_what_the_batched_reference_computes_bit_for_bit():
+@pytest.mark.parametrize("steer", [False, True])
+def test_each_agent_computes_what_the_batched_reference_computes_bit_for_bit(steer):
     rng = np.random.default_rng(5)
-    bar = barrier(arena=(-1.2, 1.2, -1.2, 1.2))
+    bar = barrier(arena=(-1.2, 1.2, -1.2, 1.2), steer=steer)
     for _ in range(50):
         xy = rng.uniform(-1, 1, (5, 2))
         th, om = rng.uniform(-np.pi, np.pi, 5), rng.uniform(-W, W, 5)
         ref = filter_all(bar, V, om, xy, th)
         for i in range(5):
             one = filter_one(bar, V, float(om[i]), xy[i], float(th[i]), np.delete(xy, i, axis=0))
-            assert one.v == ref.v[i] and one.infeasible == bool(ref.infeasible[i])
+            assert one.v == ref.v[i] and one.infeasible == bool(ref.infeasible[i]) and one.omega == ref.omega[i]
 
 
 def test_inside_the_safe_distance_between_two_robots_it_brakes_and_turns():
@@ -156,10 +160,11 @@ def test_the_margin_adds_the_latency_travel_of_both_robots():
 def safe_states(draw):
     """Robots at or just beyond the safe distance (where the barrier binds), headings and
     turn rates anywhere, each robot's heading estimate off by up to the error its filter
-    allows for."""
+    allows for; the brake-only filter or the steering one."""
     margin = draw(st.floats(0.001, 0.1))  # >= 1 mm: covers an arc's dip below its chord within a step (< 0.1 mm)
     err_deg = draw(st.floats(0.0, 10.0))
-    bar = barrier(margin=margin, gain=draw(st.floats(0.5, 50.0)), heading_error_deg=err_deg)
+    bar = barrier(margin=margin, gain=draw(st.floats(0.5, 50.0)), heading_error_deg=err_deg,
+                  steer=draw(st.booleans()))
     pts = [np.zeros(2)]
     for _ in range(draw(st.integers(1, 5))):
         base = pts[draw(st.integers(0, len(pts) - 1))]
@@ -174,7 +179,9 @@ def safe_states(draw):
     err = np.array([draw(st.floats(-1.0, 1.0)) for _ in range(k)]) * math.radians(err_deg)
     omega = np.array([draw(st.floats(-W, W)) for _ in range(k)])
     v_nom = np.array([draw(st.sampled_from([V, -V, draw(st.floats(-V, V))])) for _ in range(k)])
-    return bar, np.array(pts), theta, err, omega, v_nom
+    locks = Deadlocks(k, bar.tau, bar.deadlock_s)  # some robots resolving a deadlock: another nominal
+    locks.active[:] = [draw(st.booleans()) for _ in range(k)]
+    return bar, np.array(pts), theta, err, omega, v_nom, locks
 
 
 @settings(max_examples=400, deadline=None)
@@ -184,14 +191,14 @@ def test_from_any_safe_state_the_filtered_step_of_the_exact_plant_keeps_every_pa
     filter allows for that much); the exact arcs from the true headings keep every pair's
     barrier h' >= (1 - alpha) h, so no two centres come closer than the safe distance at the
     step's end, nor than the bodies' 2 r anywhere along it."""
-    bar, xy, theta, err, omega, v_nom = case
-    f = filter_all(bar, v_nom, omega, xy, theta + err)
+    bar, xy, theta, err, omega, v_nom, locks = case
+    f = filter_all(bar, v_nom, omega, xy, theta + err, locks)
     assert not f.infeasible.any()  # a safe state is always feasible
     assert np.all(np.abs(f.v) <= bar.v_max)
     i, j = np.triu_indices(len(xy), 1)
     h0 = np.sum((xy[i] - xy[j]) ** 2, axis=-1) - bar.distance ** 2
     for s in np.linspace(0.0, 1.0, 11)[1:]:
-        x, y, _ = arc_step(xy[:, 0], xy[:, 1], theta, f.v, omega, s * bar.tau)
+        x, y, _ = arc_step(xy[:, 0], xy[:, 1], theta, f.v, f.omega, s * bar.tau)
         p = np.stack([x, y], axis=1)
         d = np.linalg.norm(p[i] - p[j], axis=-1)
         assert np.all(d > 2 * R), d.min()
