@@ -207,7 +207,8 @@ def _filter(bar: Barrier, v_nom, omega, xy, theta, delta, in_range, deadlocks) -
 
 
 CANDIDATES = 15  # turn rates the steering filter tries, evenly over [-omega_max, omega_max] (0 among them)
-TURN_WEIGHT = 0.25  # cost of a turn across the whole range against braking from full speed
+TURN_WEIGHT = 4.0  # a turn across the whole range costs four full brakes while the law's turn keeps its speed
+TURN_WEIGHT_STOPPED = 0.25  # ... and a quarter of one where the law's turn would have to stop
 CLOCKWISE = 1e-3  # the rotational rule: of two equal choices every robot takes the clockwise one
 
 
@@ -231,8 +232,13 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     ahead = theta[..., None] + cand * bar.lookahead
     flo, fhi = _limits(bar, xy, delta, in_range, displacement(ahead, cand, bar.tau))
     v_f = np.clip(v_nom[..., None], flo, np.maximum(flo, fhi))
+    # a turn away from the law's costs much while the law's own turn keeps most of the speed (its
+    # turn is the formation: brake a little), little once it would have to stop (turn away)
+    kept = np.where(v_nom != 0, v_c[..., 0] / np.where(v_nom != 0, v_nom, 1.0), 1.0)
+    weight = TURN_WEIGHT_STOPPED + (TURN_WEIGHT - TURN_WEIGHT_STOPPED) * np.clip(kept, 0.0, 1.0) ** 2
     cost = ((((v_c - v_nom[..., None]) ** 2 + (v_f - v_nom[..., None]) ** 2) / bar.v_max ** 2)
-            + TURN_WEIGHT * ((cand - omega[..., None]) / (2 * bar.omega_max)) ** 2 + CLOCKWISE * cand / bar.omega_max)
+            + weight[..., None] * ((cand - omega[..., None]) / (2 * bar.omega_max)) ** 2
+            + CLOCKWISE * cand / bar.omega_max)
     cost = np.where(ok, cost, np.inf)
     law_ok = ok[..., 0] & (v_c[..., 0] == v_nom)
     pick = np.where(law_ok, 0, np.argmin(cost, axis=-1))
