@@ -19,7 +19,7 @@ from fleet.config_io import METADATA_DEPTH, experiment_from_metadata, metadata_d
 from fleet.errors import ConfigError, KeyError_, MessageError, RecordingError
 from fleet.analysis.wholeness import DAMAGED, INCOMPLETE, WHOLE, file_state
 from fleet.analysis.recording import iter_messages, read_metadata
-from fleet.analysis.summary import evaluate
+from fleet.analysis.summary import deadlock_totals, evaluate
 from fleet.analysis.tolerances import Tolerances, exact, for_tracker
 from fleet.control import bodies
 from fleet.control.bodies import MAX_LISTED, contact_record, parse_contact
@@ -216,6 +216,12 @@ def analyze(path, run: RunData | None = None) -> dict:
     out["malformed_messages"] = run.malformed
     out["recording"] = integrity(run)
     out["truth_source"] = truth_source(run.exp)
+    last: dict[str, dict] = {}  # each agent's newest counts, on its own events key
+    for e in run.events:
+        if e["kind_of_key"] == "robot" and e.get("counts"):
+            last[e["key"]] = e["counts"]
+    if (dl := deadlock_totals(list(last.values()))) is not None:
+        out["deadlocks"] = dl
     # a ROS 2 world's faults (a robot whose sensors went quiet: stopped) fail the run, from the file too
     out["world_faults"] = [e["detail"] for e in run.events if e["kind_of_key"] == "tracker" and e["kind"] == "fault"
                            and str(e.get("detail", "")).startswith("world:")]

@@ -31,6 +31,14 @@ constraints above cannot produce: counted as infeasible.) An arena edge n . p <=
 takes whole: v n . g <= alpha (c - r - margin / 2 - v_max latency - n . p).
 
 With no robot in range and no arena the law's command passes unchanged, bit for bit.
+
+That is the brake-only filter (safety.steer false). The steering filter (the default, _steer)
+keeps the law's command wherever the constraints above admit it; where they would brake it, it
+tries CANDIDATES turn rates, each with its own exact interval of v (so whichever wins is safe
+by the argument above), and picks by the speed each allows now and along the heading it
+reaches safety.lookahead later, so a robot turns away instead of only braking. Deadlocks (a
+robot standing while its law wants to move, Deadlocks) are resolved by asking the same filter
+for a turn to the open side. docs/safety.md, Steering.
 """
 
 from __future__ import annotations
