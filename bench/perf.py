@@ -332,11 +332,18 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5, help="realtime n = 20 runs in the targets table")
     ap.add_argument("--recorder", action="store_true",
                     help="only the recorder's rows: n = 50 on keys at 20, 10 and 5 Hz")
+    ap.add_argument("--roles", action="store_true",
+                    help="only issue 32's table: CPU a tick by role beside the bare loop's, n = 5, 20, 50")
     args = ap.parse_args()
     import os
 
     print(f"machine: {platform.machine()}, {platform.system()} {platform.release()}, "
           f"python {platform.python_version()}, {os.cpu_count()} cores")
+    from bench.roles import roles_table
+
+    if args.roles:
+        roles_table()
+        return
     if args.recorder:
         rows = []
 
@@ -347,6 +354,7 @@ def main() -> None:
         recorder_rows(row, (20.0, 10.0, 5.0))
         table("the recorder at n = 50, keys (fleet run on loopback)", ["case", "figure", "target", "met"], rows)
         return
+    roles_table((5, 20) if args.quick else (5, 20, 50))
     targets(args.runs)
     if not args.issue12:
         return

@@ -1,0 +1,186 @@
+"""CPU a tick by role, fleet against the bare middleware, in one run (issue 32's table).
+
+    python -m bench.roles [--sizes 5 20 50] [--ticks 401]     (python -m bench.perf --roles)
+
+For each n: one lockstep `fleet run` (complete graph, noise on, point robots, transport auto)
+with every process's CPU (user + system, /proc/<pid>/stat) sampled from "all alive" to the
+summary; and the bare lockstep loop on zenoh-python (bench.perf: a tracker process that
+publishes 3 messages a robot and waits for one answer per robot, n agent processes answering
+in the callback, one router), its tracker's CPU from its own process clock over the loop, the
+agents' and the router's from /proc over the same stretch. Each figure is CPU milliseconds per
+tick; the recorder's also per message recorded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from bench.perf import LOOP_AGENT, _router, config
+from bench.run import table
+
+TICK_S = os.sysconf("SC_CLK_TCK")
+ROOT = Path(__file__).resolve().parents[1]
+
+LOOP_TRACKER_CPU = """
+import threading, time, zenoh
+n, ticks = {n}, {ticks}
+conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
+conf.insert_json5("scouting/multicast/enabled", "false")
+with zenoh.open(conf) as s:
+    pubs = [s.declare_publisher(f"loop/r{{i}}/{{k}}") for i in range(n) for k in ("pose", "position", "truth")]
+    got = [0]
+    cv = threading.Condition()
+    def reply(_smp):
+        with cv:
+            got[0] += 1
+            cv.notify()
+    sub = s.declare_subscriber("loop/*/cmd", reply)
+    while not all(p.matching_status.matching for p in pubs[::3]):
+        time.sleep(0.01)
+    payload = b'{{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}}'
+    print("start", flush=True)
+    input()
+    c0, w0 = time.process_time(), time.perf_counter()
+    for k in range(ticks):
+        with cv:
+            got[0] = 0
+        for p in pubs:
+            p.put(payload)
+        with cv:
+            cv.wait_for(lambda: got[0] >= n, 5)
+    print(time.process_time() - c0, time.perf_counter() - w0, flush=True)
+    input()
+"""
+
+
+def cpu_s(pid: int) -> float | None:
+    try:
+        f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(f[11]) + int(f[12])) / TICK_S  # utime, stime
+
+
+def bare(n: int, ticks: int) -> dict:
+    """CPU ms a tick of the bare loop's tracker, each agent and the router, and its ticks/s."""
+    router, ep = _router()
+    agents = []
+    try:
+        agents = [subprocess.Popen([sys.executable, "-c", LOOP_AGENT.format(ep=ep, i=i, how="callback")],
+                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for i in range(n)]
+        for a in agents:
+            a.stdout.readline()
+        tr = subprocess.Popen([sys.executable, "-c", LOOP_TRACKER_CPU.format(ep=ep, n=n, ticks=ticks)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        assert tr.stdout.readline().strip() == "start"
+        before = {p.pid: cpu_s(p.pid) or 0.0 for p in [router, *agents]}
+        tr.stdin.write("\n")
+        tr.stdin.flush()
+        cpu, wall = map(float, tr.stdout.readline().split())
+        after = {p.pid: cpu_s(p.pid) or 0.0 for p in [router, *agents]}
+        tr.stdin.write("\n")
+        tr.stdin.close()
+        tr.wait(30)
+        agent_s = sum(after[a.pid] - before[a.pid] for a in agents)
+        return {"each agent": 1e3 * agent_s / n / ticks, "tracker": 1e3 * cpu / ticks,
+                "router": 1e3 * (after[router.pid] - before[router.pid]) / ticks,
+                "all processes": 1e3 * (cpu + agent_s + after[router.pid] - before[router.pid]) / ticks,
+                "ticks/s": ticks / wall}
+    finally:
+        for a in agents:
+            if a.stdin:
+                a.stdin.close()
+            a.wait(10)
+        router.stdin.close()
+        router.wait(10)
+
+
+def fleet(n: int, ticks: int) -> dict:
+    """CPU ms a tick by role of one lockstep fleet run, sampled from all-alive to the summary."""
+    cfg = config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto")
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "exp.yaml"
+        path.write_text(yaml.safe_dump(cfg))
+        folder = Path(d) / "run"
+        proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(path), "--out", str(folder)],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+        last: dict[str, float] = {}
+        base: dict[str, float] = {}
+        pids: dict[str, int] = {}
+        alive_at = end_at = None
+        os.set_blocking(proc.stdout.fileno(), False)
+        while proc.poll() is None:
+            for line in iter(proc.stdout.readline, ""):
+                if "are alive" in line and alive_at is None:
+                    alive_at = time.monotonic()
+                    base = {k: cpu_s(p) or 0.0 for k, p in pids.items()}
+                    base["supervisor"] = cpu_s(proc.pid) or 0.0
+                if line.startswith("recorded ") and end_at is None:
+                    end_at = time.monotonic()
+            if not pids and (folder / "pids.json").exists():
+                try:
+                    pids = json.loads((folder / "pids.json").read_text())
+                except ValueError:
+                    pids = {}
+            for k, p in list(pids.items()) + [("supervisor", proc.pid)]:
+                c = cpu_s(p)
+                if c is not None:
+                    last[k] = c
+            time.sleep(0.02)  # a sampling period, not a synchronisation
+        summary = json.loads((folder / "summary.json").read_text())
+    ran = summary["tracker_counts"]["ticks"]
+    roles: dict[str, float] = {}
+    for k, c in last.items():
+        role = "each agent" if k.startswith("agent-") else ("router" if k.startswith("router") else k)
+        roles[role] = roles.get(role, 0.0) + c - base.get(k, 0.0)
+    out = {role: 1e3 * c / ran for role, c in roles.items()}
+    out["each agent"] /= n
+    out["all processes"] = 1e3 * sum(roles.values()) / ran
+    out["recorder us/message"] = 1e6 * roles.get("recorder", 0.0) / max(1, summary.get("messages", 1))
+    out["ticks/s"] = ran / (end_at - alive_at) if alive_at and end_at else float("nan")
+    return out
+
+
+ROLES = ("each agent", "tracker", "supervisor", "recorder", "recorder us/message", "router", "all processes", "ticks/s")
+
+
+def roles_table(sizes=(5, 20, 50), ticks: int = 401) -> dict:
+    got = {}
+    for n in sizes:
+        got[n] = (fleet(n, ticks), bare(n, max(ticks, 2000 if n <= 5 else 1000)))
+        print(f"  n = {n}: fleet {got[n][0]}, bare {got[n][1]}", flush=True)
+    head = ["role"] + [f"{w} n = {n}" for n in sizes for w in ("fleet", "bare")]
+    rows = []
+    for role in ROLES:
+        row = [role]
+        for n in sizes:
+            f, b = got[n]
+            for src in (f, b):
+                v = src.get(role)
+                row.append("-" if v is None else (f"{v:.0f}" if role == "ticks/s" else f"{v:.2f}"))
+        rows.append(row)
+    table(f"CPU ms a tick by role (lockstep, complete, noise on, transport auto; {os.cpu_count()} cores, "
+          f"{platform.machine()})", head, rows)
+    return got
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m bench.roles", description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", nargs="*", type=int, default=[5, 20, 50])
+    ap.add_argument("--ticks", type=int, default=401)
+    args = ap.parse_args(argv)
+    roles_table(tuple(args.sizes), args.ticks)
+
+
+if __name__ == "__main__":
+    main()
