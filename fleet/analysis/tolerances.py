@@ -109,6 +109,9 @@ def describe(tol: dict, kind: str) -> str:
         parts = [f"heading spread < {math.degrees(tol['heading']):.1f} deg"]
         names = ("heading",)
     kinds = {how[n] for n in names}
+    if kinds == {"set"}:
+        return (f"strict     {', '.join(parts)} = as set in the criterion (the fused error: "
+                f"{tol['error_xy'] * 100:.1f} cm, {math.degrees(tol['error_theta']):.1f} deg, {tol['sensed']})")
     if tol["error_xy"] == 0 and tol["error_theta"] == 0:
         why = f"the paper's tolerances ({tol['sensed']})"
     else:
