@@ -19,7 +19,7 @@ import numpy as np
 
 from fleet.analysis import metrics as M
 from fleet.analysis.summary import criterion_mask, series
-from fleet.analysis.tolerances import Tolerances, for_tracker
+from fleet.analysis.tolerances import Tolerances, exact, for_tracker
 from fleet.config import Experiment
 from fleet.errors import MessageError
 from fleet.view.scan import scan_number
@@ -55,13 +55,15 @@ class Progress:
         # the strict tolerances follow from the configured tracker's fused error, measured on the
         # tracker's own core (~1 s): measured while the processes start, not in a callback
         self._tol: Future = Future()
+        self.tolerance_error: str | None = None
         threading.Thread(target=self._tolerances, name="tolerances", daemon=True).start()
 
     def _tolerances(self) -> None:
         try:
             self._tol.set_result(for_tracker(self.exp))
-        except BaseException as exc:  # noqa: BLE001 - handed to the first caller
-            self._tol.set_exception(exc)
+        except Exception as exc:  # noqa: BLE001 - a bug; the paper's tolerances never pass a run too easily
+            self.tolerance_error = f"{type(exc).__name__}: {exc}"
+            self._tol.set_result(exact(self.exp))
 
     @property
     def tolerances(self) -> Tolerances:

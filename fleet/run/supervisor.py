@@ -29,6 +29,7 @@ import foxglove
 import zenoh
 
 from fleet.config import Experiment, resolve
+from fleet.analysis.tolerances import describe
 from fleet.errors import StartupError
 from fleet.run.children import Child, ForkServer, stop_all
 from fleet.run.launch import Launcher
@@ -308,6 +309,8 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
                     self.say("interrupted while the processes started; stopping them")
                     reason = "interrupted"
                     return reason
+                if self.exp.criterion_kind() != "none":  # measured while the processes started
+                    self.say(describe(progress.tolerances.as_dict(), self.exp.criterion_kind()))
                 self.event(session, "started", f"all {len(self.ids)} robots alive")
                 self.say(f"all {len(self.ids)} agents and the tracker are alive")
                 reason = self.watch(progress, agents, session, recorder, resolved, tracker)
