@@ -105,9 +105,9 @@ def bare(n: int, ticks: int) -> dict:
         router.wait(10)
 
 
-def fleet(n: int, ticks: int) -> dict:
-    """CPU ms a tick by role of one lockstep fleet run, sampled from all-alive to the summary."""
-    cfg = config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto")
+def sample(cfg: dict) -> tuple[dict[str, float], int, float, dict]:
+    """Run one fleet run and sample every process's CPU from "all alive" to the summary:
+    (CPU seconds by process name, ticks run, wall seconds, summary.json)."""
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "exp.yaml"
         path.write_text(yaml.safe_dump(cfg))
@@ -138,16 +138,23 @@ def fleet(n: int, ticks: int) -> dict:
                     last[k] = c
             time.sleep(0.02)  # a sampling period, not a synchronisation
         summary = json.loads((folder / "summary.json").read_text())
-    ran = summary["tracker_counts"]["ticks"]
+    used = {k: c - base.get(k, 0.0) for k, c in last.items()}
+    wall = (end_at - alive_at) if alive_at and end_at else float("nan")
+    return used, summary["tracker_counts"]["ticks"], wall, summary
+
+
+def fleet(n: int, ticks: int) -> dict:
+    """CPU ms a tick by role of one lockstep fleet run, sampled from all-alive to the summary."""
+    used, ran, wall, summary = sample(config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto"))
     roles: dict[str, float] = {}
-    for k, c in last.items():
+    for k, c in used.items():
         role = "each agent" if k.startswith("agent-") else ("router" if k.startswith("router") else k)
-        roles[role] = roles.get(role, 0.0) + c - base.get(k, 0.0)
+        roles[role] = roles.get(role, 0.0) + c
     out = {role: 1e3 * c / ran for role, c in roles.items()}
     out["each agent"] /= n
     out["all processes"] = 1e3 * sum(roles.values()) / ran
     out["recorder us/message"] = 1e6 * roles.get("recorder", 0.0) / max(1, summary.get("messages", 1))
-    out["ticks/s"] = ran / (end_at - alive_at) if alive_at and end_at else float("nan")
+    out["ticks/s"] = ran / wall
     return out
 
 
