@@ -26,7 +26,8 @@ import zenoh
 
 from agents.estimator import VisualEstimator
 from agents.policy import Decision, decide, stop as stop_decision
-from fleet.control.safety import Barrier, Deadlocks, filter_one
+from fleet.control.deadlocks import Deadlocks
+from fleet.control.safety import Barrier, filter_one
 from fleet.wire import keys
 from fleet.wire.acl import EVENT_HZ
 from fleet.errors import MessageError, StartupError

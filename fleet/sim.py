@@ -20,7 +20,8 @@ import numpy as np
 from fleet.config import Experiment, resolve
 from fleet.control import laws
 from fleet.control.bodies import Bodies
-from fleet.control.safety import Barrier, Deadlocks, filter_all
+from fleet.control.deadlocks import Deadlocks
+from fleet.control.safety import Barrier, filter_all
 from fleet.control.kinematics import arc_step, rk4_step
 from fleet.control.measurements import all_pairs, offsets
 from fleet.control.sensing import switches, visible

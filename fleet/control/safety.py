@@ -37,7 +37,7 @@ keeps the law's command wherever the constraints above admit it; where they woul
 tries CANDIDATES turn rates, each with its own exact interval of v (so whichever wins is safe
 by the argument above), and picks by the speed each allows now and along the heading it
 reaches safety.lookahead later, so a robot turns away instead of only braking. Deadlocks (a
-robot standing while its law wants to move, Deadlocks) are resolved by asking the same filter
+robot standing while its law wants to move, fleet.control.deadlocks) are resolved by asking the same filter
 for a turn to the open side. docs/safety.md, Steering.
 """
 
@@ -47,6 +47,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+
+from fleet.control.deadlocks import Deadlocks, open_side
 
 
 class Barrier(NamedTuple):
@@ -106,7 +108,7 @@ class Filtered(NamedTuple):
     infeasible: np.ndarray | bool  # no command met every constraint: stopped (cannot happen; counted)
     near: np.ndarray | int  # robots within range
     omega: np.ndarray | float | None = None  # the turn rate chosen (the law's unless steering)
-    deadlocked: np.ndarray | bool = False  # the robot is resolving a deadlock (fleet.control.safety.Deadlocks)
+    deadlocked: np.ndarray | bool = False  # the robot is resolving a deadlock (fleet.control.deadlocks)
 
 
 def pair_limits(bar: Barrier, delta, in_range, g):
@@ -147,7 +149,7 @@ def combine(v_nom, lo, hi, v_max):
 
 
 def filter_one(bar: Barrier, v_nom: float, omega: float, xy, theta: float, others,
-               deadlocks: "Deadlocks | None" = None) -> Filtered:
+               deadlocks: Deadlocks | None = None) -> Filtered:
     """One robot's filter (an agent's): its own fused pose, the law's (v, omega), and the fused
     positions (k, 2) of the robots its proximity sensor reports. The same arithmetic as
     filter_all's row for that robot (networked runs equal fleet sim)."""
@@ -155,10 +157,7 @@ def filter_one(bar: Barrier, v_nom: float, omega: float, xy, theta: float, other
     own = np.asarray(xy, float)
     delta = (own[None, :] - others)[None]  # (1, k, 2)
     in_range = np.hypot(delta[..., 0], delta[..., 1]) <= bar.range
-    if not in_range.any() and bar.arena is None and (deadlocks is None or not bar.resolve
-                                                     or not deadlocks.active.any()):
-        if deadlocks is not None:
-            deadlocks.update(np.array([v_nom], float), np.array([v_nom], float))
+    if _untouched(bar, in_range, deadlocks, v_nom):
         return Filtered(v_nom, False, False, 0, omega)  # nothing near: the law's command, untouched
     f = _filter(bar, np.array([v_nom], float), np.array([omega], float), own[None], np.array([theta], float),
                 delta, in_range, deadlocks)
@@ -166,7 +165,7 @@ def filter_one(bar: Barrier, v_nom: float, omega: float, xy, theta: float, other
     return Filtered(v, bool(f.active[0]), bool(f.infeasible[0]), int(f.near[0]), om, bool(f.deadlocked[0]))
 
 
-def filter_all(bar: Barrier, v_nom, omega, xy, theta, deadlocks: "Deadlocks | None" = None) -> Filtered:
+def filter_all(bar: Barrier, v_nom, omega, xy, theta, deadlocks: Deadlocks | None = None) -> Filtered:
     """Every robot's filter at once (fleet sim, the reference): xy (..., n, 2), theta and
     omega (..., n); each robot sees the others within range, as its sensor would."""
     delta = xy[..., :, None, :] - xy[..., None, :, :]  # (..., n, n, 2): own minus the other's
@@ -174,13 +173,20 @@ def filter_all(bar: Barrier, v_nom, omega, xy, theta, deadlocks: "Deadlocks | No
     in_range = (np.hypot(delta[..., 0], delta[..., 1]) <= bar.range) & ~np.eye(n, dtype=bool)
     v_nom = np.broadcast_to(np.asarray(v_nom, float), np.shape(theta))
     omega = np.broadcast_to(np.asarray(omega, float), np.shape(theta))
-    if not in_range.any() and bar.arena is None and (deadlocks is None or not bar.resolve
-                                                     or not deadlocks.active.any()):
-        if deadlocks is not None:
-            deadlocks.update(v_nom, v_nom)
+    if _untouched(bar, in_range, deadlocks, v_nom):
         none = np.zeros(np.shape(theta), bool)
         return Filtered(v_nom, none, none, in_range.sum(axis=-1), omega, none)
     return _filter(bar, v_nom, omega, xy, np.asarray(theta, float), delta, in_range, deadlocks)
+
+
+def _untouched(bar: Barrier, in_range, deadlocks: Deadlocks | None, v_nom) -> bool:
+    """No robot in range, no arena and no deadlock being resolved: the law's command stands
+    (the deadlock monitors see it driven as the law says)."""
+    if in_range.any() or bar.arena is not None or (deadlocks is not None and bar.resolve and deadlocks.active.any()):
+        return False
+    if deadlocks is not None:
+        deadlocks.update(v_nom, v_nom)
+    return True
 
 
 def _filter(bar: Barrier, v_nom, omega, xy, theta, delta, in_range, deadlocks) -> Filtered:
@@ -191,17 +197,12 @@ def _filter(bar: Barrier, v_nom, omega, xy, theta, delta, in_range, deadlocks) -
     resolving = np.zeros(np.shape(theta), bool)
     if deadlocks is not None and bar.resolve:  # in deadlock: head for the open side, the filter keeping it safe
         resolving = deadlocks.active.reshape(np.shape(theta))
-        omega = np.where(resolving, open_side(bar, theta, delta, in_range), omega)
+        omega = np.where(resolving, open_side(bar.omega_max, theta, delta, in_range), omega)
     if bar.steer:
         v, om, infeasible = _steer(bar, v_nom, omega, xy, theta, delta, in_range)
-    else:
-        g = displacement(theta, omega, bar.tau)
-        lo, hi = pair_limits(bar, delta, in_range, g)
-        lo, hi = lo.max(axis=-1), hi.min(axis=-1)
-        if bar.arena is not None:
-            wlo, whi = wall_limits(bar, xy, g)
-            lo, hi = np.maximum(lo, wlo), np.minimum(hi, whi)
-        v, infeasible = combine(v_nom, lo, hi, bar.v_max)
+    else:  # the brake-only filter: the law's turn rate, the one candidate
+        lo, hi = _limits(bar, xy, delta, in_range, displacement(theta, omega, bar.tau)[..., None, :])
+        v, infeasible = combine(v_nom, lo[..., 0], hi[..., 0], bar.v_max)
         om = omega
     # nothing in range and no arena: the law's command, bit for bit (as the early return does)
     none_near = (near == 0) if bar.arena is None else np.zeros(np.shape(theta), bool)
@@ -265,63 +266,3 @@ def _limits(bar: Barrier, xy, delta, in_range, g):
         wlo, whi = wall_limits(bar, xy[..., None, :], g)
         lo, hi = np.maximum(lo, wlo), np.minimum(hi, whi)
     return np.maximum(lo, -bar.v_max), np.minimum(hi, bar.v_max)
-
-
-def open_side(bar: Barrier, theta, delta, in_range):
-    """The turn rate that heads a robot for the open side: away from the robots in range,
-    weighted by nearness (the sum of delta / |delta|^2), at up to omega_max; where that is no
-    direction (boxed in evenly, or alone), the rotational rule: clockwise."""
-    d2 = np.maximum(np.sum(delta * delta, axis=-1), 1e-12)
-    w = np.where(in_range, 1.0 / d2, 0.0)
-    away = np.sum(delta * w[..., None], axis=-2)  # (..., n, 2)
-    strength = np.hypot(away[..., 0], away[..., 1])
-    err = np.angle(np.exp(1j * (np.arctan2(away[..., 1], away[..., 0]) - theta)))
-    toward = np.clip(4.0 * err, -bar.omega_max, bar.omega_max)
-    return np.where(strength > 1e-6, toward, -bar.omega_max)
-
-
-STAND = 0.1  # a robot under this share of its law's speed stands
-MOVED_S = 1.0  # a deadlock ends when the robot has moved at half its law's speed this long
-
-
-class Deadlocks:
-    """Deadlock detection for n robots, each from what it knows: its law's speed and the speed
-    the filter let it drive. A robot that stands (v < STAND of its law's v, the law wanting v >
-    0) for deadlock_s is in deadlock; it then turns for the open side (open_side) until it has
-    driven at half its law's speed for MOVED_S, and the episode ends. The filter still chooses
-    its command, so the resolution cannot bring two bodies closer than the barrier allows.
-    Counts every episode, its length (from the first tick it stood) and the longest."""
-
-    def __init__(self, n: int, tau: float, detect_s: float):
-        self.tau, self.detect_s = tau, detect_s
-        self.stood = np.zeros(n)
-        self.moved = np.zeros(n)
-        self.active = np.zeros(n, bool)
-        self.length = np.zeros(n)
-        self.episodes = np.zeros(n, int)
-        self.total_s = np.zeros(n)
-        self.longest_s = np.zeros(n)
-
-    def update(self, v_law, v) -> None:
-        v_law, v = np.ravel(v_law), np.ravel(v)
-        standing = (v_law > 0) & (np.abs(v) < STAND * v_law)
-        self.stood = np.where(standing, self.stood + self.tau, 0.0)
-        start = ~self.active & (self.stood >= self.detect_s - 1e-9)
-        self.length = np.where(start, self.stood, self.length)
-        self.episodes += start
-        self.active |= start
-        going = self.active & ~start
-        self.length = np.where(going, self.length + self.tau, self.length)
-        self.moved = np.where(self.active & (np.abs(v) >= 0.5 * v_law), self.moved + self.tau, 0.0)
-        done = self.active & (self.moved >= MOVED_S - 1e-9)
-        self.total_s += np.where(done, self.length, 0.0)
-        self.longest_s = np.maximum(self.longest_s, np.where(self.active, self.length, 0.0))
-        self.active &= ~done
-        self.moved = np.where(done, 0.0, self.moved)
-
-    def summary(self) -> dict:
-        """Episodes, seconds in deadlock (the open ones to now), the longest, and those open."""
-        total = self.total_s + np.where(self.active, self.length, 0.0)
-        return {"deadlocks": int(self.episodes.sum()), "deadlock_s": round(float(total.sum()), 3),
-                "deadlock_longest_s": round(float(self.longest_s.max(initial=0.0)), 3),
-                "deadlocked_at_end": int(self.active.sum())}

@@ -9,7 +9,8 @@ from hypothesis import given, settings, strategies as st
 
 from fleet.config import Safety
 from fleet.control.kinematics import arc_step
-from fleet.control.safety import Barrier, Deadlocks, filter_all, filter_one
+from fleet.control.deadlocks import Deadlocks
+from fleet.control.safety import Barrier, filter_all, filter_one
 
 R, V, W, HZ = 0.15, 0.2, 1.5, 20.0
 

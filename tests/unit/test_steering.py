@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from fleet.config_io import parse_experiment
-from fleet.control.safety import Deadlocks, filter_all, filter_one
+from fleet.control.deadlocks import Deadlocks
+from fleet.control.safety import filter_all, filter_one
 from fleet.errors import ConfigError
 from tests.unit.test_safety import HZ, R, V, W, barrier, gaps, run
 
