@@ -67,7 +67,7 @@ class AgentNode:
         self.surroundings: tuple[float, tuple, list] | None = None  # (t, own (x, y, theta), others' (x, y))
         self.deadlocks = None
         if self.barrier is not None:
-            self.counts.update(safety_active=0, safety_infeasible=0, safety_near=0, deadlocks=0)
+            self.counts.update(safety_active=0, safety_infeasible=0, safety_near=0)
             # from what this robot knows: its law's speed and the speed its filter let it drive
             self.deadlocks = Deadlocks(1, self.barrier.tau, self.barrier.deadlock_s)
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
@@ -121,7 +121,18 @@ class AgentNode:
             time.sleep(max(0.0, self._last_event + EVENT_GAP_S - time.monotonic()))
         self._last_event = time.monotonic()
         self.events_pub.put(encode(Event(source=f"agent/{self.cfg.id}", kind=kind, t=t, detail=detail[:MAX_DETAIL],
-                                         counts={**self.counts, **self.est.counts})))
+                                         counts=self.all_counts())))
+
+    def all_counts(self) -> dict[str, int]:
+        """What this agent counted (its estimator's and its deadlocks' too), read when sent, not
+        kept up to date every tick."""
+        out = {**self.counts, **self.est.counts}
+        if self.deadlocks is not None:
+            dl = self.deadlocks.summary()  # counts are integers on the wire: milliseconds
+            out.update(deadlocks=dl["deadlocks"], deadlock_ms=int(round(1000 * dl["deadlock_s"])),
+                       deadlock_longest_ms=int(round(1000 * dl["deadlock_longest_s"])),
+                       deadlocked_at_end=dl["deadlocked_at_end"])
+        return out
 
     def on_sample(self, kind: str, rid: str | None, sample: zenoh.Sample) -> None:
         """The zenoh callback: take the sample in and, if it completes a tick, answer it here."""
@@ -236,13 +247,8 @@ class AgentNode:
         f = filter_one(self.barrier, d.v, d.omega, (x, y), theta, others, self.deadlocks)
         self.counts["safety_near"] += f.near
         if int(self.deadlocks.episodes[0]) != before:
-            self.counts["deadlocks"] += 1
             self.event("warning", f"deadlock: stood {self.barrier.deadlock_s:g} s while the law wanted "
                                   f"{d.v:g} m/s; heading for the open side", t)
-        dl = self.deadlocks.summary()  # counts are integers on the wire: milliseconds
-        self.counts.update(deadlock_ms=int(round(1000 * dl["deadlock_s"])),
-                           deadlock_longest_ms=int(round(1000 * dl["deadlock_longest_s"])),
-                           deadlocked_at_end=dl["deadlocked_at_end"])
         if not f.active:
             return d
         self.counts["safety_active"] += 1
@@ -351,7 +357,7 @@ def main(args) -> int:
         finally:
             node.close()
             flush(session, keys.agent_config(args.run, args.id))  # the last events reach the recording
-        print(json.dumps({**node.counts, **node.est.counts}), flush=True)
+        print(json.dumps(node.all_counts()), flush=True)
     finally:
         session.close()
     return 0

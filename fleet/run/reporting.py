@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 from fleet.analysis.report import analyze
-from fleet.analysis.summary import deadlock_totals, format_summary
+from fleet.analysis.summary import format_summary
 from fleet.errors import RecordingError
 from fleet.run import verdict
 from fleet.run.progress import Progress
@@ -64,8 +64,6 @@ class Reporting:
             failures += summary.get("world_faults", [])
             if summary.get("contact_failure"):
                 failures.append(summary["contact_failure"])
-        if (dl := deadlock_totals(list(progress.agent_counts.values()))) is not None:
-            summary["deadlocks"] = dl
         v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)
         summary.pop("verdict_detail", None)  # the run's verdict is decide's: what it saw, and the file
         summary.update(run=self.run, reason=reason, tracker_counts=tracker_counts,
