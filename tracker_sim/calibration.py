@@ -86,6 +86,6 @@ def _measured(noise_json: str, tracker_json: str, speed: float, omega0: float, o
     tt = (np.arange(w) - (w - 1) / 2) / hz
     kernel = tt / np.sum(tt * tt)
     err = est[..., :2] - true[..., :2]
-    slopes = np.stack([np.tensordot(kernel, err[j:j + w], axes=(0, 0)) for j in range(len(err) - w + 1)])
+    slopes = np.lib.stride_tricks.sliding_window_view(err, w, axis=0) @ kernel  # (windows, n, 2)
     ev = float(np.sqrt(np.mean(np.sum(slopes ** 2, axis=-1))))
     return FusedError(exy, eth, ev)
