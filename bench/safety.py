@@ -23,8 +23,9 @@ SWEEPS = ROOT / "configs" / "sweeps" / "safety"
 EXPERIMENTS = ("fig08", "fig10", "fig11", "fig12", "dense10", "ring20")
 
 
-def sweep(name: str, out: Path, networked: bool) -> list[dict]:
-    spec = SWEEPS / f"{name}{'_networked' if networked else ''}.yaml"
+def sweep(name: str, out: Path, networked: bool, sweeps: Path = SWEEPS) -> list[dict]:
+    """Run (or complete) the sweep sweeps/<name>[_networked].yaml under out; its rows."""
+    spec = sweeps / f"{name}{'_networked' if networked else ''}.yaml"
     folder = out / spec.stem
     cmd = [sys.executable, "-m", "fleet", "sweep", str(spec), "--out", str(folder), "--quiet"]
     if networked:

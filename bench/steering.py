@@ -14,12 +14,11 @@ circle in more than 2 seeds fewer than the bare law.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import statistics
-import subprocess
-import sys
 from pathlib import Path
+
+from bench.safety import _f, sweep as safety_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 SWEEPS = ROOT / "configs" / "sweeps" / "steering"
@@ -35,18 +34,7 @@ def _filter(cell: str) -> str:
 
 
 def sweep(name: str, out: Path, networked: bool) -> list[dict]:
-    spec = SWEEPS / f"{name}{'_networked' if networked else ''}.yaml"
-    folder = out / spec.stem
-    cmd = [sys.executable, "-m", "fleet", "sweep", str(spec), "--out", str(folder), "--quiet"]
-    if networked:
-        cmd += ["--networked", "--parallel", "2"]
-    subprocess.run(cmd, check=False, cwd=ROOT)
-    with open(folder / "rows.csv", newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
-
-
-def _f(v):
-    return None if v in ("", None) else float(v)
+    return safety_sweep(name, out, networked, SWEEPS)
 
 
 def summarise(rows: list[dict], n: int) -> dict:
