@@ -35,6 +35,18 @@ def sim_reference(cfg_path, truth_hz):
     return simulate(exp)
 
 
+def run_beside_sim(tmp_path, cfg, *flags):
+    """fleet run of cfg (lockstep), and fleet sim's reference of it: (console output, summary,
+    reference, largest distance between their truths over the run [m])."""
+    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), *flags], timeout=600)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    run = load(tmp_path / "run" / "run.mcap")
+    ref = sim_reference(cfg, 20.0)
+    assert np.array_equal(run.t, ref.t)
+    return out, summary, ref, float(np.max(np.linalg.norm(run.xy - ref.xy, axis=-1)))
+
+
 @pytest.mark.parametrize("fig,expect,tol", [
     # the bearing-only laws (19), (24) see exactly what fleet sim computes: equal to rounding
     ("fig11_ring_avoidance.yaml", "ring polygon {5/", 1e-9),
@@ -45,17 +57,11 @@ def sim_reference(cfg_path, truth_hz):
 ])
 def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, expect, tol):
     cfg = variant(tmp_path, fig, noise={"enabled": False})
-    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
-    assert out.returncode == 0, out.stdout + out.stderr
-    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    _out, summary, ref, err = run_beside_sim(tmp_path, cfg, "--quiet")
     assert summary["passed"] and expect in summary["shape"], summary["shape"]
     if "ring" in fig:
         d = int(summary["shape"].split("{5/")[1][0])
         assert d in (2, 3)  # the star, in either ordering
-    run = load(tmp_path / "run" / "run.mcap")
-    ref = sim_reference(cfg, 20.0)
-    assert np.array_equal(run.t, ref.t)
-    err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
     assert err < tol, err
     # the paper configs run under the safety filter (issue 22): no contact, and each agent
     # filtered the very ticks fleet sim's batched filter did
@@ -74,13 +80,7 @@ def test_a_dense_start_under_the_steering_filter_equals_fleet_sim_deadlocks_and_
     data.update(duration_s=40.0, seed=3, noise={"enabled": False}, criterion={"kind": "none"})
     cfg = tmp_path / "dense10.yaml"
     cfg.write_text(yaml.safe_dump(data))
-    out = fleet_run([str(cfg), "--out", str(tmp_path / "run")], timeout=600)
-    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
-    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    run = load(tmp_path / "run" / "run.mcap")
-    ref = sim_reference(cfg, 20.0)
-    assert np.array_equal(run.t, ref.t)
-    err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
+    out, summary, ref, err = run_beside_sim(tmp_path, cfg)
     assert err < 1e-9, err
     assert summary["contacts"]["count"] == 0 == ref.contacts["count"]
     counts = summary["agent_counts"].values()
@@ -99,13 +99,7 @@ def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_
                 criterion={"kind": "none"})
     cfg = tmp_path / "fov.yaml"
     cfg.write_text(yaml.safe_dump(data))
-    out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
-    assert out.returncode == 0, out.stdout + out.stderr
-    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    run = load(tmp_path / "run" / "run.mcap")
-    ref = sim_reference(cfg, 20.0)
-    assert np.array_equal(run.t, ref.t)
-    err = np.max(np.linalg.norm(run.xy - ref.xy, axis=-1))
+    _out, summary, ref, err = run_beside_sim(tmp_path, cfg, "--quiet")
     assert err < 1e-9, err
     tc, agents = summary["tracker_counts"], summary["agent_counts"]
     assert ref.counts["sensing_switches"] > 5 and tc["sensing_switches"] == ref.counts["sensing_switches"]

@@ -112,17 +112,24 @@ def _realtime(tmp_path):
     return quick(tmp_path, duration_s=120.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
 
 
-def test_sigint_finishes_the_file_and_leaves_no_child(tmp_path):
-    proc = _start(tmp_path, _realtime(tmp_path))
+def _interrupt(proc, *needles) -> tuple[str, float]:
+    """SIGINT the supervisor once it has printed each needle in turn: the rest of its output,
+    and when the signal was sent (time.monotonic)."""
     try:
-        text = _wait_line(proc, "are alive")
-        assert "are alive" in text, text
-        _wait_line(proc, "t=")  # progress: data is flowing
+        for needle in needles:
+            text = _wait_line(proc, needle)
+            assert needle in text, text
+        sent = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        rest, _ = proc.communicate(timeout=60)
+        return proc.communicate(timeout=60)[0], sent
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_sigint_finishes_the_file_and_leaves_no_child(tmp_path):
+    proc = _start(tmp_path, _realtime(tmp_path))
+    rest, _sent = _interrupt(proc, "are alive", "t=")  # progress: data is flowing
     assert proc.returncode == 130, rest
     folder = tmp_path / "run"
     with open(folder / "run.mcap", "rb") as f:
@@ -137,15 +144,7 @@ def test_sigint_while_the_processes_start_stops_the_run_then_not_after_its_first
     ticks recorded). r3 is started on 'another host' that never comes: the supervisor waits
     for it, is interrupted, and stops at once, 130, no tick run and no child left."""
     proc = _start(tmp_path, quick(tmp_path), "--external", "r3", "--startup-timeout", "120")
-    try:
-        text = _wait_line(proc, "start these on their hosts")
-        assert "start these on their hosts" in text, text
-        t0 = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        rest, _ = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    rest, t0 = _interrupt(proc, "start these on their hosts")
     assert proc.returncode == 130, rest
     assert time.monotonic() - t0 < 20  # not the 120 s start-up deadline
     assert "interrupted while the processes started" in rest and "Traceback" not in rest
