@@ -47,7 +47,7 @@ def _cmd_sim(args) -> int:
     from fleet.config_io import load_experiment, with_overrides
     from fleet.analysis.recording import write_sim_result
     from fleet.sim import simulate
-    from fleet.analysis.summary import evaluate
+    from fleet.analysis.summary import deadlock_totals, evaluate
 
     exp = load_experiment(args.config, sets=args.set or ())
     if args.duration is not None:
@@ -55,8 +55,6 @@ def _cmd_sim(args) -> int:
     result = simulate(exp)
     summary = evaluate(result.exp, result.t, result.xy, result.theta, result.contacts, result.v)
     summary["counts"] = result.counts
-    from fleet.analysis.summary import deadlock_totals
-
     if (dl := deadlock_totals([result.counts])) is not None:
         summary["deadlocks"] = dl
     live = live_address(args.live)

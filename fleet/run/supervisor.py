@@ -311,6 +311,9 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
                     return reason
                 if self.exp.criterion_kind() != "none":  # measured while the processes started
                     self.say(describe(progress.tolerances.as_dict(), self.exp.criterion_kind()))
+                    if progress.tolerance_error:
+                        self.say(f"the tracker's calibration failed ({progress.tolerance_error}): judged by the "
+                                 f"paper's tolerances")
                 self.event(session, "started", f"all {len(self.ids)} robots alive")
                 self.say(f"all {len(self.ids)} agents and the tracker are alive")
                 reason = self.watch(progress, agents, session, recorder, resolved, tracker)

@@ -21,13 +21,14 @@ COLUMNS = ("passed", "settling_time", "settling_time_loose", "final_R", "final_c
            "deadlocks", "deadlock_s", "deadlock_longest_s")
 
 
-def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, tol=None) -> dict:
+def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, tol=None, agents=None) -> dict:
     """pass/fail, settling times, final shape, the ring polygon {n/d} (ring graphs under a
     circling law; "none" if the steps are uneven), the closest approach over the run, the
     contacts (the plant's record; passed is false on one unless allowed) and stalled robots.
-    ``tol``: the strict tolerances (a networked run's tracker; none: fleet sim's exact poses)."""
+    ``tol``: the strict tolerances (a networked run's tracker; none: fleet sim's exact poses);
+    ``agents``: a networked run's agent counts, whose deadlocks it sums (none: fleet sim's in counts)."""
     s = evaluate(exp, t, xy, theta, contacts, v, tol)
-    dl = deadlock_totals(counts.get("agents", [counts]) if counts else [])
+    dl = deadlock_totals(agents if agents is not None else [counts or {}])
     f = s["final"]
     counts = counts or {}
     row = {

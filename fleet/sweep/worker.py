@@ -78,11 +78,11 @@ def _networked(p: Point, runs_dir: Path) -> dict:
     run = load(folder / "run.mcap")
     counts = dict(summary.get("tracker_counts") or {})
     agents = [c for c in (summary.get("agent_counts") or {}).values() if isinstance(c, dict)]
-    counts["agents"] = agents  # each agent's deadlock counts (outcome sums them)
     active = [c.get("safety_active") for c in agents]
     if any(a is not None for a in active):
         counts["safety_active"] = sum(a or 0 for a in active)
-    res = outcome(experiment_of(p), run.t, run.xy, run.theta, counts, run.contacts, run.v, tolerances_of(run))
+    res = outcome(experiment_of(p), run.t, run.xy, run.theta, counts, run.contacts, run.v, tolerances_of(run),
+                  agents)  # each agent's counts: their deadlocks
     res["run_exit"] = proc.returncode  # 1: ran, criterion not met (or a process died: see the run)
     res["cmd_missing"] = summary.get("tracker_counts", {}).get("cmd_missing")
     res["run_dir"] = folder.name  # under the sweep's runs folder: no machine's absolute path in a row
