@@ -8,8 +8,7 @@ import math
 import numpy as np
 
 from fleet.analysis import metrics as M
-from fleet.analysis import tolerances
-from fleet.analysis.tolerances import Tolerances
+from fleet.analysis.tolerances import Tolerances, describe, exact
 from fleet.config import Experiment
 from fleet.control import bodies
 from fleet.control.equilibria import radius_from
@@ -52,7 +51,7 @@ def criterion_mask(exp: Experiment, s: dict[str, np.ndarray], tol: Tolerances | 
     """(strict, loose) boolean masks of the experiment's formation criterion, or (None, None);
     ``tol`` the strict tolerances (fleet.analysis.tolerances; none: fleet sim's exact poses)."""
     kind = exp.criterion_kind()
-    tol = tol or tolerances.exact(exp)
+    tol = tol or exact(exp)
     if kind == "circle":
         strict = (s["centre_spread"] <= tol.centre) & (s["radius_error"] <= tol.radius) & (
             s["spacing_error"] <= tol.spacing)
@@ -82,7 +81,7 @@ def stalls(t, v, speed: float) -> dict:
 
 
 def deadlock_totals(counts: list[dict]) -> dict | None:
-    """Deadlocks over robots (fleet.control.safety.Deadlocks): fleet sim's counts (seconds) or
+    """Deadlocks over robots (fleet.control.deadlocks.Deadlocks): fleet sim's counts (seconds) or
     each agent's (milliseconds on the wire). None when no count says (filter off)."""
     rows = [c for c in counts if isinstance(c, dict) and "deadlocks" in c]
     if not rows:
@@ -114,7 +113,7 @@ def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None
     xy = np.asarray(xy, float)
     theta = np.asarray(theta, float)
     s = series(exp, xy, theta)
-    tol = tol or tolerances.exact(exp)
+    tol = tol or exact(exp)
     strict, loose = criterion_mask(exp, s, tol)
     out: dict = {"criterion": exp.criterion_kind(), "samples": int(len(t)), "avoidance": exp.avoidance.enabled,
                  "t_end": float(t[-1]) if len(t) else 0.0}
@@ -204,7 +203,7 @@ def format_summary(summary: dict) -> str:
             " (no robot stood while its law wanted to move)"))
     if summary["criterion"] != "none":
         if summary.get("tolerances"):
-            lines.append(tolerances.describe(summary["tolerances"], summary["criterion"]))
+            lines.append(describe(summary["tolerances"], summary["criterion"]))
         st, sl = summary["settling_time"], summary["settling_time_loose"]
         lines.append(f"settling   strict {'%.1f s' % st if st is not None else 'not reached'}, "
                      f"loose {'%.1f s' % sl if sl is not None else 'not reached'}")
