@@ -150,24 +150,35 @@ class TrackerCore:
         pending = sorted(fixes, key=lambda fx: fx[0])
         i = 0
         for j in range(subs + 1):
+            group: list = []  # fixes of one instant (a mocap frame: every body's), fused as one batch
             while i < len(pending) and (h == 0.0 or pending[i][0] <= f.t + h / 2 or j == subs):
                 captured, k, z = pending[i]
-                self._fuse_one(captured if captured < f.t - h / 2 else f.t, k, z)
+                at = captured if captured < f.t - h / 2 else f.t
+                if group and (at != group[0][0] or any(g[1] == k for g in group)):
+                    self._fuse_batch(group)
+                    group = []
+                group.append((at, k, z))
                 i += 1
+            if group:
+                self._fuse_batch(group)
             if j == subs or h == 0.0:
                 break
             v, om = odometry(f.t + h)
             f.predict(v, om, h, self._Q)
         f.t = self.t  # the same instant, without the substeps' rounding
 
-    def _fuse_one(self, captured: float, k: int, z) -> None:
-        robots = np.array([k])
-        z = np.asarray(z, float)[None]
+    def _fuse_batch(self, group: list) -> None:
+        """Fixes [(t, robot, z)] of one instant and distinct robots, in one call of the filter
+        (each robot's EKF is its own: the same result as one call a fix, a fifth of the cost at n = 5)."""
+        captured = group[0][0]
+        order = sorted(range(len(group)), key=lambda g: group[g][1])
+        robots = np.array([group[g][1] for g in order])
+        z = np.array([group[g][2] for g in order], float)
         accepted, _ = self.filter.fuse(robots, z, self._R, captured)
-        if accepted[0]:  # the newest capture each robot's estimate holds (the fix -> cmd_vel latency)
-            self.newest_capture[k] = max(self.newest_capture[k], captured)
-        self.counts["fixes"] += 1
-        self.counts["fixes_gated"] += int(1 - accepted.sum())
+        took = robots[accepted]  # the newest capture each robot's estimate holds (the fix -> cmd_vel latency)
+        self.newest_capture[took] = np.maximum(self.newest_capture[took], captured)
+        self.counts["fixes"] += len(robots)
+        self.counts["fixes_gated"] += int(len(robots) - accepted.sum())
         self._reacquire(captured, robots, z, accepted)
 
     def stopped(self) -> np.ndarray:

@@ -35,8 +35,8 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     # the paper's Fig. 8 (seed 1): strict settling at ~67 s on the test world (86 s in fleet sim),
     # then held for hold_s
     # clock.max_missed_frac 0.1: on this 2-core machine the test world's six rclpy processes share
-    # the cores with fleet, and past ~60 s of a run 1-6 % of the answers miss their tick (the CPU
-    # stays flat: docs/ros2.md, open); the fraction is measured and printed, and bench.ros2 keeps it
+    # the cores with fleet; a burst of other work makes the tracker's tick overrun (0.1 % of the
+    # robot-ticks missed here, 25 % on a busy CI machine before the cuts of docs/ros2.md)
     data = ros2_experiment("fig08-ros2", domain_id, duration_s=110.0,
                            clock={"mode": "realtime", "max_missed_frac": 0.1})
     cfg, logs, world = _world(tmp_path, data)

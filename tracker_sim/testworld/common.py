@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import signal
 import threading
+import time
 
 
 def start(name: str, domain_id: int, network: str):
@@ -30,16 +31,27 @@ def stop_event() -> threading.Event:
     return ev
 
 
-def spin(rclpy, ctx, node, stop: threading.Event) -> None:
-    from rclpy.executors import SingleThreadedExecutor
-
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+def run_every(rclpy, ctx, node, stop: threading.Event, period_s: float, step) -> None:
+    """The process's loop: every period_s, take what each of the node's subscriptions holds
+    (its callback on each message, in arrival order), then step(). No executor: rclpy's, woken
+    once a message and once a timer, cost each test-world process 7-16 % of a core at n = 5
+    (docs/ros2.md), CPU the two cores' fleet processes need; DDS discovery and the reliable
+    acknowledgements run on Fast DDS's own threads either way."""
+    subs = list(node.subscriptions)
+    due = time.monotonic()
     try:
         while not stop.is_set() and ctx.ok():
-            ex.spin_once(timeout_sec=0.05)
+            for sub in subs:
+                with sub.handle:
+                    while (got := sub.handle.take_message(sub.msg_type, False)) is not None:
+                        sub.callback(got[0])
+            step()
+            due += period_s
+            left = due - time.monotonic()
+            if left < -period_s:  # fell behind (a loaded machine): go on from now, no burst of steps
+                due, left = time.monotonic(), 0.0
+            stop.wait(max(0.0, left))  # the schedule itself, not a synchronisation
     finally:
-        ex.shutdown(timeout_sec=1.0)
         node.destroy_node()
         if ctx.ok():
             rclpy.shutdown(context=ctx)

@@ -17,7 +17,7 @@ from collections import deque
 
 import numpy as np
 
-from tracker_sim.testworld.common import ns_of, set_yaw, spin, stamp_of, start, stop_event, yaw
+from tracker_sim.testworld.common import ns_of, run_every, set_yaw, stamp_of, start, stop_event, yaw
 
 SILENCE_TOPIC = "/testworld/mocap/silence"
 STALE_S = 0.25  # a body whose truth is older than this is not seen
@@ -87,9 +87,8 @@ def main(argv=None) -> int:
             set_yaw(m.pose.orientation, mth)
             b["pub"].publish(m)
 
-    node.create_timer(1.0 / a.rate, frame)
     print("ready", flush=True)
-    spin(rclpy, ctx, node, stop)
+    run_every(rclpy, ctx, node, stop, 1.0 / a.rate, frame)
     return 0
 
 

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from tracker_sim.testworld.common import set_yaw, spin, stamp_of, start, stop_event
+from tracker_sim.testworld.common import run_every, set_yaw, stamp_of, start, stop_event
 
 STEP_S = 0.04  # exact arcs: the step's length costs no accuracy; a command acts within 40 ms
 PUBLISH_EVERY = 1  # steps: 25 Hz odometry and truth (a Kobuki publishes odometry at 20-50 Hz)
@@ -113,10 +113,9 @@ def main(argv=None) -> int:
             log.write(json.dumps({"wall_ns": ns, "x": state["x"], "y": state["y"], "theta": state["th"],
                                   "v": v, "omega": w, "timed_out": not fresh}) + "\n")
 
-    node.create_timer(STEP_S, tick)
     print("ready", flush=True)
     try:
-        spin(rclpy, ctx, node, stop)
+        run_every(rclpy, ctx, node, stop, STEP_S, tick)
     finally:
         if log is not None:
             log.close()

@@ -37,6 +37,7 @@ from tracker_sim.worlds import dds
 from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
 
 SCAN_S = 0.5  # how often the ROS graph is scanned for unmapped rigid bodies [s]
+KEEPALIVE_S = 0.2  # a base's held command is sent again at least this often (its cmd_vel timeout: 0.5 s)
 SUB_DEPTH = 50  # messages a subscription keeps between two ticks (a 120 Hz mocap: 6 a tick at 20 Hz)
 KIND_TYPES = {"odom": ("nav_msgs/msg/Odometry", "Odometry"), "mocap": ("geometry_msgs/msg/PoseStamped", "PoseStamped"),
               "truth": ("geometry_msgs/msg/PoseStamped", "PoseStamped")}  # what each subscription carries
@@ -104,6 +105,8 @@ class Ros2World:
         self.has_odom = np.zeros(n, bool)
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
+        self._sent: list = [None] * n  # each base's last command (v, omega) and when it went out
+        self._sent_at = np.full(n, -math.inf)
         self._odom_pending: list = []  # odometry samples (t, k, v, omega) not yet reached by the EKF
         self.topics = topics_for(exp)
         self._mocap_pattern = re.compile("^" + re.escape(cfg.topics.mocap).replace(re.escape("{id}"), "[A-Za-z0-9_]+")
@@ -320,16 +323,24 @@ class Ros2World:
         tw.linear.x, tw.angular.z = float(v), float(om)
         return m
 
-    def command(self, v, om) -> None:
-        """Each robot's held command to its base, now."""
+    def command(self, v, om, force: bool = False) -> None:
+        """Each robot's held command to its base, now: a tick's. A robot whose base got this very
+        command less than KEEPALIVE_S ago (its agent's answer, sent as it arrived) is skipped,
+        unless forced (the stops): half the publishes of a run that keeps real time."""
+        now = time.monotonic()
         for k in range(len(self.cmd_pubs)):
-            self.command_one(k, float(v[k]), float(om[k]))
+            vk, wk = float(v[k]), float(om[k])
+            if not force and self._sent[k] == (vk, wk) and now - self._sent_at[k] < KEEPALIVE_S:
+                continue
+            self.command_one(k, vk, wk)
 
     def command_one(self, k: int, v: float, om: float) -> None:
         """One robot's command to its base now (a tick's, or an agent's answer as it arrives);
         NaN never reaches a motor."""
-        m = self._twist(v if math.isfinite(v) else 0.0, om if math.isfinite(om) else 0.0)
+        v, om = (v if math.isfinite(v) else 0.0), (om if math.isfinite(om) else 0.0)
+        m = self._twist(v, om)
         self.cmd_pubs[k].publish(m)
+        self._sent[k], self._sent_at[k] = (v, om), time.monotonic()
         if self.record is not None:
             self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, self._ser(m))
         self.counts["ros_cmd_sent"] += 1
@@ -360,7 +371,7 @@ class Ros2World:
             return
         n = len(self.ids)
         for _ in range(self.cfg.stop_repeats):
-            self.command(np.zeros(n), np.zeros(n))
+            self.command(np.zeros(n), np.zeros(n), force=True)
             for pub in self.cmd_pubs:
                 try:
                     pub.wait_for_all_acked(Duration(seconds=0.2))
