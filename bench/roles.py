@@ -1,6 +1,6 @@
 """CPU a tick by role, fleet against the bare middleware, in one run (issue 32's table).
 
-    python -m bench.roles [--sizes 5 20 50] [--ticks 401]     (python -m bench.perf --roles)
+    python -m bench.roles [--sizes 5 20 50] [--ticks 1001] [--repeat 3]     (python -m bench.perf --roles)
 
 For each n: one lockstep `fleet run` (complete graph, noise on, point robots, transport auto)
 with every process's CPU (user + system, /proc/<pid>/stat) sampled from "all alive" to the
@@ -23,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from bench.perf import LOOP_AGENT, _router, config
@@ -161,10 +162,16 @@ def fleet(n: int, ticks: int) -> dict:
 ROLES = ("each agent", "tracker", "supervisor", "recorder", "recorder us/message", "router", "all processes", "ticks/s")
 
 
-def roles_table(sizes=(5, 20, 50), ticks: int = 401) -> dict:
+def _median(runs: list[dict]) -> dict:
+    """Each figure's median over repeated runs (a run on two shared cores varies by 20-30 %)."""
+    return {k: float(np.median([r[k] for r in runs if k in r])) for k in runs[0]}
+
+
+def roles_table(sizes=(5, 20, 50), ticks: int = 1001, repeat: int = 3) -> dict:
     got = {}
     for n in sizes:
-        got[n] = (fleet(n, ticks), bare(n, max(ticks, 2000 if n <= 5 else 1000)))
+        runs = [(fleet(n, ticks), bare(n, max(ticks, 2000 if n <= 5 else 1000))) for _ in range(repeat)]
+        got[n] = (_median([f for f, _ in runs]), _median([b for _, b in runs]))
         print(f"  n = {n}: fleet {got[n][0]}, bare {got[n][1]}", flush=True)
     head = ["role"] + [f"{w} n = {n}" for n in sizes for w in ("fleet", "bare")]
     rows = []
@@ -176,17 +183,18 @@ def roles_table(sizes=(5, 20, 50), ticks: int = 401) -> dict:
                 v = src.get(role)
                 row.append("-" if v is None else (f"{v:.0f}" if role == "ticks/s" else f"{v:.2f}"))
         rows.append(row)
-    table(f"CPU ms a tick by role (lockstep, complete, noise on, transport auto; {os.cpu_count()} cores, "
-          f"{platform.machine()})", head, rows)
+    table(f"CPU ms a tick by role (lockstep, complete, noise on, transport auto; median of {repeat} runs of "
+          f"{ticks} ticks; {os.cpu_count()} cores, {platform.machine()})", head, rows)
     return got
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(prog="python -m bench.roles", description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", nargs="*", type=int, default=[5, 20, 50])
-    ap.add_argument("--ticks", type=int, default=401)
+    ap.add_argument("--ticks", type=int, default=1001)
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each case; the table shows medians")
     args = ap.parse_args(argv)
-    roles_table(tuple(args.sizes), args.ticks)
+    roles_table(tuple(args.sizes), args.ticks, args.repeat)
 
 
 if __name__ == "__main__":
