@@ -279,35 +279,42 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
 
 
 def _iter_raw(path):
-    """(channel topic, message) of every intact message, tolerating a cut-short file.
+    """(channel topic, message) of every intact message, in file order, tolerating damage.
 
-    A finished file is read through its index; one without a readable summary (killed
-    writer) is streamed record by record up to the cut.
+    The file is streamed record by record (never through its index: mcap's indexed reader
+    gave up on a damaged chunk before its first message, and with it the intact chunks
+    before and after): a chunk that fails its CRC or does not parse is skipped and the next
+    one read, a cut-short file is read up to the cut. Channels come from the summary when it
+    is readable (a damaged chunk may hold the definition of a channel later chunks use), else
+    as they appear.
     """
-    with open(path, "rb") as f:
-        try:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-        except Exception:  # noqa: BLE001 - a truncated file fails with many error types
-            summary = None
-        if summary is not None:
-            try:
-                for _s, c, m in reader.iter_messages(log_time_order=False):
-                    yield c.topic, m
-            except Exception:  # noqa: BLE001 - a damaged chunk: read as far as it goes (wholeness says why)
-                pass
-            return
-    from mcap.records import Channel, Message
+    from mcap.records import Channel, Chunk, Message
+    from mcap.stream_reader import breakup_chunk
 
     topics: dict[int, str] = {}
     with open(path, "rb") as f:
         try:
-            for rec in _records(f):
-                if isinstance(rec, Channel):
-                    topics[rec.id] = rec.topic
-                elif isinstance(rec, Message) and rec.channel_id in topics:
-                    yield topics[rec.channel_id], rec
-        except Exception:  # noqa: BLE001 - the stream ends at the cut
+            summary = make_reader(f).get_summary()
+        except Exception:  # noqa: BLE001 - a truncated or damaged file fails with many error types
+            summary = None
+        if summary is not None:
+            topics.update({cid: c.topic for cid, c in summary.channels.items()})
+        f.seek(0)
+        try:
+            for rec in _records(f, chunks=True):
+                if isinstance(rec, Chunk):
+                    try:
+                        inner = breakup_chunk(rec, validate_crc=True)
+                    except Exception:  # noqa: BLE001 - a damaged chunk (wholeness says which): the next one
+                        continue
+                else:
+                    inner = (rec,)
+                for r in inner:
+                    if isinstance(r, Channel):
+                        topics.setdefault(r.id, r.topic)
+                    elif isinstance(r, Message) and r.channel_id in topics:
+                        yield topics[r.channel_id], r
+        except Exception:  # noqa: BLE001 - the stream ends at the cut (or at a record that does not parse)
             return
 
 
@@ -332,10 +339,10 @@ def read_metadata(path) -> dict[str, str]:
     raise RecordingError(f"{path}: no fleet.config metadata record")
 
 
-def _records(f):
+def _records(f, chunks: bool = False):
     from mcap.stream_reader import StreamReader
 
-    yield from StreamReader(f, skip_magic=False, emit_chunks=False).records
+    yield from StreamReader(f, skip_magic=False, emit_chunks=chunks).records
 
 
 def iter_messages(path, viewer: bool = False):

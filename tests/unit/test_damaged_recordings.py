@@ -71,6 +71,10 @@ def test_a_byte_flipped_in_a_chunk_is_damaged(good, tmp_path):
     done = fleet("analyze", bad, "--no-plots")
     assert done.returncode == 1, done.stdout + done.stderr
     assert f"verdict    DAMAGED (chunk at byte {start:,}".replace(",", " ") in done.stdout, done.stdout
+    # the chunks before and after the damaged one are read (mcap's indexed reader gave up on all)
+    whole, damaged = analyze(good), analyze(bad)
+    assert damaged["t_end"] == whole["t_end"] and 0 < damaged["samples"] < whole["samples"]
+    assert damaged["passed"] is False and damaged["exit_code"] == 1
 
 
 def test_a_byte_flipped_anywhere_else_is_damaged_too(good, tmp_path):
