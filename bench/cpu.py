@@ -26,6 +26,8 @@ def main() -> None:
     used, ticks, wall, _summary = sample(cfg)
     roles: dict[str, float] = {}
     for k, c in used.items():
+        if k.startswith("supervisor, "):  # the supervisor's split (bench.roles), not another process
+            continue
         role = "agents (all)" if k.startswith("agent-") else ("routers" if k.startswith("router") else k)
         roles[role] = roles.get(role, 0.0) + c
     total = sum(roles.values())

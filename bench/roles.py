@@ -137,9 +137,14 @@ def sample(cfg: dict) -> tuple[dict[str, float], int, float, dict]:
                 c = cpu_s(p)
                 if c is not None:
                     last[k] = c
+            if alive_at is not None and "tracker" in pids and cpu_s(pids["tracker"]) is not None:
+                last["supervisor, in the run"] = last.get("supervisor", 0.0)  # until the tracker is gone
             time.sleep(0.02)  # a sampling period, not a synchronisation
         summary = json.loads((folder / "summary.json").read_text())
+    base["supervisor, in the run"] = base.get("supervisor", 0.0)
     used = {k: c - base.get(k, 0.0) for k, c in last.items()}
+    if "supervisor, in the run" in used:  # the rest: closing the recording, its analysis, the summary
+        used["supervisor, summary"] = used["supervisor"] - used["supervisor, in the run"]
     wall = (end_at - alive_at) if alive_at and end_at else float("nan")
     return used, summary["tracker_counts"]["ticks"], wall, summary
 
@@ -153,13 +158,13 @@ def fleet(n: int, ticks: int) -> dict:
         roles[role] = roles.get(role, 0.0) + c
     out = {role: 1e3 * c / ran for role, c in roles.items()}
     out["each agent"] /= n
-    out["all processes"] = 1e3 * sum(roles.values()) / ran
+    out["all processes"] = 1e3 * sum(c for k, c in roles.items() if not k.startswith("supervisor, ")) / ran
     out["recorder us/message"] = 1e6 * roles.get("recorder", 0.0) / max(1, summary.get("messages", 1))
     out["ticks/s"] = ran / wall
     return out
 
 
-ROLES = ("each agent", "tracker", "supervisor", "recorder", "recorder us/message", "router", "all processes", "ticks/s")
+ROLES = ("each agent", "tracker", "supervisor", "supervisor, in the run", "supervisor, summary", "recorder", "recorder us/message", "router", "all processes", "ticks/s")
 
 
 def _median(runs: list[dict]) -> dict:

@@ -21,6 +21,7 @@ from fleet.view.viewer import Viewer
 from fleet.wire import keys
 
 _STOP = object()
+RING = 8  # fused poses zenoh keeps per robot until the observer takes them (ticks it may lag behind)
 
 
 class Observer:
@@ -31,11 +32,42 @@ class Observer:
         self.max_backlog = 0
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self._t = 0.0  # the newest sim time seen: where an event without one is drawn
+        # the fused poses (views at n = 50: 3.5 kB each, half the messages of a tick) are wanted
+        # only when a row is judged or a frame drawn: each robot's newest RING stay in zenoh
+        # (Rust), taken from there then, never handed to Python one by one (docs/benchmarks.md)
+        self._topic = "view" if progress.exp.transport() == "view" else "pose"
+        key_of = keys.view if self._topic == "view" else keys.pose
+        self._rings = {rid: (key_of(run, rid), session.declare_subscriber(key_of(run, rid),
+                                                                           zenoh.handlers.RingChannel(RING)))
+                       for rid in progress.ids}
+        self._held: dict[str, dict[float, bytes]] = {rid: {} for rid in progress.ids}  # t -> payload, newest RING
+        self._ring_lock = threading.Lock()
+        progress.estimates = self.estimates
+        if viewer is not None:
+            viewer.estimates = self.estimates
         self._thread = threading.Thread(target=self._drain, name="observer", daemon=True)
         self._thread.start()
-        wanted = [keys.all_robots(run, topic) for topic in ("truth", "pose", "view", "events")]
+        wanted = [keys.all_robots(run, topic) for topic in ("truth", "events")]
         wanted += [keys.tracker_events(run), keys.supervisor_events(run)]
         self.subs = [session.declare_subscriber(k, self._on_sample) for k in wanted]
+
+    def estimates(self, t: float | None = None) -> dict[str, tuple[str, str, bytes]]:
+        """Each robot's fused pose (key, topic, payload): the one of sim time t if zenoh still
+        holds it, else the newest; robots with none yet are left out."""
+        out = {}
+        with self._ring_lock:
+            for rid, (key, sub) in self._rings.items():
+                held = self._held[rid]
+                while (s := sub.try_recv()) is not None:
+                    payload = s.payload.to_bytes()
+                    at = scan_number(payload)
+                    held[at if at is not None else -1.0] = payload
+                while len(held) > RING:
+                    del held[next(iter(held))]
+                if held:
+                    got = held.get(t) if t is not None else None
+                    out[rid] = (key, self._topic, got if got is not None else held[next(reversed(held))])
+        return out
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self._q.put((str(sample.key_expr), sample.payload.to_bytes()))
@@ -83,8 +115,14 @@ class Observer:
             s.undeclare()
         self._q.put(_STOP)
         self._thread.join()
-        if self.viewer is not None:
-            try:
-                self.viewer.emit()
-            except Exception:  # noqa: BLE001
-                self.errors += 1
+        try:
+            if self.viewer is not None:
+                try:
+                    self.viewer.emit()
+                except Exception:  # noqa: BLE001
+                    self.errors += 1
+        finally:
+            with self._ring_lock:
+                for _key, sub in self._rings.values():
+                    sub.undeclare()
+                self._rings = {}

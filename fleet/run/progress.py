@@ -28,6 +28,9 @@ from fleet.wire.messages import Event, Pose, Truth, View, decode, view_bytes
 
 
 CHECK_EVERY_S = 0.2  # sim seconds between evaluations of the stop-on-pass criterion
+# sim seconds between samples of the tracker's error (a statistic: the fused poses, 3.5 kB views
+# at n = 50, decoded 5 times a second were a quarter of the supervisor's CPU, docs/benchmarks.md)
+ERROR_EVERY_S = 1.0
 
 
 class Progress:
@@ -47,8 +50,12 @@ class Progress:
         self.agent_counts: dict[str, dict[str, int]] = {}
         self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
         self._pose: dict[str, tuple[str, str, bytes]] = {}  # each robot's newest fused pose: key, topic, bytes
+        # or, from the observer: t -> each robot's fused pose of that tick (else its newest), taken when judged
+        self.estimates = None
         self._err_xy = self._err_th = 0.0
         self._err_n = 0
+        self._graph = self._edges = None
+        self._error_t: float | None = None  # sim time of the newest row the error was sampled on
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
         self._checked_t: float | None = None
@@ -121,6 +128,13 @@ class Progress:
     def _judge(self, t: float, row, poses) -> None:
         """Decode one complete row of truth (and the fused poses of the same tick), then
         update the picture, the tracker's error and the criterion."""
+        sample_error = self._error_t is None or t - self._error_t >= ERROR_EVERY_S - 1e-9
+        if not sample_error:
+            poses = {}
+        else:
+            self._error_t = t
+            if self.estimates is not None:
+                poses = {**poses, **self.estimates(t)}
         truth = []
         for k in range(len(self.ids)):
             key, payload = row[k]
@@ -179,7 +193,11 @@ class Progress:
 
     def criterion_holds(self) -> bool:
         """The experiment's strict criterion at the newest sample (the same code as the summary)."""
-        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None]), self.tolerances)
+        if self._graph is None:  # built once: a complete graph of 50 has 1 225 edges
+            self._graph = self.exp.graph()
+            self._edges = np.array(self._graph.edges, int).reshape(-1, 2)
+        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None], self._graph,
+                                                         self._edges), self.tolerances)
         return bool(strict is not None and strict[0])
 
     def passed_and_held(self) -> bool:

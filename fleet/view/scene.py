@@ -102,15 +102,27 @@ def _disc(cx: float, cy: float, r: float, k: int = 36) -> list[Point3]:
     return [Point3(x=cx + r * math.cos(a), y=cy + r * math.sin(a), z=0.0) for a in (2 * math.pi * i / k for i in range(k))]
 
 
+def bodies(ns: int, ids: list[str], radius: float, touch: list[bool], which=None) -> SceneUpdate:
+    """Each robot's body (a circle of its radius, red while it touches), locked to the robot's
+    /tf frame: it moves with /tf by itself, so it is sent when its colour changes (``which``:
+    those robots' indices) and with the robots now and then, not every frame (36 points a
+    robot a frame were the supervisor's largest cost at n = 50, docs/benchmarks.md)."""
+    ts = stamp(ns)
+    ring = _disc(0.0, 0.0, radius)
+    return SceneUpdate(entities=[
+        SceneEntity(timestamp=ts, frame_id=ids[i], id=f"body/{ids[i]}", frame_locked=True,
+                    lines=[_loop(ring, RED if touch[i] else colour(i, 0.8), 2.0 if touch[i] else 1.0)])
+        for i in (range(len(ids)) if which is None else which)])
+
+
 RED = Color(r=0.9, g=0.1, b=0.1, a=1.0)
 
 
 def shapes(ns: int, xy: list[tuple[float, float]], edges: list[int],
-           circle: tuple[float, float, float] | None, radius: float = 0.0, touch: list[bool] | None = None,
-           arena=None) -> SceneUpdate:
+           circle: tuple[float, float, float] | None, arena=None) -> SceneUpdate:
     """The sensing graph's edges between the robots' true positions ``xy`` (``edges``: flat
-    index pairs into xy), the target circle (cx, cy, R), if any, each robot's body (a circle
-    of its radius, red while it touches) and the arena."""
+    index pairs into xy), the target circle (cx, cy, R), if any, and the arena (the bodies
+    follow their robots' frames: ``bodies``)."""
     ts = stamp(ns)
     pts = [Point3(x=x, y=y, z=0.0) for x, y in xy]
     entities = [SceneEntity(timestamp=ts, frame_id=WORLD, id="graph", lines=[LinePrimitive(
@@ -123,11 +135,6 @@ def shapes(ns: int, xy: list[tuple[float, float]], edges: list[int],
         entities.append(SceneEntity(timestamp=ts, frame_id=WORLD, id="target", lines=[LinePrimitive(
             type=LinePrimitiveLineType.LineLoop, thickness=1.0, scale_invariant=True, points=ring,
             color=Color(r=0.2, g=0.6, b=0.2, a=0.8))]))
-    if radius > 0:
-        touch = touch or [False] * len(xy)
-        entities.append(SceneEntity(timestamp=ts, frame_id=WORLD, id="bodies", lines=[
-            _loop(_disc(x, y, radius), RED if hit else colour(i, 0.8), 2.0 if hit else 1.0)
-            for i, ((x, y), hit) in enumerate(zip(xy, touch))]))
     if arena is not None:
         x0, x1, y0, y1 = arena
         corners = [Point3(x=x0, y=y0, z=0.0), Point3(x=x1, y=y0, z=0.0), Point3(x=x1, y=y1, z=0.0),

@@ -61,9 +61,10 @@ def spec_for(exp) -> ViewSpec:
     from fleet.analysis.summary import series
 
     graph = exp.graph()
+    edges = np.array(graph.edges, int).reshape(-1, 2)
 
     def metrics(xy, theta):
-        return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph).items()}
+        return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph, edges).items()}
 
     turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
     return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn,
@@ -147,9 +148,12 @@ class Viewer:
         self._tick_ns: int | None = None
         self._frame_ns: int | None = None
         self._robots_ns: int | None = None
+        self._bodies_ns: int | None = None  # bodies: all re-sent then; in between, those whose colour changed
+        self._touching: list[bool] = []
         self._with_est = False
         self._edges = [k for e in spec.edges for k in e]
         self._dirty = False
+        self.estimates = None  # or, from the observer: t -> each robot's fused pose (key, topic, payload)
 
     def on_truth(self, rid: str, payload: bytes, ns: int) -> None:
         if self._tick_ns is not None and ns > self._tick_ns:
@@ -180,6 +184,8 @@ class Viewer:
             return
         ns = self._frame_ns = self._tick_ns
         self._dirty = False
+        if self.estimates is not None:
+            self._est.update({r: got[2] for r, got in self.estimates((ns - self.start_ns) / 1e9).items()})
         truth = {r: p for r, p in ((r, _pose(b)) for r, b in self._truth.items()) if p is not None}
         est = {r: p for r, p in ((r, _pose(b)) for r, b in self._est.items()) if p is not None}
         self.tf.log(S.transforms(ns, truth, est, FLEET_FRAME), log_time=ns)
@@ -200,8 +206,15 @@ class Viewer:
             circle = (float(c[0]), float(c[1]), target)
         edges = self._edges if self.spec.sensed is None else [k for e in self.spec.sensed(xy, theta) for k in e]
         touching = S.touching(xy, self.spec.radius, self.spec.arena)
-        self.scene.log(S.shapes(ns, xy.tolist(), edges, circle, self.spec.radius, touching, self.spec.arena),
-                       log_time=ns)
+        self.scene.log(S.shapes(ns, xy.tolist(), edges, circle, self.spec.arena), log_time=ns)
+        if self.spec.radius > 0:
+            resend = self._bodies_ns is None or ns - self._bodies_ns >= ROBOTS_EVERY_NS
+            which = None if resend else [i for i, (a, b) in enumerate(zip(touching, self._touching)) if a != b]
+            if which is None or which:
+                if resend:
+                    self._bodies_ns = ns
+                self.scene.log(S.bodies(ns, list(self.spec.ids), self.spec.radius, touching, which), log_time=ns)
+            self._touching = touching
         omega = [scan_number(self._truth[r], b'"omega":') for r in self.spec.ids]
         speeds = [scan_number(self._truth[r], b'"v":') for r in self.spec.ids]
         m["slowed"] = float(sum(v is not None and abs(v) < self.spec.speed - 1e-9 for v in speeds))

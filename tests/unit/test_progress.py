@@ -6,7 +6,7 @@ import math
 import pytest
 
 from fleet.config_io import parse_experiment
-from fleet.run.progress import CHECK_EVERY_S, Progress
+from fleet.run.progress import CHECK_EVERY_S, ERROR_EVERY_S, Progress
 from fleet.wire import keys
 from fleet.wire.messages import Event, Pose, Truth, encode
 from tests.conftest import experiment
@@ -51,10 +51,10 @@ def test_rows_are_judged_at_the_check_rate_of_sim_time(pr):
 
 
 def test_the_tracking_error_is_the_fused_pose_against_truth_of_the_same_tick(pr):
-    for k in range(0, 40, 4):
+    for k in range(0, 121, 4):  # 6 s of rows judged every 0.2 s: the error sampled once a second
         feed_tick(pr, k, offset=0.03)
     err = pr.tracking_error()
-    assert err["samples"] >= 5 * len(pr.ids) and err["rms_xy_m"] == pytest.approx(0.03)
+    assert err["samples"] == round(6.0 / ERROR_EVERY_S + 1) * len(pr.ids) and err["rms_xy_m"] == pytest.approx(0.03)
     assert err["rms_theta_deg"] == pytest.approx(0.0)
 
 

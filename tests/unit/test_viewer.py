@@ -158,24 +158,31 @@ def test_the_lichtblick_layout_is_layout_data_with_every_panel_of_the_foxglove_o
 
 def test_scene_draws_each_body_red_once_it_touches_and_metrics_carry_the_speeds(tmp_path):
     """Two robots head-on without the filter: their body circles (radius 0.15 m about each
-    centre) turn red at the contact and stay red (both stopped there); /metrics has v."""
+    robot's own /tf frame, locked to it) turn red at the contact and stay red (both stopped
+    there), each sent when its colour changes and once a second; /metrics has v."""
     exp = parse_experiment(experiment(duration_s=4.0, robots={"count": 2, "radius": 0.15, "random": None, "poses": [
         {"x": -0.5, "y": 0.0, "theta": 0.0}, {"x": 0.5, "y": 0.0, "theta": math.pi}]},
         law={"name": "circular-vision", "kappa": 1e-9, "omega0": 1e-9}, criterion={"kind": "none"},
         arena={"area": [-2.0, 2.0, -2.0, 2.0]}))
     path = write_sim_result(simulate(exp), tmp_path / "x.mcap")
-    cls, frames = None, []
+    cls, frames, bodies = None, [], {"r1": [], "r2": []}
     for schema, m in read(path, "/scene"):
         cls = cls or message_class(schema.name, schema.data)
         ents = {e.id: e for e in cls.FromString(m.data).entities}
-        if "bodies" in ents:
+        if "graph" in ents:
             frames.append(ents)
+        for rid in bodies:
+            if f"body/{rid}" in ents:
+                bodies[rid].append(ents[f"body/{rid}"])
     assert frames and all("arena" in f for f in frames)
-    red = [[line.color.r > 0.85 and line.color.g < 0.2 for line in f["bodies"].lines] for f in frames]
-    assert red[0] == [False, False] and red[-1] == [True, True]
-    first = frames[0]["bodies"].lines[0].points
-    cx, cy = sum(p.x for p in first) / len(first), sum(p.y for p in first) / len(first)
-    assert math.hypot(first[0].x - cx, first[0].y - cy) == pytest.approx(0.15, rel=1e-6)
+    for rid, sent in bodies.items():
+        red = [e.lines[0].color.r > 0.85 and e.lines[0].color.g < 0.2 for e in sent]
+        assert red[0] is False and red[-1] is True and red.count(True) >= 1
+        assert all(e.frame_id == rid and e.frame_locked for e in sent)
+        ring = sent[0].lines[0].points  # about the robot's own frame's origin
+        assert all(math.hypot(p.x, p.y) == pytest.approx(0.15, rel=1e-9) for p in ring)
+        # at the start, at the contact and once a second of the 4 s: not in each of the ~40 frames
+        assert 2 <= len(sent) <= 4 + 2 and len(frames) >= 35
     metrics = [json.loads(m.data) for _s, m in read(path, "/metrics")]
     assert metrics[0]["v"] == [0.2, 0.2] and metrics[-1]["v"] == [0.0, 0.0]
     assert metrics[-1]["metrics"]["touching"] == 2 and metrics[-1]["metrics"]["slowed"] == 2
