@@ -39,6 +39,10 @@ class Track:
         """Insert a sample; False (ignored) if that stamp is already held or it is non-finite."""
         if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(y)):
             return False
+        return self.add_finite(t, x, y)
+
+    def add_finite(self, t: float, x: float, y: float) -> bool:
+        """add() of a sample known finite (a decoded View's: its model refuses NaN and infinity)."""
         ts = self.t
         if not ts or t > ts[-1]:  # the usual case, the newest stamp: appended, no search
             ts.append(t)
@@ -173,9 +177,16 @@ class VisualEstimator:
         v_i = self.own.fit(t, self.window_s)[1] if rates else None
         out, stale = [], []
         chosen = self.tracks.items() if only is None else [(r, self.tracks[r]) for r in only if r in self.tracks]
-        stale_s, atan2, pi, sqrt = self.stale_s, math.atan2, math.pi, math.sqrt
+        stale_s, atan2, pi, sqrt, nan = self.stale_s, math.atan2, math.pi, math.sqrt, math.nan
         for rid, track in chosen:
             ts = track.t
+            if not rates and ts and ts[-1] == t:  # the usual tick of a bearing-only law: this tick's sample
+                ex, ey = track.xy[-1]
+                rx, ry = ex - px, ey - py
+                l2 = rx * rx + ry * ry
+                if l2 > 0.0:  # the same arithmetic as below, without its branches
+                    out.append(Measurement(rid, sqrt(l2), (atan2(ry, rx) - theta + pi) % TWO_PI - pi, nan, nan))
+                    continue
             if not ts or t - ts[-1] > stale_s:
                 stale.append(rid)
                 continue

@@ -176,13 +176,26 @@ class AgentNode:
             self.counts["off_clock"] += 1
             return
         seen = []
-        for s in v.seen:
-            if s.id in self.neighbour_set:
-                self.counts["positions"] += 1
-                self.est.add_neighbour(s.id, v.t, s.x, s.y)
-                seen.append(s.id)
-            else:  # not ours to see; the tracker never sends it
-                self.counts["foreign_seen"] += 1
+        est, t = self.est, v.t
+        if not est.switching:  # a fixed graph: one track per neighbour, straight into it
+            tracks, got, dup = est.tracks, 0, 0
+            for s in v.seen:
+                track = tracks.get(s.id)
+                if track is None:  # not ours to see; the tracker never sends it
+                    self.counts["foreign_seen"] += 1
+                    continue
+                got += 1
+                dup += not track.add_finite(t, s.x, s.y)
+            self.counts["positions"] += got
+            est.counts["duplicate"] += dup
+        else:
+            for s in v.seen:
+                if s.id in self.neighbour_set:
+                    self.counts["positions"] += 1
+                    est.add_neighbour(s.id, t, s.x, s.y)
+                    seen.append(s.id)
+                else:  # not ours to see; the tracker never sends it
+                    self.counts["foreign_seen"] += 1
         if self.barrier is not None:
             self.surroundings = (v.t, (v.x, v.y, v.theta), [(s.x, s.y) for s in v.seen] + [(s.x, s.y) for s in v.near])
         if self.cfg.sensing and v.t not in self.seen_at:
