@@ -7,8 +7,12 @@ with every process's CPU (user + system, /proc/<pid>/stat) sampled from "all ali
 summary; and the bare lockstep loop on zenoh-python (bench.perf: a tracker process that
 publishes 3 messages a robot and waits for one answer per robot, n agent processes answering
 in the callback, one router), its tracker's CPU from its own process clock over the loop, the
-agents' and the router's from /proc over the same stretch. Each figure is CPU milliseconds per
-tick; the recorder's also per message recorded.
+agents' and the router's from /proc over the same stretch; and the same loop with the fleet
+agent's work in each bare agent's callback (a real view decoded with its model, the estimator,
+law (19), a Cmd encoded: LOOP_AGENT_WORK), which is what the agent's role costs without its
+node. Each figure is CPU milliseconds per tick, the median of --repeat runs; the recorder's
+also per message recorded, the supervisor's also split into the run (until the tracker is
+gone) and the summary after it (closing the recording, analysing it).
 """
 
 from __future__ import annotations
@@ -64,6 +68,51 @@ with zenoh.open(conf) as s:
 """
 
 
+# the bare agent doing the fleet agent's work in its callback: a view of n - 1 neighbours (the
+# tracker's real payload) decoded with its model, the estimator, the law (19), a Cmd encoded and
+# put; no node around it (no lock, timers, tokens, counts or events)
+LOOP_AGENT_WORK = """
+import sys, threading, zenoh
+sys.path.insert(0, {root!r})
+from agents.estimator import VisualEstimator
+from agents.policy import decide
+from bench.perf import config
+from fleet.config_io import parse_experiment
+from fleet.wire.messages import Cmd, View, agent_config_for, decode, encode, view_bytes
+cfg = agent_config_for(parse_experiment(config({n}, "complete", "lockstep", 20.0, True, 10, "view")), "loop", "{rid}")
+est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s)
+limit, lock, seq = view_bytes(len(cfg.neighbours)), threading.Lock(), [0]
+conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
+conf.insert_json5("scouting/multicast/enabled", "false")
+def answer(smp):
+    with lock:
+        seq[0] += 1
+        v = decode(View, smp.payload.to_bytes(), limit)
+        t = 0.05 * seq[0]  # the loop repeats one view: a fresh stamp a tick for the estimator
+        for s in v.seen:  # one view for all: robot r{i}'s own entry is not its neighbour's
+            track = est.tracks.get(s.id)
+            if track is not None:
+                track.add_finite(t, s.x, s.y)
+        est.add_own(t, v.x, v.y, v.theta)
+        meas, _ = est.measure(t, 0.0, rates=False)
+        d = decide(cfg, meas, 0.0)
+        pub.put(encode(Cmd(t=t, seq=seq[0], v=d.v, omega=d.omega)))
+with zenoh.open(conf) as s:
+    pub = s.declare_publisher("loop/r{i}/cmd")
+    sub = s.declare_subscriber("loop/r{i}/pose", answer)
+    print("ready", flush=True)
+    sys.stdin.read()
+"""
+
+
+def _view_payload(n: int) -> bytes:
+    """A View of robot r1 listing n - 1 neighbours, as the tracker encodes it."""
+    from fleet.wire.messages import Seen, View, encode_view, seen_bytes
+
+    head = View(seq=1, t=0.05, x=0.0, y=0.0, theta=0.3, cov=[0.0] * 9)
+    return encode_view(head, [seen_bytes(Seen(id=f"r{j + 1}", x=0.3 * j, y=1.0 + 0.01 * j)) for j in range(1, n)])
+
+
 def cpu_s(pid: int) -> float | None:
     try:
         f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -72,16 +121,23 @@ def cpu_s(pid: int) -> float | None:
     return (int(f[11]) + int(f[12])) / TICK_S  # utime, stime
 
 
-def bare(n: int, ticks: int) -> dict:
-    """CPU ms a tick of the bare loop's tracker, each agent and the router, and its ticks/s."""
+def bare(n: int, ticks: int, work: bool = False) -> dict:
+    """CPU ms a tick of the bare loop's tracker, each agent and the router, and its ticks/s;
+    ``work``: the tracker's pose is a real view of n - 1 neighbours and each agent does the
+    fleet agent's work on it in its callback (LOOP_AGENT_WORK)."""
     router, ep = _router()
     agents = []
     try:
-        agents = [subprocess.Popen([sys.executable, "-c", LOOP_AGENT.format(ep=ep, i=i, how="callback")],
-                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for i in range(n)]
+        agent = (lambda i: LOOP_AGENT_WORK.format(ep=ep, i=i, rid=f"r{i + 1}", n=n, root=str(ROOT))) if work else (
+            lambda i: LOOP_AGENT.format(ep=ep, i=i, how="callback"))
+        agents = [subprocess.Popen([sys.executable, "-c", agent(i)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                   text=True) for i in range(n)]
         for a in agents:
             a.stdout.readline()
-        tr = subprocess.Popen([sys.executable, "-c", LOOP_TRACKER_CPU.format(ep=ep, n=n, ticks=ticks)],
+        payload = _view_payload(n) if work else None
+        tracker = LOOP_TRACKER_CPU.format(ep=ep, n=n, ticks=ticks).replace(
+            "payload = b'", f"payload = {payload!r} or b'" if payload else "payload = b'")
+        tr = subprocess.Popen([sys.executable, "-c", tracker],
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         assert tr.stdout.readline().strip() == "start"
         before = {p.pid: cpu_s(p.pid) or 0.0 for p in [router, *agents]}
@@ -175,21 +231,22 @@ def _median(runs: list[dict]) -> dict:
 def roles_table(sizes=(5, 20, 50), ticks: int = 1001, repeat: int = 3) -> dict:
     got = {}
     for n in sizes:
-        runs = [(fleet(n, ticks), bare(n, max(ticks, 2000 if n <= 5 else 1000))) for _ in range(repeat)]
-        got[n] = (_median([f for f, _ in runs]), _median([b for _, b in runs]))
-        print(f"  n = {n}: fleet {got[n][0]}, bare {got[n][1]}", flush=True)
-    head = ["role"] + [f"{w} n = {n}" for n in sizes for w in ("fleet", "bare")]
+        bare_ticks = max(ticks, 2000 if n <= 5 else 1000)
+        runs = [(fleet(n, ticks), bare(n, bare_ticks), bare(n, bare_ticks, work=True)) for _ in range(repeat)]
+        got[n] = tuple(_median([r[k] for r in runs]) for k in range(3))
+        print(f"  n = {n}: fleet {got[n][0]}, bare {got[n][1]}, bare + the agent's work {got[n][2]}", flush=True)
+    head = ["role"] + [f"{w} n = {n}" for n in sizes for w in ("fleet", "bare", "bare + work")]
     rows = []
     for role in ROLES:
         row = [role]
         for n in sizes:
-            f, b = got[n]
-            for src in (f, b):
+            for src in got[n]:
                 v = src.get(role)
                 row.append("-" if v is None else (f"{v:.0f}" if role == "ticks/s" else f"{v:.2f}"))
         rows.append(row)
     table(f"CPU ms a tick by role (lockstep, complete, noise on, transport auto; median of {repeat} runs of "
-          f"{ticks} ticks; {os.cpu_count()} cores, {platform.machine()})", head, rows)
+          f"{ticks} ticks; {os.cpu_count()} cores, {platform.machine()}). bare: the loop on zenoh alone; bare + "
+          f"work: its agents decode a real view and run the estimator and law (19) in the callback", head, rows)
     return got
 
 
