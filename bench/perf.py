@@ -91,7 +91,9 @@ def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
             "overrun": tc.get("ticks_overrun", 0), "lag_max": tc.get("lag_ms_max", 0) / 1000, "lat": np.array(lat), "reason": s.get("reason")}
 
 
-LOOP_TRACKER = """
+# the bare loop's tracker up to its first tick (bench.roles times its own loop after this head):
+# 3 publishers a robot, one subscriber to every answer, the pose payload given as {payload}
+LOOP_TRACKER_HEAD = """
 import sys, threading, time, zenoh
 n, ticks = {n}, {ticks}
 conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
@@ -107,8 +109,11 @@ with zenoh.open(conf) as s:
     sub = s.declare_subscriber("loop/*/cmd", reply)
     while not all(p.matching_status.matching for p in pubs[::3]):
         time.sleep(0.01)
-    payload = b'{{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}}'
-    per = []
+    payload = {payload}
+"""
+LOOP_POSE = b'{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}'
+
+LOOP_TRACKER = LOOP_TRACKER_HEAD + """    per = []
     for k in range(ticks):
         t0 = time.perf_counter()
         with cv:
@@ -197,8 +202,8 @@ def bare_loop(n: int, how: str = "callback", ticks: int = 2000, ep: str | None =
                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for i in range(n)]
         for a in agents:
             a.stdout.readline()
-        out = subprocess.run([sys.executable, "-c", LOOP_TRACKER.format(ep=ep, n=n, ticks=ticks)],
-                             capture_output=True, text=True, timeout=600).stdout.split()
+        script = LOOP_TRACKER.format(ep=ep, n=n, ticks=ticks, payload=repr(LOOP_POSE))
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600).stdout.split()
         for a in agents:
             a.stdin.close()
             a.wait(10)

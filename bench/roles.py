@@ -30,30 +30,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from bench.perf import LOOP_AGENT, _router, config
+from bench.perf import LOOP_AGENT, LOOP_POSE, LOOP_TRACKER_HEAD, _router, config
 from bench.run import table
 
 TICK_S = os.sysconf("SC_CLK_TCK")
 ROOT = Path(__file__).resolve().parents[1]
 
-LOOP_TRACKER_CPU = """
-import threading, time, zenoh
-n, ticks = {n}, {ticks}
-conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
-conf.insert_json5("scouting/multicast/enabled", "false")
-with zenoh.open(conf) as s:
-    pubs = [s.declare_publisher(f"loop/r{{i}}/{{k}}") for i in range(n) for k in ("pose", "position", "truth")]
-    got = [0]
-    cv = threading.Condition()
-    def reply(_smp):
-        with cv:
-            got[0] += 1
-            cv.notify()
-    sub = s.declare_subscriber("loop/*/cmd", reply)
-    while not all(p.matching_status.matching for p in pubs[::3]):
-        time.sleep(0.01)
-    payload = b'{{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}}'
-    print("start", flush=True)
+LOOP_TRACKER_CPU = LOOP_TRACKER_HEAD + """    print("start", flush=True)
     input()
     c0, w0 = time.process_time(), time.perf_counter()
     for k in range(ticks):
@@ -134,9 +117,8 @@ def bare(n: int, ticks: int, work: bool = False) -> dict:
                                    text=True) for i in range(n)]
         for a in agents:
             a.stdout.readline()
-        payload = _view_payload(n) if work else None
-        tracker = LOOP_TRACKER_CPU.format(ep=ep, n=n, ticks=ticks).replace(
-            "payload = b'", f"payload = {payload!r} or b'" if payload else "payload = b'")
+        payload = _view_payload(n) if work else LOOP_POSE
+        tracker = LOOP_TRACKER_CPU.format(ep=ep, n=n, ticks=ticks, payload=repr(payload))
         tr = subprocess.Popen([sys.executable, "-c", tracker],
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
         assert tr.stdout.readline().strip() == "start"
