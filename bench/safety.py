@@ -76,7 +76,9 @@ def table(results: dict[str, dict], networked: bool) -> str:
     return "\n".join(lines)
 
 
-def figure(results: dict[str, dict], path: Path) -> Path:
+def bars_figure(results: dict[str, dict], panels, series, title: str, path: Path, size=(13, 3.8)) -> Path:
+    """One panel per (metric, title) of ``panels``, a group of bars per experiment, one bar per
+    (key into results[name], colour, legend label) of ``series``, each bar's value written on it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -85,23 +87,32 @@ def figure(results: dict[str, dict], path: Path) -> Path:
 
     names = list(results)
     x = np.arange(len(names))
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), layout="constrained")
-    for ax, (what, label) in zip(axes, (("with_contact", "runs with a contact"), ("formed", "runs that formed"),
-                                        ("settling_median", "median settling time [s]"))):
-        for k, (setting, colour) in enumerate((("False", "C3"), ("True", "C0"))):
-            vals = [results[n].get(setting, {}).get(what) or 0 for n in names]
-            ax.bar(x + (k - 0.5) * 0.38, vals, 0.38, color=colour, label=f"filter {'on' if setting == 'True' else 'off'}")
-            for xi, v in zip(x, vals):
-                ax.annotate(f"{v:.0f}", (xi + (k - 0.5) * 0.38, v), ha="center", va="bottom", fontsize=7)
+    width = 0.8 / len(series)
+    fig, axes = plt.subplots(1, len(panels), figsize=size, layout="constrained")
+    for ax, (what, label) in zip(axes, panels):
+        for k, (key, colour, legend) in enumerate(series):
+            at = x + (k - (len(series) - 1) / 2) * width
+            vals = [results[n].get(key, {}).get(what) or 0 for n in names]
+            ax.bar(at, vals, width, color=colour, label=legend)
+            for xi, v in zip(at, vals):
+                ax.annotate(f"{v:.0f}", (xi, v), ha="center", va="bottom", fontsize=7)
         ax.set_xticks(x, names, rotation=20)
         ax.set_title(label, fontsize=10)
         ax.grid(alpha=0.3, axis="y")
-    axes[0].legend(fontsize=8)
-    fig.suptitle("fleet sim, 20 seeds each: the bare law (robots pass through, contacts counted) and the safety filter")
+    axes[0].legend(fontsize=8, loc="lower left")
+    fig.suptitle(title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def figure(results: dict[str, dict], path: Path) -> Path:
+    return bars_figure(results, (("with_contact", "runs with a contact"), ("formed", "runs that formed"),
+                                 ("settling_median", "median settling time [s]")),
+                       (("False", "C3", "filter off"), ("True", "C0", "filter on")),
+                       "fleet sim, 20 seeds each: the bare law (robots pass through, contacts counted) and the "
+                       "safety filter", path)
 
 
 def main(argv=None) -> int:

@@ -18,7 +18,7 @@ import json
 import statistics
 from pathlib import Path
 
-from bench.safety import _f, sweep as safety_sweep
+from bench.safety import _f, bars_figure, sweep as safety_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 SWEEPS = ROOT / "configs" / "sweeps" / "steering"
@@ -77,33 +77,13 @@ def table(results: dict[str, dict], sizes: dict[str, int]) -> str:
 
 
 def figure(results: dict[str, dict], path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    names = list(results)
-    x = np.arange(len(names))
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8), layout="constrained")
-    colours = {"bare": "C3", "brake": "C7", "steer": "C0"}
     labels = {"bare": "bare law (contacts allowed)", "brake": "brake-only filter (before)", "steer": "steering filter"}
-    for ax, (what, title) in zip(axes, (("formed", "runs that formed (of 20)"), ("with_contact", "runs with a contact"),
-                                        ("all_stalled", "runs ending with every robot standing"))):
-        for k, mode in enumerate(FILTERS):
-            vals = [results[n].get(mode, {}).get(what) or 0 for n in names]
-            ax.bar(x + (k - 1) * 0.27, vals, 0.27, color=colours[mode], label=labels[mode])
-            for xi, v in zip(x, vals):
-                ax.annotate(f"{v:.0f}", (xi + (k - 1) * 0.27, v), ha="center", va="bottom", fontsize=7)
-        ax.set_xticks(x, names, rotation=20)
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3, axis="y")
-    axes[0].legend(fontsize=8, loc="lower left")
-    fig.suptitle("fleet sim, 20 seeds each, bodies 0.15 m: the bare law, the brake-only filter and the steering filter")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    colours = {"bare": "C3", "brake": "C7", "steer": "C0"}
+    return bars_figure(results, (("formed", "runs that formed (of 20)"), ("with_contact", "runs with a contact"),
+                                 ("all_stalled", "runs ending with every robot standing")),
+                       [(mode, colours[mode], labels[mode]) for mode in FILTERS],
+                       "fleet sim, 20 seeds each, bodies 0.15 m: the bare law, the brake-only filter and the "
+                       "steering filter", path, size=(14, 3.8))
 
 
 def main(argv=None) -> int:
