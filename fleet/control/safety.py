@@ -233,6 +233,11 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     robot steers instead of only braking. The candidate with the least cost (both speeds'
     shortfall, the turn's change from the law's, and the clockwise rule for ties) wins. Safety is
     the exact barrier's, whichever candidate wins. Returns (v, omega, infeasible)."""
+    # the law's command first: where the barrier admits it for every row (most ticks of a robot
+    # with a neighbour in range) the other candidates and the lookahead are not needed
+    lo, hi = _limits(bar, xy, delta, in_range, displacement(theta, omega, bar.tau)[..., None, :])
+    if np.all((lo[..., 0] <= hi[..., 0]) & (np.clip(v_nom, lo[..., 0], np.maximum(lo, hi)[..., 0]) == v_nom)):
+        return np.array(v_nom, float), omega, np.zeros(np.shape(omega), bool)
     grid = np.linspace(-bar.omega_max, bar.omega_max, CANDIDATES)
     cand = np.concatenate([omega[..., None], np.broadcast_to(grid, np.shape(omega) + (CANDIDATES,))], axis=-1)
     lo, hi = _limits(bar, xy, delta, in_range, displacement(theta[..., None], cand, bar.tau))
