@@ -23,11 +23,9 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=401)
     args = ap.parse_args()
     cfg = config(args.n, "complete", "lockstep", 20.0, True, ticks=args.ticks, transport=args.transport)
-    used, ticks, wall, _summary = sample(cfg)
+    used, ticks, wall = sample(cfg)[:3]
     roles: dict[str, float] = {}
     for k, c in used.items():
-        if k.startswith("supervisor, "):  # the supervisor's split (bench.roles), not another process
-            continue
         role = "agents (all)" if k.startswith("agent-") else ("routers" if k.startswith("router") else k)
         roles[role] = roles.get(role, 0.0) + c
     total = sum(roles.values())

@@ -26,6 +26,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import yaml
@@ -144,9 +145,16 @@ def bare(n: int, ticks: int, work: bool = False) -> dict:
         router.wait(10)
 
 
-def sample(cfg: dict) -> tuple[dict[str, float], int, float, dict]:
-    """Run one fleet run and sample every process's CPU from "all alive" to the summary:
-    (CPU seconds by process name, ticks run, wall seconds, summary.json)."""
+class Sampled(NamedTuple):
+    used: dict[str, float]  # CPU seconds by process name, from "all alive" to the summary
+    ticks: int  # ticks run
+    wall: float  # wall seconds over the same stretch
+    summary: dict  # summary.json
+    supervisor_in_run: float  # the supervisor's CPU seconds of used until the tracker was gone
+
+
+def sample(cfg: dict) -> Sampled:
+    """Run one fleet run and sample every process's CPU from "all alive" to the summary."""
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "exp.yaml"
         path.write_text(yaml.safe_dump(cfg))
@@ -157,6 +165,7 @@ def sample(cfg: dict) -> tuple[dict[str, float], int, float, dict]:
         base: dict[str, float] = {}
         pids: dict[str, int] = {}
         alive_at = end_at = None
+        in_run = 0.0
         os.set_blocking(proc.stdout.fileno(), False)
         while proc.poll() is None:
             for line in iter(proc.stdout.readline, ""):
@@ -171,38 +180,42 @@ def sample(cfg: dict) -> tuple[dict[str, float], int, float, dict]:
                     pids = json.loads((folder / "pids.json").read_text())
                 except ValueError:
                     pids = {}
+            tracker_alive = False
             for k, p in list(pids.items()) + [("supervisor", proc.pid)]:
                 c = cpu_s(p)
                 if c is not None:
                     last[k] = c
-            if alive_at is not None and "tracker" in pids and cpu_s(pids["tracker"]) is not None:
-                last["supervisor, in the run"] = last.get("supervisor", 0.0)  # until the tracker is gone
+                    tracker_alive |= k == "tracker"
+            if alive_at is not None and tracker_alive:
+                in_run = last.get("supervisor", 0.0)  # until the tracker is gone
             time.sleep(0.02)  # a sampling period, not a synchronisation
         summary = json.loads((folder / "summary.json").read_text())
-    base["supervisor, in the run"] = base.get("supervisor", 0.0)
     used = {k: c - base.get(k, 0.0) for k, c in last.items()}
-    if "supervisor, in the run" in used:  # the rest: closing the recording, its analysis, the summary
-        used["supervisor, summary"] = used["supervisor"] - used["supervisor, in the run"]
     wall = (end_at - alive_at) if alive_at and end_at else float("nan")
-    return used, summary["tracker_counts"]["ticks"], wall, summary
+    return Sampled(used, summary["tracker_counts"]["ticks"], wall, summary, in_run - base.get("supervisor", 0.0))
 
 
 def fleet(n: int, ticks: int) -> dict:
     """CPU ms a tick by role of one lockstep fleet run, sampled from all-alive to the summary."""
-    used, ran, wall, summary = sample(config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto"))
+    got = sample(config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto"))
+    ran, summary = got.ticks, got.summary
     roles: dict[str, float] = {}
-    for k, c in used.items():
+    for k, c in got.used.items():
         role = "each agent" if k.startswith("agent-") else ("router" if k.startswith("router") else k)
         roles[role] = roles.get(role, 0.0) + c
     out = {role: 1e3 * c / ran for role, c in roles.items()}
     out["each agent"] /= n
-    out["all processes"] = 1e3 * sum(c for k, c in roles.items() if not k.startswith("supervisor, ")) / ran
+    out["all processes"] = 1e3 * sum(roles.values()) / ran
+    # the rest of the supervisor's: closing the recording, analysing it, the summary
+    out["supervisor, in the run"] = 1e3 * got.supervisor_in_run / ran
+    out["supervisor, summary"] = out["supervisor"] - out["supervisor, in the run"]
     out["recorder us/message"] = 1e6 * roles.get("recorder", 0.0) / max(1, summary.get("messages", 1))
-    out["ticks/s"] = ran / wall
+    out["ticks/s"] = ran / got.wall
     return out
 
 
-ROLES = ("each agent", "tracker", "supervisor", "supervisor, in the run", "supervisor, summary", "recorder", "recorder us/message", "router", "all processes", "ticks/s")
+ROLES = ("each agent", "tracker", "supervisor", "supervisor, in the run", "supervisor, summary", "recorder",
+         "recorder us/message", "router", "all processes", "ticks/s")
 
 
 def _median(runs: list[dict]) -> dict:
