@@ -110,18 +110,20 @@ with zenoh.open(conf) as s:
     while not all(p.matching_status.matching for p in pubs[::3]):
         time.sleep(0.01)
     payload = {payload}
-"""
-LOOP_POSE = b'{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}'
-
-LOOP_TRACKER = LOOP_TRACKER_HEAD + """    per = []
-    for k in range(ticks):
-        t0 = time.perf_counter()
+    def tick():  # one tick: every robot's messages out, then every answer in
         with cv:
             got[0] = 0
         for p in pubs:
             p.put(payload)
         with cv:
             cv.wait_for(lambda: got[0] >= n, 5)
+"""
+LOOP_POSE = b'{"ver":1,"seq":1,"t":0.05,"x":0.1,"y":0.2,"theta":0.3,"cov":[0,0,0,0,0,0,0,0,0]}'
+
+LOOP_TRACKER = LOOP_TRACKER_HEAD + """    per = []
+    for k in range(ticks):
+        t0 = time.perf_counter()
+        tick()
         per.append(time.perf_counter() - t0)
     per.sort()
     print(ticks / sum(per), per[len(per) // 2], flush=True)

@@ -41,12 +41,7 @@ LOOP_TRACKER_CPU = LOOP_TRACKER_HEAD + """    print("start", flush=True)
     input()
     c0, w0 = time.process_time(), time.perf_counter()
     for k in range(ticks):
-        with cv:
-            got[0] = 0
-        for p in pubs:
-            p.put(payload)
-        with cv:
-            cv.wait_for(lambda: got[0] >= n, 5)
+        tick()
     print(time.process_time() - c0, time.perf_counter() - w0, flush=True)
     input()
 """
