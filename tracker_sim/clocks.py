@@ -105,6 +105,12 @@ class Clocks:
         return c.set_command(rid, cmd.v, cmd.omega, c.t)  # aged from its receipt, by our clock
 
     # -- the link to the router (lockstep must not step without it)
+    def recorder_matched(self) -> bool:
+        """The recorder subscribes to the clock; nothing else of a run does (the supervisor's
+        observer takes the truth too, so a truth publisher matched by it alone said the
+        recorder was back while it was not, and the ticks in between were lost to the file)."""
+        return self.clock_pub.matching_status.matching
+
     def link(self) -> tuple[str, ...]:
         """The routers this session is connected to now (empty while the link is down)."""
         return tuple(str(z) for z in self.s.info.routers_zid())
@@ -122,8 +128,7 @@ class Clocks:
         end = time.monotonic() + self.wait_agents_s
         wanted = {k for k, rid in self.alive_keys.items() if rid in expect_agents}
         self.agents.wait_for(wanted, max(0.0, end - time.monotonic()))
-        truth_pub = self.pubs[self.ids[0]][-1]
-        while recorder_seen and not truth_pub.matching_status.matching and not self.stop.is_set():
+        while recorder_seen and not self.recorder_matched() and not self.stop.is_set():
             if time.monotonic() > end:
                 self.log("the recorder did not come back after the reconnect")
                 break
@@ -153,7 +158,7 @@ class Clocks:
             expected = self.live_robots()
             replay = False
             while not self.stop.is_set():
-                recorder_seen = self.pubs[self.ids[0]][-1].matching_status.matching
+                recorder_seen = self.recorder_matched()
                 if not self.link():
                     link = self.wait_link(expected, recorder_seen)
                 with self.lock:  # open tick k before its first message leaves: answers may come at once
