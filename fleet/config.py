@@ -592,13 +592,22 @@ class Experiment(Strict):
                 and self.robots.radius > 0 and (self.safety.enabled or not self.criterion.allow_contact)):
             return
         r = self.robots.speed / abs(self.law.omega0)
-        gap = safe_distance(self) if self.safety.enabled else 2 * self.robots.radius
         n = self.robots.n
-        fits = circle_capacity(r, gap)
+        if self.safety.enabled:  # the circle the filter leaves untouched, not only one the bodies fit on
+            from fleet.control.safety import Barrier, following_distance, ring_capacity, ring_radius
+
+            bar = Barrier.of(self)
+            fits = ring_capacity(bar, r, self.robots.speed, circle_capacity(r, bar.distance))
+            if n > fits:
+                need = math.ceil(ring_radius(bar, n, self.robots.speed) * 100) / 100  # advice that passes
+                what = (f"under the safety filter ({bar.distance:.2f} m apart at margin {self.safety.margin:g} m, "
+                        f"and a robot following another at {self.robots.speed:g} m/s is braked closer than "
+                        f"{following_distance(bar, self.robots.speed):.2f} m at safety.gain {self.safety.gain:g})")
+        else:
+            fits = circle_capacity(r, 2 * self.robots.radius)
+            need = 2 * self.robots.radius / (2 * math.sin(math.pi / n))
+            what = "touching"
         if n > fits:
-            need = gap / (2 * math.sin(math.pi / n))
-            what = (f"at margin {self.safety.margin:g} m ({gap:.2f} m apart)" if self.safety.enabled
-                    else "touching")
             raise ValueError(f"a {r:.2f} m circle (robots.speed / |law.omega0|) holds at most {fits} robots of "
                              f"radius {self.robots.radius:g} m {what}; this experiment has {n}: the circle cannot "
                              f"form (give a radius of at least {need:.2f} m, |omega0| <= "

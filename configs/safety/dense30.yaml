@@ -1,9 +1,10 @@
 # Dense start (issue 33): 30 Scarabs drawn into a 3.0 x 3.0 m square (bodies 0.30 m across,
-# min_separation 0.31 m), the paper's law (19) on the complete graph, a circle of radius
-# v/omega0 = 2.0 m that holds 30 bodies with the filter's margin, under the safety filter. The
-# brake-only filter froze such fleets; the steering one keeps them moving (docs/safety.md).
+# min_separation 0.31 m), the paper's law (19) on the complete graph, under the safety filter,
+# on a circle of radius v/omega0 = 2.5 m: one the filter lets 30 robots hold, its balanced circle
+# passing the filter untouched (fleet.control.safety.ring_capacity; a smaller one is refused).
+# The brake-only filter froze such fleets; the steering one keeps them moving (docs/safety.md).
 name: dense30
-description: "n=30 in a 3.0 x 3.0 m area, complete graph, law (19) on a 2.0 m circle, safety filter on"
+description: "n=30 in a 3.0 x 3.0 m area, complete graph, law (19) on a 2.5 m circle, safety filter on"
 seed: 1
 duration_s: 600.0            # [s]
 dt_s: 0.05                   # [s] fleet sim step
@@ -14,7 +15,7 @@ robots:
   radius: 0.15               # [m] Scarab's body
   random: {area: [-1.5, 1.5, -1.5, 1.5], min_separation: 0.31}
 topology: complete
-law: {name: circular-vision, kappa: 0.05, omega0: 0.1}   # eq. (19); circle radius v/omega0 = 2.0 m
+law: {name: circular-vision, kappa: 0.05, omega0: 0.08}   # eq. (19); circle radius v/omega0 = 2.5 m
 safety: {enabled: true}      # steering filter, deadlocks resolved (fleet.config.Safety)
 criterion: {kind: circle}
 clock: {mode: lockstep}

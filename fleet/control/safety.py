@@ -218,6 +218,7 @@ def _filter(bar: Barrier, v_nom, omega, xy, theta, delta, in_range, deadlocks) -
 CANDIDATES = 15  # turn rates the steering filter tries, evenly over [-omega_max, omega_max] (0 among them)
 TURN_WEIGHT = 4.0  # a turn across the whole range costs four full brakes while the law's turn keeps its speed
 TURN_WEIGHT_STOPPED = 0.25  # ... and a quarter of one where the law's turn would have to stop
+PATH_KEPT = 0.5  # the law's path is the reference turn while its turn rate keeps this share of its speed
 CLOCKWISE = 1e-3  # the rotational rule: of two equal choices every robot takes the clockwise one
 
 
@@ -239,7 +240,13 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     if np.all((lo[..., 0] <= hi[..., 0]) & (np.clip(v_nom, lo[..., 0], np.maximum(lo, hi)[..., 0]) == v_nom)):
         return np.array(v_nom, float), omega, np.zeros(np.shape(omega), bool)
     grid = np.linspace(-bar.omega_max, bar.omega_max, CANDIDATES)
-    cand = np.concatenate([omega[..., None], np.broadcast_to(grid, np.shape(omega) + (CANDIDATES,))], axis=-1)
+    # the law's path at the speed its turn rate allows: braking at the law's turn rate would
+    # tighten the path (radius v / omega) and move the robot's circle centre backwards
+    kept0 = np.where(v_nom != 0, _clip(v_nom, lo[..., 0], hi[..., 0]) / np.where(v_nom != 0, v_nom, 1.0), 1.0)
+    path = omega * np.clip(kept0, 0.0, 1.0)
+    ref = np.where(kept0 >= PATH_KEPT, path, omega)  # a robot about to stop turns on the spot as the law turns
+    cand = np.concatenate([omega[..., None], path[..., None], np.broadcast_to(grid, np.shape(omega) + (CANDIDATES,))],
+                          axis=-1)
     lo, hi = _limits(bar, xy, delta, in_range, displacement(theta[..., None], cand, bar.tau))
     ok = lo <= hi  # holds v = 0 always
     v_c = np.clip(v_nom[..., None], lo, np.maximum(lo, hi))
@@ -251,7 +258,7 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     kept = np.where(v_nom != 0, v_c[..., 0] / np.where(v_nom != 0, v_nom, 1.0), 1.0)
     weight = TURN_WEIGHT_STOPPED + (TURN_WEIGHT - TURN_WEIGHT_STOPPED) * np.clip(kept, 0.0, 1.0) ** 2
     cost = ((((v_c - v_nom[..., None]) ** 2 + (v_f - v_nom[..., None]) ** 2) / bar.v_max ** 2)
-            + weight[..., None] * ((cand - omega[..., None]) / (2 * bar.omega_max)) ** 2
+            + weight[..., None] * ((cand - ref[..., None]) / (2 * bar.omega_max)) ** 2
             + CLOCKWISE * cand / bar.omega_max)
     cost = np.where(ok, cost, np.inf)
     law_ok = ok[..., 0] & (v_c[..., 0] == v_nom)
@@ -263,6 +270,10 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     return v, om, infeasible
 
 
+def _clip(v, lo, hi):
+    return np.clip(v, lo, np.maximum(lo, hi))
+
+
 def _limits(bar: Barrier, xy, delta, in_range, g):
     """The exact barriers' interval of v for displacements g (..., n, C, 2), within the limits."""
     lo, hi = pair_limits(bar, delta[..., None, :, :], in_range[..., None, :], g)  # (..., n, C, k)
@@ -271,3 +282,47 @@ def _limits(bar: Barrier, xy, delta, in_range, g):
         wlo, whi = wall_limits(bar, xy[..., None, :], g)
         lo, hi = np.maximum(lo, wlo), np.minimum(hi, whi)
     return np.maximum(lo, -bar.v_max), np.minimum(hi, bar.v_max)
+
+
+def following_distance(bar: Barrier, speed: float) -> float:
+    """The centre distance below which the filter brakes a robot driving at speed straight at
+    another (the one ahead may stop: each robot takes its own half of the barrier), from the
+    brake-only interval of pair_limits solved for hi = speed:
+    alpha (d^2 - D^2) / 2 = 2 speed d |g| (1 + sin_err), |g| = tau."""
+    a, b = bar.alpha, 4.0 * speed * bar.tau * (1.0 + bar.sin_err)
+    return (b + math.sqrt(b * b + 4.0 * a * a * bar.distance ** 2)) / (2.0 * a)
+
+
+def ring_untouched(bar: Barrier, n: int, radius: float, speed: float) -> bool:
+    """Whether the balanced circle of n robots (radius, speed, turning at speed / radius, each
+    robot's law command exactly that) is a fixed point of the filter: every robot's command
+    passes unchanged. A circle it would brake cannot be held (its robots slow, their circles
+    shrink, they close in) and is no formation to ask for. The filter's own arithmetic, on one
+    robot (the ring is symmetric), walls aside."""
+    phase = np.arange(n) * (2.0 * math.pi / n)
+    xy = radius * np.stack([np.cos(phase), np.sin(phase)], axis=-1)
+    omega = speed / radius
+    f = filter_one(bar._replace(arena=None), speed, omega, xy[0], math.pi / 2, xy[1:])
+    return f.v == speed and f.omega == omega
+
+
+def ring_capacity(bar: Barrier, radius: float, speed: float, at_most: int) -> int:
+    """The most robots (up to at_most) whose balanced circle of this radius the filter leaves
+    untouched (fewer robots, wider gaps: monotone)."""
+    n = at_most
+    while n > 1 and not ring_untouched(bar, n, radius, speed):
+        n -= 1
+    return n
+
+
+def ring_radius(bar: Barrier, n: int, speed: float) -> float:
+    """The smallest circle radius (to 1 mm) whose balanced circle of n robots the filter leaves
+    untouched."""
+    chord = 2.0 * math.sin(math.pi / max(n, 2))
+    lo, hi = bar.distance / chord, max(bar.distance, following_distance(bar, speed)) / chord  # braked at lo
+    while not ring_untouched(bar, n, hi, speed):
+        lo, hi = hi, hi * 1.25
+    while hi - lo > 1e-3:
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if ring_untouched(bar, n, mid, speed) else (mid, hi)
+    return hi

@@ -10,7 +10,8 @@ import pytest
 
 from fleet.config_io import parse_experiment
 from fleet.control.deadlocks import Deadlocks
-from fleet.control.safety import filter_all, filter_one
+from fleet.control.safety import (Barrier, filter_all, filter_one, following_distance, ring_capacity,
+                                  ring_radius, ring_untouched)
 from fleet.errors import ConfigError
 from tests.unit.test_safety import HZ, R, V, W, barrier, gaps, run
 
@@ -81,13 +82,15 @@ def test_deadlocks_are_counted_from_standing_while_the_law_wants_to_move():
     assert s["deadlocks"] == 1 and s["deadlocked_at_end"] == 0 and s["deadlock_longest_s"] == pytest.approx(3.0)
 
 
-def _dense(seed, **safety):
+def _dense(seed, kind="none", **safety):
+    """The issue's dense start: 30 in 3 x 3 m on a 2 m circle (which the filter cannot hold for
+    30: a study of the jam, criterion none, unless kind says otherwise)."""
     return parse_experiment({
         "name": "dense30", "seed": seed, "duration_s": 60.0,
         "robots": {"count": 30, "speed": 0.2, "radius": 0.15, "random": {"area": [-1.5, 1.5, -1.5, 1.5],
                                                                         "min_separation": 0.31}},
         "topology": "complete", "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.1},
-        "safety": {"enabled": True, **safety}, "criterion": {"kind": "circle"}})
+        "safety": {"enabled": True, **safety}, "criterion": {"kind": kind}})
 
 
 @pytest.mark.slow
@@ -107,16 +110,46 @@ def test_the_issues_dense_start_froze_under_the_brake_only_filter_and_moves_unde
 
 
 def test_a_circle_that_cannot_hold_the_bodies_is_a_config_error_with_the_numbers():
+    circle = {**_dense(1).model_dump(mode="json"), "criterion": {"kind": "circle"}}
     with pytest.raises(ConfigError) as exc:
-        parse_experiment({**_dense(1).model_dump(mode="json"),
-                          "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2}})
+        parse_experiment({**circle, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2}})
     msg = str(exc.value)
-    assert "a 1.00 m circle" in msg and "holds at most 16 robots of radius 0.15 m at margin 0.08 m" in msg
-    assert "this experiment has 30" in msg and "at least 1.82 m" in msg
+    assert "a 1.00 m circle" in msg and "holds at most 12 robots of radius 0.15 m under the safety filter" in msg
+    assert "0.38 m apart at margin 0.08 m" in msg and "braked closer than 0.50 m at safety.gain 5" in msg
+    assert "this experiment has 30" in msg and "at least 2.40 m" in msg
+    # the issue's own experiment: 30 bodies fit on its 2 m circle 0.38 m apart (33 would), but the
+    # filter brakes that circle's robots (each follows the next 0.42 m behind): refused too
+    with pytest.raises(ConfigError, match="a 2.00 m circle .* holds at most 25 robots"):
+        parse_experiment(circle)
     # a study of the jam (no circle asked for) runs
-    parse_experiment({**_dense(1).model_dump(mode="json"), "law": {"name": "circular-vision", "kappa": 0.05,
-                                                                   "omega0": 0.2}, "criterion": {"kind": "none"}})
+    parse_experiment({**circle, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
+                      "criterion": {"kind": "none"}})
     # and an arena too small for the circle
     with pytest.raises(ConfigError, match="cannot form in it"):
-        parse_experiment({**_dense(1).model_dump(mode="json"), "arena": {"area": [-2, 2, -2, 2]}})
+        parse_experiment({**circle, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.08},
+                          "arena": {"area": [-2, 2, -2, 2]}})
+
+
+def test_the_circle_a_config_may_ask_for_is_one_the_filter_leaves_untouched():
+    """ring_capacity's circle passes the filter bit for bit; one robot more and every robot is
+    braked (its circle would shrink: no formation); following_distance is where the brake-only
+    interval starts to bind on a straight line, and the ring's chord at capacity clears it."""
+    bar = Barrier.of(_dense(1))
+    d_f = following_distance(bar, V)
+    ahead = np.array([[d_f * 1.001, 0.0]])
+    assert filter_one(bar._replace(steer=False), V, 0.0, [0.0, 0.0], 0.0, ahead).v == V
+    assert filter_one(bar._replace(steer=False), V, 0.0, [0.0, 0.0], 0.0, ahead * 0.99).v < V
+    for r in (1.0, 1.75, 2.5):
+        n = ring_capacity(bar, r, V, 60)
+        assert ring_untouched(bar, n, r, V) and not ring_untouched(bar, n + 1, r, V)
+        assert 2 * r * math.sin(math.pi / n) >= d_f * 0.95
+        phase = np.arange(n + 1) * 2 * math.pi / (n + 1)
+        xy = r * np.stack([np.cos(phase), np.sin(phase)], axis=-1)
+        f = filter_all(bar, V, V / r, xy, phase + math.pi / 2)
+        assert np.all(f.v < V)  # every robot of the one-too-many circle braked
+    assert ring_capacity(bar, 1.75, V, 60) >= 20 and ring_capacity(bar, 2.5, V, 60) >= 30
+    r20 = ring_radius(bar, 20, V)
+    assert ring_untouched(bar, 20, r20, V) and not ring_untouched(bar, 20, r20 - 0.002, V)
+
+
     assert R == 0.15
