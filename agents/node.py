@@ -62,7 +62,7 @@ class AgentNode:
         # the safety filter (fleet.control.safety): on the own fused pose and the positions the
         # view of the same tick lists (neighbours and the proximity sensor's robots)
         self.barrier = (Barrier.make(cfg.safety, cfg.radius, cfg.speed, cfg.pose_hz, cfg.latency_s,
-                                     None if cfg.arena is None else cfg.arena.area, cfg.omega_max)
+                                     None if cfg.arena is None else cfg.arena.area, cfg.omega_max, cfg.law)
                         if cfg.safety.enabled else None)
         self.surroundings: tuple[float, tuple, list] | None = None  # (t, own (x, y, theta), others' (x, y))
         self.deadlocks = None

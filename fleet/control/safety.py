@@ -65,21 +65,23 @@ class Barrier(NamedTuple):
     steer: bool = False  # choose (v, omega) together (else v only, omega the law's)
     deadlock_s: float = 2.0  # standing this long while the law wants to move: a deadlock [s]
     resolve: bool = True  # a robot in deadlock heads for the open side (else only reported)
+    orbit: float = 0.0  # a circular law's circle radius v / omega0, signed as omega0 (0: no circle) [m]
 
     @classmethod
     def of(cls, exp) -> "Barrier":
         return cls.make(exp.safety, exp.robots.radius, exp.robots.speed, exp.tracker.pose_hz, exp.latency_s(),
-                        None if exp.arena is None else exp.arena.area, exp.robots.omega_max)
+                        None if exp.arena is None else exp.arena.area, exp.robots.omega_max, exp.law)
 
     @classmethod
     def make(cls, sf, radius: float, speed: float, pose_hz: float, latency_s: float, arena=None,
-             omega_max: float = 1.5) -> "Barrier":
+             omega_max: float = 1.5, law=None) -> "Barrier":
         """From the config's numbers (an Experiment's, or an AgentConfig's: the same formula)."""
         tau = 1.0 / pose_hz
+        orbit = speed / law.omega0 if law is not None and law.name.startswith("circular") else 0.0
         return cls(2 * radius + sf.margin + 2 * speed * latency_s, radius + sf.margin / 2 + speed * latency_s, tau,
                    1.0 - math.exp(-sf.gain * tau), 2 * math.sin(math.radians(sf.heading_error_deg) / 2), sf.range,
                    speed, None if arena is None else tuple(arena), omega_max, sf.lookahead, sf.steer, sf.deadlock_s,
-                   sf.resolve_deadlocks)
+                   sf.resolve_deadlocks, orbit)
 
 
 def displacement(theta, omega, tau: float):
@@ -258,7 +260,7 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     kept = np.where(v_nom != 0, v_c[..., 0] / np.where(v_nom != 0, v_nom, 1.0), 1.0)
     weight = TURN_WEIGHT_STOPPED + (TURN_WEIGHT - TURN_WEIGHT_STOPPED) * np.clip(kept, 0.0, 1.0) ** 2
     cost = ((((v_c - v_nom[..., None]) ** 2 + (v_f - v_nom[..., None]) ** 2) / bar.v_max ** 2)
-            + weight[..., None] * ((cand - ref[..., None]) / (2 * bar.omega_max)) ** 2
+            + weight[..., None] * _turn_cost(bar, cand, v_c, v_nom, omega, ref, kept0)
             + CLOCKWISE * cand / bar.omega_max)
     cost = np.where(ok, cost, np.inf)
     law_ok = ok[..., 0] & (v_c[..., 0] == v_nom)
@@ -268,6 +270,23 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     infeasible = ~np.any(ok, axis=-1)
     v, om = np.where(infeasible, 0.0, v), np.where(infeasible, 0.0, om)
     return v, om, infeasible
+
+
+def _turn_cost(bar: Barrier, cand, v_c, v_nom, omega, ref, kept0):
+    """Each candidate's departure from the law's turn. Circling (bar.orbit = v0 / omega0), in
+    the formation's own currency: the velocity of the robot's circle centre c = p + orbit
+    n(theta), c' = (v - orbit omega) g, against the law's, so braking and turning are priced
+    alike (a turn by d omega at full speed moves the centre orbit d omega, as fast as braking by
+    that much would). Priced by turn rate instead, a turn that tightens a 1.75 m circle to 1.3 m
+    cost a hundredth of a 15 % brake, and dense robots pinned inside a full circle turned in for
+    ever. Otherwise (the parallel laws), or for a robot about to stop (its law's turn keeps under
+    PATH_KEPT of its speed: it turns on the spot, which moves no centre), the turn rate's change
+    from the reference over the range of turn rates."""
+    by_rate = ((cand - ref[..., None]) / (2 * bar.omega_max)) ** 2
+    if not bar.orbit:
+        return by_rate
+    drift = (v_c - bar.orbit * cand) - (v_nom - bar.orbit * omega)[..., None]
+    return np.where((kept0 >= PATH_KEPT)[..., None], (drift / bar.v_max) ** 2, by_rate)
 
 
 def _clip(v, lo, hi):

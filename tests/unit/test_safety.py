@@ -106,10 +106,10 @@ def test_nothing_in_range_leaves_the_command_untouched_bit_for_bit():
     assert f.v == 0.2 and not f.active and f.near == 1
 
 
-@pytest.mark.parametrize("steer", [False, True])
-def test_each_agent_computes_what_the_batched_reference_computes_bit_for_bit(steer):
+@pytest.mark.parametrize("steer,orbit", [(False, 0.0), (True, 0.0), (True, 1.5), (True, -1.0)])
+def test_each_agent_computes_what_the_batched_reference_computes_bit_for_bit(steer, orbit):
     rng = np.random.default_rng(5)
-    bar = barrier(arena=(-1.2, 1.2, -1.2, 1.2), steer=steer)
+    bar = barrier(arena=(-1.2, 1.2, -1.2, 1.2), steer=steer)._replace(orbit=orbit)
     for _ in range(50):
         xy = rng.uniform(-1, 1, (5, 2))
         th, om = rng.uniform(-np.pi, np.pi, 5), rng.uniform(-W, W, 5)
@@ -161,11 +161,13 @@ def test_the_margin_adds_the_latency_travel_of_both_robots():
 def safe_states(draw):
     """Robots at or just beyond the safe distance (where the barrier binds), headings and
     turn rates anywhere, each robot's heading estimate off by up to the error its filter
-    allows for; the brake-only filter or the steering one."""
+    allows for; the brake-only filter or the steering one, circling or not."""
     margin = draw(st.floats(0.001, 0.1))  # >= 1 mm: covers an arc's dip below its chord within a step (< 0.1 mm)
     err_deg = draw(st.floats(0.0, 10.0))
     bar = barrier(margin=margin, gain=draw(st.floats(0.5, 50.0)), heading_error_deg=err_deg,
                   steer=draw(st.booleans()))
+    # circling: the steering filter prices a turn by the circle centre's velocity (any radius, either way)
+    bar = bar._replace(orbit=draw(st.sampled_from([0.0, draw(st.floats(0.3, 5.0)), -draw(st.floats(0.3, 5.0))])))
     pts = [np.zeros(2)]
     for _ in range(draw(st.integers(1, 5))):
         base = pts[draw(st.integers(0, len(pts) - 1))]

@@ -69,6 +69,26 @@ def test_nothing_in_range_or_an_admissible_law_command_passes_bit_for_bit():
         assert np.all(np.abs(new.v) <= V) and np.all(np.abs(new.omega) <= W)
 
 
+def test_a_robot_pressed_outward_against_a_circle_brakes_along_its_path_instead_of_turning_in():
+    """Circling counter-clockwise on a 1.75 m circle about the origin, a robot 0.385 m inside it
+    heads +x at the bottom, its law at omega0 (a straighter path than its lane: it drifts out
+    to the circle), a robot on the circle just ahead-outside. The law's command is refused.
+    Priced by the circle centre's velocity (orbit = v / omega0), the filter brakes along the
+    law's path: its centre c = p + orbit n(theta) keeps moving as the law moves it, c' = (v -
+    orbit omega) g. Priced by turn rate, a turn in (to the lane's curvature) at full speed was
+    nearly free, and held such robots inside a full circle for good (dense20 never formed)."""
+    orbit = 0.2 / 0.1143
+    me, ahead = np.array([0.0, -1.36]), np.array([[0.15, -1.745]])
+    circling = barrier(steer=True, margin=0.08, heading_error_deg=10.0)._replace(orbit=orbit)
+    f = filter_one(circling, V, V / orbit, me, 0.0, ahead)
+    assert f.active and f.v < V
+    assert f.omega <= V / orbit * 1.01  # not turned in: at most the law's own turn rate
+    drift = lambda v, om: v - orbit * om  # the centre's speed along the heading
+    assert abs(drift(f.v, f.omega) - drift(V, V / orbit)) < 0.2 * (V - f.v) + 1e-3  # the path kept
+    by_rate = filter_one(circling._replace(orbit=0.0), V, V / orbit, me, 0.0, ahead)
+    assert by_rate.omega > 3 * V / orbit and by_rate.v >= f.v  # the old pricing: turn in hard, for 1 % of speed
+
+
 def test_deadlocks_are_counted_from_standing_while_the_law_wants_to_move():
     locks = Deadlocks(2, 0.05, 2.0)
     for _ in range(39):  # 1.95 s standing: not yet
@@ -107,6 +127,26 @@ def test_the_issues_dense_start_froze_under_the_brake_only_filter_and_moves_unde
     for r in (old, new):
         assert evaluate(r.exp, r.t, r.xy, r.theta, r.contacts, r.v)["contacts"]["count"] == 0
     assert new.counts["deadlocks"] >= 0 and "deadlock_longest_s" in new.counts
+
+
+@pytest.mark.slow
+def test_dense20_forms_its_circle_under_the_steering_filter_without_a_contact():
+    """configs/safety/dense20.yaml (20 Scarabs from a 2.5 x 2.5 m square onto a 1.75 m circle):
+    robots pinned inside the circle turned in for ever when a turn was priced by its rate; priced
+    by the circle centre's velocity they merge (seed 8: strict settling at 161 s; the bare law,
+    its robots passing through each other, at 440-460 s on this circle)."""
+    from pathlib import Path
+
+    from fleet.analysis.summary import evaluate
+    from fleet.config_io import load_experiment
+    from fleet.sim import simulate
+
+    base = load_experiment(Path(__file__).resolve().parents[2] / "configs" / "safety" / "dense20.yaml")
+    r = simulate(base.model_copy(update={"seed": 8, "duration_s": 240.0}))
+    summary = evaluate(r.exp, r.t, r.xy, r.theta, r.contacts, r.v)
+    assert summary["contacts"]["count"] == 0
+    assert summary["passed"] and summary["settling_time"] < 200.0, summary["settling_time"]
+    assert np.all(np.abs(r.v[-1]) > 0.9 * V)  # all driving at the end
 
 
 def test_a_circle_that_cannot_hold_the_bodies_is_a_config_error_with_the_numbers():
