@@ -315,6 +315,35 @@ def targets(runs: int = 5) -> None:
           ["case", "figure", "target", "met"], rows)
 
 
+def realtime_rows(runs: int = 5) -> None:
+    """Issue 32's realtime targets: n = 50 at 20 Hz (complete, noise on, auto), and n = 10 at
+    20 Hz with the safety filter on for 240 s (configs/safety/dense10.yaml: Scarab bodies drawn
+    into 2 x 2 m, the default tracker), each `runs` times (seeds 1..runs), every run's missed
+    and late share of its robot-ticks and whether its recording holds every tick."""
+    rows = []
+    cases = [("realtime n = 50, complete, 20 Hz, auto", config(50, "complete", "realtime", 20.0, True,
+                                                              transport="auto"), "< 1 % missed or late, recording complete", 1.0),
+             ("realtime n = 10, dense10 (2 x 2 m start, safety on), 20 Hz, 240 s", {
+                 **yaml.safe_load((ROOT / "configs" / "safety" / "dense10.yaml").read_text()), "duration_s": 240.0,
+                 "clock": {"mode": "realtime"}, "noise": {"enabled": True}}, "< 0.5 % missed or late in every run", 0.5)]
+    for case, cfg, target, limit in cases:
+        figures, met = [], True
+        for k in range(runs):
+            r = fleet_run({**cfg, "seed": k + 1})
+            if "failed" in r:
+                figures.append("failed")
+                met = False
+                continue
+            bad = missed_pct(r) + r["late_pct"]
+            whole = r.get("ticks_run") == r.get("ticks_recorded")
+            met &= bad < limit and whole
+            figures.append(f"{missed_pct(r):.2f}+{r['late_pct']:.2f}{'' if whole else ' (recording short)'}")
+            print(f"  {case}, run {k + 1}: missed + late {figures[-1]} %", flush=True)
+        rows.append((case, "missed + late %: " + ", ".join(figures), target, "yes" if met else "NO"))
+    table(f"issue 32's realtime targets ({runs} runs each; fleet run on loopback)", ["case", "figure", "target", "met"],
+          rows)
+
+
 def recorder_rows(row, rates) -> None:
     """Issue 23's recorder target: every tick in the recording of a run that keeps real time.
     At 20 Hz, n = 50 on keys does not keep real time on 2 cores; the lower rates say whether
@@ -339,6 +368,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5, help="realtime n = 20 runs in the targets table")
     ap.add_argument("--recorder", action="store_true",
                     help="only the recorder's rows: n = 50 on keys at 20, 10 and 5 Hz")
+    ap.add_argument("--realtime", action="store_true",
+                    help="only issue 32's realtime rows: n = 50 at 20 Hz and n = 10 with safety for 240 s, --runs each")
     ap.add_argument("--roles", action="store_true",
                     help="only issue 32's table: CPU a tick by role beside the bare loop's, n = 5, 20, 50")
     args = ap.parse_args()
@@ -350,6 +381,9 @@ def main() -> None:
 
     if args.roles:
         roles_table()
+        return
+    if args.realtime:
+        realtime_rows(args.runs)
         return
     if args.recorder:
         rows = []
