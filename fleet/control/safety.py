@@ -36,7 +36,9 @@ That is the brake-only filter (safety.steer false). The steering filter (the def
 keeps the law's command wherever the constraints above admit it; where they would brake it, it
 tries CANDIDATES turn rates, each with its own exact interval of v (so whichever wins is safe
 by the argument above), and picks by the speed each allows now and along the heading it
-reaches safety.lookahead later, so a robot turns away instead of only braking. Deadlocks (a
+reaches safety.lookahead later, so a robot turns away instead of only braking; a circling
+robot's turn is priced by what it does to the velocity of its circle's centre (Barrier.orbit),
+and one candidate is the law's own path at a lower speed. Deadlocks (a
 robot standing while its law wants to move, fleet.control.deadlocks) are resolved by asking the same filter
 for a turn to the open side. docs/safety.md, Steering.
 """
@@ -239,28 +241,28 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     # the law's command first: where the barrier admits it for every row (most ticks of a robot
     # with a neighbour in range) the other candidates and the lookahead are not needed
     lo, hi = _limits(bar, xy, delta, in_range, displacement(theta, omega, bar.tau)[..., None, :])
-    if np.all((lo[..., 0] <= hi[..., 0]) & (np.clip(v_nom, lo[..., 0], np.maximum(lo, hi)[..., 0]) == v_nom)):
+    v_law = _clip(v_nom, lo[..., 0], hi[..., 0])
+    if np.all((lo[..., 0] <= hi[..., 0]) & (v_law == v_nom)):
         return np.array(v_nom, float), omega, np.zeros(np.shape(omega), bool)
-    grid = np.linspace(-bar.omega_max, bar.omega_max, CANDIDATES)
-    # the law's path at the speed its turn rate allows: braking at the law's turn rate would
-    # tighten the path (radius v / omega) and move the robot's circle centre backwards
-    kept0 = np.where(v_nom != 0, _clip(v_nom, lo[..., 0], hi[..., 0]) / np.where(v_nom != 0, v_nom, 1.0), 1.0)
-    path = omega * np.clip(kept0, 0.0, 1.0)
-    ref = np.where(kept0 >= PATH_KEPT, path, omega)  # a robot about to stop turns on the spot as the law turns
-    cand = np.concatenate([omega[..., None], path[..., None], np.broadcast_to(grid, np.shape(omega) + (CANDIDATES,))],
-                          axis=-1)
+    # the share of its speed the law's own turn keeps; and the law's path at that speed: braking
+    # at the law's turn rate would tighten the path (radius v / omega) and move the robot's
+    # circle centre backwards
+    kept = np.clip(np.where(v_nom != 0, v_law / np.where(v_nom != 0, v_nom, 1.0), 1.0), 0.0, 1.0)
+    path = omega * kept
+    ref = np.where(kept >= PATH_KEPT, path, omega)  # a robot about to stop turns on the spot as the law turns
+    grid = np.broadcast_to(np.linspace(-bar.omega_max, bar.omega_max, CANDIDATES), np.shape(omega) + (CANDIDATES,))
+    cand = np.concatenate([omega[..., None], path[..., None], grid], axis=-1)
     lo, hi = _limits(bar, xy, delta, in_range, displacement(theta[..., None], cand, bar.tau))
     ok = lo <= hi  # holds v = 0 always
-    v_c = np.clip(v_nom[..., None], lo, np.maximum(lo, hi))
+    v_c = _clip(v_nom[..., None], lo, hi)
     ahead = theta[..., None] + cand * bar.lookahead
     flo, fhi = _limits(bar, xy, delta, in_range, displacement(ahead, cand, bar.tau))
-    v_f = np.clip(v_nom[..., None], flo, np.maximum(flo, fhi))
+    v_f = _clip(v_nom[..., None], flo, fhi)
     # a turn away from the law's costs much while the law's own turn keeps most of the speed (its
     # turn is the formation: brake a little), little once it would have to stop (turn away)
-    kept = np.where(v_nom != 0, v_c[..., 0] / np.where(v_nom != 0, v_nom, 1.0), 1.0)
-    weight = TURN_WEIGHT_STOPPED + (TURN_WEIGHT - TURN_WEIGHT_STOPPED) * np.clip(kept, 0.0, 1.0) ** 2
+    weight = TURN_WEIGHT_STOPPED + (TURN_WEIGHT - TURN_WEIGHT_STOPPED) * kept ** 2
     cost = ((((v_c - v_nom[..., None]) ** 2 + (v_f - v_nom[..., None]) ** 2) / bar.v_max ** 2)
-            + weight[..., None] * _turn_cost(bar, cand, v_c, v_nom, omega, ref, kept0)
+            + weight[..., None] * _turn_cost(bar, cand, v_c, v_nom, omega, ref, kept)
             + CLOCKWISE * cand / bar.omega_max)
     cost = np.where(ok, cost, np.inf)
     law_ok = ok[..., 0] & (v_c[..., 0] == v_nom)
@@ -272,7 +274,7 @@ def _steer(bar: Barrier, v_nom, omega, xy, theta, delta, in_range):
     return v, om, infeasible
 
 
-def _turn_cost(bar: Barrier, cand, v_c, v_nom, omega, ref, kept0):
+def _turn_cost(bar: Barrier, cand, v_c, v_nom, omega, ref, kept):
     """Each candidate's departure from the law's turn. Circling (bar.orbit = v0 / omega0), in
     the formation's own currency: the velocity of the robot's circle centre c = p + orbit
     n(theta), c' = (v - orbit omega) g, against the law's, so braking and turning are priced
@@ -286,10 +288,11 @@ def _turn_cost(bar: Barrier, cand, v_c, v_nom, omega, ref, kept0):
     if not bar.orbit:
         return by_rate
     drift = (v_c - bar.orbit * cand) - (v_nom - bar.orbit * omega)[..., None]
-    return np.where((kept0 >= PATH_KEPT)[..., None], (drift / bar.v_max) ** 2, by_rate)
+    return np.where((kept >= PATH_KEPT)[..., None], (drift / bar.v_max) ** 2, by_rate)
 
 
 def _clip(v, lo, hi):
+    """The v nearest v within [lo, hi] (lo itself where the interval is empty)."""
     return np.clip(v, lo, np.maximum(lo, hi))
 
 
