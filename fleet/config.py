@@ -594,7 +594,8 @@ class Experiment(Strict):
         r = self.robots.speed / abs(self.law.omega0)
         n = self.robots.n
         if self.safety.enabled:  # the circle the filter leaves untouched, not only one the bodies fit on
-            from fleet.control.safety import Barrier, following_distance, ring_capacity, ring_radius
+            from fleet.control.ring_fit import following_distance, ring_capacity, ring_radius
+            from fleet.control.safety import Barrier
 
             bar = Barrier.of(self)
             fits = ring_capacity(bar, r, self.robots.speed, circle_capacity(r, bar.distance))

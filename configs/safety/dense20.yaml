@@ -1,7 +1,7 @@
 # Dense start (issue 33): 20 Scarabs drawn into a 2.5 x 2.5 m square (bodies 0.30 m across,
 # min_separation 0.31 m), the paper's law (19) on the complete graph, under the safety filter,
 # on a circle of radius v/omega0 = 1.75 m: one the filter lets 20 robots hold, its balanced circle
-# passing the filter untouched (fleet.control.safety.ring_capacity; a smaller one is refused).
+# passing the filter untouched (fleet.control.ring_fit; a smaller one is refused).
 # The brake-only filter froze such fleets; the steering one keeps them moving (docs/safety.md).
 name: dense20
 description: "n=20 in a 2.5 x 2.5 m area, complete graph, law (19) on a 1.75 m circle, safety filter on"

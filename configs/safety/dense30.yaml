@@ -1,7 +1,7 @@
 # Dense start (issue 33): 30 Scarabs drawn into a 3.0 x 3.0 m square (bodies 0.30 m across,
 # min_separation 0.31 m), the paper's law (19) on the complete graph, under the safety filter,
 # on a circle of radius v/omega0 = 2.5 m: one the filter lets 30 robots hold, its balanced circle
-# passing the filter untouched (fleet.control.safety.ring_capacity; a smaller one is refused).
+# passing the filter untouched (fleet.control.ring_fit; a smaller one is refused).
 # The brake-only filter froze such fleets; the steering one keeps them moving (docs/safety.md).
 name: dense30
 description: "n=30 in a 3.0 x 3.0 m area, complete graph, law (19) on a 2.5 m circle, safety filter on"

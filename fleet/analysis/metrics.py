@@ -136,7 +136,7 @@ def series(xy, theta, speed, omega0, edges, d0, radius=None) -> dict[str, np.nda
     iu = np.triu_indices(n, 1)
     out["min_distance"] = dist[:, iu[0], iu[1]].min(axis=1) if n > 1 else np.full(T, math.inf)
     if len(edges):
-        ei = edges if isinstance(edges, np.ndarray) else np.array(edges)
+        ei = np.asarray(edges)
         el = dist[:, ei[:, 0], ei[:, 1]]
         out["min_neighbour_distance"] = el.min(axis=1)
         out["potential"] = 2.0 * pair_potential(el, d0).sum(axis=1)

@@ -37,16 +37,15 @@ def target_radius(exp: Experiment, xy, graph=None) -> float | np.ndarray:
     return np.mean(radius_from(a.sum(axis=1), big_s, v, w, av.kappa_p, av.d0), axis=-1)
 
 
-def series(exp: Experiment, xy, theta, graph=None, edges=None) -> dict[str, np.ndarray]:
+def series(exp: Experiment, xy, theta, graph=None) -> dict[str, np.ndarray]:
     """Each metric over the samples (T, n, ...) (metrics.series with the experiment's values;
-    ``graph`` is exp.graph() and ``edges`` its edges as an (m, 2) array, for a caller that asks
-    sample by sample: the supervisor, 15 times a second, where building them was a fifth of its work)."""
+    ``graph`` is exp.graph(), for a caller that asks sample by sample: the supervisor, 15 times
+    a second, where building the graph and its edge array was a fifth of its work)."""
     graph = graph or exp.graph()
     circling = exp.law.name.startswith("circular")
     omega0 = exp.law.omega0 if circling else 0.0
     radius = target_radius(exp, xy, graph) if circling else None
-    return M.series(xy, theta, exp.robots.speed, omega0, graph.edges if edges is None else edges,
-                    exp.avoidance.d0, radius)
+    return M.series(xy, theta, exp.robots.speed, omega0, graph.edge_array, exp.avoidance.d0, radius)
 
 
 def criterion_mask(exp: Experiment, s: dict[str, np.ndarray], tol: Tolerances | None = None):

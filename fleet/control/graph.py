@@ -7,6 +7,7 @@ sorted pairs (i < j); the incidence matrix orients each edge from i (+1) to j (-
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -34,6 +35,11 @@ class Graph:
                 raise ValueError(f"edge ({i}, {j}) is listed twice")
             seen.add(key)
         object.__setattr__(self, "edges", tuple(sorted(seen)))
+
+    @cached_property
+    def edge_array(self) -> np.ndarray:
+        """The edges as an (m, 2) int array, built once (a complete graph of 50 has 1 225)."""
+        return np.array(self.edges, int).reshape(-1, 2)
 
     def adjacency(self) -> np.ndarray:
         """Symmetric 0/1 adjacency matrix A with zero diagonal."""

@@ -54,7 +54,7 @@ class Progress:
         self.estimates = None
         self._err_xy = self._err_th = 0.0
         self._err_n = 0
-        self._graph = self._edges = None
+        self._graph = None
         self._error_t: float | None = None  # sim time of the newest row the error was sampled on
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
@@ -195,9 +195,8 @@ class Progress:
         """The experiment's strict criterion at the newest sample (the same code as the summary)."""
         if self._graph is None:  # built once: a complete graph of 50 has 1 225 edges
             self._graph = self.exp.graph()
-            self._edges = np.array(self._graph.edges, int).reshape(-1, 2)
-        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None], self._graph,
-                                                         self._edges), self.tolerances)
+        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None], self._graph),
+                                        self.tolerances)
         return bool(strict is not None and strict[0])
 
     def passed_and_held(self) -> bool:

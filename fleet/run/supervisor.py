@@ -17,12 +17,10 @@ which, with counts.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 import time
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 
 import foxglove
@@ -35,6 +33,7 @@ from fleet.run.children import Child, ForkServer, stop_all
 from fleet.run.launch import Launcher
 from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
+from fleet.run.folders import check_run_folder, claim_run_folder, run_id
 from fleet.run.progress import Progress
 from fleet.run.observer import Observer
 from fleet.run.recorder_link import RecorderProcess, Recording
@@ -49,9 +48,6 @@ from fleet.wire.messages import Event, encode
 ANSWERS_DRAIN_S = 2.0  # the longest the end of a run waits for the live agents' answers to the last tick
 RECORD_STALL_S = 10.0  # the end of a run waits for the ticks on their way to the recorder while it writes; this long idle, no more
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
-# what a run folder holds once a run has used it: such a folder is never reused
-RUN_FILES = ("experiment.yaml", "resolved.json", "run.json", "run.mcap", "run.mcap.part", "summary.json",
-             "secrets", "logs", "pids.json")
 
 
 @dataclass
@@ -70,43 +66,6 @@ class RunOptions:
     live: tuple[str, int] | None = None  # serve the viewer channels to Foxglove on (host, port)
     fork_agents: bool = True  # agents forked from a warm fork server (fleet.run.forkserver), or exec'd
     relays: int | None = None  # relay routers for this host's agents (None: as many as the run needs)
-
-
-def run_id(exp: Experiment) -> str:
-    return f"{exp.name}-{datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')}"
-
-
-def check_run_folder(folder: Path) -> None:
-    """Refuse (StartupError) a folder that already holds a run: its files, and above all its
-    secrets, are never trusted or reused."""
-    if folder.exists() and not folder.is_dir():
-        raise StartupError(f"--out {folder}: exists and is not a folder")
-    found = [name for name in RUN_FILES if (folder / name).exists() or (folder / name).is_symlink()]
-    if found:
-        raise StartupError(f"--out {folder}: already holds a run ({', '.join(found)}); give a new folder")
-    if folder.is_dir():
-        held = sorted(p.name for p in folder.iterdir())
-        if held:
-            shown = ", ".join(held[:3]) + (", ..." if len(held) > 3 else "")
-            raise StartupError(f"--out {folder}: is not empty ({shown}); give a new or empty folder")
-
-
-def claim_run_folder(exp: Experiment, runs: Path) -> tuple[str, Path]:
-    """The run id and its new folder under runs/ when no --out was given: <name>-<stamp>, or
-    <name>-<stamp>-2, -3, ... when another run took that second's folder (made here, at once,
-    so two runs started together never share one)."""
-    runs.mkdir(parents=True, exist_ok=True)
-    base = run_id(exp)
-    for k in range(1, 1000):
-        run = base if k == 1 else f"{base}-{k}"
-        try:
-            os.mkdir(runs / run, 0o755)
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise StartupError(f"{runs}: cannot make the run folder: {exc.strerror}") from None
-        return run, runs / run
-    raise StartupError(f"{runs}: 999 runs of {exp.name} started within one second")
 
 
 class Supervisor(Launcher, Routers, Recording, Reporting):

@@ -61,10 +61,9 @@ def spec_for(exp) -> ViewSpec:
     from fleet.analysis.summary import series
 
     graph = exp.graph()
-    edges = np.array(graph.edges, int).reshape(-1, 2)
 
     def metrics(xy, theta):
-        return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph, edges).items()}
+        return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph).items()}
 
     turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
     return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn,

@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -33,7 +32,7 @@ def test_a_wrong_value_is_shown_as_written(tmp_path):
 
 def test_two_runs_in_one_second_get_folders_of_their_own(tmp_path):
     from fleet.config_io import parse_experiment
-    from fleet.run.supervisor import claim_run_folder
+    from fleet.run.folders import claim_run_folder
 
     exp = parse_experiment({"name": "same", "robots": {"count": 2},
                             "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2}})
@@ -45,7 +44,7 @@ def test_two_runs_in_one_second_get_folders_of_their_own(tmp_path):
 
 def test_out_must_be_new_or_empty(tmp_path):
     from fleet.errors import StartupError
-    from fleet.run.supervisor import check_run_folder
+    from fleet.run.folders import check_run_folder
 
     folder = tmp_path / "busy"
     folder.mkdir()

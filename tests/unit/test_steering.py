@@ -10,8 +10,8 @@ import pytest
 
 from fleet.config_io import parse_experiment
 from fleet.control.deadlocks import Deadlocks
-from fleet.control.safety import (Barrier, filter_all, filter_one, following_distance, ring_capacity,
-                                  ring_radius, ring_untouched)
+from fleet.control.ring_fit import following_distance, ring_capacity, ring_radius, ring_untouched
+from fleet.control.safety import Barrier, filter_all, filter_one
 from fleet.errors import ConfigError
 from tests.unit.test_safety import HZ, R, V, W, barrier, gaps, run
 
