@@ -322,6 +322,10 @@ class Clock(Strict):
     time_scale: float = Field(1.0, ge=0.01, le=1000.0, description="realtime: sim seconds per wall second")
     tick_timeout_s: float = Field(2.0, gt=0, le=600.0,
                                   description="lockstep: wall time to wait for each robot's command [s]")
+    rejoin_s: float = Field(10.0, ge=0, le=600.0,
+                            description="lockstep: wall time a robot whose liveliness went away mid-run (its relay "
+                                        "router restarting, its link flapping) has to come back before the run "
+                                        "steps without it; the tick is then published again for it [s]")
     max_lag_s: float = Field(1.0, gt=0, le=3600.0,
                              description="realtime: a run whose tracker falls this far behind its wall-clock "
                                          "schedule fails (it is then not running in real time) [s]")

@@ -5,7 +5,9 @@ or tick_timeout_s passes (late/missing counted), then step. The callback that br
 tick's last answer wakes the main thread (once a tick); the lock guards the core against the
 callbacks while the main thread publishes and steps. It never steps while it has no router:
 if the link went away during a tick, it waits for the reconnect, for the agents and the
-recorder to be back, and publishes the same tick again (counted as a replay).
+recorder to be back, and publishes the same tick again (counted as a replay). A robot whose
+token goes away mid-tick (its relay router restarting) is waited for the same way, up to
+clock.rejoin_s, before the run steps without it.
 realtime: step against the wall clock times time_scale, applying the newest command of each
 robot (drained from the inbox once a tick).
 
@@ -26,6 +28,7 @@ from fleet.wire import keys
 from fleet.wire.messages import Cmd, decode
 
 WARN_FIRST = 10  # malformed commands reported one by one; the rest are counted
+REPLAY_EVERY_S = 0.1  # lockstep: how often a tick is published again for robots just back
 
 
 class Clocks:
@@ -157,6 +160,7 @@ class Clocks:
             answered: set[str] = set()
             expected = self.live_robots()
             replay = False
+            rejoin_end = None  # robots back from a disappearance: replay until they answer, or this
             while not self.stop.is_set():
                 recorder_seen = self.recorder_matched()
                 if not self.link():
@@ -167,13 +171,19 @@ class Clocks:
                     self.publish_tick(replay)
                 if k == steps:
                     break
-                missing = self._collect(answered, timeout)
-                if self.link() == link:
-                    break
-                # the router went away (or was replaced) during this tick: what we sent may be
-                # lost; do not step on it
-                link = self.wait_link(expected | answered, recorder_seen)
+                wait = timeout if rejoin_end is None else min(REPLAY_EVERY_S, max(0.0, rejoin_end - time.monotonic()))
+                missing = self._collect(answered, wait)
                 replay = True
+                if self.link() != link:
+                    # the router went away (or was replaced) during this tick: what we sent may
+                    # be lost; do not step on it
+                    link = self.wait_link(expected | answered, recorder_seen)
+                elif rejoin_end is not None and missing and time.monotonic() < rejoin_end:
+                    continue  # a robot's token can be back before its subscription: publish again
+                elif self._rejoined(k, answered):
+                    rejoin_end = time.monotonic() + timeout
+                else:
+                    break
             with self.lock:
                 self.collecting = None
                 if k == steps or self.stop.is_set():
@@ -184,6 +194,35 @@ class Clocks:
                 self.core.step()
                 self.tell_contacts()
                 self._maybe_counts()
+
+    def _rejoined(self, k: int, answered: set[str]) -> bool:
+        """lockstep: robots the run started with whose token went away during tick k without
+        answering it (a relay router restarting, a flapping link: the agent may well be alive)
+        get clock.rejoin_s to come back before the run steps without them. True if any came
+        back: the tick is then published again, for them. One wait per disappearance: one that
+        does not come back in time is stepped without (counted missing) until it does."""
+        live = self.live_robots()
+        self.given_up &= self.started_with - live  # back since: a later disappearance waits again
+        gone = self.started_with - live - answered - self.given_up
+        if not gone:
+            return False
+        wait_s = self.exp.clock.rejoin_s
+        self.log(f"tick {k}: {sorted(gone)} went away; waiting up to {wait_s:g} s for them to come back")
+        wanted = {key for key, rid in self.alive_keys.items() if rid in gone}
+        end = time.monotonic() + wait_s
+        missing = wanted
+        while missing and not self.stop.is_set() and self.link():
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            missing = self.agents.wait_for(wanted, min(left, 0.1))  # polls stop and the link too
+        back = gone - {self.alive_keys[key] for key in missing}
+        self.given_up |= gone - back
+        if back:
+            self.event("warning", f"{sorted(back)} back at tick {k}; replaying the tick")
+        if gone - back:
+            self.log(f"stepping without {sorted(gone - back)} (not back after {wait_s:g} s)")
+        return bool(back)
 
     def _collect(self, answered: set[str], timeout: float) -> set[str]:
         """Wait until the callbacks have every live agent's answer to the open tick (they add to

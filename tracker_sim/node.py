@@ -73,6 +73,7 @@ class TrackerNode(Clocks):
         self.adjacency = g.adjacency()
         self.seen_before = None
         self._sent: tuple[int, list] | None = None  # the last tick's (seq, [(publisher, payload)]), for a replay
+        self.given_up: set[str] = set()  # lockstep: gone mid-run and not back within clock.rejoin_s
         self.started_with: set[str] = set(self.ids)  # the robots alive at the start: missing counts are over these
         if self.exp.sensing is not None:
             self.counts.update(sensing_switches=0, sensing_alone=0)

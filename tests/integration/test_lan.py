@@ -235,7 +235,9 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real
         lan.loss(f"r{k + 1}", 0.10)
     # over QUIC (mutual TLS 1.3 on UDP): TLS over TCP stalls on every loss for the 200 ms minimum
     # retransmission timeout and misses the strict criterion here (docs/benchmarks.md)
-    cfg = fig8(tmp_path, name="lan-loss", clock={"mode": "realtime", "time_scale": 2.0})
+    # 240 s rather than the figure's 150: a quarter of the commands missing slows the law down,
+    # and the strict criterion settled at 102 s here and after 150 s on a slower machine
+    cfg = fig8(tmp_path, name="lan-loss", duration_s=240.0, clock={"mode": "realtime", "time_scale": 2.0})
     r = LanRun(lan, tmp_path, cfg, scheme="quic")
     code = r.finish()
     s = r.summary()
@@ -247,7 +249,7 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real
     # the link's effect is in the summary: commands that missed their tick or came late
     assert s["missed_frac"] > 0.02 and tc["cmd_missing"] + tc["cmd_late"] > 0, tc
     assert "missing cmds" in r.out and "stale_neighbour" in json.dumps(s["agent_counts"])
-    assert s["ticks_run"] == s["ticks_recorded"] == 3001
+    assert s["ticks_run"] == s["ticks_recorded"] == 4801
 
 
 def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tmp_path):

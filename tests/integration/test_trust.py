@@ -384,8 +384,10 @@ def test_a_client_gets_in_while_the_half_open_links_are_at_their_cap(tmp_path):
 def test_lockstep_relay_killed_and_restarted_records_every_tick(tmp_path, runs):
     """A mesh (--relays 2): robots behind two relay routers. A relay that dies is restarted on
     its endpoint like the main router; its robots (r1 and r3) reconnect and answer again, and the
-    recording misses no tick. (Unlike a main router's death, the tracker keeps its link: it
-    steps without the relay's robots while they are gone, and counts their commands missing.)"""
+    recording misses no tick. The tracker keeps its link (unlike a main router's death), sees
+    the relay's robots go, and waits for them (clock.rejoin_s) instead of stepping without
+    them: the tick is replayed and no command is missing. (Stepping on without them lost a race
+    on a loaded machine: the run ended before the restarted relay had them back.)"""
     r = Run(tmp_path, "relay", "--relays", "2", duration_s=30.0)
     runs.append(r)
     observe_ticks(r, 3.0)
@@ -397,7 +399,9 @@ def test_lockstep_relay_killed_and_restarted_records_every_tick(tmp_path, runs):
     s = r.summary()
     assert s["router_restarts"] == 1 and s["ticks_run"] == s["ticks_recorded"] == 601, s
     last = {rid: max(json.loads(p)["seq"] for p in r.topics()[keys.cmd(r.run, rid)]) for rid in ("r1", "r2", "r3")}
-    assert all(seq >= 595 for seq in last.values()), last
+    assert all(seq == 600 for seq in last.values()), last
+    tc = s["tracker_counts"]
+    assert tc["cmd_missing"] == 0 and tc["ticks_replayed"] >= 1, tc
 
 
 def test_a_realtime_agent_acts_on_a_partial_tick_and_stops_when_its_pose_goes_stale(stack):
