@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -40,8 +41,9 @@ def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = T
             "clock": {"mode": mode}, "tracker": {"pose_hz": hz, "transport": transport}}
 
 
-def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
-    """Run it; return wall time to all-alive, tick rate, the tracker's counts, pose->cmd latencies."""
+def fleet_run(cfg: dict, timeout: float = 1800, keep: Path | None = None) -> dict:
+    """Run it; return wall time to all-alive, tick rate, the tracker's counts, pose->cmd latencies.
+    keep: copy the run's folder (recording, logs, summary) there, to read what happened."""
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "exp.yaml"
         path.write_text(yaml.safe_dump(cfg))
@@ -58,6 +60,8 @@ def fleet_run(cfg: dict, timeout: float = 1800) -> dict:
                 verdict_at = time.time()
         proc.wait(timeout)
         folder = Path(d) / "run"
+        if keep is not None:
+            shutil.copytree(folder, keep, dirs_exist_ok=True)
         if not (folder / "summary.json").exists():
             return {"failed": "".join(lines[-5:]).strip()}
         s = json.loads((folder / "summary.json").read_text())
@@ -315,7 +319,7 @@ def targets(runs: int = 5) -> None:
           ["case", "figure", "target", "met"], rows)
 
 
-def realtime_rows(runs: int = 5) -> None:
+def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = None) -> None:
     """Issue 32's realtime targets: n = 50 at 20 Hz (complete, noise on, auto), and n = 10 at
     20 Hz with the safety filter on for 240 s (configs/safety/dense10.yaml: Scarab bodies drawn
     into 2 x 2 m, the default tracker), each `runs` times (seeds 1..runs), every run's missed
@@ -327,9 +331,12 @@ def realtime_rows(runs: int = 5) -> None:
                  **yaml.safe_load((ROOT / "configs" / "safety" / "dense10.yaml").read_text()), "duration_s": 240.0,
                  "clock": {"mode": "realtime"}, "noise": {"enabled": True}}, "< 0.5 % missed or late in every run", 0.5)]
     for case, cfg, target, limit in cases:
+        if only is not None and only not in case:
+            continue
         figures, met = [], True
         for k in range(runs):
-            r = fleet_run({**cfg, "seed": k + 1})
+            r = fleet_run({**cfg, "seed": k + 1},
+                          keep=None if keep is None else keep / f"{cfg['name']}-n{cfg['robots']['count']}-seed{k + 1}")
             if "failed" in r:
                 figures.append("failed")
                 met = False
@@ -370,6 +377,8 @@ def main() -> None:
                     help="only the recorder's rows: n = 50 on keys at 20, 10 and 5 Hz")
     ap.add_argument("--realtime", action="store_true",
                     help="only issue 32's realtime rows: n = 50 at 20 Hz and n = 10 with safety for 240 s, --runs each")
+    ap.add_argument("--keep", metavar="DIR", help="--realtime: keep each run's folder under DIR")
+    ap.add_argument("--only", metavar="TEXT", help="--realtime: only the cases whose name holds TEXT (e.g. dense10)")
     ap.add_argument("--roles", action="store_true",
                     help="only issue 32's table: CPU a tick by role beside the bare loop's, n = 5, 20, 50")
     args = ap.parse_args()
@@ -383,7 +392,7 @@ def main() -> None:
         roles_table()
         return
     if args.realtime:
-        realtime_rows(args.runs)
+        realtime_rows(args.runs, Path(args.keep) if args.keep else None, args.only)
         return
     if args.recorder:
         rows = []

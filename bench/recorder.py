@@ -4,7 +4,9 @@ A router, the real recorder process (python -m fleet.run.record) and one publish
 that sends what a run records each tick (pose, position, truth and cmd of every robot, and the
 clock) at the given rate. Prints, per case: what was sent and recorded, the ticks booked, the
 recorder's CPU per message and its share of a core (/proc, user + system), and the
-recorder's largest backlog. "Nothing dropped" is sent == recorded.
+recorder's largest backlog. "Nothing dropped" is sent == recorded. Beside each case, the bare
+subscriber: the same subscription with each sample taken into Python and dropped, the floor
+under any recorder written in Python on zenoh.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from pathlib import Path
 
 import zenoh
 
-from bench.cpu import cpu_s
+from bench.roles import cpu_s
 from bench.run import table
 from fleet.wire import transport
 
@@ -53,14 +55,42 @@ with zenoh.open(transport.client_config(["{ep}"])) as s:
 """
 
 
-def case(n: int, hz: float, seconds: float) -> tuple:
+# The floor of any recorder in Python on zenoh: the same subscription and channel, each sample
+# taken into Python as the recorder takes it (key, bytes, source stamp) and then dropped. It
+# speaks the recorder's protocol on its pipes, so case() measures it the same way.
+BARE = """
+import json, sys, threading, time, zenoh
+from fleet.wire import keys, transport
+sys.stdin.buffer.readline()
+with zenoh.open(transport.client_config(["{ep}"])) as s:
+    sub = s.declare_subscriber(keys.everything({run!r}), zenoh.handlers.FifoChannel(1 << 16))
+    print(json.dumps({{"ready": True}}), flush=True)
+    got = [0]
+    def take():
+        while True:
+            try:
+                smp = sub.recv()
+            except zenoh.ZError:
+                return
+            str(smp.key_expr), smp.payload.to_bytes(), smp.timestamp.get_time_as_ntp64().as_nanos()
+            got[0] += 1
+    threading.Thread(target=take, daemon=True).start()
+    done = threading.Event()
+    threading.Thread(target=lambda: (sys.stdin.buffer.read(1), done.set()), daemon=True).start()
+    while not done.wait(0.02):
+        print(json.dumps({{"received": got[0]}}), flush=True)
+    print(json.dumps({{"final": True, "received": got[0], "ticks": None, "max_backlog": None}}), flush=True)
+"""
+
+
+def case(n: int, hz: float, seconds: float, bare: bool = False) -> tuple:
     ticks = int(hz * seconds) if hz else 2000
     sock = f"unixsock-stream//tmp/fleet-bench-recp-{time.time_ns()}.sock"
     ids = [f"r{i + 1}" for i in range(n)]
     with tempfile.TemporaryDirectory() as d, zenoh.open(transport.router_config([sock])):
-        rec = subprocess.Popen([sys.executable, "-m", "fleet.run.record", f"--run={RUN}", f"--connect={sock}",
-                                f"--out={Path(d) / 'r.mcap'}"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                               cwd=ROOT)
+        argv = (["-c", BARE.format(ep=sock, run=RUN)] if bare else
+                ["-m", "fleet.run.record", f"--run={RUN}", f"--connect={sock}", f"--out={Path(d) / 'r.mcap'}"])
+        rec = subprocess.Popen([sys.executable, *argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE, cwd=ROOT)
         head = {"metadata": {"json": "{}", "version": "bench"}, "attachment": None, "start_ns": time.time_ns(),
                 "max_t": ticks / 20 + 1, "last_seq": ticks + 1}
         rec.stdin.write((json.dumps(head) + "\n").encode())
@@ -94,7 +124,7 @@ def case(n: int, hz: float, seconds: float) -> tuple:
         pub.stdin.close()
         pub.wait(30)
     cpu = c1 - c0
-    return (n, f"{hz:g}" if hz else "as fast", sent, final.get("received"), final.get("ticks"), f"{sent / wall:.0f}",
+    return ("bare subscriber" if bare else "recorder", n, f"{hz:g}" if hz else "as fast", sent, final.get("received"), final.get("ticks"), f"{sent / wall:.0f}",
             f"{1e6 * cpu / max(1, final.get('received') or 1):.1f}", f"{100 * cpu / wall:.0f} %",
             final.get("max_backlog"))
 
@@ -105,9 +135,10 @@ def main() -> None:
     ap.add_argument("--hz", nargs="*", type=float, default=[20.0, 0.0], help="tick rates; 0: as fast as it goes")
     ap.add_argument("--seconds", type=float, default=10.0)
     args = ap.parse_args()
-    rows = [case(n, hz, args.seconds) for hz in args.hz for n in args.robots]
-    table("the recorder process alone (pose, position, truth, cmd a robot and the clock, a tick)",
-          ["robots", "ticks/s", "sent", "recorded", "ticks booked", "msg/s", "CPU us/msg", "CPU of a core",
+    rows = [case(n, hz, args.seconds, bare) for hz in args.hz for n in args.robots for bare in (False, True)]
+    table("the recorder process alone (pose, position, truth, cmd a robot and the clock, a tick), and beside it "
+          "the bare subscriber (the same samples taken into Python and dropped)",
+          ["process", "robots", "ticks/s", "sent", "recorded", "ticks booked", "msg/s", "CPU us/msg", "CPU of a core",
            "max backlog"], rows)
 
 

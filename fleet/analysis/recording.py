@@ -34,6 +34,9 @@ from fleet.wire import keys
 from fleet.wire.messages import model_for_topic, schema_for
 
 RECEIPTS = "/fleet/receipts"
+# zstd's level 1 ("fast"), not its default 3: 5 % less of the writer's CPU and no larger on a
+# run's chunks (60 000 messages of n = 50: 8.62 MB against 8.75, docs/benchmarks.md)
+ZSTD_LEVEL = 1
 _RECEIPTS_SCHEMA = json.dumps({
     "title": "fleet.Receipts", "type": "object",
     "description": "wall time of receipt [ns since the epoch] of each message written since the last "
@@ -70,7 +73,7 @@ class RecordingWriter:
             self.part.unlink()
         self.context = foxglove.Context()
         self._writer = foxglove.open_mcap(self.part, context=self.context, writer_options=MCAPWriteOptions(
-            chunk_size=chunk_size, profile="", compression_threads=0))
+            chunk_size=chunk_size, profile="", compression_threads=0, compression_level=ZSTD_LEVEL))
         self._lock = threading.Lock()
         self._schemas: dict[str, foxglove.Schema] = {}
         self._routes: dict[str, _Route] = {}

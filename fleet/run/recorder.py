@@ -28,6 +28,12 @@ CAPACITY = 1 << 16  # samples the channel holds while the writer is behind
 RESERVE_BYTES = 2 << 20  # stop recording with this much disk left, so the file can still be closed and indexed
 SPACE_EVERY_S = 0.5  # how often the free space is looked at
 FLUSH_S = 0.5  # the longest a sample waits to reach the disk (each flush closes a chunk)
+# A tick's samples come in a burst (views, truth, then the commands, over a few ms). Caught up,
+# the writer blocks for the next sample and then lets the rest of its burst queue for this long
+# before writing: one wake-up a burst instead of one a sample (a wake-up cost more CPU than
+# the write itself, docs/benchmarks.md). Not a synchronisation: nothing waits on the recorder
+# at this grain (the disk sees a sample within FLUSH_S either way).
+BURST_S = 0.002
 
 
 class DiskFull(OSError):
@@ -38,7 +44,9 @@ class DiskFull(OSError):
 def _source_ns(ts: zenoh.Timestamp | None) -> int | None:
     if ts is None:
         return None
-    return int(ts.get_time().timestamp() * 1e9)
+    # the HLC's NTP64 straight to ns: exact, and 1/7 of the CPU of a datetime's timestamp()
+    # (microseconds through a float), paid on every sample
+    return ts.get_time_as_ntp64().as_nanos()
 
 
 class Recorder:
@@ -112,6 +120,7 @@ class Recorder:
                     self._published(written)
                     written = waiting = 0
                     s = sub.recv()
+                    time.sleep(BURST_S)
                 else:
                     waiting += 1
                     if waiting > self.max_backlog:
