@@ -18,6 +18,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -41,6 +42,36 @@ def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = T
             "clock": {"mode": mode}, "tracker": {"pose_hz": hz, "transport": transport}}
 
 
+class Steal:
+    """The hypervisor's steal time (/proc/stat) while a run goes, sampled each second: the
+    share of the machine's CPU time that this VM did not get, mean and worst second, in %.
+    A realtime run's late answers come in the seconds when it is high (docs/benchmarks.md)."""
+
+    def __init__(self):
+        self.shares: list[float] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _read() -> tuple[int, int]:
+        f = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:9]]
+        return f[7], sum(f)  # steal, all (user nice system idle iowait irq softirq steal)
+
+    def _sample(self) -> None:
+        last = self._read()
+        while not self._stop.wait(1.0):  # a sampling period, not a synchronisation
+            now = self._read()
+            if now[1] > last[1]:
+                self.shares.append(100.0 * (now[0] - last[0]) / (now[1] - last[1]))
+            last = now
+
+    def stop(self) -> tuple[float, float]:
+        self._stop.set()
+        self._thread.join()
+        return (float(np.mean(self.shares)), float(np.max(self.shares))) if self.shares else (0.0, 0.0)
+
+
 def fleet_run(cfg: dict, timeout: float = 1800, keep: Path | None = None) -> dict:
     """Run it; return wall time to all-alive, tick rate, the tracker's counts, pose->cmd latencies.
     keep: copy the run's folder (recording, logs, summary) there, to read what happened."""
@@ -52,6 +83,7 @@ def fleet_run(cfg: dict, timeout: float = 1800, keep: Path | None = None) -> dic
                                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         alive_s = verdict_at = None
         lines = []
+        steal = Steal()
         for line in proc.stdout:
             lines.append(line)
             if alive_s is None and "agents and the tracker are alive" in line:
@@ -59,6 +91,7 @@ def fleet_run(cfg: dict, timeout: float = 1800, keep: Path | None = None) -> dic
             if line.startswith("verdict"):
                 verdict_at = time.time()
         proc.wait(timeout)
+        steal_mean, steal_max = steal.stop()
         folder = Path(d) / "run"
         if keep is not None:
             shutil.copytree(folder, keep, dirs_exist_ok=True)
@@ -92,7 +125,8 @@ def fleet_run(cfg: dict, timeout: float = 1800, keep: Path | None = None) -> dic
             "missing": tc.get("cmd_missing", 0), "late": tc.get("cmd_late", 0) + tc.get("cmd_stale", 0),
             "missing_pct": 100.0 * tc.get("cmd_missing", 0) / expected,
             "late_pct": 100.0 * (tc.get("cmd_late", 0) + tc.get("cmd_stale", 0)) / expected,
-            "overrun": tc.get("ticks_overrun", 0), "lag_max": tc.get("lag_ms_max", 0) / 1000, "lat": np.array(lat), "reason": s.get("reason")}
+            "overrun": tc.get("ticks_overrun", 0), "lag_max": tc.get("lag_ms_max", 0) / 1000, "lat": np.array(lat), "reason": s.get("reason"),
+            "steal_mean_pct": steal_mean, "steal_max_pct": steal_max}
 
 
 # the bare loop's tracker up to its first tick (bench.roles times its own loop after this head):
@@ -344,7 +378,8 @@ def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = No
             bad = missed_pct(r) + r["late_pct"]
             whole = r.get("ticks_run") == r.get("ticks_recorded")
             met &= bad < limit and whole
-            figures.append(f"{missed_pct(r):.2f}+{r['late_pct']:.2f}{'' if whole else ' (recording short)'}")
+            figures.append(f"{missed_pct(r):.2f}+{r['late_pct']:.2f}{'' if whole else ' (recording short)'} "
+                           f"(steal {r['steal_mean_pct']:.0f} %, worst second {r['steal_max_pct']:.0f} %)")
             print(f"  {case}, run {k + 1}: missed + late {figures[-1]} %", flush=True)
         rows.append((case, "missed + late %: " + ", ".join(figures), target, "yes" if met else "NO"))
     table(f"issue 32's realtime targets ({runs} runs each; fleet run on loopback)", ["case", "figure", "target", "met"],

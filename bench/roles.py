@@ -1,6 +1,6 @@
 """CPU a tick by role, fleet against the bare middleware, in one run (issue 32's table).
 
-    python -m bench.roles [--sizes 5 20 50] [--ticks 1001] [--repeat 3]     (python -m bench.perf --roles)
+    python -m bench.roles [--sizes 5 20 50] [--ticks 1001] [--repeat 3] [--floor]     (python -m bench.perf --roles)
 
 For each n: one lockstep `fleet run` (complete graph, noise on, point robots, transport auto)
 with every process's CPU (user + system, /proc/<pid>/stat) sampled from "all alive" to the
@@ -12,7 +12,9 @@ agent's work in each bare agent's callback (a real view decoded with its model, 
 law (19), a Cmd encoded: LOOP_AGENT_WORK), which is what the agent's role costs without its
 node. Each figure is CPU milliseconds per tick, the median of --repeat runs; the recorder's
 also per message recorded, the supervisor's also split into the run (until the tracker is
-gone) and the summary after it (closing the recording, analysing it).
+gone) and the summary after it (closing the recording, analysing it). --floor runs, in each
+fleet run, a bare subscriber of every sample beside the recorder (FLOOR): what taking the
+run's samples into Python costs there, with nothing done with them.
 """
 
 from __future__ import annotations
@@ -92,6 +94,52 @@ def _view_payload(n: int) -> bytes:
     return encode_view(head, [seen_bytes(Seen(id=f"r{j + 1}", x=0.3 * j, y=1.0 + 0.01 * j)) for j in range(1, n)])
 
 
+# --floor: a bare subscriber beside the recorder in the same fleet run, with the supervisor's
+# identity: every sample of the run taken into Python as the recorder takes it (key, bytes,
+# source stamp) and dropped. Its CPU a message is the floor under any Python recorder there.
+# stdin: each line asks for the count so far (printed); end of file ends it.
+FLOOR = """
+import sys, threading, zenoh
+from fleet.wire import keys, transport
+from fleet.wire.acl import read_credentials
+ep, run, cred = sys.argv[1:4]
+with zenoh.open(transport.client_config([ep], read_credentials(cred))) as s:
+    sub = s.declare_subscriber(keys.everything(run), zenoh.handlers.FifoChannel(1 << 16))
+    got = [0]
+    def take():
+        while True:
+            try:
+                smp = sub.recv()
+            except zenoh.ZError:
+                return
+            ts = smp.timestamp
+            str(smp.key_expr), smp.payload.to_bytes(), ts.get_time_as_ntp64().as_nanos() if ts else None
+            got[0] += 1
+    threading.Thread(target=take, daemon=True).start()
+    for _line in sys.stdin:
+        print(got[0], flush=True)
+"""
+
+
+def _start_floor(folder: Path):
+    """The floor subscriber, once the run's folder names its router and holds its secrets."""
+    cred = folder / "secrets" / "supervisor.cred.json"
+    try:
+        info = json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not cred.exists():
+        return None
+    return subprocess.Popen([sys.executable, "-c", FLOOR, info["endpoints"][0], info["run"], str(cred)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+
+
+def _floor_count(proc) -> int:
+    proc.stdin.write("\n")
+    proc.stdin.flush()
+    return int(proc.stdout.readline())
+
+
 def cpu_s(pid: int) -> float | None:
     try:
         f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -146,10 +194,12 @@ class Sampled(NamedTuple):
     wall: float  # wall seconds over the same stretch
     summary: dict  # summary.json
     supervisor_in_run: float  # the supervisor's CPU seconds of used until the tracker was gone
+    floor_us: float | None = None  # --floor: the bare subscriber's CPU a message over the run
 
 
-def sample(cfg: dict) -> Sampled:
-    """Run one fleet run and sample every process's CPU from "all alive" to the summary."""
+def sample(cfg: dict, floor: bool = False) -> Sampled:
+    """Run one fleet run and sample every process's CPU from "all alive" to the summary
+    (floor: with the bare subscriber beside the recorder, see FLOOR)."""
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "exp.yaml"
         path.write_text(yaml.safe_dump(cfg))
@@ -161,13 +211,19 @@ def sample(cfg: dict) -> Sampled:
         pids: dict[str, int] = {}
         alive_at = end_at = None
         in_run = 0.0
+        fl, fl_msgs, fl_cpu = None, [], []
         os.set_blocking(proc.stdout.fileno(), False)
         while proc.poll() is None:
+            if floor and fl is None:
+                fl = _start_floor(folder)
             for line in iter(proc.stdout.readline, ""):
                 if "are alive" in line and alive_at is None:
                     alive_at = time.monotonic()
                     base = {k: cpu_s(p) or 0.0 for k, p in pids.items()}
                     base["supervisor"] = cpu_s(proc.pid) or 0.0
+                    if fl is not None:
+                        fl_msgs.append(_floor_count(fl))
+                        fl_cpu.append(cpu_s(fl.pid) or 0.0)
                 if line.startswith("recorded ") and end_at is None:
                     end_at = time.monotonic()
             if not pids and (folder / "pids.json").exists():
@@ -183,16 +239,24 @@ def sample(cfg: dict) -> Sampled:
                     tracker_alive |= k == "tracker"
             if alive_at is not None and tracker_alive:
                 in_run = last.get("supervisor", 0.0)  # until the tracker is gone
+            elif fl is not None and len(fl_msgs) == 1 and alive_at is not None:
+                fl_msgs.append(_floor_count(fl))  # the tracker is gone: the run's samples are in
+                fl_cpu.append(cpu_s(fl.pid) or 0.0)
             time.sleep(0.02)  # a sampling period, not a synchronisation
         summary = json.loads((folder / "summary.json").read_text())
+        if fl is not None:
+            fl.stdin.close()
+            fl.wait(10)
     used = {k: c - base.get(k, 0.0) for k, c in last.items()}
     wall = (end_at - alive_at) if alive_at and end_at else float("nan")
-    return Sampled(used, summary["tracker_counts"]["ticks"], wall, summary, in_run - base.get("supervisor", 0.0))
+    floor_us = (1e6 * (fl_cpu[1] - fl_cpu[0]) / max(1, fl_msgs[1] - fl_msgs[0])) if len(fl_msgs) == 2 else None
+    return Sampled(used, summary["tracker_counts"]["ticks"], wall, summary, in_run - base.get("supervisor", 0.0),
+                   floor_us)
 
 
-def fleet(n: int, ticks: int) -> dict:
+def fleet(n: int, ticks: int, floor: bool = False) -> dict:
     """CPU ms a tick by role of one lockstep fleet run, sampled from all-alive to the summary."""
-    got = sample(config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto"))
+    got = sample(config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto"), floor)
     ran, summary = got.ticks, got.summary
     roles: dict[str, float] = {}
     for k, c in got.used.items():
@@ -206,11 +270,13 @@ def fleet(n: int, ticks: int) -> dict:
     out["supervisor, summary"] = out["supervisor"] - out["supervisor, in the run"]
     out["recorder us/message"] = 1e6 * roles.get("recorder", 0.0) / max(1, summary.get("messages", 1))
     out["ticks/s"] = ran / got.wall
+    if got.floor_us is not None:
+        out["bare subscriber us/message"] = got.floor_us
     return out
 
 
 ROLES = ("each agent", "tracker", "supervisor", "supervisor, in the run", "supervisor, summary", "recorder",
-         "recorder us/message", "router", "all processes", "ticks/s")
+         "recorder us/message", "bare subscriber us/message", "router", "all processes", "ticks/s")
 
 
 def _median(runs: list[dict]) -> dict:
@@ -218,11 +284,11 @@ def _median(runs: list[dict]) -> dict:
     return {k: float(np.median([r[k] for r in runs if k in r])) for k in runs[0]}
 
 
-def roles_table(sizes=(5, 20, 50), ticks: int = 1001, repeat: int = 3) -> dict:
+def roles_table(sizes=(5, 20, 50), ticks: int = 1001, repeat: int = 3, floor: bool = False) -> dict:
     got = {}
     for n in sizes:
         bare_ticks = max(ticks, 2000 if n <= 5 else 1000)
-        runs = [(fleet(n, ticks), bare(n, bare_ticks), bare(n, bare_ticks, work=True)) for _ in range(repeat)]
+        runs = [(fleet(n, ticks, floor), bare(n, bare_ticks), bare(n, bare_ticks, work=True)) for _ in range(repeat)]
         got[n] = tuple(_median([r[k] for r in runs]) for k in range(3))
         print(f"  n = {n}: fleet {got[n][0]}, bare {got[n][1]}, bare + the agent's work {got[n][2]}", flush=True)
     head = ["role"] + [f"{w} n = {n}" for n in sizes for w in ("fleet", "bare", "bare + work")]
@@ -245,8 +311,11 @@ def main(argv=None) -> None:
     ap.add_argument("--sizes", nargs="*", type=int, default=[5, 20, 50])
     ap.add_argument("--ticks", type=int, default=1001)
     ap.add_argument("--repeat", type=int, default=3, help="runs of each case; the table shows medians")
+    ap.add_argument("--floor", action="store_true",
+                    help="run a bare subscriber of every sample beside the recorder in each fleet run "
+                         "(the floor under the recorder's CPU a message; it adds one subscriber's load)")
     args = ap.parse_args(argv)
-    roles_table(tuple(args.sizes), args.ticks, args.repeat)
+    roles_table(tuple(args.sizes), args.ticks, args.repeat, args.floor)
 
 
 if __name__ == "__main__":
