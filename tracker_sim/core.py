@@ -219,6 +219,20 @@ class TrackerCore:
         x, P = self.filter.x[k], self.filter.P[k]
         return Estimate(float(x[0]), float(x[1]), float(x[2]), tuple(P.ravel().tolist()))
 
+    def estimates(self) -> list[Estimate]:
+        """estimate() of every robot in id order, in one pass over the arrays (the same floats:
+        per robot, the tracker's tick spent ~4 us a robot on indexing and float())."""
+        if not self.noisy:
+            return [Estimate(x, y, th, (0.0,) * 9) for x, y, th in self.state.tolist()]
+        covs = self.filter.P.reshape(len(self.ids), 9).tolist()
+        return [Estimate(x, y, th, tuple(c)) for (x, y, th), c in zip(self.filter.x.tolist(), covs)]
+
+    def truths(self) -> list[tuple[float, float, float, float, float]]:
+        """truth() of every robot in id order, in one pass over the arrays."""
+        still = (self._stopped | self.world.held()).tolist()
+        return [(x, y, th, 0.0 if s else v, 0.0 if s else om)
+                for (x, y, th), v, om, s in zip(self.state[:, :3].tolist(), self.v.tolist(), self.omega.tolist(), still)]
+
     def truth(self, rid: str) -> tuple[float, float, float, float, float]:
         """(x, y, theta, v, omega) actually executed over the last substep."""
         k = self.index[rid]

@@ -183,7 +183,8 @@ class TrackerNode(Clocks):
         out = []
         c.observe()  # a live world: the EKF brought to now from what its sensors reported
         self.tell_world()
-        ests = {rid: c.estimate(rid) for rid in self.ids}
+        ests = dict(zip(self.ids, c.estimates()))
+        truths = c.truths()
         if self.world.live:
             self.world.publish_estimates(t, list(ests.values()))
             self._captures[seq] = c.newest_capture.copy()  # what this tick's poses hold, for the latency
@@ -193,9 +194,8 @@ class TrackerNode(Clocks):
         # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)
         # (and each encoded once: the views are spliced from those bytes, fleet.wire.messages.encode_view)
         as_seen = {rid: seen_bytes(Seen(id=rid, x=e.x, y=e.y)) for rid, e in ests.items()} if self.views else {}
-        for rid in self.ids:
+        for rid, (x, y, th, v, om) in zip(self.ids, truths):
             est = ests[rid]
-            x, y, th, v, om = c.truth(rid)
             if self.views:
                 p_view, p_truth = self.pubs[rid]
                 head = View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov))

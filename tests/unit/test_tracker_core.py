@@ -321,3 +321,20 @@ def test_outliers_are_still_gated_and_never_restart_a_track():
     assert counts["reacquired"] == 0
     assert counts["fixes_gated"] > 0.08 * counts["fixes"]
     assert worst < 0.08, worst
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_estimates_and_truths_in_one_pass_are_the_per_robot_calls_bit_for_bit(noise):
+    """The tick publishes from estimates()/truths() (one pass over the arrays): the very floats
+    of estimate()/truth() robot by robot, a stopped robot's zero speed included."""
+    core = TrackerCore(parse_experiment(experiment(noise={"enabled": noise})))
+    for k, rid in enumerate(core.ids):
+        if k != 2:  # r3 never commanded: the watchdog holds it
+            core.set_command(rid, 0.1 + 0.02 * k, -0.3 + 0.1 * k, 0.0)
+    for _ in range(7):
+        core.step()
+    one = [core.estimate(r) for r in core.ids], [core.truth(r) for r in core.ids]
+    assert (core.estimates(), core.truths()) == one
+    assert one[1][2][3:] == (0.0, 0.0) and one[1][0][3] != 0.0
+    bits = lambda rows: [np.array(r, float).tobytes() for r in rows]  # noqa: E731 - -0.0 and 0.0 differ here
+    assert bits(core.truths()) == bits(one[1]) and bits(e.cov for e in core.estimates()) == bits(e.cov for e in one[0])
