@@ -59,22 +59,15 @@ with zenoh.open(transport.client_config(["{ep}"])) as s:
 # taken into Python as the recorder takes it (key, bytes, source stamp) and then dropped. It
 # speaks the recorder's protocol on its pipes, so case() measures it the same way.
 BARE = """
-import json, sys, threading, time, zenoh
+import json, sys, threading, zenoh
+from bench.roles import take_all
 from fleet.wire import keys, transport
 sys.stdin.buffer.readline()
 with zenoh.open(transport.client_config(["{ep}"])) as s:
     sub = s.declare_subscriber(keys.everything({run!r}), zenoh.handlers.FifoChannel(1 << 16))
     print(json.dumps({{"ready": True}}), flush=True)
     got = [0]
-    def take():
-        while True:
-            try:
-                smp = sub.recv()
-            except zenoh.ZError:
-                return
-            str(smp.key_expr), smp.payload.to_bytes(), smp.timestamp.get_time_as_ntp64().as_nanos()
-            got[0] += 1
-    threading.Thread(target=take, daemon=True).start()
+    threading.Thread(target=take_all, args=(sub, got), daemon=True).start()
     done = threading.Event()
     threading.Thread(target=lambda: (sys.stdin.buffer.read(1), done.set()), daemon=True).start()
     while not done.wait(0.02):

@@ -100,25 +100,32 @@ def _view_payload(n: int) -> bytes:
 # stdin: each line asks for the count so far (printed); end of file ends it.
 FLOOR = """
 import sys, threading, zenoh
+from bench.roles import take_all
 from fleet.wire import keys, transport
 from fleet.wire.acl import read_credentials
 ep, run, cred = sys.argv[1:4]
 with zenoh.open(transport.client_config([ep], read_credentials(cred))) as s:
     sub = s.declare_subscriber(keys.everything(run), zenoh.handlers.FifoChannel(1 << 16))
     got = [0]
-    def take():
-        while True:
-            try:
-                smp = sub.recv()
-            except zenoh.ZError:
-                return
-            ts = smp.timestamp
-            str(smp.key_expr), smp.payload.to_bytes(), ts.get_time_as_ntp64().as_nanos() if ts else None
-            got[0] += 1
-    threading.Thread(target=take, daemon=True).start()
+    threading.Thread(target=take_all, args=(sub, got), daemon=True).start()
     for _line in sys.stdin:
         print(got[0], flush=True)
 """
+
+
+def take_all(sub, got: list) -> None:
+    """Take each sample of sub into Python as the recorder does (key, bytes, source stamp), drop
+    it and count it in got[0], until the subscriber goes (bench.recorder's bare subscriber too)."""
+    import zenoh
+
+    while True:
+        try:
+            smp = sub.recv()
+        except zenoh.ZError:
+            return
+        ts = smp.timestamp
+        str(smp.key_expr), smp.payload.to_bytes(), ts.get_time_as_ntp64().as_nanos() if ts else None
+        got[0] += 1
 
 
 def _start_floor(folder: Path):
