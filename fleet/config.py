@@ -226,7 +226,9 @@ class Criterion(Strict):
                                                                  "pose error the robots steer on (the configured "
                                                                  "tracker's; 0 in fleet sim), never below the "
                                                                  "paper's; 0: always the paper's")
-    stop_on_pass: bool = Field(False, description="fleet run: stop once the criterion has held for hold_s")
+    stop_on_pass: bool = Field(False, description="fleet run: stop once the criterion has held for hold_s; the run "
+                                                  "(fleet sim's too) is then judged on the first hold_s it held, not "
+                                                  "on holding to the end")
     hold_s: float = Field(5.0, ge=0, description="how long the criterion must hold to count as reached [s]")
     allow_contact: bool = Field(False, description="true: a run whose robots touched (or left the arena) may "
                                                    "still pass, for studying the bare laws; contacts are "

@@ -109,6 +109,23 @@ def settling_time(t, ok) -> float | None:
     return float(t[0] if len(bad) == 0 else t[bad[-1] + 1])
 
 
+def first_hold(t, ok, hold_s: float) -> float | None:
+    """Start of the first stretch over which a condition held for hold_s without a break (what
+    criterion.stop_on_pass stops a run on); None if it never did."""
+    t = np.asarray(t, float)
+    ok = np.asarray(ok, bool)
+    start = None
+    for ti, good in zip(t.tolist(), ok.tolist()):
+        if not good:
+            start = None
+            continue
+        if start is None:
+            start = ti
+        if ti - start >= hold_s - 1e-9:
+            return float(start)
+    return None
+
+
 def circle_ok(fit: CircleFit, center_tol, radius_tol, spacing_tol) -> bool:
     """The strict balanced-circle criterion: common centre, radius v/omega0, even spacing."""
     return fit.spread <= center_tol and fit.radius_error <= radius_tol and fit.spacing_error <= spacing_tol

@@ -128,10 +128,18 @@ def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None
         out["potential_monotone"] = bool(np.all(np.diff(pot) <= 1e-6 * max(1.0, abs(pot[0]))))
     if strict is not None:
         out["tolerances"] = tol.as_dict()
-        settle = M.settling_time(t, strict)
+        hold = exp.criterion.hold_s
+        if exp.criterion.stop_on_pass:
+            # the run stops once the criterion has held for hold_s: judged on that, not on the
+            # ticks the processes ran on while being stopped (how many depends on the machine)
+            settle = M.first_hold(t, strict, hold)
+            out["settling_time_loose"] = M.first_hold(t, loose, hold)
+            out["passed"] = settle is not None
+        else:
+            settle = M.settling_time(t, strict)
+            out["settling_time_loose"] = M.settling_time(t, loose)
+            out["passed"] = settle is not None and (out["t_end"] - settle) >= hold
         out["settling_time"] = settle
-        out["settling_time_loose"] = M.settling_time(t, loose)
-        out["passed"] = settle is not None and (out["t_end"] - settle) >= exp.criterion.hold_s
     else:
         out["settling_time"] = out["settling_time_loose"] = None
         out["passed"] = True

@@ -119,8 +119,10 @@ class Progress:
                 return
             for old in [s for s in self._rows if s <= t]:
                 del self._rows[old]
-            if self._checked_t is not None and t - self._checked_t < CHECK_EVERY_S - 1e-9:
-                return  # judged at a fixed low rate of sim time, not on every tick
+            if (self._checked_t is not None and t - self._checked_t < CHECK_EVERY_S - 1e-9
+                    and self.held_since is None):
+                return  # judged at a fixed low rate of sim time, and on every tick of a hold (as
+                # the summary judges it: a stop on pass must not skip the tick that breaks it)
             self._checked_t = t
             poses = dict(self._pose)
         self._judge(t, row, poses)

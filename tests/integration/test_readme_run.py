@@ -30,7 +30,7 @@ def test_the_writing_an_experiment_example_passes_in_fleet_run_as_written(tmp_pa
     assert tol["how"]["centre"] == "noise" and tol["centre"] > 0.05
     assert f"centre spread < {tol['centre'] * 100:.1f} cm" in out.stdout
     # and still a circle: the README's comment, and a fused error of the size the criterion assumed
-    assert summary["settling_time"] < 300.0, summary["settling_time"]  # measured 185 s
+    assert summary["settling_time"] < 300.0, summary["settling_time"]  # measured 109.75 s (lockstep: every run)
     measured = summary["tracking_error"]["rms_xy_m"]
     assert 0.5 < measured / tol["error_xy"] < 2.0, (measured, tol["error_xy"])
     assert math.isfinite(summary["final"]["centre_spread"]) and summary["final"]["centre_spread"] < tol["centre"]

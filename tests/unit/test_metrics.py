@@ -73,3 +73,43 @@ def test_vectorised_series_equals_the_per_instant_functions():
         assert s["radius"][k] == pytest.approx(fit.radius)
         assert s["radius_error"][k] == pytest.approx(fit.radius_error)
         assert s["spacing_error"][k] == pytest.approx(fit.spacing_error)
+
+
+def test_first_hold_is_the_start_of_the_first_unbroken_stretch_of_hold_s():
+    t = np.arange(0.0, 10.0, 0.5)
+    ok = (t >= 2.0) & (t != 3.0)  # a one-sample break at 3 s
+    assert M.first_hold(t, ok, 2.0) == 3.5 and M.first_hold(t, ok, 7.0) is None
+    assert M.first_hold(t, np.zeros_like(t, bool), 0.5) is None
+
+
+def _circle_then_apart(exp, t_formed, t_broken):
+    """xy, theta of the experiment's robots: scattered, then its balanced circle (radius
+    v/omega0, counter-clockwise), then scattered again."""
+    n, r = exp.robots.count, exp.robots.speed / exp.law.omega0
+    t = np.arange(0.0, 20.0, 0.05)
+    a = 2 * np.pi * np.arange(n) / n
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(-2, 2, (len(t), n, 2))
+    theta = rng.uniform(-np.pi, np.pi, (len(t), n))
+    on = (t >= t_formed) & (t < t_broken)
+    xy[on] = r * np.stack([np.cos(a), np.sin(a)], axis=1)
+    theta[on] = a + np.pi / 2
+    return t, xy, theta
+
+
+@pytest.mark.parametrize("stop_on_pass", [True, False])
+def test_a_stop_on_pass_run_is_judged_on_its_first_hold_not_on_the_ticks_after(stop_on_pass):
+    """A run that stops on pass runs on for however long its processes take to stop (longer on a
+    slower machine): its verdict is the hold that stopped it. Without stop_on_pass the
+    formation must hold to the end."""
+    from fleet.analysis.summary import evaluate
+    from fleet.config_io import parse_experiment
+    from tests.conftest import experiment
+
+    exp = parse_experiment(experiment(criterion={"kind": "circle", "stop_on_pass": stop_on_pass, "hold_s": 5.0}))
+    t, xy, theta = _circle_then_apart(exp, 2.0, 9.0)  # held 7 s, then broken
+    s = evaluate(exp, t, xy, theta)
+    assert s["passed"] is stop_on_pass and s["formation_passed"] is stop_on_pass
+    assert s["settling_time"] == (pytest.approx(2.0) if stop_on_pass else None)
+    t, xy, theta = _circle_then_apart(exp, 2.0, 6.5)  # held 4.5 s: not enough either way
+    assert not evaluate(exp, t, xy, theta)["passed"]
