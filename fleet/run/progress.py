@@ -120,12 +120,18 @@ class Progress:
             for old in [s for s in self._rows if s <= t]:
                 del self._rows[old]
             if (self._checked_t is not None and t - self._checked_t < CHECK_EVERY_S - 1e-9
-                    and self.held_since is None):
-                return  # judged at a fixed low rate of sim time, and on every tick of a hold (as
-                # the summary judges it: a stop on pass must not skip the tick that breaks it)
+                    and not self._stop_hold_open(t)):
+                return  # judged at a fixed low rate of sim time, and on every tick of a hold a
+                # stop on pass waits for (as the summary judges it: it must not skip the tick
+                # that breaks it); a formation held for the rest of a run stays at the low rate
             self._checked_t = t
             poses = dict(self._pose)
         self._judge(t, row, poses)
+
+    def _stop_hold_open(self, t: float) -> bool:
+        """A stop-on-pass hold has begun and not yet lasted hold_s (under the lock)."""
+        c = self.exp.criterion
+        return c.stop_on_pass and self.held_since is not None and t - self.held_since < c.hold_s
 
     def _judge(self, t: float, row, poses) -> None:
         """Decode one complete row of truth (and the fused poses of the same tick), then
