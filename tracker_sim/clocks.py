@@ -181,7 +181,9 @@ class Clocks:
                 elif rejoin_end is not None and missing and time.monotonic() < rejoin_end:
                     continue  # a robot's token can be back before its subscription: publish again
                 elif self._rejoined(k, answered):
-                    rejoin_end = time.monotonic() + timeout
+                    # a robot back may need seconds more for its subscription on a loaded host:
+                    # it is alive, so it gets rejoin_s to answer, not only a tick's timeout
+                    rejoin_end = time.monotonic() + max(timeout, self.exp.clock.rejoin_s)
                 else:
                     break
             with self.lock:
