@@ -91,7 +91,7 @@ class TrackerCore:
         """Robots whose command is too old (or absent) get v = omega = 0."""
         stale = self._stale(self.cmd_t)
         newly = stale & ~self._stopped & np.isfinite(self.cmd_t)
-        self.counts["watchdog_stops"] += int(newly.sum())
+        self.counts["watchdog_stops"] += int(np.count_nonzero(newly))
         self._stopped = stale
         return stale
 
@@ -192,7 +192,7 @@ class TrackerCore:
         for captured, robots, z in arrived:
             accepted, _ = self.filter.fuse(robots, z, self._R, captured)
             self.counts["fixes"] += len(robots)
-            self.counts["fixes_gated"] += int(len(robots) - accepted.sum())
+            self.counts["fixes_gated"] += len(robots) - int(np.count_nonzero(accepted))
             self._reacquire(captured, np.asarray(robots), np.asarray(z, float), accepted)
 
     def _reacquire(self, captured: float, robots, z, accepted) -> None:

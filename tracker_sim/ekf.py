@@ -47,15 +47,16 @@ def predict_arrays(x: np.ndarray, P: np.ndarray, v, omega, dt: float, q_input, q
     heading, which is exact for the arc's chord direction."""
     v = np.asarray(v, float)
     omega = np.asarray(omega, float)
-    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(omega)) and np.isfinite(dt)) or dt < 0:
+    if not (np.isfinite(v).all() and np.isfinite(omega).all() and np.isfinite(dt)) or dt < 0:
         raise ValueError("non-finite or negative odometry input")
     th = x[:, TH]
-    nx, ny, nth = arc_step(x[:, X], x[:, Y], th, v, omega, dt)
-    out = np.stack([nx, ny, wrap_angle(nth)], axis=1)
+    n = len(x)
+    out = np.empty((n, 3))  # filled column by column: np.stack costs more than the arc at n = 5
+    out[:, X], out[:, Y], nth = arc_step(x[:, X], x[:, Y], th, v, omega, dt)
+    out[:, TH] = wrap_angle(nth)
     mid = th + omega * dt / 2
     c, sn = np.cos(mid), np.sin(mid)
-    n = len(x)
-    F = np.broadcast_to(_I3, (n, 3, 3)).copy()
+    F = _I3[None].repeat(n, axis=0)
     F[:, 0, 2] = -v * dt * sn
     F[:, 1, 2] = v * dt * c
     G = np.zeros((n, 3, 2))

@@ -120,10 +120,11 @@ class Slips:
         self.until = np.full(n, -math.inf)
         self.factors = np.ones((n, 2))
 
-    def step(self, t: float, h: float, rng: np.random.Generator) -> np.ndarray:
-        """The encoders' factors (n, 2) over the step from t (ones when no wheel slips)."""
+    def step(self, t: float, h: float, rng: np.random.Generator) -> np.ndarray | None:
+        """The encoders' factors (n, 2) over the step from t; None when no wheel slips (a
+        factor of one everywhere: Odometry.measure then skips the products, which are exact)."""
         if not self.rate_hz:
-            return np.ones((self.n, 2))
+            return None
         start = (t >= self.until) & (rng.random(self.n) < self.rate_hz * h)
         u = 1.0 + rng.uniform(-self.fraction, self.fraction, self.n)
         left = rng.random(self.n) < 0.5
@@ -131,4 +132,5 @@ class Slips:
             self.until[start] = t + self.length_s
             self.factors[start] = 1.0
             self.factors[start, np.where(left[start], 0, 1)] = u[start]
-        return np.where((t < self.until)[:, None], self.factors, 1.0)
+        slipping = t < self.until
+        return np.where(slipping[:, None], self.factors, 1.0) if slipping.any() else None

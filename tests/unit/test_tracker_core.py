@@ -23,6 +23,21 @@ def test_arc_closed_form_full_circle_and_straight_line():
     assert (float(x), float(y)) == pytest.approx((1.0, 2.0))
 
 
+def test_arc_step_gives_every_robot_the_same_floats_whatever_the_others_do():
+    """arc_step takes a shorter path when every robot turns (or none does); a robot's result
+    must not depend on which path its fleet took: lockstep truth is byte-identical across it."""
+    rng = np.random.default_rng(4)
+    x, y, th, v = (rng.uniform(-3, 3, 40) for _ in range(4))
+    om = rng.uniform(-1.5, 1.5, 40)
+    om[::4] = 0.0  # a mixed fleet: the general path, both branches
+    mixed = arc_step(x, y, th, v, om, 0.01)
+    turning, straight = om != 0.0, om == 0.0
+    arcs = arc_step(x[turning], y[turning], th[turning], v[turning], om[turning], 0.01)
+    lines = arc_step(x[straight], y[straight], th[straight], v[straight], om[straight], 0.01)
+    for m, a, s in zip(mixed, arcs, lines):
+        assert m[turning].tobytes() == a.tobytes() and m[straight].tobytes() == s.tobytes()
+
+
 def core(**over):
     return TrackerCore(parse_experiment(experiment(**over)))
 

@@ -66,8 +66,8 @@ class SimWorld:
 
     def move(self, v, om, t: float, h: float) -> None:
         """One substep of the plant from time t: exact arcs, then the contacts over it."""
-        x, y, th = arc_step(self.state[:, 0], self.state[:, 1], self.state[:, 2], v, om, h)
-        new = np.stack([x, y, th], axis=1)
+        new = np.empty_like(self.state)
+        new[:, 0], new[:, 1], new[:, 2] = arc_step(self.state[:, 0], self.state[:, 1], self.state[:, 2], v, om, h)
         if self.bodies.active:
             new = self._touch(new, t, h)
         self.state = new
