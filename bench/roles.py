@@ -88,10 +88,10 @@ with zenoh.open(conf) as s:
 
 def _view_payload(n: int) -> bytes:
     """A View of robot r1 listing n - 1 neighbours, as the tracker encodes it."""
-    from fleet.wire.messages import Seen, View, encode_view, seen_bytes
+    from fleet.wire.messages import Seen, View, encode
 
-    head = View(seq=1, t=0.05, x=0.0, y=0.0, theta=0.3, cov=[0.0] * 9)
-    return encode_view(head, [seen_bytes(Seen(id=f"r{j + 1}", x=0.3 * j, y=1.0 + 0.01 * j)) for j in range(1, n)])
+    return encode(View(seq=1, t=0.05, x=0.0, y=0.0, theta=0.3, cov=[0.0] * 9,
+                       seen=[Seen(id=f"r{j + 1}", x=0.3 * j, y=1.0 + 0.01 * j) for j in range(1, n)]))
 
 
 # --floor: a bare subscriber beside the recorder in the same fleet run, with the supervisor's

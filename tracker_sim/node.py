@@ -17,8 +17,8 @@ from fleet.control.bodies import ARENA, contact_detail
 from fleet.control.sensing import seen_by, switches
 from fleet.wire import keys
 from fleet.config import Experiment
-from fleet.wire.messages import (MAX_DETAIL, Clock, Event, Pose, Position, Seen, Truth, View, encode, encode_view,
-                                 seen_bytes)
+from fleet.wire import batch
+from fleet.wire.messages import MAX_DETAIL, Clock, Event, encode
 from fleet.wire.transport import TokenWatch, flush
 from tracker_sim.clocks import Clocks
 from tracker_sim.core import TrackerCore
@@ -70,6 +70,8 @@ class TrackerNode(Clocks):
         self.pubs = {rid: (*own(rid), session.declare_publisher(keys.truth(run, rid), **pub)) for rid in self.ids}
         g = self.exp.graph()
         self.neighbours = {rid: [self.ids[j] for j in g.neighbours(k)] for k, rid in enumerate(self.ids)}
+        self._seen_heads = {rid: batch.seen_head(rid) for rid in self.ids}
+        self._at = {rid: 1 + 17 * k for k, rid in enumerate(self.ids)}  # a robot's first float in a tick's batch
         self.adjacency = g.adjacency()
         self.seen_before = None
         self._sent: tuple[int, list] | None = None  # the last tick's (seq, [(publisher, payload)]), for a replay
@@ -183,29 +185,37 @@ class TrackerNode(Clocks):
         out = []
         c.observe()  # a live world: the EKF brought to now from what its sensors reported
         self.tell_world()
-        ests = dict(zip(self.ids, c.estimates()))
+        ests = c.estimates()
         truths = c.truths()
         if self.world.live:
-            self.world.publish_estimates(t, list(ests.values()))
+            self.world.publish_estimates(t, ests)
             self._captures[seq] = c.newest_capture.copy()  # what this tick's poses hold, for the latency
             self._captures.pop(seq - 100, None)
         seen_by = self.seen_now(replay)
         near = self.near_now(seen_by) if self.safety_range is not None else None
-        # each robot's position once per tick, shared by every view that lists it (n, not n^2, models)
-        # (and each encoded once: the views are spliced from those bytes, fleet.wire.messages.encode_view)
-        as_seen = {rid: seen_bytes(Seen(id=rid, x=e.x, y=e.y)) for rid, e in ests.items()} if self.views else {}
-        for rid, (x, y, th, v, om) in zip(self.ids, truths):
-            est = ests[rid]
+        # every float of the tick through one serializer call, the payloads spliced from them
+        # (fleet.wire.batch: the bytes encode() of each model gives): t, then per robot its
+        # estimate (x, y, theta, 9 of cov) and its truth (x, y, theta, v, omega)
+        flat = [t]
+        for e, tr in zip(ests, truths):
+            flat += (e.x, e.y, e.theta, *e.cov, *tr)
+        tok = batch.floats(flat)
+        tb, sb = tok[0], b"%d" % seq
+        at = self._at
+        # each robot's position once per tick, shared by every view that lists it (n, not n^2, entries)
+        as_seen = {rid: batch.seen_entry(self._seen_heads[rid], tok[o], tok[o + 1]) for rid, o in at.items()} \
+            if self.views else {}
+        for rid, o in at.items():
+            xyth, cov = tok[o:o + 3], tok[o + 3:o + 12]
             if self.views:
                 p_view, p_truth = self.pubs[rid]
-                head = View(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov))
-                out.append((p_view, encode_view(head, [as_seen[j] for j in seen_by[rid]],
-                                                [as_seen[j] for j in near[rid]] if near is not None else ())))
+                out.append((p_view, batch.view(sb, tb, xyth, cov, [as_seen[j] for j in seen_by[rid]],
+                                               [as_seen[j] for j in near[rid]] if near is not None else ())))
             else:
                 p_pos, p_pose, p_truth = self.pubs[rid]
-                out.append((p_pos, encode(Position(seq=seq, t=t, x=est.x, y=est.y))))
-                out.append((p_pose, encode(Pose(seq=seq, t=t, x=est.x, y=est.y, theta=est.theta, cov=list(est.cov)))))
-            out.append((p_truth, encode(Truth(t=t, x=x, y=y, theta=th, v=v, omega=om))))
+                out.append((p_pos, batch.position(sb, tb, xyth[0], xyth[1])))
+                out.append((p_pose, batch.pose(sb, tb, xyth, cov)))
+            out.append((p_truth, batch.truth(tb, tok[o + 12:o + 17])))
         out.append((self.clock_pub, encode(Clock(seq=seq, t=t))))
         for pub, payload in out:
             pub.put(payload)

@@ -76,22 +76,9 @@ class View(Pose):
                                          "safety.range (the proximity sensor), those not in seen")
 
 
-_VIEW_TAIL = b'"seen":[],"near":[]}'
-
-
 def seen_bytes(seen: Seen) -> bytes:
-    """One Seen entry as it appears inside an encoded View (for encode_view)."""
+    """One Seen entry as it appears inside an encoded View (fleet.wire.batch splices views of them)."""
     return seen.model_dump_json().encode()
-
-
-def encode_view(head: View, seen: list[bytes], near: list[bytes] = ()) -> bytes:
-    """encode(View(**head, seen=..., near=...)) from Seen entries encoded once a tick (seen_bytes):
-    byte-identical, without building n views of n models (4.5 ms a tick at n = 50, 1.3 this
-    way). head is the View without its lists."""
-    out = head.model_dump_json().encode()
-    if head.seen or head.near or not out.endswith(_VIEW_TAIL):
-        raise ValueError("encode_view: the head must be a View with empty seen and near")
-    return out[:-len(_VIEW_TAIL)] + b'"seen":[' + b",".join(seen) + b'],"near":[' + b",".join(near) + b"]}"
 
 
 def view_bytes(neighbours: int) -> int:

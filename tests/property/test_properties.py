@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -62,20 +63,39 @@ _finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 _seen = st.builds(lambda i, x, y: (f"r{i}", x, y), st.integers(0, 999), _finite, _finite)
 
 
-@settings(max_examples=200, deadline=None)
-@given(seq=st.integers(0, 10**9), t=_finite, pose=st.tuples(_finite, _finite, _finite),
-       cov=st.lists(_finite, min_size=9, max_size=9), seen=st.lists(_seen, max_size=12),
-       near=st.lists(_seen, max_size=5))
-def test_a_spliced_view_is_byte_identical_to_the_model_encoding(seq, t, pose, cov, seen, near):
-    """The tracker splices each tick's views from Seen entries encoded once (encode_view):
-    the bytes must be exactly what encode(View(...)) makes, so the recording, the replay of a
-    tick and lockstep determinism cannot tell the two apart."""
-    from fleet.wire.messages import Seen, View, decode, encode, encode_view, seen_bytes
+# every kind of float the serializer spells differently: subnormals, exponents both ways, -0.0
+_spelled = st.one_of(_finite, st.sampled_from([0.0, -0.0, 1e-5, 1e-7, 1e15, 1e16, 5e-324, 1.7976931348623157e308]))
 
+
+@settings(max_examples=300, deadline=None)
+@given(seq=st.integers(0, 10**12), t=_spelled, pose=st.tuples(_spelled, _spelled, _spelled),
+       cov=st.lists(_spelled, min_size=9, max_size=9), truth=st.lists(_spelled, min_size=5, max_size=5),
+       seen=st.lists(_seen, max_size=12), near=st.lists(_seen, max_size=5))
+def test_a_batch_encoded_tick_is_byte_identical_to_the_models_encoding(seq, t, pose, cov, truth, seen, near):
+    """The tracker encodes each tick's floats in one serializer call and splices the payloads
+    (fleet.wire.batch): every payload must be exactly what encode(Model(...)) makes, so the
+    recording, the replay of a tick and lockstep determinism cannot tell the two apart."""
+    from fleet.wire import batch
+    from fleet.wire.messages import Pose, Position, Seen, Truth, View, decode
+
+    flat = [t, *pose, *cov, *truth] + [f for _, x, y in seen + near for f in (x, y)]
+    tok = batch.floats(flat)
+    tb, sb, xyth, cv, tr, rest = tok[0], b"%d" % seq, tok[1:4], tok[4:13], tok[13:18], tok[18:]
+    entries = [batch.seen_entry(batch.seen_head(i), rest[2 * k], rest[2 * k + 1]) for k, (i, _, _) in enumerate(seen + near)]
     as_seen = [Seen(id=i, x=x, y=y) for i, x, y in seen]
     as_near = [Seen(id=i, x=x, y=y) for i, x, y in near]
-    full = encode(View(seq=seq, t=t, x=pose[0], y=pose[1], theta=pose[2], cov=cov, seen=as_seen, near=as_near))
-    head = View(seq=seq, t=t, x=pose[0], y=pose[1], theta=pose[2], cov=cov)
-    spliced = encode_view(head, [seen_bytes(s) for s in as_seen], [seen_bytes(s) for s in as_near])
-    assert spliced == full
-    assert decode(View, spliced, 1 << 20) == decode(View, full, 1 << 20)
+    view = encode(View(seq=seq, t=t, x=pose[0], y=pose[1], theta=pose[2], cov=cov, seen=as_seen, near=as_near))
+    spliced = batch.view(sb, tb, xyth, cv, entries[:len(seen)], entries[len(seen):])
+    assert spliced == view
+    assert decode(View, spliced, 1 << 20) == decode(View, view, 1 << 20)
+    assert batch.pose(sb, tb, xyth, cv) == encode(Pose(seq=seq, t=t, x=pose[0], y=pose[1], theta=pose[2], cov=cov))
+    assert batch.position(sb, tb, xyth[0], xyth[1]) == encode(Position(seq=seq, t=t, x=pose[0], y=pose[1]))
+    assert batch.truth(tb, tr) == encode(Truth(t=t, x=truth[0], y=truth[1], theta=truth[2], v=truth[3], omega=truth[4]))
+
+
+@given(good=st.lists(_finite, max_size=20), bad=st.sampled_from([math.nan, math.inf, -math.inf]), at=st.integers(0, 20))
+def test_a_batch_with_a_non_finite_float_is_refused_as_the_models_refuse_it(good, bad, at):
+    from fleet.wire import batch
+
+    with pytest.raises(ValueError):
+        batch.floats(good[:at] + [bad] + good[at:])
