@@ -85,8 +85,14 @@ class Clocks:
             return None
 
 
-    def live_robots(self) -> set[str]:
-        return {self.alive_keys[k] for k in self.agents.snapshot() if k in self.alive_keys}
+    def live_robots(self) -> frozenset[str]:
+        """The run's robots whose liveliness token is up; built again only when a token came or
+        went (it is asked several times a tick: 6 % of the tracker's Python time at n = 50)."""
+        version = self.agents.version  # read before the snapshot: a change in between rebuilds it next time
+        if version != self._live_version:
+            self._live = frozenset(self.alive_keys[k] for k in self.agents.snapshot() if k in self.alive_keys)
+            self._live_version = version
+        return self._live
 
     def _apply(self, rid: str, cmd: Cmd, tick: int | None, count_only: bool = False) -> bool:
         """Apply a command if it answers the tracker's clock; True if it did.

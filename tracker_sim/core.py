@@ -178,7 +178,7 @@ class TrackerCore:
         took = robots[accepted]  # the newest capture each robot's estimate holds (the fix -> cmd_vel latency)
         self.newest_capture[took] = np.maximum(self.newest_capture[took], captured)
         self.counts["fixes"] += len(robots)
-        self.counts["fixes_gated"] += int(len(robots) - accepted.sum())
+        self.counts["fixes_gated"] += len(robots) - int(np.count_nonzero(accepted))
         self._reacquire(captured, robots, z, accepted)
 
     def stopped(self) -> np.ndarray:

@@ -15,6 +15,7 @@ code with n = 1.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -26,6 +27,10 @@ from fleet.control.kinematics import arc_step
 X, Y, TH = 0, 1, 2  # state indices
 GATE_CHI2_3DOF = 16.27  # 99.9 % quantile of chi-square with 3 degrees of freedom
 _I3 = np.eye(3)
+
+
+def _all_finite(a: np.ndarray) -> bool:
+    return np.count_nonzero(np.isfinite(a)) == a.size  # (np.all costs 3 us at n = 5, 5 times a tick)
 
 
 @dataclass
@@ -47,7 +52,7 @@ def predict_arrays(x: np.ndarray, P: np.ndarray, v, omega, dt: float, q_input, q
     heading, which is exact for the arc's chord direction."""
     v = np.asarray(v, float)
     omega = np.asarray(omega, float)
-    if not (np.isfinite(v).all() and np.isfinite(omega).all() and np.isfinite(dt)) or dt < 0:
+    if not (_all_finite(v) and _all_finite(omega) and math.isfinite(dt)) or dt < 0:
         raise ValueError("non-finite or negative odometry input")
     th = x[:, TH]
     n = len(x)
@@ -71,7 +76,7 @@ def correct_arrays(x: np.ndarray, P: np.ndarray, z, R, gate: float = GATE_CHI2_3
     """Fuse pose fixes z (m, 3) with covariance R (3, 3) into (x (m, 3), P (m, 3, 3)); rows
     beyond the gate are left as they were. Returns (x, P, accepted (m,), mahalanobis2 (m,))."""
     z = np.asarray(z, float)
-    if z.ndim != 2 or z.shape[1] != 3 or not np.all(np.isfinite(z)):
+    if z.ndim != 2 or z.shape[1] != 3 or not _all_finite(z):
         raise ValueError("non-finite camera fix")
     R = np.asarray(R, float)
     innov = z - x

@@ -83,6 +83,7 @@ class TrackerNode(Clocks):
         self.contacts_told = 0  # contacts reported one by one on tracker/events (the first MAX_TOLD)
         self.clock_pub = session.declare_publisher(keys.clock(run), **pub)
         self.events_pub = session.declare_publisher(keys.tracker_events(run), **pub)
+        self._live, self._live_version = frozenset(), -1  # Clocks.live_robots' cache
         self.agents = TokenWatch(session, keys.all_robots(run, "alive"))
         self.alive_keys = {keys.alive(run, rid): rid for rid in self.ids}
         self.sub = session.declare_subscriber(keys.all_robots(run, "cmd"), self._on_cmd)

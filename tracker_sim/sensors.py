@@ -128,9 +128,9 @@ class Slips:
         start = (t >= self.until) & (rng.random(self.n) < self.rate_hz * h)
         u = 1.0 + rng.uniform(-self.fraction, self.fraction, self.n)
         left = rng.random(self.n) < 0.5
-        if start.any():
+        if np.count_nonzero(start):
             self.until[start] = t + self.length_s
             self.factors[start] = 1.0
             self.factors[start, np.where(left[start], 0, 1)] = u[start]
         slipping = t < self.until
-        return np.where(slipping[:, None], self.factors, 1.0) if slipping.any() else None
+        return np.where(slipping[:, None], self.factors, 1.0) if np.count_nonzero(slipping) else None

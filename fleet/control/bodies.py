@@ -100,7 +100,7 @@ class Bodies:
         if not self.active:
             return p1
         p1 = np.array(p1, float)
-        if self.mode == "stop" and self.crashed.any():  # a stopped robot stays where it touched
+        if self.mode == "stop" and np.count_nonzero(self.crashed):  # a stopped robot stays where it touched
             p1[self.crashed] = p0[self.crashed]
         stop_at = np.ones(self.n)  # per robot: the fraction of the step it gets to travel
         new = []
@@ -129,8 +129,9 @@ class Bodies:
         self.stop_at = stop_at
         if self.mode == "stop":
             moved = stop_at < 1.0
-            p1[moved] = p0[moved] + stop_at[moved, None] * (p1[moved] - p0[moved])
-            self.crashed |= moved
+            if np.count_nonzero(moved):  # (most substeps nobody touches: no indexing then)
+                p1[moved] = p0[moved] + stop_at[moved, None] * (p1[moved] - p0[moved])
+                self.crashed |= moved
         new.sort(key=lambda c: c.t)
         self.contacts += new
         self.count += len(new)
@@ -225,7 +226,7 @@ CONTACT_PREFIX = "contact "
 def contact_detail(a: str, b: str, t: float, distance: float, radius: float) -> str:
     """The text of a contact fault on tracker/events; parse_contact reads it back."""
     what = (f"centres {distance:.3f} m apart, under 2 x radius {2 * radius:g} m" if b != "arena" else
-            f"its body crossed the arena's edge")
+            "its body crossed the arena's edge")
     return f"{CONTACT_PREFIX}{a} {b} at t = {t:.4f} s: {what}"
 
 

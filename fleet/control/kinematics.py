@@ -16,11 +16,12 @@ def arc_step(x, y, theta, v, omega, dt):
     x, y, theta, v, omega = (np.asarray(a, float) for a in (x, y, theta, v, omega))
     dth = omega * dt
     small = np.abs(dth) < 1e-9
-    if not small.any():  # every robot on an arc: the general branch alone (the same floats, half the calls)
+    straight = np.count_nonzero(small)  # (not small.any(): 1.5 us against 0.3, twice a substep)
+    if not straight:  # every robot on an arc: the general branch alone (the same floats, half the calls)
         turned = theta + dth
         return (x + v / omega * (np.sin(turned) - np.sin(theta)),
                 y + -v / omega * (np.cos(turned) - np.cos(theta)), turned)
-    if small.all():  # every robot straight (at rest, or no turn commanded)
+    if straight == small.size:  # every robot straight (at rest, or no turn commanded)
         vdt = v * dt
         return x + vdt * np.cos(theta), y + vdt * np.sin(theta), theta + dth
     safe = np.where(small, 1.0, omega)

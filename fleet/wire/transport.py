@@ -158,6 +158,7 @@ class TokenWatch:
         # every key seen alive, however briefly: a token that came and went between two looks
         # at alive (a lockstep tracker's whole run can fit in an agent's idle sleep) was there
         self.ever: set[str] = set()
+        self.version = 0  # counts the changes of alive: a reader's cache of it is current while this is
         self._sub = session.liveliness().declare_subscriber(key_expr, self._on, history=True)
 
     def _on(self, sample: zenoh.Sample) -> None:
@@ -168,6 +169,7 @@ class TokenWatch:
                 self.ever.add(key)
             else:
                 self.alive.discard(key)
+            self.version += 1
             self._cond.notify_all()
 
     def wait_for(self, wanted, timeout_s: float) -> set[str]:

@@ -78,8 +78,9 @@ class SimWorld:
         bodies = self.bodies
         xy = bodies.step(self.state[:, :2], new[:, :2], t, t + h)
         self.counts["contacts"] = bodies.count
-        self.counts["contact_stops"] = int(bodies.crashed.sum())
-        if bodies.mode == "stop" and bodies.crashed.any():
+        stopped = int(np.count_nonzero(bodies.crashed))
+        self.counts["contact_stops"] = stopped
+        if bodies.mode == "stop" and stopped:
             f = bodies.stop_at
             new = new.copy()
             new[:, :2] = xy
