@@ -13,7 +13,8 @@ def arc_step(x, y, theta, v, omega, dt):
 
     Straight line when |omega| dt is tiny (the arc formula's limit), so no division by zero.
     """
-    x, y, theta, v, omega = (np.asarray(a, float) for a in (x, y, theta, v, omega))
+    x, y, theta = np.asarray(x, float), np.asarray(y, float), np.asarray(theta, float)  # (no generator: 4 times a substep)
+    v, omega = np.asarray(v, float), np.asarray(omega, float)
     dth = omega * dt
     small = np.abs(dth) < 1e-9
     straight = np.count_nonzero(small)  # (not small.any(): 1.5 us against 0.3, twice a substep)
