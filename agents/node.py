@@ -97,6 +97,7 @@ class AgentNode:
         self.last_seq = 0  # tick of the newest own pose
         self.last_cmd: bytes | None = None  # the answer to tick last_answered, as sent
         self.last_answered = -1
+        self.complete_t: float | None = None  # the stamp of the newest view that completed its tick by itself
 
     def on_clock(self, seq: int, t: float) -> bool:
         """A stamp the tracker could have made: t = seq / pose_hz, within the run. A pose from
@@ -188,6 +189,9 @@ class AgentNode:
                 dup += not track.add_finite(t, s.x, s.y)
             self.counts["positions"] += got
             est.counts["duplicate"] += dup
+            # every track took a new sample of t (a track takes one a stamp): the tick is complete,
+            # known without asking each track again (maybe_act; 49 lookups a tick at n = 50)
+            self.complete_t = t if got - dup == len(tracks) else None
         else:
             for s in v.seen:
                 if s.id in self.neighbour_set:
@@ -228,7 +232,7 @@ class AgentNode:
             return
         seq, t = self.pending
         only = self.seen_at.get(t, ()) if self.cfg.sensing else None
-        complete = self.est.has_all(t, only)
+        complete = (only is None and self.complete_t == t) or self.est.has_all(t, only)
         if not complete and time.monotonic() - self.pending_since < self.wait_s:
             return
         if not complete:

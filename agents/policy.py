@@ -35,15 +35,16 @@ def decide(cfg: AgentConfig, meas, omega_self: float) -> Decision:
         # no neighbour in sight: keep the formation's free motion (circle at omega0, or straight)
         omega = law.omega0 if law.name == "circular-vision" else 0.0
         return Decision(cfg.speed, float(np.clip(omega, -cfg.omega_max, cfg.omega_max)), False, False, "alone")
-    beta = np.array([m.bearing for m in meas])
-    rng = np.array([m.range for m in meas])
+    _, ranges, bearings, flows, looms = zip(*meas)  # one pass over the measurements (rid, range, bearing, flow, loom)
+    beta = np.array(bearings)
+    rng = np.array(ranges)
     w = np.ones(len(meas))
     singular = False
     if law.name == "circular-vision":
         omega = laws.circular_vision(beta, w, law.kappa, law.omega0)
     elif law.name == "parallel-vision":
-        flow = np.array([m.flow for m in meas])
-        loom = np.array([m.loom for m in meas])
+        flow = np.array(flows)
+        loom = np.array(looms)
         known = np.isfinite(flow) & np.isfinite(loom)
         if not known.any():
             return Decision(cfg.speed, 0.0, False, False, "no flow yet")
