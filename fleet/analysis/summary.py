@@ -48,6 +48,27 @@ def series(exp: Experiment, xy, theta, graph=None) -> dict[str, np.ndarray]:
     return M.series(xy, theta, exp.robots.speed, omega0, graph.edge_array, exp.avoidance.d0, radius)
 
 
+class SampleSeries:
+    """series() of one sample (xy (n, 2), theta (n,)), the last answer kept for a caller that
+    asks again for the same sample: the supervisor's criterion and its viewer's frame judge
+    the same tick (n = 50: 0.5 ms each). Keyed by the sample's bytes: a different float is a
+    different sample. The arrays returned are (1,) as series gives them; do not change them."""
+
+    def __init__(self, exp: Experiment):
+        self.exp = exp
+        self.graph = exp.graph()  # built once: a complete graph of 50 has 1 225 edges
+        self._key: tuple[bytes, bytes] | None = None
+        self._out: dict[str, np.ndarray] = {}
+
+    def __call__(self, xy, theta) -> dict[str, np.ndarray]:
+        xy, theta = np.asarray(xy, float), np.asarray(theta, float)
+        key = (xy.tobytes(), theta.tobytes())
+        if key != self._key:
+            self._out = series(self.exp, xy[None], theta[None], self.graph)
+            self._key = key
+        return self._out
+
+
 def criterion_mask(exp: Experiment, s: dict[str, np.ndarray], tol: Tolerances | None = None):
     """(strict, loose) boolean masks of the experiment's formation criterion, or (None, None);
     ``tol`` the strict tolerances (fleet.analysis.tolerances; none: fleet sim's exact poses)."""

@@ -82,13 +82,14 @@ class Observer:
                 self.max_backlog = backlog
             key, payload = item
             try:
-                self.progress.on_message(key, payload)
+                t = scan_number(payload)  # read once, for both
+                self.progress.on_message(key, payload, t)
                 if self.viewer is not None:
-                    self._view(key, payload)
+                    self._view(key, payload, t)
             except Exception:  # noqa: BLE001 - the picture must never stop the run
                 self.errors += 1
 
-    def _view(self, key: str, payload: bytes) -> None:
+    def _view(self, key: str, payload: bytes, t: float | None) -> None:
         p = self.progress.parsed(key)  # the key parsed once, for both
         if p is None or not (p.is_events or p.topic in ("truth", "pose", "view")):
             return
@@ -96,7 +97,6 @@ class Observer:
         name = p.robot if p.kind == "robot" else p.kind
         # on the recording's timeline, as its writer places a sample: at its own t, or (none,
         # or out of the run) at the newest tick's
-        t = scan_number(payload)
         if t is None or not 0.0 <= t <= self.progress.exp.duration_s + 1.0:
             t = self._t
         elif kind == "truth" and t > self._t:

@@ -18,7 +18,7 @@ from concurrent.futures import Future
 import numpy as np
 
 from fleet.analysis import metrics as M
-from fleet.analysis.summary import criterion_mask, series
+from fleet.analysis.summary import SampleSeries, criterion_mask, series
 from fleet.analysis.tolerances import Tolerances, exact, for_tracker
 from fleet.config import Experiment
 from fleet.errors import MessageError
@@ -54,7 +54,7 @@ class Progress:
         self.estimates = None
         self._err_xy = self._err_th = 0.0
         self._err_n = 0
-        self._graph = None
+        self.sample_series = SampleSeries(exp)  # shared with the viewer: its frame of a judged tick asks again
         self._error_t: float | None = None  # sim time of the newest row the error was sampled on
         self.tracker_done = threading.Event()
         self.held_since: float | None = None
@@ -86,16 +86,17 @@ class Progress:
             self._parsed[key] = p
         return p
 
-    def on_message(self, key: str, payload: bytes) -> None:
+    def on_message(self, key: str, payload: bytes, t: float | None = None) -> None:
         """Called by the observer thread for every sample it takes; never raises on a payload.
         Poses are kept as bytes and decoded when a complete row of truth is judged, at
-        CHECK_EVERY_S of sim time: the supervisor decodes a few rows a second, not every tick."""
+        CHECK_EVERY_S of sim time: the supervisor decodes a few rows a second, not every tick.
+        t: scan_number(payload), when the caller read it already (the observer, for the viewer too)."""
         p = self.parsed(key)
         if p is None:
             return
         try:
             if p.kind == "robot" and p.topic == "truth":
-                self._on_truth(p.robot, key, payload)
+                self._on_truth(p.robot, key, payload, t)
             elif p.kind == "robot" and p.topic in ("pose", "view"):  # the fused pose, either transport
                 with self._lock:
                     self._pose[p.robot] = (key, p.topic, payload)
@@ -108,8 +109,8 @@ class Progress:
         with self._lock:
             self.malformed[key] = self.malformed.get(key, 0) + 1
 
-    def _on_truth(self, rid: str, key: str, payload: bytes) -> None:
-        t = scan_number(payload)
+    def _on_truth(self, rid: str, key: str, payload: bytes, t: float | None = None) -> None:
+        t = scan_number(payload) if t is None else t
         if t is None:  # not in the wire's compact form: decode it now (a bad one is counted)
             t = decode(Truth, payload).t
         with self._lock:
@@ -201,10 +202,7 @@ class Progress:
 
     def criterion_holds(self) -> bool:
         """The experiment's strict criterion at the newest sample (the same code as the summary)."""
-        if self._graph is None:  # built once: a complete graph of 50 has 1 225 edges
-            self._graph = self.exp.graph()
-        strict, _loose = criterion_mask(self.exp, series(self.exp, self.xy[None], self.theta[None], self._graph),
-                                        self.tolerances)
+        strict, _loose = criterion_mask(self.exp, self.sample_series(self.xy, self.theta), self.tolerances)
         return bool(strict is not None and strict[0])
 
     def passed_and_held(self) -> bool:

@@ -246,7 +246,7 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
                 live_ctx = foxglove.Context() if self.opts.live else None
                 live = serve(live_ctx, *self.opts.live) if self.opts.live else None
                 observer = Observer(session, self.run, progress,
-                                    Viewer(spec_for(self.exp), live_ctx, self.start_ns, sink=recorder.send_view))
+                                    Viewer(spec_for(self.exp, progress.sample_series), live_ctx, self.start_ns, sink=recorder.send_view))
                 service = ConfigService(session, self.exp, self.run)
             except BaseException:
                 self.end_recording(session, observer, live, "not started")

@@ -55,15 +55,18 @@ class ViewSpec:
     arena: tuple[float, float, float, float] | None = None
 
 
-def spec_for(exp) -> ViewSpec:
+def spec_for(exp, sample_series=None) -> ViewSpec:
     """What the viewer draws for an experiment: its robots, its graph, its target circle, and
-    the formation metrics analysis computes (fleet.analysis.summary.series), per frame."""
-    from fleet.analysis.summary import series
+    the formation metrics analysis computes (fleet.analysis.summary.series), per frame;
+    ``sample_series`` a SampleSeries another judge of the same ticks shares (the supervisor's
+    criterion)."""
+    from fleet.analysis.summary import SampleSeries
 
-    graph = exp.graph()
+    of = sample_series or SampleSeries(exp)
+    graph = of.graph
 
     def metrics(xy, theta):
-        return {k: float(v[0]) for k, v in series(exp, xy[None], theta[None], graph).items()}
+        return {k: float(v[0]) for k, v in of(xy, theta).items()}
 
     turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
     return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn,
@@ -100,6 +103,26 @@ def _pose(payload: bytes) -> tuple[float, float, float] | None:
     except (MessageError, ValueError, KeyError, TypeError, OverflowError):
         return None
     return p if all(math.isfinite(v) for v in p) else None
+
+
+_NUM = rb"(-?[0-9.eE+-]+)"
+_TRUTH = re.compile(rb'"x":%s,"y":%s,"theta":%s,"v":%s,"omega":%s}' % ((_NUM,) * 5))
+
+
+def _finite(v: float) -> float | None:
+    return v if math.isfinite(v) else None
+
+
+def _truth(payload: bytes) -> tuple[tuple[float, float, float] | None, float | None, float | None]:
+    """(x, y, theta), v and omega of a truth payload in one match of the wire's compact form
+    (_pose and scan_number otherwise); None where a value is missing or not finite."""
+    m = _TRUTH.search(payload)
+    try:
+        x, y, th, v, om = map(float, m.groups())
+    except (AttributeError, ValueError):  # not that form (no match, or not numbers): field by field
+        return _pose(payload), scan_number(payload, b'"v":'), scan_number(payload, b'"omega":')
+    pose = (x, y, th) if math.isfinite(x) and math.isfinite(y) and math.isfinite(th) else None
+    return pose, _finite(v), _finite(om)
 
 
 VIEW_TOPICS = (TF, SCENE, LOG, METRICS)  # a frame's topic travels as its index in this tuple
@@ -185,7 +208,8 @@ class Viewer:
         self._dirty = False
         if self.estimates is not None:
             self._est.update({r: got[2] for r, got in self.estimates((ns - self.start_ns) / 1e9).items()})
-        truth = {r: p for r, p in ((r, _pose(b)) for r, b in self._truth.items()) if p is not None}
+        read = {r: _truth(b) for r, b in self._truth.items()}  # each payload matched once a frame
+        truth = {r: got[0] for r, got in read.items() if got[0] is not None}
         est = {r: p for r, p in ((r, _pose(b)) for r, b in self._est.items()) if p is not None}
         self.tf.log(S.transforms(ns, truth, est, FLEET_FRAME), log_time=ns)
         if self._robots_ns is None or ns - self._robots_ns >= ROBOTS_EVERY_NS or (est and not self._with_est):
@@ -214,8 +238,8 @@ class Viewer:
                     self._bodies_ns = ns
                 self.scene.log(S.bodies(ns, list(self.spec.ids), self.spec.radius, touching, which), log_time=ns)
             self._touching = touching
-        omega = [scan_number(self._truth[r], b'"omega":') for r in self.spec.ids]
-        speeds = [scan_number(self._truth[r], b'"v":') for r in self.spec.ids]
+        omega = [read[r][2] for r in self.spec.ids]
+        speeds = [read[r][1] for r in self.spec.ids]
         m["slowed"] = float(sum(v is not None and abs(v) < self.spec.speed - 1e-9 for v in speeds))
         m["touching"] = float(sum(touching))
         self.metrics.log({"t": (ns - self.start_ns) / 1e9, "ids": list(self.spec.ids), "omega": omega, "v": speeds,
