@@ -113,3 +113,23 @@ def test_a_stop_on_pass_run_is_judged_on_its_first_hold_not_on_the_ticks_after(s
     assert s["settling_time"] == (pytest.approx(2.0) if stop_on_pass else None)
     t, xy, theta = _circle_then_apart(exp, 2.0, 6.5)  # held 4.5 s: not enough either way
     assert not evaluate(exp, t, xy, theta)["passed"]
+
+
+def test_a_sample_series_is_series_of_that_sample_asked_again_or_not():
+    """The supervisor's criterion and its viewer share one SampleSeries: the same sample gives
+    the very answer kept, any other float gives series() of the new sample."""
+    from fleet.analysis.summary import SampleSeries, series
+    from fleet.config_io import parse_experiment
+    from tests.conftest import experiment
+
+    exp = parse_experiment(experiment(robots={"count": 6}))
+    of = SampleSeries(exp)
+    rng = np.random.default_rng(2)
+    xy, th = rng.uniform(-2, 2, (6, 2)), rng.uniform(-3, 3, 6)
+    first = of(xy, th)
+    assert of(xy.copy(), th.copy()) is first
+    moved = xy.copy()
+    moved[3, 0] = np.nextafter(moved[3, 0], 9.0)
+    for sample in [(xy, th), (moved, th)]:
+        got, want = of(*sample), series(exp, sample[0][None], sample[1][None])
+        assert got.keys() == want.keys() and all(np.array_equal(got[k], want[k]) for k in want)

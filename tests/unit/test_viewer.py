@@ -186,3 +186,20 @@ def test_scene_draws_each_body_red_once_it_touches_and_metrics_carry_the_speeds(
     metrics = [json.loads(m.data) for _s, m in read(path, "/metrics")]
     assert metrics[0]["v"] == [0.2, 0.2] and metrics[-1]["v"] == [0.0, 0.0]
     assert metrics[-1]["metrics"]["touching"] == 2 and metrics[-1]["metrics"]["slowed"] == 2
+
+
+def test_a_truth_payload_read_in_one_match_gives_what_the_field_by_field_reads_give():
+    """The viewer reads pose, v and omega of a truth payload in one regex match of the compact
+    form; every payload, compact or not, finite or not, must read as _pose and scan_number read it."""
+    from fleet.view.scan import scan_number
+    from fleet.view.viewer import _pose, _truth
+    from fleet.wire.messages import Truth, encode
+
+    compact = [encode(Truth(t=1.0, x=x, y=-0.25, theta=3.0, v=v, omega=om))
+               for x, v, om in [(0.0, 0.2, 0.1), (-1e-7, 0.0, -0.0), (1e16, 5e-324, -2.5)]]
+    other = [b'{"ver": 1, "t": 1.0, "x": 0.5, "y": 0.25, "theta": 1.0, "v": 0.1, "omega": 0.2}',  # spaced
+             b'{"ver":1,"t":1.0,"x":1e999,"y":0.0,"theta":0.0,"v":0.1,"omega":NaN}',  # not finite
+             b'{"ver":1,"t":1.0,"x":1-2,"y":0.0,"theta":0.0,"v":0.1,"omega":0.2}',  # not a number
+             b'{"ver":1,"t":1.0,"omega":0.2,"v":0.1,"theta":0.0,"y":0.0,"x":3.0}', b"", b"{}"]
+    for payload in compact + other:
+        assert _truth(payload) == (_pose(payload), scan_number(payload, b'"v":'), scan_number(payload, b'"omega":'))

@@ -1,0 +1,202 @@
+"""A role's Python work a tick, in one process with no router: what a change to that role's
+code saves, measured apart from the machine's swings (the full run's CPU a tick varies by
+30-50 % from one window to the next on this VM; this varies by a few %).
+
+    python -m bench.inproc tracker|agent|supervisor [--n 5 50] [--against REV] [--pairs 3]
+
+tracker: TrackerNode on a zenoh peer session with nothing to talk to, each tick commands for
+every robot, publish_tick and the core's step (lockstep, complete, noise on, views).
+agent: AgentNode.handle and maybe_act on views of n - 1 neighbours as the tracker encodes them.
+supervisor: the observer's work on a recorded lockstep run of n robots (made first, 20 s, in a
+temporary folder): every truth sample through Progress and the Viewer, the fused poses as the
+observer's rings give them. --against REV runs the same on git revision REV (a worktree),
+interleaved with the working tree, --pairs times, and prints both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TICKS = 600
+
+
+def _tracker(n: int) -> float:
+    import threading
+    import time
+
+    import zenoh
+
+    from bench.perf import config
+    from fleet.config_io import parse_experiment
+    from tracker_sim.node import TrackerNode
+
+    exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 1001, "view"))
+    with zenoh.open(_lonely()) as s:
+        node = TrackerNode(s, exp, "inproc", threading.Event(), log=lambda m: None)
+        c = node.core
+
+        def tick():
+            for rid in c.ids:
+                c.set_command(rid, 0.1, 0.2, c.t)
+            node.publish_tick()
+            c.step()
+
+        try:
+            for _ in range(50):
+                tick()
+            t0 = time.process_time()
+            for _ in range(TICKS):
+                tick()
+            return (time.process_time() - t0) / TICKS * 1000
+        finally:
+            node.close()
+
+
+def _agent(n: int) -> float:
+    import threading
+    import time
+
+    import zenoh
+
+    from bench.perf import config
+    from fleet.config_io import parse_experiment
+    from fleet.wire.messages import Seen, View, agent_config_for, encode
+    from agents.node import AgentNode
+
+    exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 4 * TICKS, "view"))  # every view in the run
+    cfg = agent_config_for(exp, "inproc", "r1")
+    views = [encode(View(seq=k, t=k * 0.05, x=0.01 * k, y=0.0, theta=0.3, cov=[1e-4] * 9,
+                         seen=[Seen(id=f"r{j}", x=0.3 * j + 0.001 * k, y=1.0 + 0.01 * j) for j in range(2, n + 1)]))
+             for k in range(1, 2 * TICKS + 1)]
+    with zenoh.open(_lonely()) as s:
+        node = AgentNode(s, cfg, threading.Event(), log=lambda m: None)
+        try:
+            for v in views[:TICKS]:
+                with node.lock:
+                    node.handle("view", None, v)
+                    node.maybe_act()
+            t0 = time.process_time()
+            for v in views[TICKS:]:
+                with node.lock:
+                    node.handle("view", None, v)
+                    node.maybe_act()
+            spent = time.process_time() - t0
+            if node.counts["commands"] != 2 * TICKS:
+                raise RuntimeError(f"the agent answered {node.counts['commands']} of {2 * TICKS} views")
+            return spent / TICKS * 1000
+        finally:
+            node.close()
+
+
+def _supervisor(n: int, recording: str) -> float:
+    import time
+
+    from mcap.reader import make_reader
+
+    from fleet.config_io import load_experiment
+    from fleet.run.progress import Progress
+    from fleet.view.scan import scan_number
+    from fleet.view.viewer import Viewer, spec_for
+
+    folder = Path(recording).parent
+    exp = load_experiment(folder / "experiment.yaml")
+    msgs = []
+    with open(recording, "rb") as f:
+        for _s, c, m in make_reader(f).iter_messages(log_time_order=True):
+            kind = c.topic.rsplit("/", 1)[-1]
+            if kind in ("truth", "view", "pose") and c.topic.startswith("fleet/"):
+                msgs.append((c.topic, m.data))
+    run = msgs[0][0].split("/")[1]
+    prog = Progress(exp, run)
+    prog.tolerances  # measured before the clock starts, as the supervisor does while processes start
+    shared = getattr(prog, "sample_series", None)
+    viewer = Viewer(spec_for(exp, shared) if shared is not None else spec_for(exp), None, 0,
+                    sink=lambda i, b, ns: None)
+    latest: dict = {}
+    prog.estimates = viewer.estimates = lambda t=None: dict(latest)  # the observer's rings, newest
+    ticks = len({scan_number(d) for k, d in msgs if k.endswith("/truth")})
+    t0 = time.process_time()
+    for key, data in msgs:
+        p = prog.parsed(key)
+        if p is None:
+            continue
+        if p.topic == "truth":  # as Observer._drain: progress, then the viewer
+            t = scan_number(data)
+            prog.on_message(key, data)
+            viewer.on_truth(p.robot, data, round(t * 1e9))
+        else:
+            latest[p.robot] = (key, p.topic, data)
+    return (time.process_time() - t0) / ticks * 1000
+
+
+def _lonely():
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints", "[]")
+    return conf
+
+
+def _recording(n: int, folder: Path) -> str:
+    import yaml
+
+    from bench.perf import config
+
+    cfg = config(n, "complete", "lockstep", 20.0, True, 401, "view")
+    path = folder / "exp.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    out = folder / f"run{n}"
+    subprocess.run([sys.executable, "-m", "fleet", "run", str(path), "--out", str(out)], cwd=ROOT, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return str(out / "run.mcap")
+
+
+def _measure(root: Path, role: str, n: int, recording: str | None) -> float:
+    """One measurement in a fresh process that imports the code under root."""
+    code = (f"import sys; sys.path.insert(0, {str(root)!r}); sys.path.insert(1, {str(ROOT)!r}); "
+            f"import importlib.util as u; s = u.spec_from_file_location('inproc', {str(Path(__file__))!r}); "
+            f"m = u.module_from_spec(s); s.loader.exec_module(m); "
+            f"print(m._{role}({n}{', ' + repr(recording) if recording else ''}))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, check=True, capture_output=True, text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("role", choices=["tracker", "agent", "supervisor"])
+    ap.add_argument("--n", type=int, nargs="+", default=[5, 50])
+    ap.add_argument("--against", help="a git revision to measure interleaved with the working tree")
+    ap.add_argument("--pairs", type=int, default=3)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="fleet-inproc-") as tmp:
+        trees = [("now", ROOT)]
+        if args.against:
+            old = Path(tmp) / "old"
+            subprocess.run(["git", "worktree", "add", "--detach", "-q", str(old), args.against], cwd=ROOT, check=True)
+            trees.insert(0, (args.against, old))
+        try:
+            print(f"{args.role}: CPU ms a tick in process (median of {args.pairs}; each figure's runs in brackets)")
+            for n in args.n:
+                rec = _recording(n, Path(tmp)) if args.role == "supervisor" else None
+                got: dict[str, list[float]] = {name: [] for name, _ in trees}
+                for _ in range(args.pairs):
+                    for name, root in trees:
+                        got[name].append(_measure(root, args.role, n, rec))
+                row = "  ".join(f"{name}: {statistics.median(v):.3f} [{', '.join(f'{x:.3f}' for x in v)}]"
+                                for name, v in got.items())
+                print(f"  n = {n:3d}  {row}")
+        finally:
+            if args.against:
+                subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=ROOT, check=False)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
