@@ -10,7 +10,9 @@ agent: AgentNode.handle and maybe_act on views of n - 1 neighbours as the tracke
 supervisor: the observer's work on a recorded lockstep run of n robots (made first, 20 s, in a
 temporary folder): every truth sample through Progress and the Viewer, the fused poses as the
 observer's rings give them. --against REV runs the same on git revision REV (a worktree),
-interleaved with the working tree, --pairs times, and prints both.
+interleaved with the working tree, --pairs times, and prints both: the least of the runs
+first (interference on a shared VM only ever adds CPU time; runs of one code differ by up to
+60 % here), then the median.
 """
 
 from __future__ import annotations
@@ -182,14 +184,15 @@ def main(argv=None) -> int:
             subprocess.run(["git", "worktree", "add", "--detach", "-q", str(old), args.against], cwd=ROOT, check=True)
             trees.insert(0, (args.against, old))
         try:
-            print(f"{args.role}: CPU ms a tick in process (median of {args.pairs}; each figure's runs in brackets)")
+            # the least of the runs leads: on a shared VM interference only ever adds CPU time
+            print(f"{args.role}: CPU ms a tick in process, least / median of {args.pairs} runs [each run]")
             for n in args.n:
                 rec = _recording(n, Path(tmp)) if args.role == "supervisor" else None
                 got: dict[str, list[float]] = {name: [] for name, _ in trees}
                 for _ in range(args.pairs):
                     for name, root in trees:
                         got[name].append(_measure(root, args.role, n, rec))
-                row = "  ".join(f"{name}: {statistics.median(v):.3f} [{', '.join(f'{x:.3f}' for x in v)}]"
+                row = "  ".join(f"{name}: {min(v):.3f} / {statistics.median(v):.3f} [{', '.join(f'{x:.3f}' for x in v)}]"
                                 for name, v in got.items())
                 print(f"  n = {n:3d}  {row}")
         finally:
