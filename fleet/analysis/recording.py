@@ -34,6 +34,7 @@ from fleet.wire import keys
 from fleet.wire.messages import model_for_topic, schema_for
 
 RECEIPTS = "/fleet/receipts"
+_MESSAGES = frozenset({0x04, 0x05, 0x06})  # mcap_stream's CHANNEL, MESSAGE, CHUNK: what _iter_raw reads
 # zstd's level 1 ("fast"), not its default 3: 5 % less of the writer's CPU and no larger on a
 # run's chunks (60 000 messages of n = 50: 8.62 MB against 8.75, docs/benchmarks.md)
 ZSTD_LEVEL = 1
@@ -282,48 +283,52 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
 
 
 def _iter_raw(path):
-    """(channel topic, message) of every intact message, in file order, tolerating damage.
+    """(channel topic, log time ns, payload) of every intact message, in file order, tolerating
+    damage.
 
     The file is streamed record by record (never through its index: mcap's indexed reader
     gave up on a damaged chunk before its first message, and with it the intact chunks
-    before and after): a chunk that fails its CRC or does not parse is skipped and the next
-    one read, a cut-short file is read up to the cut. Channels come from the summary when it
-    is readable (a damaged chunk may hold the definition of a channel later chunks use), else
-    as they appear.
+    before and after), with fleet.analysis.mcap_stream (mcap's StreamReader parsed every
+    message and index field by field, 85 % of an analysis): a chunk that fails its CRC or
+    does not parse is skipped and the next one read, a cut-short file is read up to the cut.
+    Channels come from the summary when it is readable (a damaged chunk may hold the
+    definition of a channel later chunks use), else as they appear.
     """
-    from mcap.records import Channel, Chunk, Message
-    from mcap.stream_reader import breakup_chunk
+    from fleet.analysis import mcap_stream as ms
 
-    topics: dict[int, str] = {}
     with open(path, "rb") as f:
-        try:
-            summary = make_reader(f).get_summary()
-        except Exception:  # noqa: BLE001 - a truncated or damaged file fails with many error types
-            summary = None
-        if summary is not None:
-            topics.update({cid: c.topic for cid, c in summary.channels.items()})
+        topics = ms.summary_channels(f) or {}
         f.seek(0)
         try:
-            for rec in _records(f, chunks=True):
-                if isinstance(rec, Chunk):
+            for op, _pos, body in ms.records(f, _MESSAGES):
+                if body is None:  # a record the analysis does not read
+                    continue
+                if op == ms.CHUNK:
                     try:
-                        inner = breakup_chunk(rec, validate_crc=True)
-                    except Exception:  # noqa: BLE001 - a damaged chunk (wholeness says which): the next one
+                        inner = ms.chunk(body)
+                    except ms.Damaged:  # a damaged chunk (wholeness says which): the next one
                         continue
+                elif op == ms.CHANNEL:
+                    inner = ((ms.CHANNEL, ms.parse(op, body)),)
                 else:
-                    inner = (rec,)
+                    inner = ((ms.MESSAGE, *ms.message(body)),)
                 for r in inner:
-                    if isinstance(r, Channel):
-                        topics.setdefault(r.id, r.topic)
-                    elif isinstance(r, Message) and r.channel_id in topics:
-                        yield topics[r.channel_id], r
-        except Exception:  # noqa: BLE001 - the stream ends at the cut (or at a record that does not parse)
+                    if r[0] == ms.CHANNEL:
+                        topics.setdefault(r[1].id, r[1].topic)
+                    elif r[1] in topics:
+                        yield topics[r[1]], r[2], r[3]
+        except (ms.Cut, ms.Damaged):  # the stream ends at the cut (or at a record that does not parse)
             return
 
 
 def read_metadata(path) -> dict[str, str]:
     """The fleet.config metadata record (works on truncated files too)."""
+    from fleet.analysis import mcap_stream as ms
+
     with open(path, "rb") as f:
+        got = ms.summary_metadata(f, "fleet.config")
+        if got is not None:
+            return got
         try:
             for rec in make_reader(f).iter_metadata():
                 if rec.name == "fleet.config":
@@ -351,9 +356,9 @@ def _records(f, chunks: bool = False):
 def iter_messages(path, viewer: bool = False):
     """Yield (topic, log_time_ns, payload bytes) of every intact message, in file order:
     the recorded Zenoh keys only, unless ``viewer`` (then /tf, /scene, /log and receipts too)."""
-    for topic, m in _iter_raw(path):
+    for topic, log_time, data in _iter_raw(path):
         if viewer or not topic.startswith("/"):
-            yield topic, m.log_time, m.data
+            yield topic, log_time, data
 
 
 def iter_received(path):
@@ -365,15 +370,15 @@ def iter_received(path):
     from fleet.errors import MessageError
     from fleet.wire.messages import loads_bounded
 
-    for topic, m in _iter_raw(path):
+    for topic, log_time, data in _iter_raw(path):
         if topic == RECEIPTS:
             try:  # bounded, as every JSON read from a file: a hostile batch is skipped
-                r = loads_bounded(m.data, "receipts", max_depth=3)
+                r = loads_bounded(data, "receipts", max_depth=3)
                 receipts += zip(r["topic"], r["wall_ns"])
             except (MessageError, KeyError, TypeError):
                 continue
         elif not topic.startswith("/"):
-            msgs[topic].append((m.log_time, m.data))
+            msgs[topic].append((log_time, data))
             order.append(topic)
     for topic, wall in receipts:
         if msgs[topic]:

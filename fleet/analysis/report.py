@@ -63,11 +63,17 @@ def load(path) -> RunData:
     events = []
     malformed = 0
     ticks: set[int] | None = None
+    parsed: dict[str, keys.Parsed | None] = {}  # each topic's key parsed once, not once a message
     for topic, _log, data in iter_messages(path):
         counts[topic] = counts.get(topic, 0) + 1
-        try:
-            p = keys.parse(topic)
-        except KeyError_:
+        p = parsed.get(topic, False)
+        if p is False:
+            try:
+                p = keys.parse(topic)
+            except KeyError_:
+                p = None
+            parsed[topic] = p
+        if p is None:
             continue  # a viewer channel or a foreign topic
         try:
             if p.kind == "robot" and p.topic == "truth" and p.robot in index:

@@ -11,11 +11,15 @@ against the run's own end) is report.integrity's to say.
 from __future__ import annotations
 
 import os
-import struct
 import zlib
 from collections import Counter
 
+from fleet.analysis import mcap_stream
+
 WHOLE, INCOMPLETE, DAMAGED = "whole", "incomplete", "damaged"
+# the records the verdict on a file reads; the rest (indexes, metadata, attachments) are under its CRCs
+_READ = frozenset({mcap_stream.CHUNK, mcap_stream.MESSAGE, mcap_stream.STATISTICS, mcap_stream.DATA_END,
+                   mcap_stream.FOOTER})
 
 
 def _bytes(n: int) -> str:
@@ -24,10 +28,7 @@ def _bytes(n: int) -> str:
 
 def file_state(path) -> dict:
     """{'state': whole | incomplete | damaged, 'detail': why, 'size': bytes, 'messages': read}."""
-    from mcap.exceptions import EndOfFile
-    from mcap.records import Chunk, DataEnd, Footer, Message, Statistics
-    from mcap.stream_reader import StreamReader, breakup_chunk
-
+    ms = mcap_stream
     size = os.path.getsize(path)
     counts: Counter = Counter()
     stats = footer = None
@@ -35,30 +36,26 @@ def file_state(path) -> dict:
     pos = 8  # after the leading magic
     with open(path, "rb") as f:
         try:
-            reader = StreamReader(f, skip_magic=False, emit_chunks=True)
-            for rec in reader.records:
-                start, pos = pos, f.tell()
-                if isinstance(rec, Chunk):
+            for op, pos, body in ms.records(f, _READ):
+                if op == ms.CHUNK:
                     try:
-                        inner = breakup_chunk(rec, validate_crc=True)
-                    except Exception:  # noqa: BLE001 - a CRC mismatch, or records that do not parse
-                        return _state(DAMAGED, f"chunk at byte {_bytes(start)} fails its CRC", size, counts)
-                    for r in inner:
-                        if isinstance(r, Message):
-                            counts[r.channel_id] += 1
-                elif isinstance(rec, Message):
-                    counts[rec.channel_id] += 1
-                elif isinstance(rec, Statistics):
-                    stats = rec
-                elif isinstance(rec, DataEnd):
-                    data_end = (start, rec.data_section_crc)
-                elif isinstance(rec, Footer):
-                    footer, footer_at = rec, start
-        except (EndOfFile, EOFError, struct.error):  # a record runs past the last byte: a cut
+                        inner = ms.chunk(body)
+                    except ms.Damaged:  # a CRC mismatch, or records that do not parse
+                        return _state(DAMAGED, f"chunk at byte {_bytes(pos)} fails its CRC", size, counts)
+                    counts.update(r[1] for r in inner if r[0] == ms.MESSAGE)
+                elif op == ms.MESSAGE:
+                    counts[ms.message(body)[0]] += 1
+                elif op == ms.STATISTICS:
+                    stats = ms.parse(op, body)
+                elif op == ms.DATA_END:
+                    data_end = (pos, ms.parse(op, body).data_section_crc)
+                elif op == ms.FOOTER:
+                    footer, footer_at = ms.parse(op, body), pos
+        except ms.Cut:  # a record runs past the last byte: a cut
             return _state(INCOMPLETE, f"the file ends at byte {_bytes(size)} without its summary (cut short)",
                           size, counts)
-        except Exception as exc:  # noqa: BLE001 - the reader's own error types vary with the damage
-            return _state(DAMAGED, f"unreadable record at byte {_bytes(pos)} ({type(exc).__name__})", size, counts)
+        except ms.Damaged as exc:
+            return _state(DAMAGED, f"unreadable record at byte {_bytes(pos)} ({exc})", size, counts)
     if footer is None:
         return _state(INCOMPLETE, f"the file ends at byte {_bytes(size)} without its summary (cut short)", size, counts)
     if stats is None:

@@ -175,3 +175,60 @@ def _read_meta(path: Path) -> str:
     from fleet.analysis.recording import read_metadata
 
     return read_metadata(path)["json"]
+
+
+def _mcap_reference(path: Path):
+    """What mcap's own StreamReader reads of a file: (topic, log time, payload) of every message
+    of an intact chunk, as fleet read them before fleet.analysis.mcap_stream, and how it ends."""
+    from mcap.records import Channel, Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    topics, out = {}, []
+    with open(path, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, emit_chunks=True).records:
+                try:
+                    inner = breakup_chunk(rec, validate_crc=True) if isinstance(rec, Chunk) else [rec]
+                except Exception:  # noqa: BLE001 - a damaged chunk: the next one
+                    continue
+                for r in inner:
+                    if isinstance(r, Channel):
+                        topics.setdefault(r.id, r.topic)
+                    elif isinstance(r, Message) and r.channel_id in topics:
+                        out.append((topics[r.channel_id], r.log_time, r.data))
+        except Exception:  # noqa: BLE001 - the cut, or a record that does not parse
+            pass
+    return out
+
+
+@pytest.mark.parametrize("damage", ["none", "cut", "chunk", "index"])
+def test_the_fast_stream_reads_what_mcaps_reader_reads(good, tmp_path, damage):
+    """fleet.analysis.mcap_stream frames records with struct instead of mcap's field-by-field
+    reader (5x faster): on a whole file, a cut one and damaged ones it must yield the same
+    messages, and judge the file as before."""
+    from fleet.analysis.recording import _iter_raw
+    from fleet.analysis.wholeness import file_state
+
+    data = bytearray(good.read_bytes())
+    starts = chunk_starts(good)
+    if damage == "cut":
+        data = data[:int(len(data) * 0.6)]
+    elif damage == "chunk":
+        data[starts[1] + 500] ^= 0x21
+    elif damage == "index":
+        data[starts[1] - 20] ^= 0xFF  # in the message index of the chunk before
+    path = tmp_path / f"{damage}.mcap"
+    path.write_bytes(bytes(data))
+    with open(path, "rb") as f:  # the summary's channels first, as _iter_raw takes them
+        from mcap.reader import make_reader
+        try:
+            known = {c: ch.topic for c, ch in make_reader(f).get_summary().channels.items()}
+        except Exception:  # noqa: BLE001
+            known = {}
+    ours = list(_iter_raw(path))
+    ref = _mcap_reference(path)
+    assert {t for t, _, _ in ours} <= set(known.values()) or not known
+    assert ours == ref  # an index's damage loses no message; the data section's CRC tells it
+    assert (damage in ("cut", "chunk")) == (len(ours) < len(_mcap_reference(good)))
+    state = file_state(path)["state"]
+    assert state == {"none": "whole", "cut": "incomplete", "chunk": "damaged", "index": "damaged"}[damage]
