@@ -34,20 +34,25 @@ class Cut(Exception):
 
 
 class Damaged(Exception):
-    """A record that does not parse, a bad magic, or a chunk that fails its CRC."""
+    """A record that does not parse, a bad magic, or a chunk that fails its CRC (at: the
+    record's first byte, where the stream knows it)."""
+
+    def __init__(self, what: str, at: int | None = None):
+        super().__init__(what)
+        self.at = at
 
 
 def records(f: BinaryIO, read: frozenset[int]) -> Iterator[tuple[int, int, bytes | None]]:
     """(opcode, start byte, body) of each top-level record from the leading magic to the footer
     and the trailing magic; body is None for an opcode not in ``read`` (skipped unread)."""
     if _exactly(f, 8) != MAGIC:
-        raise Damaged("not an MCAP file (bad magic)")
+        raise Damaged("not an MCAP file (bad magic)", 0)
     size = f.seek(0, 2)
     pos = f.seek(8)
     while True:
         op, length = _HEAD.unpack(_exactly(f, _HEAD.size))
         if length > size:  # no cut of this file makes a record longer than the file: a damaged length
-            raise Damaged(f"a record at byte {pos} claims {length} bytes, more than the file")
+            raise Damaged(f"it claims {length} bytes, more than the file", pos)
         if pos + _HEAD.size + length > size:
             raise Cut(f"a record at byte {pos} runs past the end")
         if op in read:
@@ -58,7 +63,7 @@ def records(f: BinaryIO, read: frozenset[int]) -> Iterator[tuple[int, int, bytes
         pos += _HEAD.size + length
         if op == FOOTER:
             if _exactly(f, 8) != MAGIC:
-                raise Damaged("bad magic after the footer")
+                raise Damaged("bad magic after the footer", pos + _HEAD.size + length)
             return
 
 

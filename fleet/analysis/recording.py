@@ -317,8 +317,8 @@ def _iter_raw(path):
                         topics.setdefault(r[1].id, r[1].topic)
                     elif r[1] in topics:
                         yield topics[r[1]], r[2], r[3]
-        except (ms.Cut, ms.Damaged):  # the stream ends at the cut (or at a record that does not parse)
-            return
+        except Exception:  # noqa: BLE001 - the stream ends at the cut, a record that does not parse (Cut,
+            return  # Damaged), or whatever else a hostile file makes of the reader
 
 
 def read_metadata(path) -> dict[str, str]:

@@ -55,7 +55,10 @@ def file_state(path) -> dict:
             return _state(INCOMPLETE, f"the file ends at byte {_bytes(size)} without its summary (cut short)",
                           size, counts)
         except ms.Damaged as exc:
-            return _state(DAMAGED, f"unreadable record at byte {_bytes(pos)} ({exc})", size, counts)
+            at = pos if exc.at is None else exc.at
+            return _state(DAMAGED, f"unreadable record at byte {_bytes(at)} ({exc})", size, counts)
+        except Exception as exc:  # noqa: BLE001 - a backstop: no file may raise past the verdict
+            return _state(DAMAGED, f"unreadable record at byte {_bytes(pos)} ({type(exc).__name__})", size, counts)
     if footer is None:
         return _state(INCOMPLETE, f"the file ends at byte {_bytes(size)} without its summary (cut short)", size, counts)
     if stats is None:
