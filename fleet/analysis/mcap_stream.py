@@ -63,7 +63,7 @@ def records(f: BinaryIO, read: frozenset[int]) -> Iterator[tuple[int, int, bytes
         pos += _HEAD.size + length
         if op == FOOTER:
             if _exactly(f, 8) != MAGIC:
-                raise Damaged("bad magic after the footer", pos + _HEAD.size + length)
+                raise Damaged("bad magic after the footer", pos)  # pos: past the footer now
             return
 
 
