@@ -1,6 +1,7 @@
 """A role's Python work a tick, in one process with no router: what a change to that role's
-code saves, measured apart from the machine's swings (the full run's CPU a tick varies by
-30-50 % from one window to the next on this VM; this varies by a few %).
+code saves, measured apart from the rest of a run (the full run's CPU a tick varied by up to
+60 % between windows of one session here; single runs of this vary too, hence the
+interleaving and the least of the runs).
 
     python -m bench.inproc tracker|agent|supervisor [--n 5 50] [--against REV] [--pairs 3]
 
@@ -99,8 +100,7 @@ def _agent(n: int) -> float:
 def _supervisor(n: int, recording: str) -> float:
     import time
 
-    from mcap.reader import make_reader
-
+    from fleet.analysis.recording import iter_messages
     from fleet.config_io import load_experiment
     from fleet.run.progress import Progress
     from fleet.view.scan import scan_number
@@ -108,12 +108,8 @@ def _supervisor(n: int, recording: str) -> float:
 
     folder = Path(recording).parent
     exp = load_experiment(folder / "experiment.yaml")
-    msgs = []
-    with open(recording, "rb") as f:
-        for _s, c, m in make_reader(f).iter_messages(log_time_order=True):
-            kind = c.topic.rsplit("/", 1)[-1]
-            if kind in ("truth", "view", "pose") and c.topic.startswith("fleet/"):
-                msgs.append((c.topic, m.data))
+    msgs = [(topic, data) for topic, _log, data in iter_messages(recording)  # in the order they were written
+            if topic.rsplit("/", 1)[-1] in ("truth", "view", "pose")]
     run = msgs[0][0].split("/")[1]
     prog = Progress(exp, run)
     prog.tolerances  # measured before the clock starts, as the supervisor does while processes start

@@ -71,7 +71,6 @@ class TrackerNode(Clocks):
         g = self.exp.graph()
         self.neighbours = {rid: [self.ids[j] for j in g.neighbours(k)] for k, rid in enumerate(self.ids)}
         self._seen_heads = {rid: batch.seen_head(rid) for rid in self.ids}
-        self._at = {rid: 1 + 17 * k for k, rid in enumerate(self.ids)}  # a robot's first float in a tick's batch
         self.adjacency = g.adjacency()
         self.seen_before = None
         self._sent: tuple[int, list] | None = None  # the last tick's (seq, [(publisher, payload)]), for a replay
@@ -202,11 +201,11 @@ class TrackerNode(Clocks):
             flat += (e.x, e.y, e.theta, *e.cov, *tr)
         tok = batch.floats(flat)
         tb, sb = tok[0], b"%d" % seq
-        at = self._at
+        at = [(rid, 1 + 17 * k) for k, rid in enumerate(self.ids)]  # each robot's first float in tok
         # each robot's position once per tick, shared by every view that lists it (n, not n^2, entries)
-        as_seen = {rid: batch.seen_entry(self._seen_heads[rid], tok[o], tok[o + 1]) for rid, o in at.items()} \
+        as_seen = {rid: batch.seen_entry(self._seen_heads[rid], tok[o], tok[o + 1]) for rid, o in at} \
             if self.views else {}
-        for rid, o in at.items():
+        for rid, o in at:
             xyth, cov = tok[o:o + 3], tok[o + 3:o + 12]
             if self.views:
                 p_view, p_truth = self.pubs[rid]

@@ -34,7 +34,6 @@ from fleet.wire import keys
 from fleet.wire.messages import model_for_topic, schema_for
 
 RECEIPTS = "/fleet/receipts"
-_MESSAGES = frozenset({0x04, 0x05, 0x06})  # mcap_stream's CHANNEL, MESSAGE, CHUNK: what _iter_raw reads
 # zstd's level 1 ("fast"), not its default 3: 5 % less of the writer's CPU and no larger on a
 # run's chunks (60 000 messages of n = 50: 8.62 MB against 8.75, docs/benchmarks.md)
 ZSTD_LEVEL = 1
@@ -300,7 +299,7 @@ def _iter_raw(path):
         topics = ms.summary_channels(f) or {}
         f.seek(0)
         try:
-            for op, _pos, body in ms.records(f, _MESSAGES):
+            for op, _pos, body in ms.records(f, frozenset({ms.CHANNEL, ms.MESSAGE, ms.CHUNK})):
                 if body is None:  # a record the analysis does not read
                     continue
                 if op == ms.CHUNK:
