@@ -130,12 +130,13 @@ def feed_writer(args) -> None:
     import functools
     import json
 
+    import fleet.analysis.reading as rd
     import fleet.analysis.recording as rec
     from fleet.config_io import parse_experiment
     from fleet.view.viewer import spec_for
 
     ticks: list[list[tuple[str, dict]]] = []
-    for topic, _t, data in rec.iter_messages(args.writer):  # 100 ticks of traffic, after the start
+    for topic, _t, data in rd.iter_messages(args.writer):  # 100 ticks of traffic, after the start
         if topic.endswith("/clock"):
             if len(ticks) >= 300:
                 break

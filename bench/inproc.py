@@ -100,7 +100,10 @@ def _agent(n: int) -> float:
 def _supervisor(n: int, recording: str) -> float:
     import time
 
-    from fleet.analysis.recording import iter_messages
+    try:
+        from fleet.analysis.reading import iter_messages
+    except ImportError:  # a revision from before the readers had a module of their own
+        from fleet.analysis.recording import iter_messages
     from fleet.config_io import load_experiment
     from fleet.run.progress import Progress
     from fleet.view.scan import scan_number

@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_once(n: int, seconds: float, tls: bool) -> np.ndarray:
-    from fleet.analysis.recording import iter_received
+    from fleet.analysis.reading import iter_received
     from tests.integration import netns
 
     netns.remove_stale()

@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 
 from bench.run import table
-from fleet.analysis.recording import iter_received
+from fleet.analysis.reading import iter_received
 
 ROOT = Path(__file__).resolve().parents[1]
 TICKS = 401

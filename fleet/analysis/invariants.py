@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from fleet.analysis.recording import iter_messages
+from fleet.analysis.reading import iter_messages
 from fleet.config import Experiment
 from fleet.errors import KeyError_, MessageError
 from fleet.wire import keys

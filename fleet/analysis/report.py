@@ -18,7 +18,7 @@ from fleet.config import Experiment
 from fleet.config_io import METADATA_DEPTH, experiment_from_metadata, metadata_doc
 from fleet.errors import ConfigError, KeyError_, MessageError, RecordingError
 from fleet.analysis.wholeness import DAMAGED, INCOMPLETE, WHOLE, file_state
-from fleet.analysis.recording import iter_messages, read_metadata
+from fleet.analysis.reading import iter_messages, read_metadata
 from fleet.analysis.summary import deadlock_totals, evaluate
 from fleet.analysis.tolerances import Tolerances, exact, for_tracker
 from fleet.control import bodies

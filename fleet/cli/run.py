@@ -76,7 +76,7 @@ def _times(text: str) -> list[float]:
 
 
 def _cmd_recover(args) -> int:
-    from fleet.analysis.recording import recover
+    from fleet.analysis.reading import recover
 
     src = Path(args.file)
     dst = Path(args.out) if args.out else src.with_name(src.name.removesuffix(".part").removesuffix(".mcap") + ".recovered.mcap")

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fleet.analysis.recording import iter_messages
+from fleet.analysis.reading import iter_messages
 from fleet.wire import keys
 from tests.integration import netns
 from tests.integration.conftest import ROOT

@@ -15,7 +15,7 @@ import pytest
 import websockets
 from mcap.reader import make_reader
 
-from fleet.analysis.recording import iter_messages
+from fleet.analysis.reading import iter_messages
 from tests.foxglove_decode import message_class, yaw
 from tests.integration.conftest import ROOT, small_experiment, write_config
 

@@ -14,7 +14,7 @@ from fleet.analysis.plots import plot
 from fleet.analysis.report import analyze
 from fleet.config import resolve
 from fleet.config_io import experiment_from_metadata, load_experiment
-from fleet.analysis.recording import iter_messages, read_metadata
+from fleet.analysis.reading import iter_messages, read_metadata
 from tests.integration.conftest import ROOT, fleet_run, pids_alive, small_experiment, wait_gone, write_config
 
 
@@ -307,7 +307,7 @@ def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
     assert summary["missed_frac"] > 0.02
     assert any("steered by a stale command" in f for f in summary["failures"]), summary["failures"]
     # the survivors' last words reach the recording in realtime too
-    from fleet.analysis.recording import iter_messages
+    from fleet.analysis.reading import iter_messages
     last = {}
     for topic, _t, data in iter_messages(tmp_path / "run" / "run.mcap"):
         if topic.endswith("/events") and "/robot/" in topic:

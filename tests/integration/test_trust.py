@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from fleet.analysis.recording import iter_messages
+from fleet.analysis.reading import iter_messages
 from fleet.wire import acl, keys, transport
 from fleet.wire.messages import Cmd, Pose, Position, encode
 from tests.integration.conftest import ROOT, Collector, small_experiment, wait_gone, write_config

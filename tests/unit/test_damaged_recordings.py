@@ -172,7 +172,7 @@ def test_files_that_were_never_recordings_are_one_line_exit_2(good, tmp_path, ma
 
 
 def _read_meta(path: Path) -> str:
-    from fleet.analysis.recording import read_metadata
+    from fleet.analysis.reading import read_metadata
 
     return read_metadata(path)["json"]
 
@@ -206,7 +206,7 @@ def test_the_fast_stream_reads_what_mcaps_reader_reads(good, tmp_path, damage):
     """fleet.analysis.mcap_stream frames records with struct instead of mcap's field-by-field
     reader (5x faster): on a whole file, a cut one and damaged ones it must yield the same
     messages, and judge the file as before."""
-    from fleet.analysis.recording import _iter_raw
+    from fleet.analysis.reading import _iter_raw
     from fleet.analysis.wholeness import file_state
 
     data = bytearray(good.read_bytes())

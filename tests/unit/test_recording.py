@@ -10,7 +10,8 @@ import pytest
 from mcap.reader import make_reader
 
 from fleet.config_io import parse_experiment
-from fleet.analysis.recording import iter_messages, read_metadata, recover, write_sim_result
+from fleet.analysis.recording import write_sim_result
+from fleet.analysis.reading import iter_messages, read_metadata, recover
 from fleet.sim import simulate
 from tests.conftest import experiment
 from tests.foxglove_decode import message_class, yaw

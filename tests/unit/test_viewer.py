@@ -81,7 +81,8 @@ def test_scene_draws_robots_edges_and_target_circle(sim_file):
 
 
 def test_a_viewer_that_fails_never_stops_the_recording(tmp_path):
-    from fleet.analysis.recording import RecordingWriter, iter_messages
+    from fleet.analysis.recording import RecordingWriter
+    from fleet.analysis.reading import iter_messages
     from fleet.view.viewer import ViewSpec
 
     def broken(xy, theta):
