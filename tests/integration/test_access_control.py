@@ -194,7 +194,10 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
     sup.declare_subscriber(keys.clock(RUN), clock)
     assert clock.wait(lambda it: len(it) >= 2, 20), stack.logs()
     r1 = stack.open("robot-r1")
-    pub = r1.declare_publisher(keys.cmd(RUN, "r1"))
+    # express: each put its own frame (two puts batched into one frame reach the router at one
+    # instant, under its per-key cap (acl.CMD_HZ), and it rightly drops the second: a loaded CI
+    # machine's tracker counted 10 of the 11)
+    pub = r1.declare_publisher(keys.cmd(RUN, "r1"), express=True)
     bad = [b"garbage", b'{"t": 0, "seq": 0, "v": NaN, "omega": 0}', b'{"t": 0, "seq": 0, "v": 0.1}',
            b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "extra": 1}', b"\xff\xfe",
            # lax types are malformed too: no coercion, no duplicate keys
@@ -215,7 +218,7 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
     pace = threading.Event()
     for b in bad:
         pub.put(b)
-        pace.wait(0.005)  # the sender's rate, under the router's 1 kHz cap per cmd key (not a synchronisation)
+        pace.wait(0.05)  # the sender's rate, far under the router's cap per cmd key (not a synchronisation)
     assert events.wait(malformed, 15), events.items[-3:]
     n = len(clock.items)
     assert clock.wait(lambda it: len(it) >= n + 10, 10)  # still ticking
