@@ -195,8 +195,8 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
     assert clock.wait(lambda it: len(it) >= 2, 20), stack.logs()
     r1 = stack.open("robot-r1")
     # express: each put its own frame (two puts batched into one frame reach the router at one
-    # instant, under its per-key cap (acl.CMD_HZ), and it rightly drops the second: a loaded CI
-    # machine's tracker counted 10 of the 11)
+    # instant, under its per-key cap (acl.CMD_HZ), and it rightly drops the second: on a loaded
+    # CI machine the tracker counted fewer than were sent)
     pub = r1.declare_publisher(keys.cmd(RUN, "r1"), express=True)
     bad = [b"garbage", b'{"t": 0, "seq": 0, "v": NaN, "omega": 0}', b'{"t": 0, "seq": 0, "v": 0.1}',
            b'{"t": 0, "seq": 0, "v": 0.1, "omega": 0.2, "extra": 1}', b"\xff\xfe",
