@@ -357,7 +357,10 @@ def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = No
     """Issue 32's realtime targets: n = 50 at 20 Hz (complete, noise on, auto), and n = 10 at
     20 Hz with the safety filter on for 240 s (configs/safety/dense10.yaml: Scarab bodies drawn
     into 2 x 2 m, the default tracker), each `runs` times (seeds 1..runs), every run's missed
-    and late share of its robot-ticks and whether its recording holds every tick."""
+    and late share of its robot-ticks and whether its recording holds every tick; before each
+    n = 50 run, the bare loop doing fleet's work on the same clock (bench.roles.bare, hz)."""
+    from bench.roles import bare
+
     rows = []
     cases = [("realtime n = 50, complete, 20 Hz, auto", config(50, "complete", "realtime", 20.0, True,
                                                               transport="auto"), "< 1 % missed or late, recording complete", 1.0),
@@ -367,8 +370,12 @@ def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = No
     for case, cfg, target, limit in cases:
         if only is not None and only not in case:
             continue
-        figures, met = [], True
+        figures, met, bare_figures = [], True, []
         for k in range(runs):
+            if cfg["robots"]["count"] == 50:  # the bare loop doing fleet's work on the same clock, beside each run
+                b = bare(50, 400, work=True, hz=20.0)
+                bare_figures.append(f"{b['missed %']:.2f}+{b['late %']:.2f}")
+                print(f"  bare + work, realtime n = 50, 20 Hz, run {k + 1}: missed + late {bare_figures[-1]} %", flush=True)
             r = fleet_run({**cfg, "seed": k + 1},
                           keep=None if keep is None else keep / f"{cfg['name']}-n{cfg['robots']['count']}-seed{k + 1}")
             if "failed" in r:
@@ -382,6 +389,9 @@ def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = No
                            f"(steal {r['steal_mean_pct']:.0f} %, worst second {r['steal_max_pct']:.0f} %)")
             print(f"  {case}, run {k + 1}: missed + late {figures[-1]} %", flush=True)
         rows.append((case, "missed + late %: " + ", ".join(figures), target, "yes" if met else "NO"))
+        if bare_figures:
+            rows.append(("the same, bare + work (bench.roles: fleet's work in each role, none of its nodes)",
+                         "missed + late %: " + ", ".join(bare_figures), "", ""))
     table(f"issue 32's realtime targets ({runs} runs each; fleet run on loopback)", ["case", "figure", "target", "met"],
           rows)
 
