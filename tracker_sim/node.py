@@ -19,7 +19,7 @@ from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.wire import batch
 from fleet.wire.messages import MAX_DETAIL, Clock, Event, encode
-from fleet.wire.transport import TokenWatch, flush
+from fleet.wire.transport import TokenWatch, declare_keys, flush, undeclare_keys
 from tracker_sim.clocks import Clocks
 from tracker_sim.core import TrackerCore
 
@@ -85,6 +85,7 @@ class TrackerNode(Clocks):
         self._live, self._live_version = frozenset(), -1  # Clocks.live_robots' cache
         self.agents = TokenWatch(session, keys.all_robots(run, "alive"))
         self.alive_keys = {keys.alive(run, rid): rid for rid in self.ids}
+        self._declared = declare_keys(session, [keys.cmd(run, rid) for rid in self.ids])  # cached routes
         self.sub = session.declare_subscriber(keys.all_robots(run, "cmd"), self._on_cmd)
         self.token = session.liveliness().declare_token(keys.tracker_alive(run))
 
@@ -273,4 +274,5 @@ class TrackerNode(Clocks):
             self.world.close()
         self.token.undeclare()
         self.sub.undeclare()
+        undeclare_keys(self.s, self._declared)
         self.agents.close()

@@ -18,7 +18,7 @@ import zenoh
 from fleet.run.progress import Progress
 from fleet.view.scan import scan_number
 from fleet.view.viewer import Viewer
-from fleet.wire import keys
+from fleet.wire import keys, transport
 
 _STOP = object()
 RING = 8  # fused poses zenoh keeps per robot until the observer takes them (ticks it may lag behind)
@@ -49,6 +49,9 @@ class Observer:
         self._thread.start()
         wanted = [keys.all_robots(run, topic) for topic in ("truth", "events")]
         wanted += [keys.tracker_events(run), keys.supervisor_events(run)]
+        self._session = session
+        self._declared = transport.declare_keys(session, [  # their samples take cached routes
+            k for rid in progress.ids for k in (keys.truth(run, rid), keys.robot_events(run, rid))])
         self.subs = [session.declare_subscriber(k, self._on_sample) for k in wanted]
 
     def estimates(self, t: float | None = None) -> dict[str, tuple[str, str, bytes]]:
@@ -113,6 +116,7 @@ class Observer:
         """Stop taking samples, finish what is queued, and draw the last frame."""
         for s in self.subs:
             s.undeclare()
+        transport.undeclare_keys(self._session, self._declared)
         self._q.put(_STOP)
         self._thread.join()
         try:

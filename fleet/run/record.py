@@ -134,7 +134,7 @@ def main(argv=None) -> int:
         rec = Recorder(session, args.run, args.out, head["metadata"],
                        (attachment[0], attachment[1].encode()) if attachment else None,
                        on_message=booked, max_t=float(head["max_t"]),
-                       start_ns=int(head["start_ns"]))
+                       start_ns=int(head["start_ns"]), hot_keys=head.get("keys", ()))
         token = session.liveliness().declare_token(keys.recorder_alive(args.run))
         emit({"ready": True})
         done = threading.Event()

@@ -19,7 +19,7 @@ import time
 
 import zenoh
 
-from fleet.wire import keys
+from fleet.wire import keys, transport
 from fleet.analysis.recording import RecordingWriter
 from fleet.view.viewer import ViewSpec
 
@@ -52,7 +52,8 @@ def _source_ns(ts: zenoh.Timestamp | None) -> int | None:
 class Recorder:
     def __init__(self, session: zenoh.Session, run: str, path, metadata: dict[str, str],
                  attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float | None = None,
-                 view: ViewSpec | None = None, max_t: float = 1e7, start_ns: int | None = None):
+                 view: ViewSpec | None = None, max_t: float = 1e7, start_ns: int | None = None,
+                 hot_keys=()):
         self.flush_s = FLUSH_S if flush_s is None else flush_s
         self.writer = RecordingWriter(path, metadata, attachment, flush_s=self.flush_s, view=view, max_t=max_t,
                                       start_ns=start_ns)
@@ -67,6 +68,8 @@ class Recorder:
         self._session = session
         # close() puts here from this session: the writer, blocked in the channel's recv, ends on it
         self._stop_key = keys.recorder_stop(run)
+        # the run's frequent keys (keys.per_tick) declared: their samples take cached routes
+        self._declared = transport.declare_keys(session, hot_keys)
         self.sub = session.declare_subscriber(keys.everything(run), zenoh.handlers.FifoChannel(CAPACITY))
         self._thread = threading.Thread(target=self._drain, name="recorder", daemon=True)
         self._thread.start()
@@ -96,6 +99,7 @@ class Recorder:
                 self.sub.undeclare()
             except zenoh.ZError:
                 pass
+            transport.undeclare_keys(self._session, self._declared)
 
     def _free(self) -> int:
         try:

@@ -165,7 +165,8 @@ class Recording:
         rate = self.exp.tracker.pose_hz
         head = {"metadata": config_metadata(self.exp), "attachment": ["experiment.yaml", self.config_text.decode()],
                 "start_ns": self.start_ns, "max_t": self.exp.duration_s + 1.0,
-                "last_seq": int(round(self.exp.duration_s * rate)) + 1}
+                "last_seq": int(round(self.exp.duration_s * rate)) + 1,
+                "keys": keys.per_tick(self.run, self.exp.robots.id_list(), self.exp.transport() == "view")}
         rec = RecorderProcess(self.folder / "logs", [
             f"--run={self.run}", f"--credentials={self.cred(acl.SUPERVISOR)}", f"--connect={self.endpoint}",
             f"--out={self.folder / 'run.mcap'}", *self._zenoh_flags()], head)

@@ -112,6 +112,18 @@ def supervisor_events(run: str) -> str:
     return f"{root(run)}/supervisor/events"
 
 
+def per_tick(run: str, ids, views: bool) -> list[str]:
+    """The exact keys a run's frequent messages come on: per robot its view (transport view) or
+    pose and position, its truth, command and events; the clock and the tracker's and the
+    supervisor's events. A wildcard subscriber declares those it takes to zenoh
+    (fleet.wire.transport.declare_keys)."""
+    out = []
+    for rid in ids:
+        out += [view(run, rid)] if views else [pose(run, rid), position(run, rid)]
+        out += [truth(run, rid), cmd(run, rid), robot_events(run, rid)]
+    return out + [clock(run), tracker_events(run), supervisor_events(run)]
+
+
 def recorder_alive(run: str) -> str:
     """The recorder process's liveliness token (declared after its subscriber)."""
     return f"{root(run)}/supervisor/recorder"

@@ -146,6 +146,23 @@ def open_client(args, credentials_file: str | None = None) -> zenoh.Session:
         raise StartupError(f"cannot open a Zenoh session to {getattr(args, 'connect', None) or [DEFAULT_ENDPOINT]}: {exc}") from None
 
 
+def declare_keys(session: zenoh.Session, key_exprs) -> list[zenoh.KeyExpr]:
+    """Declare to zenoh the exact keys a wildcard subscriber of this session will take. A sample
+    on a declared key takes that key's cached route; one on a key the session has not declared
+    is matched against the session's whole table as it arrives (zenoh's Resource::get_matches:
+    18-19 us a sample received into Python against 9-10 declared, docs/benchmarks.md). The
+    wildcard still takes every other key; undeclare_keys when the subscriber goes."""
+    return [session.declare_keyexpr(k) for k in key_exprs]
+
+
+def undeclare_keys(session: zenoh.Session, declared) -> None:
+    for k in declared:
+        try:
+            session.undeclare(k)
+        except zenoh.ZError:  # the session is closing, or closed: the declaration goes with it
+            pass
+
+
 class TokenWatch:
     """Live liveliness tokens under a key expression, kept from a history subscriber.
 

@@ -15,6 +15,7 @@ from fleet.analysis.report import analyze
 from fleet.config import resolve
 from fleet.config_io import experiment_from_metadata, load_experiment
 from fleet.analysis.reading import iter_messages, read_metadata
+from fleet.wire import keys
 from tests.integration.conftest import ROOT, fleet_run, pids_alive, small_experiment, wait_gone, write_config
 
 
@@ -29,6 +30,15 @@ def quick(tmp_path, **over):
     data["seed"] = 1
     data.update(over)
     return write_config(tmp_path, data)
+
+
+def assert_per_tick_keys_named(mcap, run: str, ids, views: bool) -> None:
+    """Every key a run's messages were recorded on is one keys.per_tick names: the keys the
+    tracker, the observer and the recorder declare to zenoh for cached routes (a key left out
+    still arrives, on the slow path: this is what keeps the list whole)."""
+    topics = {t for t, _l, _d in iter_messages(mcap) if t.startswith("fleet/")}
+    named = set(keys.per_tick(run, ids, views))
+    assert topics and topics <= named, sorted(topics - named)
 
 
 def test_fleet_run_end_to_end_recording_follows_the_contract(tmp_path):
@@ -67,6 +77,7 @@ def test_fleet_run_end_to_end_recording_follows_the_contract(tmp_path):
     assert summary["passed"] and summary["shape"].startswith("parallel")
     assert summary["ticks_run"] == summary["ticks_recorded"] == ticks and summary["failures"] == []
     assert "401 recorded of 401 run" in out.stdout
+    assert_per_tick_keys_named(mcap, run, ("r1", "r2", "r3", "r4"), views=False)
     # no secrets left behind for a local run
     assert not (folder / "secrets").exists()
 
@@ -264,6 +275,8 @@ def test_lockstep_same_seed_gives_byte_identical_truth_over_either_transport(tmp
     views = [t for t, _lt, _d in iter_messages(tmp_path / "run1" / "run.mcap") if t.endswith("/view")]
     assert len(views) == 4 * 201 and not any(t.endswith("/position") for t, _l, _d in
                                              iter_messages(tmp_path / "run1" / "run.mcap"))
+    run = json.loads((tmp_path / "run1" / "summary.json").read_text())["run"]
+    assert_per_tick_keys_named(tmp_path / "run1" / "run.mcap", run, ("r1", "r2", "r3", "r4"), views=True)
 
 
 def test_lockstep_through_relay_routers_gives_the_same_truth_as_one_router(tmp_path):

@@ -15,6 +15,17 @@ def test_keys_spelled_as_design():
     assert keys.everything("run1") == "fleet/run1/**"
 
 
+def test_per_tick_keys_are_the_runs_frequent_keys_by_transport():
+    views = keys.per_tick("x", ["r1", "r2"], views=True)
+    assert keys.view("x", "r2") in views and keys.pose("x", "r2") not in views
+    on_keys = keys.per_tick("x", ["r1", "r2"], views=False)
+    assert {keys.pose("x", "r1"), keys.position("x", "r1")} <= set(on_keys) and keys.view("x", "r1") not in on_keys
+    for got, per_robot in ((views, 4), (on_keys, 5)):
+        assert len(got) == len(set(got)) == 2 * per_robot + 3
+        assert {keys.clock("x"), keys.tracker_events("x"), keys.supervisor_events("x")} <= set(got)
+        assert all(keys.parse(k).run == "x" for k in got)
+
+
 @pytest.mark.parametrize("bad", ["a/b", "r 1", "", "*", "**", "r1\n", "-x", "r1$", "é"])
 def test_invalid_ids_refused(bad):
     with pytest.raises(KeyError_):
