@@ -13,11 +13,13 @@ the bare tracker steps fleet's core and puts its real views and truth, each bare
 its view and runs the estimator and law (19) in its callback, a bare supervisor runs the
 observer's progress and viewer on the truth, and a bare subscriber takes every sample into
 Python as the recorder does (views at every n: fleet's transport auto takes keys at n = 5).
-What a role costs there is what its work costs on this middleware and machine. Each figure is CPU milliseconds per tick, the median of --repeat runs; the recorder's
-also per message recorded, the supervisor's also split into the run (until the tracker is
-gone) and the summary after it (closing the recording, analysing it). --floor runs, in each
-fleet run, a bare subscriber of every sample beside the recorder (FLOOR): what taking the
-run's samples into Python costs there, with nothing done with them.
+What a role costs there is what its work costs on this middleware and machine. Each figure
+is CPU milliseconds per tick, the median of --repeat runs; the recorder's also per message
+recorded, the supervisor's also split into the run (until the tracker is gone) and the
+summary after it (closing the recording, analysing it); then issue 32's targets from the same
+runs (TARGETS), bare + work beside each. --floor runs, in each fleet run, a bare subscriber of
+every sample beside the recorder (FLOOR): what taking the run's samples into Python costs
+there, with nothing done with them.
 """
 
 from __future__ import annotations
