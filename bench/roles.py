@@ -40,6 +40,7 @@ import yaml
 
 from bench.perf import LOOP_AGENT, LOOP_POSE, LOOP_TRACKER_HEAD, _router, config
 from bench.run import table
+from fleet.wire import keys
 
 TICK_S = os.sysconf("SC_CLK_TCK")
 ROOT = Path(__file__).resolve().parents[1]
@@ -202,38 +203,22 @@ with zenoh.open(conf) as s:
     sys.stdin.read()
 """
 
-# the bare recorder: every sample of the loop taken into Python as the recorder takes it and
-# dropped (the floor under a recorder, FLOOR); stdin: a line asks for the count so far
-LOOP_RECEIVER = """
-import sys, threading, zenoh
-sys.path.insert(0, {root!r})
-from bench.roles import take_all
-conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
-conf.insert_json5("scouting/multicast/enabled", "false")
-with zenoh.open(conf) as s:
-    sub = s.declare_subscriber("**", zenoh.handlers.FifoChannel(1 << 16))
-    got = [0]
-    threading.Thread(target=take_all, args=(sub, got), daemon=True).start()
-    print("ready", flush=True)
-    for _line in sys.stdin:
-        print(got[0], flush=True)
-"""
-
-
-# --floor: a bare subscriber beside the recorder in the same fleet run, with the supervisor's
-# identity: every sample of the run taken into Python as the recorder takes it (key, bytes,
-# source stamp) and dropped. Its CPU a message is the floor under any Python recorder there.
-# stdin: each line asks for the count so far (printed); end of file ends it.
+# a bare subscriber: every sample under a key expression taken into Python as the recorder
+# takes it (key, bytes, source stamp) and dropped. --floor runs it beside the recorder in the
+# fleet run, with the supervisor's identity (its CPU a message is the floor under any Python
+# recorder there); bare + work runs it as the loop's recorder. argv: endpoint, key expression,
+# [credentials]; "ready" once subscribed, then each stdin line asks for the count so far.
 FLOOR = """
 import sys, threading, zenoh
 from bench.roles import take_all
-from fleet.wire import keys, transport
+from fleet.wire import transport
 from fleet.wire.acl import read_credentials
-ep, run, cred = sys.argv[1:4]
-with zenoh.open(transport.client_config([ep], read_credentials(cred))) as s:
-    sub = s.declare_subscriber(keys.everything(run), zenoh.handlers.FifoChannel(1 << 16))
+ep, key, cred = sys.argv[1], sys.argv[2], (sys.argv[3:] or [None])[0]
+with zenoh.open(transport.client_config([ep], read_credentials(cred) if cred else None)) as s:
+    sub = s.declare_subscriber(key, zenoh.handlers.FifoChannel(1 << 16))
     got = [0]
     threading.Thread(target=take_all, args=(sub, got), daemon=True).start()
+    print("ready", flush=True)
     for _line in sys.stdin:
         print(got[0], flush=True)
 """
@@ -263,8 +248,10 @@ def _start_floor(folder: Path):
         return None
     if not cred.exists():
         return None
-    return subprocess.Popen([sys.executable, "-c", FLOOR, info["endpoints"][0], info["run"], str(cred)],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = subprocess.Popen([sys.executable, "-c", FLOOR, info["endpoints"][0], keys.everything(info["run"]),
+                             str(cred)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    proc.stdout.readline()  # subscribed
+    return proc
 
 
 def _floor_count(proc) -> int:
@@ -287,17 +274,17 @@ def bare(n: int, ticks: int, work: bool = False, hz: float = 0.0) -> dict:
     tracker steps its core and puts real views and truth (LOOP_TRACKER_WORK), each agent
     decodes its view and runs the estimator and law (LOOP_AGENT_WORK), a supervisor runs the
     observer's progress and viewer on the truth (LOOP_OBSERVER_WORK), and a bare subscriber
-    takes every sample into Python as the recorder does (LOOP_RECEIVER). hz (with work): the
+    takes every sample into Python as the recorder does (FLOOR). hz (with work): the
     loop on the wall clock at hz, with the share of robot-ticks missed and answers late."""
     router, ep = _router()
     procs = []
     try:
-        spawn = (lambda code: subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
-                                               stdout=subprocess.PIPE, text=True, cwd=ROOT))
+        spawn = (lambda code, *argv: subprocess.Popen([sys.executable, "-c", code, *argv], stdin=subprocess.PIPE,
+                                                      stdout=subprocess.PIPE, text=True, cwd=ROOT))
         if work:
             agents = [spawn(LOOP_AGENT_WORK.format(ep=ep, i=i, rid=f"r{i + 1}", n=n, root=str(ROOT))) for i in range(n)]
             watchers = {"supervisor": spawn(LOOP_OBSERVER_WORK.format(ep=ep, n=n, root=str(ROOT))),
-                        "recorder": spawn(LOOP_RECEIVER.format(ep=ep, root=str(ROOT)))}
+                        "recorder": spawn(FLOOR, ep, "**")}
             tracker = LOOP_TRACKER_WORK.format(ep=ep, n=n, ticks=ticks, root=str(ROOT), hz=hz)
         else:
             agents = [spawn(LOOP_AGENT.format(ep=ep, i=i, how="callback")) for i in range(n)]

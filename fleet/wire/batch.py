@@ -5,8 +5,8 @@ Building and dumping a model per message cost the tracker ~16 us a robot a tick 
 head, its Seen entry; 0.8 ms a tick at n = 50). Here the floats go through ``to_json`` once
 (the serializer model_dump_json uses, so each number is spelled as the models spell it) and
 the payloads are spliced from the fields' names in the models' order. A property test
-(tests/property/test_properties.py) pins every payload to its model's own encoding, byte for byte. Non-finite values are refused,
-as the models refuse them.
+(tests/property/test_properties.py) pins every payload to its model's own encoding, byte for
+byte. Non-finite values are refused, as the models refuse them.
 """
 
 from __future__ import annotations
