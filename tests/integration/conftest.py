@@ -17,6 +17,7 @@ import zenoh
 
 from fleet.wire import acl, transport
 from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
+from tests.waiting import poll
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[2]
@@ -198,10 +199,7 @@ def pids_alive(pids) -> list[int]:
 
 
 def wait_gone(pids, timeout_s: float) -> list[int]:
-    end = time.monotonic() + timeout_s
-    while True:
-        left = pids_alive(pids)
-        if not left or time.monotonic() > end:
-            return left
-        threading.Event().wait(0.1)  # polling a process table: no event to wait on
+    """The pids still alive after up to timeout_s (polled: a process table has no event)."""
+    poll(lambda: not pids_alive(pids), timeout_s)
+    return pids_alive(pids)
 

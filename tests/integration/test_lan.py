@@ -20,6 +20,7 @@ from fleet.analysis.reading import iter_messages
 from fleet.wire import keys
 from tests.integration import netns
 from tests.integration.conftest import ROOT
+from tests.waiting import poll
 
 WHY = netns.unavailable()
 # one worker for them all: each test first removes stale namespaces, which would be another
@@ -138,9 +139,7 @@ class LanRun:
         log = self.logs[host]
         before = log.stat().st_size
         self.hosts[host].send_signal(signal.SIGUSR1)
-        end = time.monotonic() + 10
-        while time.monotonic() < end and "most recent call first" not in log.read_text(errors="replace")[before:]:
-            time.sleep(0.1)  # polling a file another process writes: the condition has a deadline
+        poll(lambda: "most recent call first" in log.read_text(errors="replace")[before:], 10)
         return log.read_text(errors="replace")[before:]
 
     @property

@@ -7,10 +7,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import yaml
+
+from tests.waiting import wait_until  # noqa: F401 - the ros2 tests' polling of the test world's files
 
 ROOT = Path(__file__).resolve().parents[2]
 FIG08 = ROOT / "configs" / "paper" / "fig08_circle_complete.yaml"
@@ -60,16 +61,6 @@ def truth_rows(log_dir: Path, rid: str) -> list[dict]:
         except ValueError:
             pass  # the line being written
     return rows
-
-
-def wait_until(cond, timeout_s: float, what: str, every_s: float = 0.1):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        got = cond()
-        if got:
-            return got
-        time.sleep(every_s)  # polling files the test world writes: there is no event to wait on
-    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
 
 
 def moving(log_dir: Path, ids) -> bool:
