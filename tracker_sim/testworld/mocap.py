@@ -1,8 +1,11 @@
 """The test world's motion capture: one PoseStamped per rigid body, as vrpn_mocap publishes.
 
 Sees each robot's true pose (its truth topic) and reports its marker's pose (the body pose
-times the marker's mounting offset) at rate_hz, latency_s after the capture (the header stamp
-is the capture time), with Gaussian noise and dropouts, in frame 'world'. A body whose truth
+times the marker's mounting offset) at rate_hz, latency_s after the capture, with Gaussian noise
+and dropouts, in frame 'world'. As a real mocap's frame, every body of a frame carries the one
+capture time as its stamp, and its pose at that instant: the truth interpolated between the two
+samples around it, or carried on from the newest two (the robots publish truth at 25 Hz, so
+up to 25 ms ahead; a held command makes that exact up to the arc's chord). A body whose truth
 has gone quiet (its robot is gone) is not reported. std_msgs/String "NAME SECONDS" on
 /testworld/mocap/silence hides one body for that long (a fault test's occlusion).
 """
@@ -21,6 +24,23 @@ from tracker_sim.testworld.common import ns_of, run_every, set_yaw, stamp_of, st
 
 SILENCE_TOPIC = "/testworld/mocap/silence"
 STALE_S = 0.25  # a body whose truth is older than this is not seen
+
+
+def pose_at(history, t_ns: int) -> tuple[float, float, float]:
+    """A body's pose at t_ns from its truth samples [(ns, x, y, theta)], oldest first: linear
+    between the two around t_ns (the heading along the shorter way), carried on from the newest
+    two past the newest, the oldest before the oldest."""
+    if len(history) == 1 or t_ns <= history[0][0]:
+        return history[0][1:]
+    k = len(history) - 1
+    while k > 1 and history[k - 1][0] >= t_ns:
+        k -= 1
+    (t0, x0, y0, th0), (t1, x1, y1, th1) = history[k - 1], history[k]
+    if t1 <= t0:
+        return x1, y1, th1
+    f = (t_ns - t0) / (t1 - t0)
+    dth = math.remainder(th1 - th0, math.tau)
+    return x0 + f * (x1 - x0), y0 + f * (y1 - y0), math.remainder(th0 + f * dth, math.tau)
 
 
 def main(argv=None) -> int:
@@ -72,16 +92,14 @@ def main(argv=None) -> int:
             h = b["history"]
             if not h or now_ns - h[-1][0] > STALE_S * 1e9 or mono < b["silent_until"] or rng.random() < a.dropout:
                 continue
-            # the truth sample nearest before the capture time
-            sample = next((s for s in reversed(h) if s[0] <= capture), h[0])
-            stamp, x, y, th = sample
+            x, y, th = pose_at(h, capture)
             dx, dy, dyaw = b["offset"]
             c, s = math.cos(th), math.sin(th)
             mx = x + c * dx - s * dy + a.sigma_xy * rng.normal()
             my = y + s * dx + c * dy + a.sigma_xy * rng.normal()
             mth = th + dyaw + math.radians(a.sigma_theta_deg) * rng.normal()
             m = PoseStamped()
-            stamp_of(stamp, m.header)
+            stamp_of(capture, m.header)
             m.header.frame_id = a.frame
             m.pose.position.x, m.pose.position.y = mx, my
             set_yaw(m.pose.orientation, mth)
