@@ -189,7 +189,6 @@ class TrackerNode(Clocks):
         ests = c.estimates()
         truths = c.truths()
         if self.world.live:
-            self.world.publish_estimates(t, ests)
             self._captures[seq] = c.newest_capture.copy()  # what this tick's poses hold, for the latency
             self._captures.pop(seq - 100, None)
         seen_by = self.seen_now(replay)
@@ -220,6 +219,8 @@ class TrackerNode(Clocks):
         out.append((self.clock_pub, encode(Clock(seq=seq, t=t))))
         for pub, payload in out:
             pub.put(payload)
+        if self.world.live:
+            self.world.after_views(t, ests)
         self._sent = (seq, out)
         self.counts["ticks_replayed" if replay else "ticks"] += 1
 

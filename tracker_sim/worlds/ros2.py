@@ -9,8 +9,9 @@ own identity in the ACL covers it (docs/design.md, Worlds).
 
 No executor and no thread: once a tick the tracker's main thread takes what each subscription
 holds (raw CDR bytes, a queue of SUB_DEPTH per topic), decodes it, checks it
-(tracker_sim.worlds.ros2_checks), hands the bytes to the recording as they came, and drops what
-fails, counted by reason. (rclpy's executor, woken once a message, cost the tracker about a
+(tracker_sim.worlds.ros2_checks) and drops what fails, counted by reason. What the agents do
+not wait for goes out after their views (``after_views``): the bytes to the recording as they
+came, and fleet's fused poses. (rclpy's executor, woken once a message, cost the tracker about a
 third of a core at n = 5 and fell behind at n = 20: docs/ros2.md.) Stamps are the lab's
 clock (ROS time = the system clock): a fix's capture time on the tracker's clock is
 (stamp - t0), t0 the wall time of tick 0.
@@ -33,7 +34,7 @@ import time
 import numpy as np
 
 from fleet.control.bodies import Bodies
-from tracker_sim.worlds import dds
+from tracker_sim.worlds import dds, ros2_cdr
 from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
 
 SCAN_S = 0.5  # how often the ROS graph is scanned for unmapped rigid bodies [s]
@@ -78,6 +79,7 @@ class Ros2World:
         counts.update({f"ros_{r}": 0 for r in REASONS}, ros_fixes=0, ros_odometry=0, ros_truth=0,
                       ros_cmd_sent=0, ros_stops=0, sensor_lost=0)
         self.record = None  # set by the tracker node: (topic, type name, bytes) -> None
+        self._unrecorded: list = []  # this tick's ROS 2 input, recorded after the views went out
         self.faults: list[str] = []  # new fault lines for tracker/events, taken by the node
         self.warnings: list[str] = []  # new warning lines (an unmapped rigid body), taken by the node
         self.unmapped: set[str] = set()
@@ -173,17 +175,16 @@ class Ros2World:
         for kind, k, topic, data, received in self._taken():
             type_name, cls = KIND_TYPES[kind]
             if self.record is not None:
-                self.record(topic, type_name, data)  # as it came, also when it is dropped (forensics)
-            try:
-                m = self._de(data, self.msg[cls])
-            except Exception:  # noqa: BLE001 - a payload that is not what the topic says
+                self._unrecorded.append((topic, type_name, data))  # as it came, also if dropped (forensics)
+            read = self._read(cls, data)
+            if read is None:
                 self.counts["ros_malformed"] += 1
                 continue
-            stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            sec, nsec, frame, a, b = read
+            stamp = sec * 1_000_000_000 + nsec
             t = (stamp - self.t0_ns) / 1e9
             if kind == "odom":
-                tw = m.twist.twist
-                got = check_odometry(tw.linear.x, tw.angular.z, stamp, now_ns, cfg.max_fix_age_s, cfg.future_s,
+                got = check_odometry(a, b, stamp, now_ns, cfg.max_fix_age_s, cfg.future_s,
                                      10.0 * self.exp.robots.speed + 1.0)
                 if isinstance(got, str):
                     self.counts[f"ros_{got}"] += 1
@@ -193,10 +194,7 @@ class Ros2World:
                 self.last_odom[k] = received
                 odometry.append((t, k, *got))
                 continue
-            pz = m.pose
-            got = check_fix((pz.position.x, pz.position.y, pz.position.z),
-                            (pz.orientation.x, pz.orientation.y, pz.orientation.z, pz.orientation.w),
-                            m.header.frame_id, stamp, now_ns, cfg.frame_id, cfg.max_fix_age_s, cfg.future_s,
+            got = check_fix(a, b, frame, stamp, now_ns, cfg.frame_id, cfg.max_fix_age_s, cfg.future_s,
                             self.offsets[k] if kind == "mocap" else (0.0, 0.0, 0.0))
             if isinstance(got, str):
                 self.counts[f"ros_{got}"] += 1
@@ -213,6 +211,25 @@ class Ros2World:
                 self.state[k] = got
             fixes.append((t, k, got))
         return odometry, fixes
+
+    def _read(self, cls: str, data: bytes):
+        """(sec, nanosec, frame_id, a, b) of a message: a PoseStamped's position and quaternion,
+        an Odometry's twist linear.x and angular.z; None if it does not decode as its type.
+        The plain CDR every Fast DDS publisher writes is read directly (ros2_cdr); anything
+        else goes through rclpy's decoder, which decides."""
+        fast = ros2_cdr.odometry(data) if cls == "Odometry" else ros2_cdr.pose_stamped(data)
+        if fast is not None:
+            return fast
+        try:
+            m = self._de(data, self.msg[cls])
+        except Exception:  # noqa: BLE001 - a payload that is not what the topic says
+            return None
+        h = m.header
+        if cls == "Odometry":
+            tw = m.twist.twist
+            return h.stamp.sec, h.stamp.nanosec, h.frame_id, tw.linear.x, tw.angular.z
+        p, q = m.pose.position, m.pose.orientation
+        return h.stamp.sec, h.stamp.nanosec, h.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)
 
     def _scan_bodies(self) -> None:
         """Rigid bodies the mocap publishes that no robot maps to (a mocap_name typo, a stray
@@ -345,6 +362,17 @@ class Ros2World:
             self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, self._ser(m))
         self.counts["ros_cmd_sent"] += 1
 
+    def after_views(self, t: float, ests) -> None:
+        """The tick's work the agents do not wait for, once their views are out: fleet's fused
+        poses on ROS 2, and the tick's ROS 2 input to the recording."""
+        self.publish_estimates(t, ests)
+        self._flush_records()
+
+    def _flush_records(self) -> None:
+        got, self._unrecorded = self._unrecorded, []
+        for topic, type_name, data in got:
+            self.record(topic, type_name, data)
+
     def publish_estimates(self, t: float, ests) -> None:
         """fleet's fused poses on the lab's ROS 2 network (PoseWithCovarianceStamped)."""
         stamp = divmod(self.t0_ns + int(round(t * 1e9)), 1_000_000_000)
@@ -381,6 +409,7 @@ class Ros2World:
 
     def close(self) -> None:
         try:
+            self._flush_records()  # input taken after the last tick's views (a stop between)
             self.stop_all()
         finally:
             import rclpy
