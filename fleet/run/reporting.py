@@ -10,7 +10,7 @@ from pathlib import Path
 from fleet.analysis.report import analyze
 from fleet.analysis.summary import format_summary
 from fleet.errors import RecordingError
-from fleet.run import verdict
+from fleet.run import host_cpu, verdict
 from fleet.run.progress import Progress
 
 
@@ -36,6 +36,7 @@ class Reporting:
                 "link_gaps_s": rec.gaps(self.exp.tracker.watchdog_s) if rec is not None else {},
                 "tracking_error": progress.tracking_error(), "faults": self.faults,
                 "missed_frac": verdict.missed_frac(tc, len(self.ids)) if rt else None,
+                "host_cpu": host_cpu.between(self.cpu_at_start, host_cpu.snapshot()),
                 "failures": verdict.failures(reason, ran, recorded, tc,
                                              self.exp.clock.max_lag_s if rt else None,
                                              (self.exp.clock.max_missed_frac, len(self.ids)) if rt else None,

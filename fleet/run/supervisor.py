@@ -34,6 +34,7 @@ from fleet.run.launch import Launcher
 from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.folders import check_run_folder, claim_run_folder, run_id
+from fleet.run import host_cpu
 from fleet.run.progress import Progress
 from fleet.run.observer import Observer
 from fleet.run.recorder_link import RecorderProcess, Recording
@@ -82,6 +83,7 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
         self.secrets = self.folder / "secrets"
         self.config_text = config_text
         self.children: list[Child] = []
+        self.cpu_at_start = None  # host_cpu.snapshot() as the robots start: the report's host line
         self.forks: ForkServer | None = None  # started by execute() when agents run here
         self.router: Child | None = None
         self.recorder: RecorderProcess | None = None
@@ -275,6 +277,7 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
                                  f"paper's tolerances")
                 self.event(session, "started", f"all {len(self.ids)} robots alive")
                 self.say(f"all {len(self.ids)} agents and the tracker are alive")
+                self.cpu_at_start = host_cpu.snapshot()
                 reason = self.watch(progress, agents, session, recorder, resolved, tracker)
                 if self.out.isatty():
                     print(file=self.out)

@@ -99,6 +99,10 @@ def report_lines(observed: dict, tracker_counts: dict, watchdog_s: float) -> lis
     if observed.get("missed_frac") is not None:
         lines.append(f"real time  {100 * observed['missed_frac']:.2f} % of robot-ticks steered by a stale command "
                      f"(no answer to the tick before in time)")
+        host = observed.get("host_cpu")
+        if host is not None:  # the CPU a realtime run did not get: a VM's hypervisor took it
+            lines.append(f"host       this host's CPUs {100 * host['busy_frac']:.0f} % busy, "
+                         f"{100 * host['steal_frac']:.1f} % taken by the hypervisor (steal) during the run")
     te = observed["tracking_error"]
     if te.get("samples"):
         lines.append(f"tracker    fused pose error {te['rms_xy_m'] * 100:.2f} cm, {te['rms_theta_deg']:.2f} deg RMS")
