@@ -1,4 +1,5 @@
-"""The ROS 2 world's direct CDR reads give rclpy's numbers and never accept what rclpy refuses.
+"""The ROS 2 world's direct CDR reads give rclpy's numbers and never accept what rclpy refuses;
+what it writes is what rclpy writes.
 
 Messages are built and serialized by rclpy itself; the fuzz flips, cuts and extends their
 bytes. Whenever the direct read returns something, rclpy's deserialize_message must accept the
@@ -110,3 +111,55 @@ def test_what_is_not_the_plain_form_is_left_to_rclpy():
     for bad in (big_endian, no_nul, good[:-1], good + b"\x00" * 4, b"", good[:4]):
         assert ros2_cdr.pose_stamped(bad) is None
     assert ros2_cdr.odometry(good) is None  # a PoseStamped is not an Odometry
+
+
+ascii_frames = st.from_regex(r"[A-Za-z0-9_/]{0,20}", fullmatch=True)
+
+
+def _same_bytes_but_padding(ours: bytes, theirs: bytes, frame: str) -> None:
+    """rclpy leaves the padding after a Header's frame id as it found the buffer (not zeroed):
+    every other byte must be the same, and ours pads with zeros."""
+    start = 4 + 12 + len(frame) + 1
+    end = 4 + (12 + len(frame) + 1 + 7) // 8 * 8
+    assert len(ours) == len(theirs)
+    assert ours[:start] == theirs[:start] and ours[end:] == theirs[end:]
+    assert ours[start:end] == bytes(end - start)
+
+
+@settings(max_examples=300, deadline=None)
+@given(floats, floats, stamps, ascii_frames)
+def test_the_commands_written_are_the_bytes_rclpy_writes(v, om, stamp, frame):
+    from geometry_msgs.msg import Twist, TwistStamped
+
+    t = Twist()
+    t.linear.x, t.angular.z = v, om
+    assert ros2_cdr.twist(v, om) == bytes(serialize_message(t))
+    ts = TwistStamped()
+    ts.header.stamp.sec, ts.header.stamp.nanosec = stamp
+    ts.header.frame_id = frame
+    ts.twist = t
+    ours = ros2_cdr.twist_stamped(*stamp, frame, v, om)
+    _same_bytes_but_padding(ours, bytes(serialize_message(ts)), frame)
+    back = deserialize_message(ours, TwistStamped)
+    assert (back.header.stamp.sec, back.header.stamp.nanosec, back.header.frame_id) == (*stamp, frame)
+    assert _bits((back.twist.linear.x, back.twist.angular.z)) == _bits((v, om))
+
+
+@settings(max_examples=300, deadline=None)
+@given(stamps, ascii_frames, floats, floats, st.lists(floats, min_size=4, max_size=4),
+       st.lists(floats, min_size=36, max_size=36))
+def test_the_fused_pose_written_is_the_bytes_rclpy_writes(stamp, frame, x, y, q, cov):
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    m = PoseWithCovarianceStamped()
+    m.header.stamp.sec, m.header.stamp.nanosec = stamp
+    m.header.frame_id = frame
+    m.pose.pose.position.x, m.pose.pose.position.y = x, y
+    o = m.pose.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    m.pose.covariance = cov
+    ours = ros2_cdr.pose_with_covariance_stamped(*stamp, frame, x, y, q, cov)
+    _same_bytes_but_padding(ours, bytes(serialize_message(m)), frame)
+    back = deserialize_message(ours, PoseWithCovarianceStamped)
+    p, bo = back.pose.pose.position, back.pose.pose.orientation
+    assert _bits((p.x, p.y, p.z, bo.x, bo.y, bo.z, bo.w, *back.pose.covariance)) == _bits((x, y, 0.0, *q, *cov))

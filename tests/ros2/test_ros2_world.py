@@ -40,12 +40,16 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     data = ros2_experiment("fig08-ros2", domain_id, duration_s=110.0,
                            clock={"mode": "realtime", "max_missed_frac": 0.1})
     cfg, logs, world = _world(tmp_path, data)
+    heard = tmp_path / "fused_r2.jsonl"  # fleet's fused pose of r2, as RViz would take it
+    listener = _listen("/fleet/r2/pose", domain_id, heard)
     try:
         code, out = finish(start_run(cfg, tmp_path / "run"), timeout_s=240)
         # the run's end: every robot stopped by fleet's zero, not by its base's timeout
         stops = wait_until(lambda: all_stopped(logs, IDS, hold_s=0.3), 10, "every robot standing at the end")
         assert not any(row["timed_out"] for row in stops.values()), stops
     finally:
+        listener.terminate()
+        listener.communicate(timeout=20)
         world.stop()
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert code == 0, out[-3000:]
@@ -70,6 +74,37 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     assert all(cmds[-3:] == [(0.0, 0.0)] * 3 for cmds in last.values()), {t: c[-4:] for t, c in last.items()}
     assert seen["/vrpn_mocap/scarab_a/pose"].header.frame_id == "world"
     assert type(seen["/r2/cmd_vel"]).__name__ == "Twist"
+    _fused_pose_is_the_robots(heard, logs / "r2.jsonl", summary["tracker_counts"]["ticks"])
+
+
+def _listen(topic: str, domain_id: int, out: Path) -> subprocess.Popen:
+    """A listener process (tests/ros2/listen.py), up and subscribed before fleet starts."""
+    p = subprocess.Popen([sys.executable, "-m", "tests.ros2.listen", topic, str(domain_id), str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2])
+    assert p.stdout.readline().strip() == "ready", p.stderr.read()[-2000:]
+    return p
+
+
+def _fused_pose_is_the_robots(heard: Path, truth_log: Path, ticks: int) -> None:
+    """fleet's fused pose on ROS 2 (PoseWithCovarianceStamped, once a tick to whoever subscribes)
+    is the robot's pose: stamped on the lab's clock, in the mocap's frame, centimetres from the
+    test world's truth at that stamp."""
+    import bisect
+
+    rows = [json.loads(line) for line in heard.read_text().splitlines()]
+    truth = [json.loads(line) for line in truth_log.read_text().splitlines() if line.endswith("}")]
+    assert len(rows) >= 0.9 * ticks, (len(rows), ticks)  # reliable: a tick's pose each, bar the listener's lag
+    assert {r["frame"] for r in rows} == {"world"}
+    at = [t["wall_ns"] for t in truth]
+    errors = []
+    for r in rows:
+        i = bisect.bisect_left(at, r["stamp_ns"])
+        if 0 < i < len(at):
+            t = truth[i if at[i] - r["stamp_ns"] < r["stamp_ns"] - at[i - 1] else i - 1]
+            errors.append(((r["x"] - t["x"]) ** 2 + (r["y"] - t["y"]) ** 2) ** 0.5)
+    errors.sort()
+    assert len(errors) > 0.8 * len(rows) and errors[len(errors) // 2] < 0.02, errors[len(errors) // 2:][:5]
+    assert all(r["var_x"] > 0 for r in rows)
 
 
 FAULTS = {  # what is done -> (which robots must stop, bound [s] from the fault to standing still,

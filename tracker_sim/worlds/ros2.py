@@ -121,14 +121,14 @@ class Ros2World:
         try:
             import rclpy
             from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-            from rclpy.serialization import deserialize_message, serialize_message
+            from rclpy.serialization import deserialize_message
             from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
             from nav_msgs.msg import Odometry
         except ImportError as exc:  # the base install has no ROS: say how to get it
             from fleet.errors import StartupError
 
             raise StartupError(f"world.kind ros2 needs ROS 2 for Python (pip install -e '.[ros2]'): {exc}") from None
-        self._ser, self._de = serialize_message, deserialize_message
+        self._de = deserialize_message
         self.msg = {"PoseStamped": PoseStamped, "Odometry": Odometry, "Twist": Twist, "TwistStamped": TwistStamped,
                     "PoseWithCovarianceStamped": PoseWithCovarianceStamped}
         from rclpy.signals import SignalHandlerOptions
@@ -328,17 +328,12 @@ class Ros2World:
         return self.lost | self.bodies.crashed
 
     # -- what goes out
-    def _twist(self, v: float, om: float):
+    def _twist(self, v: float, om: float) -> bytes:
+        """The command's CDR bytes, published as they are and recorded as they went out."""
         if self.cfg.cmd_type == "TwistStamped":
-            m = self.msg["TwistStamped"]()
-            now = time.time_ns()
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(now, 1_000_000_000)
-            m.header.frame_id = "base_link"
-            tw = m.twist
-        else:
-            m = tw = self.msg["Twist"]()
-        tw.linear.x, tw.angular.z = float(v), float(om)
-        return m
+            sec, nsec = divmod(time.time_ns(), 1_000_000_000)
+            return ros2_cdr.twist_stamped(sec, nsec, "base_link", float(v), float(om))
+        return ros2_cdr.twist(float(v), float(om))
 
     def command(self, v, om, force: bool = False) -> None:
         """Each robot's held command to its base, now: a tick's. A robot whose base got this very
@@ -355,11 +350,11 @@ class Ros2World:
         """One robot's command to its base now (a tick's, or an agent's answer as it arrives);
         NaN never reaches a motor."""
         v, om = (v if math.isfinite(v) else 0.0), (om if math.isfinite(om) else 0.0)
-        m = self._twist(v, om)
-        self.cmd_pubs[k].publish(m)
+        data = self._twist(v, om)
+        self.cmd_pubs[k].publish(data)
         self._sent[k], self._sent_at[k] = (v, om), time.monotonic()
         if self.record is not None:
-            self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, self._ser(m))
+            self.record(self.topics[self.ids[k]]["cmd"], self.cmd_type_name, data)
         self.counts["ros_cmd_sent"] += 1
 
     def after_views(self, t: float, ests) -> None:
@@ -374,21 +369,19 @@ class Ros2World:
             self.record(topic, type_name, data)
 
     def publish_estimates(self, t: float, ests) -> None:
-        """fleet's fused poses on the lab's ROS 2 network (PoseWithCovarianceStamped)."""
-        stamp = divmod(self.t0_ns + int(round(t * 1e9)), 1_000_000_000)
+        """fleet's fused poses on the lab's ROS 2 network (PoseWithCovarianceStamped), to
+        each topic somebody subscribes to (RViz, a logger; `ros2 topic echo` is one too)."""
+        sec, nsec = divmod(self.t0_ns + int(round(t * 1e9)), 1_000_000_000)
         for k, e in enumerate(ests):
-            m = self.msg["PoseWithCovarianceStamped"]()
-            m.header.stamp.sec, m.header.stamp.nanosec = stamp
-            m.header.frame_id = self.cfg.frame_id
-            m.pose.pose.position.x, m.pose.pose.position.y = e.x, e.y
-            (m.pose.pose.orientation.x, m.pose.pose.orientation.y, m.pose.pose.orientation.z,
-             m.pose.pose.orientation.w) = quaternion_of_yaw(e.theta)
+            pub = self.fused_pubs[k]
+            if pub.get_subscription_count() == 0:  # 1.7 us: nobody listens, nothing to build
+                continue
             cov = [0.0] * 36
             for i, a in enumerate((0, 1, 5)):  # x, y, yaw of the 6x6 (x y z roll pitch yaw)
                 for j, b in enumerate((0, 1, 5)):
                     cov[6 * a + b] = e.cov[3 * i + j]
-            m.pose.covariance = cov
-            self.fused_pubs[k].publish(m)
+            pub.publish(ros2_cdr.pose_with_covariance_stamped(sec, nsec, self.cfg.frame_id, e.x, e.y,
+                                                              quaternion_of_yaw(e.theta), cov))
 
     def stop_all(self) -> None:
         """Zero velocity to every robot, stop_repeats times, each waited for until the bases

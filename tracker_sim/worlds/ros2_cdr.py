@@ -1,12 +1,16 @@
-"""The fields the ROS 2 world reads of a PoseStamped or an Odometry, straight from CDR bytes.
+"""The ROS 2 world's messages as CDR bytes: the fields it reads of a PoseStamped or an
+Odometry, and the Twist, TwistStamped and PoseWithCovarianceStamped it sends.
 
-rclpy's deserialize_message builds the whole message tree in Python: 45 us a PoseStamped and
-115 us an Odometry here, 20 messages a tick at n = 5 (docs/ros2.md). These read the same
-numbers with one struct call, but only from the plain form every rmw_fastrtps publisher
-writes: little-endian CDR (encapsulation 00 01 00 00), ASCII frame ids ended by their NUL,
-and not a byte more or less than the type's size. Anything else gives None, and the caller
-falls back to rclpy's own decoder: what is accepted or refused stays rclpy's, and a value
-read here is the value rclpy reads (tests/ros2/test_ros2_cdr.py checks both on fuzzed bytes).
+rclpy builds the whole message tree in Python each way: deserialize_message takes 39 us a
+PoseStamped and 88 us an Odometry here (20 messages a tick at n = 5), and a message object
+costs 20-70 us more to publish than its bytes (docs/ros2.md). Reading takes one struct call,
+but only from the plain form every rmw_fastrtps publisher writes: little-endian CDR
+(encapsulation 00 01 00 00), ASCII frame ids ended by their NUL, and not a byte more or less
+than the type's size. Anything else gives None, and the caller falls back to rclpy's own
+decoder: what is accepted or refused stays rclpy's, and a value read here is the value rclpy
+reads. What is written is what rclpy's serialize_message writes, byte for byte but the
+padding after a frame id, which rclpy leaves unzeroed (tests/ros2/test_ros2_cdr.py checks all
+of it, on fuzzed bytes and values).
 """
 
 from __future__ import annotations
@@ -18,6 +22,8 @@ _STAMP_LEN = struct.Struct("<iII")  # header.stamp.sec (int32), .nanosec (uint32
 _LEN = struct.Struct("<I")
 _POSE = struct.Struct("<7d")  # position x y z, orientation x y z w
 _ODOM = struct.Struct("<85d")  # pose (7), its covariance (36), twist linear, angular (6), its covariance (36)
+_TWIST = struct.Struct("<6d")  # linear x y z, angular x y z
+_POSE_COV = struct.Struct("<43d")  # pose (7), its covariance (36)
 LIN_X, ANG_Z = 43, 48  # twist.twist.linear.x, .angular.z among the 85
 
 
@@ -76,3 +82,25 @@ def odometry(data: bytes) -> tuple | None:
         return None
     v = _ODOM.unpack_from(data, 4 + at)
     return sec, nsec, frame, v[LIN_X], v[ANG_Z]
+
+
+def _header_bytes(sec: int, nsec: int, frame: str) -> bytes:
+    """A Header, padded for the 8-byte fields after it (frame ids are ASCII: fleet.config)."""
+    raw = frame.encode("ascii") + b"\x00"
+    body = _STAMP_LEN.pack(sec, nsec, len(raw)) + raw
+    return _LE + body + b"\x00" * (_align(len(body), 8) - len(body))
+
+
+def twist(v: float, om: float) -> bytes:
+    """geometry_msgs/Twist: linear (v, 0, 0), angular (0, 0, om)."""
+    return _LE + _TWIST.pack(v, 0.0, 0.0, 0.0, 0.0, om)
+
+
+def twist_stamped(sec: int, nsec: int, frame: str, v: float, om: float) -> bytes:
+    return _header_bytes(sec, nsec, frame) + _TWIST.pack(v, 0.0, 0.0, 0.0, 0.0, om)
+
+
+def pose_with_covariance_stamped(sec: int, nsec: int, frame: str, x: float, y: float, q, cov36) -> bytes:
+    """geometry_msgs/PoseWithCovarianceStamped at (x, y, 0) with orientation q (x, y, z, w)
+    and the 6x6 covariance cov36, row-major."""
+    return _header_bytes(sec, nsec, frame) + _POSE_COV.pack(x, y, 0.0, *q, *cov36)
