@@ -35,8 +35,9 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     # the paper's Fig. 8 (seed 1): strict settling at ~67 s on the test world (86 s in fleet sim),
     # then held for hold_s
     # clock.max_missed_frac 0.1: on this 2-core machine the test world's six rclpy processes share
-    # the cores with fleet; a burst of other work makes the tracker's tick overrun (0.1 % of the
-    # robot-ticks missed here, 25 % on a busy CI machine before the cuts of docs/ros2.md)
+    # the cores with fleet, and the hypervisor takes up to half of them in bursts (steal, the
+    # summary's host line): 1.7 % of the robot-ticks missed at 26 % steal; before the cuts of
+    # docs/ros2.md (2026-12-21) 34 % at ~35 % steal, and 11 % in CI
     data = ros2_experiment("fig08-ros2", domain_id, duration_s=110.0,
                            clock={"mode": "realtime", "max_missed_frac": 0.1})
     cfg, logs, world = _world(tmp_path, data)
