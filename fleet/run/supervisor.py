@@ -29,12 +29,12 @@ import zenoh
 from fleet.config import Experiment, resolve
 from fleet.analysis.tolerances import describe
 from fleet.errors import StartupError
+from fleet.run import host_cpu
 from fleet.run.children import Child, ForkServer, stop_all
 from fleet.run.launch import Launcher
 from fleet.run.routers import Routers, relays_for
 from fleet.run.config_service import ConfigService
 from fleet.run.folders import check_run_folder, claim_run_folder, run_id
-from fleet.run import host_cpu
 from fleet.run.progress import Progress
 from fleet.run.observer import Observer
 from fleet.run.recorder_link import RecorderProcess, Recording

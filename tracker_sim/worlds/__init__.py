@@ -14,8 +14,10 @@ layout) can tell which world it runs in:
   arrived (capture time, robots, fixes).
 - ros2 (``live = True``): ``command`` sends the held commands to the robots, ``observe``
   returns what arrived since the last call (odometry samples and fixes, stamped with their
-  capture time on the tracker's clock); ``stop_all`` commands zero to every robot, more than
-  once; ``close`` ends its ROS 2 node.
+  capture time on the tracker's clock); ``after_views`` does what no agent waits for, once
+  the tick's views are out (the fused poses to ROS 2, the tick's ROS 2 input to the
+  recording); ``stop_all`` commands zero to every robot, more than once; ``close`` ends its
+  ROS 2 node.
 
 ``sim`` is fleet's emulator (tracker_sim.worlds.sim); ``ros2`` a lab's robots and mocap over
 rclpy (tracker_sim.worlds.ros2, imported only when chosen: the base install has no ROS).

@@ -402,8 +402,8 @@ class Ros2World:
 
     def close(self) -> None:
         try:
-            self._flush_records()  # input taken after the last tick's views (a stop between)
-            self.stop_all()
+            self.stop_all()  # first, whatever else fails
+            self._flush_records()  # input a tick took but did not get to record (an error between)
         finally:
             import rclpy
 
