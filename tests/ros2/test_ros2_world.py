@@ -80,9 +80,13 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
 
 def _listen(topic: str, domain_id: int, out: Path) -> subprocess.Popen:
     """A listener process (tests/ros2/listen.py), up and subscribed before fleet starts."""
+    import select
+
     p = subprocess.Popen([sys.executable, "-m", "tests.ros2.listen", topic, str(domain_id), str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=Path(__file__).parents[2])
-    assert p.stdout.readline().strip() == "ready", p.stderr.read()[-2000:]
+    if not select.select([p.stdout], [], [], 60)[0]:  # a deadline, not a hang, if it never comes up
+        p.kill()
+    assert p.stdout.readline().strip() == "ready", p.communicate()[1][-2000:]
     return p
 
 
