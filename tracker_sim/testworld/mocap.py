@@ -5,8 +5,9 @@ times the marker's mounting offset) at rate_hz, latency_s after the capture, wit
 and dropouts, in frame 'world'. As a real mocap's frame, every body of a frame carries the one
 capture time as its stamp, and its pose at that instant: the truth interpolated between the two
 samples around it, or carried on from the newest two (the robots publish truth at 25 Hz, so
-up to 25 ms ahead; a held command makes that exact up to the arc's chord). A body whose truth
-has gone quiet (its robot is gone) is not reported. std_msgs/String "NAME SECONDS" on
+up to 25 ms ahead while a robot runs; a held command makes that exact up to the arc's chord).
+A body whose truth has gone quiet (its robot is gone) is carried on for STALE_S, then not
+reported. std_msgs/String "NAME SECONDS" on
 /testworld/mocap/silence hides one body for that long (a fault test's occlusion).
 """
 
