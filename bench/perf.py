@@ -27,6 +27,7 @@ import yaml
 
 from bench.run import table
 from fleet.analysis.reading import iter_received
+from fleet.run import host_cpu
 
 ROOT = Path(__file__).resolve().parents[1]
 TICKS = 401
@@ -55,7 +56,7 @@ class Steal:
 
     @staticmethod
     def _read() -> tuple[int, int]:
-        f = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:9]]
+        f = host_cpu.snapshot() or (0,) * 8  # no /proc/stat: no steal to report
         return f[7], sum(f)  # steal, all (user nice system idle iowait irq softirq steal)
 
     def _sample(self) -> None:

@@ -4,8 +4,9 @@ For each fleet size: the test world (one rclpy process per robot + the mocap, Fa
 loopback) and `fleet run` of a Fig. 8-like experiment against it (Scarab bodies, safety on).
 Prints, from the run's own counts: the fix -> cmd_vel latency (a mocap fix's capture to the
 cmd_vel computed from the pose that held it, p50 and p99), the fraction of robot-ticks answered
-in time (the realtime tracker's missing count), the largest lag behind the wall clock, and
-the gated and dropped ROS 2 input. docs/ros2.md keeps the figures.
+in time (the realtime tracker's missing count), the largest lag behind the wall clock, the
+gated and dropped ROS 2 input, and the share of the host's CPU its hypervisor took during
+the run (the summary's host line: real time needs that CPU). docs/ros2.md keeps the figures.
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ def run_one(n: int, duration_s: float, domain: int) -> dict:
         wall = duration_s
         s = json.loads((tmp / "run" / "summary.json").read_text())
     tc = s["tracker_counts"]
+    if done.returncode != 0 and not tc.get("ticks"):  # no run to measure: say why, on stderr
+        print(done.stdout[-2000:], done.stderr[-2000:], file=sys.stderr)
     ticks = max(1, int(tc["ticks"]) - 1)
     dropped = sum(v for k, v in tc.items() if k.startswith("ros_") and k[4:] in
                   ("nonfinite", "quaternion", "frame", "future", "old", "implausible", "malformed"))
@@ -63,7 +66,8 @@ def run_one(n: int, duration_s: float, domain: int) -> dict:
             "in_time_pct": 100 * (1 - tc.get("cmd_missing", 0) / (n * ticks)),
             "p50": tc.get("fix_to_cmd_ms_p50"), "p99": tc.get("fix_to_cmd_ms_p99"),
             "lag_ms": tc.get("lag_ms_max"), "fixes": tc.get("ros_fixes"), "gated": tc.get("fixes_gated"),
-            "dropped": dropped, "contacts": s.get("contacts", {}).get("count")}
+            "dropped": dropped, "contacts": s.get("contacts", {}).get("count"),
+            "steal_pct": 100 * (s.get("host_cpu") or {}).get("steal_frac", float("nan"))}
 
 
 def main(argv=None) -> int:
@@ -75,13 +79,13 @@ def main(argv=None) -> int:
     print(f"# bench.ros2 on {platform.node()} ({platform.machine()}, {platform.python_version()}), "
           f"{a.duration:g} s real time per run")
     print("| n | exit | ticks | answered in time | fix -> cmd_vel p50 / p99 | largest lag | fixes fused / gated | "
-          "ROS input dropped | contacts | tracker CPU a tick | test world CPU |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "ROS input dropped | contacts | tracker CPU a tick | test world CPU | host steal |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for k, n in enumerate(a.n):
         r = run_one(n, a.duration, a.domain + k)
         print(f"| {r['n']} | {r['exit']} | {r['ticks']} | {r['in_time_pct']:.2f} % | {r['p50']} / {r['p99']} ms | "
               f"{r['lag_ms']} ms | {r['fixes']} / {r['gated']} | {r['dropped']} | {r['contacts']} | "
-              f"{r['tracker_ms_tick']:.2f} ms | {r['world_cores']:.2f} cores |", flush=True)
+              f"{r['tracker_ms_tick']:.2f} ms | {r['world_cores']:.2f} cores | {r['steal_pct']:.0f} % |", flush=True)
     return 0
 
 
