@@ -82,6 +82,31 @@ class Interrupt:
             signal.signal(signal.SIGINT, self._old)
 
 
+class _ClusterInterrupt(BaseException):
+    """SIGINT while a cluster sweep waits on its futures. Not a KeyboardInterrupt: distributed's
+    sync() answers one by scheduling a cancel that can run before the future it cancels exists
+    (a NameError traceback from tornado's loop, distributed 2026.11, CI 2026-12-21). Nothing
+    catches this one on the way out; the client's close cancels what is left."""
+
+
+class ClusterInterrupt:
+    """SIGINT stops a cluster sweep's wait at once, as _ClusterInterrupt (then KeyboardInterrupt
+    from run, once the client is closed)."""
+
+    def __enter__(self) -> "ClusterInterrupt":
+        main = threading.current_thread() is threading.main_thread()
+        self._old = signal.signal(signal.SIGINT, self._on) if main else None
+        return self
+
+    @staticmethod
+    def _on(_signum, _frame) -> None:
+        raise _ClusterInterrupt
+
+    def __exit__(self, *exc) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
 class Bar:
     """A one-line progress bar on stderr (a line every tenth when not a terminal)."""
 
@@ -175,12 +200,15 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
         from dask.distributed import as_completed
 
         try:
-            futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
-                       for c in work]
-            for fut in as_completed(futures):
-                rows = fut.result()
-                journal.append(rows)
-                bar.update(rows)
+            with ClusterInterrupt():
+                futures = [client.submit(run_chunk, [p.model_dump() for p in c], networked, runs_dir, pure=False)
+                           for c in work]
+                for fut in as_completed(futures):
+                    rows = fut.result()
+                    journal.append(rows)
+                    bar.update(rows)
+        except _ClusterInterrupt:
+            raise KeyboardInterrupt from None
         finally:
             client.close()
             if cluster is not None:
