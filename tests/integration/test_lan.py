@@ -283,7 +283,10 @@ def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tm
     cmds = [json.loads(d)["t"] for tp, _lt, d in iter_messages(r.folder / "run.mcap")
             if tp == keys.cmd(r.run, "r3")]
     last = max(c for c in cmds if c < min(stopped))
-    assert min(stopped) - last <= 0.5 + 0.1 + 1e-9, (last, min(stopped))  # watchdog, a tick, rounding
+    # watchdog, a tick for the stop to show in the truth, and a tick more: a command is aged
+    # from its receipt (tracker_sim.clocks._apply), and an answer that came a tick late (a loaded
+    # machine; counted late) was received at the tick after its own t (CI: 8.35 -> 9.0)
+    assert min(stopped) - last <= 0.5 + 0.1 + 0.05 + 1e-9, (last, min(stopped))
     assert s["tracker_counts"]["watchdog_stops"] >= 1
     # the fault harness's invariants (issue 24) hold through the cut link: every tick recorded,
     # no robot moved without a young valid command of its own, nothing of the run left behind
