@@ -2,11 +2,10 @@
 PoseWithCovarianceStamped as a JSON line (stamp, frame, x, y, yaw, var x) in a file, until SIGTERM."""
 
 import json
-import math
 import sys
 
 from tests.ros2.helpers import ros_node
-from tracker_sim.testworld.common import run_every, stop_event
+from tracker_sim.testworld.common import run_every, stop_event, yaw
 
 
 def main() -> int:
@@ -19,10 +18,9 @@ def main() -> int:
     f = open(out, "a", buffering=1)
 
     def got(m):
-        q = m.pose.pose.orientation
         f.write(json.dumps({"stamp_ns": m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
                             "frame": m.header.frame_id, "x": m.pose.pose.position.x, "y": m.pose.pose.position.y,
-                            "yaw": math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)),
+                            "yaw": yaw(m.pose.pose.orientation),
                             "var_x": m.pose.covariance[0]}) + "\n")
     node.create_subscription(PoseWithCovarianceStamped, topic, got,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
