@@ -25,12 +25,13 @@ import traceback
 import zenoh
 
 from agents.estimator import VisualEstimator
-from agents.policy import Decision, decide, stop as stop_decision
+from agents.policy import Decision, decide, decide_custom, stop as stop_decision
+from fleet.control import custom
 from fleet.control.deadlocks import Deadlocks
 from fleet.control.safety import Barrier, filter_one
 from fleet.wire import keys
 from fleet.wire.acl import EVENT_HZ
-from fleet.errors import MessageError, StartupError
+from fleet.errors import ConfigError, MessageError, StartupError
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Position, View, decode, encode, view_bytes
 from fleet.wire.transport import TokenWatch, fetch, flush, open_client
@@ -59,6 +60,13 @@ class AgentNode:
                        "stale_pose_stops": 0, "replayed_answers": 0, "foreign_seen": 0, "callback_errors": 0}
         if cfg.sensing:
             self.counts.update(seen=0, alone_ticks=0)
+        self.law_fn = None  # a custom law's callable (fleet.control.custom), checked against its sha256
+        if cfg.law.name == "custom":
+            try:
+                self.law_fn = custom.load(cfg.law)
+            except ConfigError as exc:
+                raise StartupError(f"agent {rid}: {exc}") from None
+            self.counts.update(law_error=0, law_nonfinite=0)
         # the safety filter (fleet.control.safety): on the own fused pose and the positions the
         # view of the same tick lists (neighbours and the proximity sensor's robots)
         self.barrier = (Barrier.make(cfg.safety, cfg.radius, cfg.speed, cfg.pose_hz, cfg.latency_s,
@@ -242,15 +250,29 @@ class AgentNode:
             self.est.expire(t)
             self.counts["seen"] += len(only)
             self.counts["alone_ticks"] += int(not only)
-        meas, stale = self.est.measure(t, self.omega_self, rates=self.cfg.law.name == "parallel-vision", only=only)
+        meas, stale = self.est.measure(t, self.omega_self, rates=self.cfg.law.wants_rates, only=only)
         if tuple(stale) != self.stale_set:
             self.stale_set = tuple(stale)
             self.event("warning" if stale else "recovered",
                        f"stale neighbours: {list(stale)}" if stale else "all neighbours fresh", t)
-        d = decide(self.cfg, meas, self.omega_self)
+        if self.law_fn is not None:
+            d = decide_custom(self.cfg, self.law_fn, meas, self.omega_self, t)
+            if d.fault is not None:
+                self.law_fault(d, t)
+        else:
+            d = decide(self.cfg, meas, self.omega_self)
         if self.barrier is not None and not d.safe:
             d = self.filtered(t, d)
         self.publish(seq, t, d)
+
+    def law_fault(self, d: Decision, t: float) -> None:
+        """A custom law failed this tick (the command is a stop): counted by reason; the first
+        one's traceback goes to this agent's log and a warning names it."""
+        self.counts[d.fault] += 1
+        if self.counts["law_error"] + self.counts["law_nonfinite"] == 1:
+            cause = custom.last_traceback()
+            self.log(f"law fault at t = {t:.3f} s, robot stopped: {d.reason}" + (f"\n{cause}" if cause else ""))
+            self.event("warning", f"{d.fault}: {d.reason}; robot {self.cfg.id} stopped", t)
 
     def filtered(self, t: float, d: Decision) -> Decision:
         """The law's command through the safety filter: the (v, omega) nearest the law's that no

@@ -1,8 +1,10 @@
 """The agent's decision: the configured vision law on its measurements (pure).
 
-Uses exactly the functions of fleet.control.laws with one weight per fresh neighbour.
-A value that is not finite is never returned as a motion: the policy answers a stop flagged
-``safe`` and says why.
+Uses exactly the functions of fleet.control.laws with one weight per fresh neighbour, or a
+custom law's callable (fleet.control.custom) on the same measurements as (k,) arrays. A value
+that is not finite is never returned as a motion: the policy answers a stop flagged ``safe``
+and says why; a custom law that raises, returns the wrong shape or a value not finite is a
+stop too, its ``fault`` the count it goes to (law_error, law_nonfinite).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fleet.control import laws
+from fleet.control import custom, laws
 from fleet.wire.messages import AgentConfig
 
 
@@ -22,10 +24,27 @@ class Decision(NamedTuple):
     safe: bool  # true: a fallback stop, not the law
     singular: bool  # law (18) printed: the denominator vanished (saturated)
     reason: str
+    fault: str | None = None  # a custom law's fault: law_error | law_nonfinite (the stop's cause)
 
 
-def stop(reason: str) -> Decision:
-    return Decision(0.0, 0.0, True, False, reason)
+def stop(reason: str, fault: str | None = None) -> Decision:
+    return Decision(0.0, 0.0, True, False, reason, fault)
+
+
+def decide_custom(cfg: AgentConfig, fn, meas, omega_self: float, t: float) -> Decision:
+    """A custom law's (v, omega) (+ avoidance), saturated; its faults are stops."""
+    m = custom.agent_measurements(meas, cfg.speed, omega_self, t)
+    try:
+        v, omega = custom.call(fn, m, cfg.law.params, ())
+    except custom.LawFault as exc:
+        return stop(f"law {cfg.law.function} {exc}", exc.reason)
+    omega = float(omega)
+    if cfg.avoidance.enabled and meas:
+        omega = float(omega + laws.avoidance(m.bearing, m.range, m.weights, cfg.avoidance.kappa_p, cfg.avoidance.d0))
+        if not math.isfinite(omega):
+            return stop("law value not finite")
+    v, omega = laws.saturate(cfg.speed if v is None else float(v), omega, cfg.speed, cfg.omega_max)
+    return Decision(float(v), float(omega), False, False, "law")
 
 
 def decide(cfg: AgentConfig, meas, omega_self: float) -> Decision:

@@ -127,11 +127,14 @@ class Robots(Strict):
 
 
 class Topology(Strict):
-    kind: Literal["complete", "ring", "path", "star", "edges"] = Field(
-        "complete", description="named topology, or 'edges' for an explicit list"
+    kind: Literal["complete", "ring", "path", "star", "cycle", "edges"] = Field(
+        "complete", description="named topology (cycle: directed, r1 senses r2, ..., rn senses r1, in the "
+                                "robots' order: the cyclic-pursuit graph), or 'edges' for an explicit list"
     )
-    edges: list[tuple[str, str]] | None = Field(None, max_length=124_750,  # every pair of 500 robots
-                                                description="undirected edges by robot id (kind: edges)")
+    edges: list[tuple[str, str]] | None = Field(None, max_length=249_500,  # every ordered pair of 500 robots
+                                                description="edges by robot id (kind: edges): undirected pairs, "
+                                                            "or with directed [from, to]: from senses to")
+    directed: bool = Field(False, description="kind edges: each edge [from, to] says only that from senses to")
 
     @model_validator(mode="before")
     @classmethod
@@ -152,6 +155,8 @@ class Topology(Strict):
             raise ValueError("kind 'edges' needs a non-empty edges list")
         if self.kind != "edges" and self.edges is not None:
             raise ValueError(f"edges given with kind {self.kind!r}; use kind: edges")
+        if self.directed and self.kind != "edges":
+            raise ValueError(f"directed is for kind edges (kind {self.kind!r} has its own direction)")
         return self
 
 
@@ -176,17 +181,49 @@ class Sensing(Strict):
         return math.inf if self.range is None else self.range
 
 
+LawParam = float | int | bool | str | list[float]
+FUNCTION_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*$"
+
+
 class Law(Strict):
-    name: Literal[LAWS] = Field(description="control law, by paper equation: see docs/design.md")
-    kappa: float = Field(description="formation gain: < 0 for parallel laws (4)(12)(18), > 0 for circular (6)(19)")
+    name: Literal[LAWS + ("custom",)] = Field(
+        description="control law, by paper equation (docs/design.md), or custom: a Python callable of your own "
+                    "(law.function; docs/laws.md)")
+    kappa: float | None = Field(None, description="formation gain of a built-in law: < 0 for parallel laws "
+                                                  "(4)(12)(18), > 0 for circular (6)(19); a custom law takes its "
+                                                  "gains in params")
     omega0: float = Field(0.0, description="circling rate omega0 [rad/s] of (6)/(19); radius = speed/omega0")
     form: Literal["no-division", "printed"] = Field(
         "no-division", description="law (18): 'printed' divides as in the paper; 'no-division' solves (17) with own turn rate"
     )
     singular_eps: float = Field(1e-3, gt=0.0, description="law (18) printed: |denominator| below this is singular")
+    function: str | None = Field(None, max_length=200, pattern=FUNCTION_PATTERN,
+                                 description="custom: module:callable; the module is looked up beside the "
+                                             "experiment file, then on sys.path")
+    params: dict[str, LawParam] = Field(default_factory=dict, max_length=64,
+                                        description="custom: keyword arguments of the callable, checked against "
+                                                    "its signature before anything starts")
+    rates: bool = Field(False, description="custom: true: the estimator supplies optical flow and loom (a track "
+                                           "fit per neighbour); false: they are NaN")
+    file: str | None = Field(None, max_length=4096,
+                             description="custom: the module's source file, absolute; fleet finds it and sets it "
+                                         "(the recording carries the file itself)")
+    sha256: str | None = Field(None, pattern=r"^[0-9a-f]{64}$",
+                               description="custom: the source file's sha256; fleet sets it, and every process "
+                                           "that imports the law checks it")
 
     @model_validator(mode="after")
     def _signs(self):
+        if self.name == "custom":
+            return self._custom()
+        for what in ("function", "file", "sha256"):
+            if getattr(self, what) is not None:
+                raise ValueError(f"law.{what} is for name: custom (law {self.name} is built in)")
+        if self.params or self.rates:
+            raise ValueError(f"law.{'params' if self.params else 'rates'} is for name: custom "
+                             f"(law {self.name} is built in)")
+        if self.kappa is None:
+            raise ValueError(f"law {self.name} needs kappa")
         if self.name.startswith("parallel") and not self.kappa < 0:
             raise ValueError(f"kappa must be < 0 for {self.name} (got {self.kappa})")
         if self.name.startswith("circular"):
@@ -200,6 +237,32 @@ class Law(Strict):
                                  f"for {self.name} (got {self.kappa:g})")
         return self
 
+    def _custom(self):
+        if self.function is None:
+            raise ValueError("law name: custom needs law.function (module:callable, e.g. pursuit:omega)")
+        if self.kappa is not None or self.omega0 != 0:
+            raise ValueError(f"law.{'kappa' if self.kappa is not None else 'omega0'} is a built-in law's gain; "
+                             f"a custom law takes its own in law.params")
+        for key in self.params:
+            if not key.isidentifier() or key == "m":
+                raise ValueError(f"law.params: {key!r} is not a keyword argument name")
+        return self
+
+    @property
+    def circling(self) -> bool:
+        """A built-in circular law (6), (19): its circle has radius speed / |omega0|."""
+        return self.name.startswith("circular")
+
+    @property
+    def wants_rates(self) -> bool:
+        """Does the law read optical flow and loom (the estimator then fits a track per neighbour)?"""
+        return self.name == "parallel-vision" or (self.name == "custom" and self.rates)
+
+    @property
+    def label(self) -> str:
+        """The law as a console line names it."""
+        return f"custom {self.function}" if self.name == "custom" else self.name
+
 
 class Avoidance(Strict):
     enabled: bool = Field(False, description="add the spacing term (22) to the law, giving (23)/(24)")
@@ -209,8 +272,13 @@ class Avoidance(Strict):
 
 class Criterion(Strict):
     kind: Literal["auto", "circle", "parallel", "none"] = Field(
-        "auto", description="formation to check; auto: circle for circular laws, parallel otherwise"
+        "auto", description="formation to check; auto: circle for circular laws, parallel for parallel laws, "
+                            "none for a custom law"
     )
+    radius: float | Literal["any"] | None = Field(
+        None, description="circle: the robots' positions on one circle about their mean, equally spaced, of this "
+                          "radius [m] (any: whatever its radius); for a law without omega0. none: the built-in "
+                          "circular laws' circle of centres, radius speed / |omega0|")
     center_tol: float | None = Field(None, gt=0, description="circle: max distance of any centre c_i from their "
                                                             "mean [m]; none: max(5 cm, noise_factor x the fused "
                                                             "centre error) (fleet.analysis.tolerances)")
@@ -278,6 +346,11 @@ class Safety(Strict):
     deadlock_s: float = Field(2.0, gt=0, le=600.0, description="a robot that stands (under 10 % of its speed) "
                                                                "this long while its law wants it to move is in "
                                                                "deadlock, and heads for the open side [s]")
+    orbit: float | None = Field(None, ge=-1e4, le=1e4,
+                                description="steer: the radius [m] of the circle the law keeps each robot on, "
+                                            "signed as its turn (+ counter-clockwise; 0: none), by which a turn is "
+                                            "priced; none: speed / omega0 for the built-in circular laws, 0 for the "
+                                            "others (a custom law that circles gives its own)")
     resolve_deadlocks: bool = Field(True, description="a robot in deadlock heads for the open side (through the "
                                                       "filter, so no closer to anyone than it allows); false: "
                                                       "deadlocks are only reported")
@@ -654,7 +727,7 @@ class Experiment(Strict):
     @cached_property
     def _mean_degree(self) -> float:
         """Neighbours a robot has on average (once per experiment: a large graph takes a while)."""
-        return 2 * len(self.graph().edges) / len(self.robots.id_list())
+        return self.graph().mean_degree()
 
     def graph(self) -> Graph:
         """The topology as a Graph (built once: the progress view asks for it every check, and a
@@ -666,13 +739,28 @@ class Experiment(Strict):
         ids = self.robots.id_list()
         if self.topology.kind == "edges":
             index = {rid: k for k, rid in enumerate(ids)}
-            return make_graph("edges", len(ids), [(index[a], index[b]) for a, b in self.topology.edges])
+            return make_graph("edges", len(ids), [(index[a], index[b]) for a, b in self.topology.edges],
+                              directed=self.topology.directed)
         return make_graph(self.topology.kind, len(ids))
 
     def criterion_kind(self) -> str:
         if self.criterion.kind != "auto":
             return self.criterion.kind
-        return "circle" if self.law.name.startswith("circular") else "parallel"
+        if self.law.name == "custom":
+            return "circle" if self.criterion.radius is not None else "none"
+        return "circle" if self.law.circling else "parallel"
+
+    @model_validator(mode="after")
+    def _criterion(self):
+        c = self.criterion
+        if isinstance(c.radius, float) and not 0 < c.radius <= MAX_COORD:
+            raise ValueError(f"criterion.radius must be > 0 m or any (got {c.radius:g})")
+        if c.radius is not None and c.kind not in ("circle", "auto"):
+            raise ValueError(f"criterion.radius is for kind circle (got kind {c.kind})")
+        if self.criterion_kind() == "circle" and not self.law.circling and c.radius is None:
+            raise ValueError(f"criterion.radius: law {self.law.label} has no omega0 to give the circle's radius: "
+                             f"give criterion.radius (metres, or any)")
+        return self
 
 
 def circle_capacity(radius: float, gap: float) -> int:

@@ -8,6 +8,7 @@ oversize input are refused before validation.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import json
 import re
 import typing
@@ -191,11 +192,52 @@ def apply_sets(data, sets) -> dict:
     return data
 
 
+def locate_law(exp: Experiment, beside, source: str = "<config>") -> Experiment:
+    """A custom law found and pinned: its source file (beside the experiment ``beside``, then on
+    sys.path; a ``law.file`` given is taken relative to ``beside``) and its sha256 set, its
+    params checked against the callable's signature, and the callable probed on the first
+    measurements (fleet.control.custom.probe). ConfigError naming ``source`` and the field."""
+    law = exp.law
+    if law.name != "custom":
+        return exp
+    from fleet.control import custom
+
+    try:
+        if law.file is not None:
+            file = Path(law.file) if beside is None else Path(beside) / law.file
+            if not file.is_file():
+                raise ConfigError(f"law.file: {file} is not a file")
+            file = file.resolve()
+        else:
+            file = custom.locate(law.function, None if beside is None else Path(beside))
+        sha = custom.sha256_of(file)
+        if law.sha256 is not None and law.sha256 != sha:
+            raise ConfigError(f"law.sha256: {file} has sha256 {sha}, not the {law.sha256} the experiment pins")
+        exp = exp.model_copy(update={"law": law.model_copy(update={"file": str(file), "sha256": sha})})
+        check_law(exp)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    return exp
+
+
+def check_law(exp: Experiment) -> None:
+    """A located custom law's callable, its params and its probe call (ConfigError)."""
+    from fleet.control import custom
+
+    fn = custom.load(exp.law)
+    custom.check_params(fn, exp.law)
+    r = resolve(exp)
+    poses = r.robots.poses
+    custom.probe(fn, exp.law, r.robots.id_list(), [(q.x, q.y) for q in poses], [q.theta for q in poses],
+                 exp.graph().adjacency(), exp.robots.speed)
+
+
 def load_experiment(path, data=None, sets=()) -> Experiment:
     """Read and validate a YAML experiment file (UTF-8 text, at most 1 MiB), including drawing
     its random initial poses, so a placement that cannot be drawn names the file too. ``data``:
     the file already read by load_yaml (it is then not parsed twice); ``sets``: --set overrides."""
     data = load_yaml(path) if data is None else data
+    beside = Path(path).parent  # where a custom law's module is looked up first
     if sets:
         data = apply_sets(data, sets)
         path = f"{path} (with --set {' '.join(sets)})"
@@ -204,7 +246,7 @@ def load_experiment(path, data=None, sets=()) -> Experiment:
         resolve(exp)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
-    return exp
+    return locate_law(exp, beside, str(path))
 
 
 def load_yaml(path):
@@ -247,9 +289,30 @@ def config_metadata(exp: Experiment) -> dict[str, str]:
         "experiment": exp.model_dump(mode="json"),
         "ids": exp.robots.id_list(),
         "edges": [list(e) for e in g.edges],
+        "directed": g.directed,
         "criterion": exp.criterion_kind(),
     }
     return {"json": json.dumps(doc, sort_keys=True), "version": __version__}
+
+
+LAW_ATTACHMENT = "law/"  # a custom law's source is attached as law/<file name>
+
+
+def attachments(exp: Experiment, yaml_text: bytes | str | None) -> list[tuple[str, bytes, str]]:
+    """A recording's attachments (name, bytes, media type): the experiment YAML as given, and a
+    custom law's source file, whose sha256 fleet.config carries (law.sha256), so the run can be
+    re-analysed and replayed from the file alone."""
+    out = []
+    if yaml_text:
+        out.append(("experiment.yaml", yaml_text.encode() if isinstance(yaml_text, str) else bytes(yaml_text),
+                    "application/yaml"))
+    law = exp.law
+    if law.name == "custom" and law.file is not None:
+        src = Path(law.file).read_bytes()
+        if law.sha256 is not None and hashlib.sha256(src).hexdigest() != law.sha256:
+            raise ConfigError(f"law.file: {law.file} changed since the experiment was loaded (sha256)")
+        out.append((LAW_ATTACHMENT + Path(law.file).name, src, "text/x-python"))
+    return out
 
 
 METADATA_DEPTH = 16  # the resolved experiment nests 6 deep (world.ros2.robots.<id>.offset)

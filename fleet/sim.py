@@ -12,13 +12,14 @@ one robot at a time; this is the reference they are checked against.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
 from fleet.config import Experiment, resolve
-from fleet.control import laws
+from fleet.control import custom, laws
 from fleet.control.bodies import Bodies
 from fleet.control.deadlocks import Deadlocks
 from fleet.control.safety import Barrier, filter_all
@@ -32,6 +33,8 @@ class Output(NamedTuple):
     singular: int | np.ndarray  # robots whose law (18) denominator vanished this step (per experiment)
     saturated: int | np.ndarray  # robots clipped to omega_max (per experiment)
     adjacency: np.ndarray  # the neighbours the law used (sensing: who saw whom at this state)
+    v: np.ndarray | None = None  # a custom law's speeds (saturated), None: the configured speed
+    faults: dict | None = None  # a custom law's faults this step: reason -> (..., n) bool (those robots stop)
 
 
 class Params(NamedTuple):
@@ -52,13 +55,16 @@ class Params(NamedTuple):
     body_radius: float | None = None  # occlusion on: a robot's radius [m]
     sense_range: np.ndarray | float = np.inf
     fov: np.ndarray | float = 2 * np.pi
+    law_fn: object = None  # a custom law's callable (fleet.control.custom)
+    law_params: dict | None = None  # its keyword arguments (the same for a whole batch: batch_shape)
+    rates: bool = False  # it reads flow and loom
 
     @classmethod
     def of(cls, exps: list[Experiment]) -> "Params":
         one = len(exps) == 1  # plain floats: the single-experiment arrays keep their shapes
 
         def col(get, pairwise=False):  # (B, 1) against per-robot arrays, (B, 1, 1) against pairs
-            vals = [float(get(e)) for e in exps]
+            vals = [float(get(e) or 0.0) for e in exps]
             return vals[0] if one else np.array(vals).reshape((-1, 1, 1) if pairwise else (-1, 1))
 
         e0 = exps[0]
@@ -69,7 +75,9 @@ class Params(NamedTuple):
                    col(lambda e: e.avoidance.d0, pairwise=True), sensing=sn is not None,
                    body_radius=sn.body_radius if sn is not None and sn.occlusion else None,
                    sense_range=col(lambda e: e.sensing.sense_range(), pairwise=True) if sn else np.inf,
-                   fov=col(lambda e: e.sensing.fov(), pairwise=True) if sn else 2 * np.pi)
+                   fov=col(lambda e: e.sensing.fov(), pairwise=True) if sn else 2 * np.pi,
+                   law_fn=custom.load(e0.law) if e0.law.name == "custom" else None,
+                   law_params=dict(e0.law.params), rates=e0.law.wants_rates)
 
     def neighbours(self, adjacency, xy, theta):
         """The adjacency in force: the fixed one, or (sensing) who sees whom within it now."""
@@ -78,22 +86,24 @@ class Params(NamedTuple):
         return adjacency * visible(xy, theta, self.sense_range, self.fov, self.body_radius)
 
 
-def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
+def formation_omega(exp, adjacency, xy, theta, omega_now, t: float = 0.0, v_now=None) -> Output:
     """omega of every robot: formation law (+ avoidance term (22) if enabled), saturated.
 
     omega_now is the turn rate each robot is executing; it enters the optical flow the
     vision laws measure. ``exp`` is an Experiment, or the Params of a batch (then xy is
-    (B, n, 2) and theta (B, n)).
+    (B, n, 2) and theta (B, n)). A custom law sees what each robot's camera gives: the
+    (..., n, n) measurements of fleet.control.custom (no heading, no position), at time t,
+    with each robot's executed speed v_now in its flow.
     """
     p = exp if isinstance(exp, Params) else Params.of([exp])
     adjacency = p.neighbours(adjacency, xy, theta)
     law = p.law
     batch = np.ndim(theta) > 1
     singular = np.zeros(np.shape(theta), bool)
-    vis = off = None
-    if law in ("parallel-vision", "parallel-normalized"):
+    vis = off = v = faults = None
+    if law in ("parallel-vision", "parallel-normalized", "circular-vision"):
         vis = all_pairs(xy, theta, p.speed, omega_now, rates=law == "parallel-vision")
-    if law == "circular-vision" or p.avoidance:  # the position forms: no angle per pair
+    if p.avoidance:  # the position form: no angle per pair
         off = offsets(xy)
     if law == "parallel-heading":
         om = laws.parallel_heading(theta, adjacency, p.kappa)
@@ -108,16 +118,45 @@ def formation_omega(exp, adjacency, xy, theta, omega_now) -> Output:
     elif law == "circular-heading":
         om = laws.circular_heading(theta, adjacency, p.kappa, p.omega0)
     elif law == "circular-vision":
-        om = laws.circular_vision_xy(off, theta, adjacency, p.kappa, p.omega0)
+        om = laws.circular_vision(vis.bearing, adjacency, p.kappa, p.omega0)
+    elif law == "custom":
+        v, om, faults = _custom(p, adjacency, xy, theta, omega_now, t, v_now)
     else:  # pragma: no cover - the config refuses other names
         raise ValueError(law)
     if p.avoidance:
         om = om + laws.avoidance_xy(off, theta, adjacency, p.kappa_p, p.d0)
+    if faults is not None:  # a robot whose law failed stops (its agent's safe stop)
+        down = faults["law_error"] | faults["law_nonfinite"]
+        om = np.where(down, 0.0, om)
+        v = np.where(down, 0.0, v)
     om = np.where(np.isfinite(om), om, 0.0)
     clipped = np.clip(om, -p.omega_max, p.omega_max)
     if batch:
-        return Output(clipped, singular.sum(axis=-1), np.sum(clipped != om, axis=-1), adjacency)
-    return Output(clipped, int(singular.sum()), int(np.sum(clipped != om)), adjacency)
+        return Output(clipped, singular.sum(axis=-1), np.sum(clipped != om, axis=-1), adjacency, v, faults)
+    return Output(clipped, int(singular.sum()), int(np.sum(clipped != om)), adjacency, v, faults)
+
+
+def _custom(p: Params, adjacency, xy, theta, omega_now, t, v_now):
+    """A custom law on every robot's measurements: (v saturated to [0, speed], omega, faults).
+    A call that raises or answers the wrong shape fails every robot of the call (law_error);
+    a value not finite fails its robot (law_nonfinite)."""
+    lead = np.shape(theta)
+    speed = np.broadcast_to(np.asarray(p.speed, float), lead)
+    vis = all_pairs(xy, theta, speed if v_now is None else v_now, omega_now, rates=p.rates)
+    nan = np.full(vis.range.shape, np.nan)
+    m = custom.Measurements(vis.bearing, vis.range, nan if vis.flow is None else vis.flow,
+                            nan if vis.loom is None else vis.loom, adjacency, speed,
+                            np.broadcast_to(np.asarray(omega_now, float), lead), float(t))
+    faults = {"law_error": np.zeros(lead, bool), "law_nonfinite": np.zeros(lead, bool)}
+    try:
+        v, om = custom.call(p.law_fn, m, p.law_params, lead, per_robot=True)
+    except custom.LawFault as exc:
+        faults[exc.reason] = np.ones(lead, bool)
+        return np.zeros(lead), np.zeros(lead), faults
+    bad = ~np.isfinite(om) | (~np.isfinite(v) if v is not None else False)
+    faults["law_nonfinite"] = np.asarray(bad, bool) & np.ones(lead, bool)
+    v = speed if v is None else np.clip(np.where(bad, 0.0, v), 0.0, speed)
+    return v, np.where(bad, 0.0, om), faults
 
 
 @dataclass
@@ -135,7 +174,7 @@ class SimResult:
     contacts: dict | None = None
 
 
-SHARED = ("n", "graph", "law", "form", "avoidance", "sensing (on, occlusion, body radius)", "dt_s", "duration_s",
+SHARED = ("n", "graph", "law", "form", "a custom law's function, file and params", "avoidance", "sensing (on, occlusion, body radius)", "dt_s", "duration_s",
           "integrator", "truth_hz", "safety (on)")
 
 
@@ -143,7 +182,10 @@ def batch_shape(exp: Experiment) -> tuple:
     """What experiments must share to run as one batch (their numbers may differ)."""
     sn = exp.sensing
     sensing = None if sn is None else (sn.occlusion, sn.body_radius if sn.occlusion else None)
-    return (exp.robots.n, tuple(exp.graph().edges), exp.law.name, exp.law.form,
+    law = exp.law
+    own = (law.function, law.file, law.sha256, law.rates, json.dumps(law.params, sort_keys=True)) \
+        if law.name == "custom" else None  # params reach the callable as given: not batched across values
+    return (exp.robots.n, tuple(exp.graph().edges), exp.graph().directed, exp.law.name, exp.law.form, own,
             exp.avoidance.enabled, sensing, exp.dt_s, exp.duration_s, exp.integrator, exp.record.truth_hz,
             exp.safety.enabled)
 
@@ -194,18 +236,26 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
 
     crashed = np.zeros(state.shape[:-1], bool)
 
+    own_v = p.law_fn is not None  # a custom law may set v (and its flow sees the executed speeds)
+    law_faults = {r: np.zeros(state.shape[:-1], int) for r in ("law_error", "law_nonfinite")} if own_v else None
+
     def deriv(_t, s):
-        out = formation_omega(p, adj, s[..., :2], s[..., 2], omega)
+        out = formation_omega(p, adj, s[..., :2], s[..., 2], omega, _t, v_now if own_v else None)
         om = out.omega if steered is None else np.where(steered[0], steered[1], out.omega)
         om = np.where(crashed, 0.0, om) if bodies_on else om
         return np.stack([v_now * np.cos(s[..., 2]), v_now * np.sin(s[..., 2]), om], axis=-1)
 
     bodies_on = any(b.active for b in bodies)
     for k in range(steps + 1):
-        out = formation_omega(p, adj, state[..., :2], state[..., 2], omega)
+        out = formation_omega(p, adj, state[..., :2], state[..., 2], omega, k * dt, v_now if own_v else None)
         omega = out.omega
+        v_law = p.speed
+        if own_v:
+            v_law = v_now = out.v
+            for reason, hit in out.faults.items():
+                law_faults[reason] += hit
         if bars is not None:
-            v_now, om_f = _filtered(bars, p.speed, omega, state, filt, single, locks)
+            v_now, om_f = _filtered(bars, v_law, omega, state, filt, single, locks)
             steered = (om_f != omega, om_f)
             omega = om_f
         if bodies_on:
@@ -251,6 +301,11 @@ def simulate_batch(exps: list[Experiment], progress=None) -> list[SimResult]:
         if bars is not None:
             counts.update(safety_active=int(filt["active"][b]), safety_infeasible=int(filt["infeasible"][b]),
                           **locks[b].summary())
+        if law_faults is not None:  # robot-steps each robot was stopped for its law's fault
+            for reason, per in law_faults.items():
+                row = per if single else per[b]
+                counts[reason] = int(row.sum())
+                counts[f"{reason}_by_robot"] = {rid: int(c) for rid, c in zip(e.robots.id_list(), row) if c}
         results.append(SimResult(e, t, xy[:, b], th[:, b], om[:, b], counts, vv[:, b],
                                  bodies[b].record(e.robots.id_list())))
     return results

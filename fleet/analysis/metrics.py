@@ -131,14 +131,32 @@ def circle_ok(fit: CircleFit, center_tol, radius_tol, spacing_tol) -> bool:
     return fit.spread <= center_tol and fit.radius_error <= radius_tol and fit.spacing_error <= spacing_tol
 
 
-def series(xy, theta, speed, omega0, edges, d0, radius=None) -> dict[str, np.ndarray]:
+def ring_series(xy, radius) -> dict[str, np.ndarray]:
+    """A common circle of the positions alone (a law without omega0): the centre is the robots'
+    mean, and each sample's radius (mean distance to it), radius error (against ``radius``, or
+    that mean when radius is "any") and spacing error (phase gaps against 2 pi / n); xy (T, n, 2)."""
+    xy = np.asarray(xy, float)
+    T, n = xy.shape[:2]
+    rel = xy - xy.mean(axis=1, keepdims=True)
+    d = np.linalg.norm(rel, axis=-1)
+    mean_d = d.mean(axis=1)
+    target = mean_d if radius == "any" else np.full(T, float(radius))
+    ph = np.sort(np.mod(np.arctan2(rel[..., 1], rel[..., 0]), 2 * math.pi), axis=1)
+    gaps = np.diff(np.concatenate([ph, ph[:, :1] + 2 * math.pi], axis=1), axis=1)
+    return {"centre_spread": np.zeros(T), "radius": mean_d, "radius_error": np.abs(d - target[:, None]).max(axis=1),
+            "target_radius": target,
+            "spacing_error": np.abs(gaps - 2 * math.pi / n).max(axis=1) if n > 1 else np.zeros(T)}
+
+
+def series(xy, theta, speed, omega0, edges, d0, radius=None, ring=None) -> dict[str, np.ndarray]:
     """Every scalar metric at every sample, vectorised: xy (T, n, 2), theta (T, n).
 
     Keys: R, heading_spread, min_distance, min_neighbour_distance, potential and, for a
     circling formation (omega0 != 0), centre_spread, radius, radius_error, spacing_error and
     target_radius. The circle expected has radius v/|omega0| unless radius (a scalar or one
     per sample) says otherwise (under avoidance: fleet.control.equilibria). Equal to the
-    per-instant functions above (tests/unit/test_metrics.py).
+    per-instant functions above (tests/unit/test_metrics.py). ``ring`` (a radius, or "any"):
+    the circle is judged on the positions alone (ring_series), for a law without omega0.
     """
     xy = np.asarray(xy, float)
     theta = np.asarray(theta, float)
@@ -160,7 +178,9 @@ def series(xy, theta, speed, omega0, edges, d0, radius=None) -> dict[str, np.nda
     else:
         out["min_neighbour_distance"] = np.full(T, math.inf)
         out["potential"] = np.zeros(T)
-    if omega0:
+    if ring is not None:
+        out.update(ring_series(xy, ring))
+    elif omega0:
         target = np.broadcast_to(np.asarray(speed / abs(omega0) if radius is None else radius, float), (T,))
         # each robot's centre of rotation if it turns on the target circle (Fig. 2)
         c = xy + (math.copysign(1.0, omega0) * target)[:, None, None] * perp(unit(theta))

@@ -62,7 +62,7 @@ class _Route:
 class RecordingWriter:
     """Thread-safe MCAP writer with one channel per topic, created on first use."""
 
-    def __init__(self, path, metadata: dict[str, str], attachment: tuple[str, bytes] | None = None,
+    def __init__(self, path, metadata: dict[str, str], attachments=(),
                  flush_s: float = 0.5, chunk_size: int = 256 * 1024, view: ViewSpec | None = None,
                  start_ns: int | None = None, max_t: float = 1e7, receipts: bool = True):
         self.path = Path(path)
@@ -91,11 +91,9 @@ class RecordingWriter:
         self.viewer = Viewer(view, self.context, self.start_ns) if view is not None else None
         self.viewer_errors = 0  # samples the viewer could not draw (they are recorded all the same)
         self._writer.write_metadata("fleet.config", metadata)
-        if attachment is not None:
-            name, data = attachment
-            now = time.time_ns()
-            self._writer.attach(log_time=self.start_ns, create_time=now, name=name,
-                                media_type="application/yaml", data=data)
+        for name, data, media_type in attachments:  # the experiment YAML, a custom law's source
+            self._writer.attach(log_time=self.start_ns, create_time=time.time_ns(), name=name,
+                                media_type=media_type, data=data)
         self.flush()
 
     def _ros2_route(self, topic: str, type_name: str, ros_topic: str) -> _Route:
@@ -241,7 +239,7 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
 
     ``live`` (host, port) also serves them to Foxglove while writing; ``pace`` (sim seconds per
     wall second) then spreads the writing over the experiment's time so it can be watched."""
-    from fleet.config_io import config_metadata
+    from fleet.config_io import attachments, config_metadata
     from fleet.view.viewer import spec_for
     from fleet.wire import keys
     from fleet.wire.messages import Truth, encode
@@ -251,9 +249,9 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
     meta = config_metadata(exp)
     if result.contacts is not None:  # fleet sim's own record, judged on every step (not only the samples)
         meta["sim_contacts"] = json.dumps(result.contacts)
-    w = RecordingWriter(path, meta, ("experiment.yaml", yaml_text) if yaml_text else None,
+    w = RecordingWriter(path, meta, attachments(exp, yaml_text),
                         view=spec_for(exp), max_t=exp.duration_s + 1.0, receipts=False)
-    w.note("sim", "started", f"fleet sim: {len(ids)} robots, {exp.topology.kind} graph, {exp.law.name}"
+    w.note("sim", "started", f"fleet sim: {len(ids)} robots, {exp.topology.kind} graph, {exp.law.label}"
            f"{' + avoidance' if exp.avoidance.enabled else ''}, {exp.duration_s:g} s", 0.0)
     server = None
     if live is not None:

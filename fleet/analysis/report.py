@@ -19,7 +19,7 @@ from fleet.config_io import METADATA_DEPTH, experiment_from_metadata, metadata_d
 from fleet.errors import ConfigError, KeyError_, MessageError, RecordingError
 from fleet.analysis.wholeness import DAMAGED, INCOMPLETE, WHOLE, file_state
 from fleet.analysis.reading import iter_messages, read_metadata
-from fleet.analysis.summary import deadlock_totals, evaluate
+from fleet.analysis.summary import deadlock_totals, law_failures, evaluate
 from fleet.analysis.tolerances import Tolerances, exact, for_tracker
 from fleet.control import bodies
 from fleet.control.bodies import MAX_LISTED, contact_record, parse_contact
@@ -223,17 +223,20 @@ def analyze(path, run: RunData | None = None) -> dict:
     out["recording"] = integrity(run)
     out["truth_source"] = truth_source(run.exp)
     last: dict[str, dict] = {}  # each agent's newest counts, on its own events key
+    by_robot: dict[str, dict] = {}
     for e in run.events:
         if e["kind_of_key"] == "robot" and e.get("counts"):
             last[e["key"]] = e["counts"]
+            by_robot[e["key"].rsplit("/", 2)[-2]] = e["counts"]  # fleet/<run>/robot/<id>/events
     if (dl := deadlock_totals(list(last.values()))) is not None:
         out["deadlocks"] = dl
     # a ROS 2 world's faults (a robot whose sensors went quiet: stopped) fail the run, from the file too
     out["world_faults"] = [e["detail"] for e in run.events if e["kind_of_key"] == "tracker" and e["kind"] == "fault"
                            and str(e.get("detail", "")).startswith("world:")]
+    out["law_faults"] = law_failures(by_robot)  # a custom law that failed on a robot (its safe stops)
     v = decide(out["recording"].get("reason", "finished"), out["criterion"], out["formation_passed"],
                out["recording"]["failures"] + ([out["contact_failure"]] if out["contact_failure"] else [])
-               + out["world_faults"])
+               + out["world_faults"] + out["law_faults"])
     out["file_state"] = run.file
     v = whole_or_not(v, run.file, out["recording"]["ends_early"])
     out.update(passed=v["passed"], verdict=v["verdict"], failures=v["failures"], exit_code=v["exit_code"])

@@ -42,10 +42,11 @@ def series(exp: Experiment, xy, theta, graph=None) -> dict[str, np.ndarray]:
     ``graph`` is exp.graph(), for a caller that asks sample by sample: the supervisor, 15 times
     a second, where building the graph and its edge array was a fifth of its work)."""
     graph = graph or exp.graph()
-    circling = exp.law.name.startswith("circular")
+    ring = exp.criterion.radius  # a circle of the positions alone (a law without omega0)
+    circling = exp.law.circling and ring is None
     omega0 = exp.law.omega0 if circling else 0.0
     radius = target_radius(exp, xy, graph) if circling else None
-    return M.series(xy, theta, exp.robots.speed, omega0, graph.edge_array, exp.avoidance.d0, radius)
+    return M.series(xy, theta, exp.robots.speed, omega0, graph.edge_array, exp.avoidance.d0, radius, ring)
 
 
 class SampleSeries:
@@ -75,8 +76,13 @@ def criterion_mask(exp: Experiment, s: dict[str, np.ndarray], tol: Tolerances | 
     kind = exp.criterion_kind()
     tol = tol or exact(exp)
     if kind == "circle":
+        spacing = tol.spacing
+        if exp.criterion.radius == "any" and tol.how["spacing"] != "set":  # the noise at each sample's radius
+            spacing = np.clip(tol.spacing_arc / np.maximum(s["radius"], 1e-9), tol.spacing, 2 * math.pi / exp.robots.n / 3)
         strict = (s["centre_spread"] <= tol.centre) & (s["radius_error"] <= tol.radius) & (
-            s["spacing_error"] <= tol.spacing)
+            s["spacing_error"] <= spacing)
+        if exp.criterion.radius is not None:  # positions alone: no heading says the circle is travelled
+            return strict, s["spacing_error"] <= 2 * math.pi / exp.robots.n / 3
         return strict, s["R"] <= LOOSE_P
     if kind == "parallel":
         return s["heading_spread"] <= tol.heading, s["R"] >= LOOSE_R
@@ -115,6 +121,32 @@ def deadlock_totals(counts: list[dict]) -> dict | None:
             "at_end": int(sum(c.get("deadlocked_at_end", 0) for c in rows))}
 
 
+LAW_FAULTS = ("law_error", "law_nonfinite")
+
+
+def law_failures(counts_by_robot: dict[str, dict]) -> list[str]:
+    """A custom law that failed on a robot fails the run, naming the robot: each robot's
+    counts (an agent's, or fleet sim's per robot) of ticks its law raised or answered the wrong
+    shape (law_error) or a value not finite (law_nonfinite), each a safe stop."""
+    out = []
+    for rid, c in sorted(counts_by_robot.items()):
+        got = {k: int(c.get(k, 0)) for k in LAW_FAULTS if isinstance(c.get(k, 0), int) and c.get(k, 0)}
+        if got:
+            what = ", ".join(f"{k} {v}" for k, v in got.items())
+            out.append(f"robot {rid}: its law failed on {sum(got.values())} tick(s) ({what}); it was stopped "
+                       f"each time (the agent's log has the first traceback)")
+    return out
+
+
+def sim_law_failures(counts: dict) -> list[str]:
+    """law_failures of fleet sim's counts (law_error_by_robot, law_nonfinite_by_robot)."""
+    by: dict[str, dict] = {}
+    for k in LAW_FAULTS:
+        for rid, n in counts.get(f"{k}_by_robot", {}).items():
+            by.setdefault(rid, {})[k] = n
+    return law_failures(by)
+
+
 def contact_failure(exp: Experiment, contacts: dict) -> str | None:
     """The failure a run's contacts make (None if none, or criterion.allow_contact)."""
     if not contacts["count"] or exp.criterion.allow_contact:
@@ -139,6 +171,9 @@ def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None
     strict, loose = criterion_mask(exp, s, tol)
     out: dict = {"criterion": exp.criterion_kind(), "samples": int(len(t)), "avoidance": exp.avoidance.enabled,
                  "t_end": float(t[-1]) if len(t) else 0.0}
+    if exp.criterion.radius is not None:
+        out["ring"] = ("positions on a common circle about their mean, any radius" if exp.criterion.radius == "any"
+                       else "positions on a common circle about their mean: criterion.radius")
     out["final"] = {k: float(v[-1]) for k, v in s.items()} if len(t) else {}
     out["min_distance_overall"] = float(np.min(s["min_distance"])) if len(t) else math.inf
     out["min_neighbour_distance_overall"] = float(np.min(s["min_neighbour_distance"])) if len(t) else math.inf
@@ -182,7 +217,13 @@ def evaluate(exp: Experiment, t, xy, theta, contacts: dict | None = None, v=None
 def final_shape(exp: Experiment, xy, theta) -> str:
     """A one-phrase description of the final formation."""
     kind = exp.criterion_kind()
-    if kind == "parallel" or not exp.law.name.startswith("circular"):
+    if kind == "circle" and exp.criterion.radius is not None:
+        fit = M.ring_series(np.asarray(xy, float)[None], exp.criterion.radius)
+        centre = np.asarray(xy, float).mean(axis=0)
+        return (f"circle r={fit['radius'][0]:.3f} m centre=({centre[0]:.3f}, {centre[1]:.3f}) (the robots' mean), "
+                f"radius error {fit['radius_error'][0] * 100:.1f} cm, "
+                f"spacing error {math.degrees(fit['spacing_error'][0]):.1f} deg")
+    if kind == "parallel" or not exp.law.circling:
         heading = math.degrees(float(np.angle(np.mean(np.exp(1j * np.asarray(theta))))))
         spread = math.degrees(M.heading_spread(theta))
         return f"parallel, heading {heading:.1f} deg (spread {spread:.2f} deg)"
@@ -208,7 +249,8 @@ def format_summary(summary: dict) -> str:
                  + (f"  radius={f['radius']:.3f} m" if "radius" in f else ""))
     if "target_radius" in f:
         lines.append(f"circle     target radius {f['target_radius']:.3f} m"
-                     + (" (balanced polygon under avoidance (22): fleet.control.equilibria)"
+                     + (f" ({summary['ring']})" if summary.get("ring") else
+                        " (balanced polygon under avoidance (22): fleet.control.equilibria)"
                         if summary.get("avoidance") else " (v/|omega0|)"))
     lines.append(f"distance   min over all pairs {summary['min_distance_overall']:.3f} m, "
                  f"over neighbours {summary['min_neighbour_distance_overall']:.3f} m")

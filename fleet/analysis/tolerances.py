@@ -44,6 +44,8 @@ class Tolerances:
     sensed: str  # where the error comes from
     factor: float
     how: dict  # each tolerance: "paper", "noise", "set" or "capped"
+    spacing_arc: float = 0.0  # noise_factor x sqrt 2 x e_c [m]: with criterion.radius any, the spacing
+    # tolerance at a sample of radius r is max(spacing, spacing_arc / r), capped at a third of a gap
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -73,16 +75,19 @@ def derive(exp: Experiment, error_xy: float, error_theta: float, sensed: str,
     c = exp.criterion
     k = c.noise_factor
     n = exp.robots.n
-    circling = exp.law.name.startswith("circular")
-    r = exp.robots.speed / abs(exp.law.omega0) if circling else 0.0
-    ec = math.hypot(error_xy, r * error_theta)
+    ring = c.radius  # positions alone on a circle (a law without omega0): no heading enters the centre
+    circling = exp.law.circling and ring is None
+    r = exp.robots.speed / abs(exp.law.omega0) if circling else float(ring) if isinstance(ring, float) else 0.0
+    ec = math.hypot(error_xy, r * error_theta) if ring is None else error_xy
     eh = error_theta
     if exp.law.name == "parallel-vision":  # the flow it turns by is fitted to fused positions
-        degree = 2 * len(exp.graph().edges) / n
+        degree = exp.graph().mean_degree()
         eh = math.sqrt(error_theta ** 2 + (error_velocity / exp.robots.speed) ** 2 / degree)
     want = {"centre": k * ec, "radius": k * ec, "spacing": k * math.sqrt(2.0) * ec / r if r else 0.0,
             "heading": k * eh}
     caps = {"centre": r / 4, "radius": r / 4, "spacing": 2 * math.pi / n / 3, "heading": HEADING_CAP}
+    if ring == "any":  # the radius is the run's: the radius tolerance is the noise's alone, spacing per sample
+        caps["centre"] = caps["radius"] = math.inf
     set_by_user = {"centre": c.center_tol, "radius": c.radius_tol,
                    "spacing": None if c.spacing_tol_deg is None else math.radians(c.spacing_tol_deg),
                    "heading": None if c.heading_tol_deg is None else math.radians(c.heading_tol_deg)}
@@ -95,7 +100,7 @@ def derive(exp: Experiment, error_xy: float, error_theta: float, sensed: str,
             how[name] = ("capped" if want[name] > max(caps[name], floor)
                          else "noise" if want[name] > floor else "paper")
     return Tolerances(out["centre"], out["radius"], out["spacing"], out["heading"], error_xy, error_theta,
-                      error_velocity, ec, eh, sensed, k, how)
+                      error_velocity, ec, eh, sensed, k, how, k * math.sqrt(2.0) * ec)
 
 
 def describe(tol: dict, kind: str) -> str:

@@ -39,7 +39,7 @@ def _cmd_validate(args) -> int:
             for line in str(exc).splitlines():
                 print(f"fleet: error: {line}", file=sys.stderr)
             continue
-        print(f"{path}: ok ({exp.robots.n} robots, {exp.topology.kind}, {exp.law.name})")
+        print(f"{path}: ok ({exp.robots.n} robots, {exp.topology.kind}, {exp.law.label})")
     return 2 if bad else 0
 
 
@@ -47,7 +47,7 @@ def _cmd_sim(args) -> int:
     from fleet.config_io import load_experiment, with_overrides
     from fleet.analysis.recording import write_sim_result
     from fleet.sim import simulate
-    from fleet.analysis.summary import deadlock_totals, evaluate
+    from fleet.analysis.summary import deadlock_totals, evaluate, sim_law_failures
 
     exp = load_experiment(args.config, sets=args.set or ())
     if args.duration is not None:
@@ -66,10 +66,11 @@ def _cmd_sim(args) -> int:
         print(f"wrote {path}")
     from fleet.run.verdict import decide, verdict_lines
 
+    summary["law_faults"] = sim_law_failures(result.counts)
     v = decide("finished", summary["criterion"], summary["formation_passed"],
-               [summary["contact_failure"]] if summary["contact_failure"] else [])
+               ([summary["contact_failure"]] if summary["contact_failure"] else []) + summary["law_faults"])
     show_summary(summary, args.json, f"{exp.name}: fleet sim, {exp.robots.n} robots, {exp.topology.kind}, "
-                 f"{exp.law.name}{' + avoidance' if exp.avoidance.enabled else ''}"
+                 f"{exp.law.label}{' + avoidance' if exp.avoidance.enabled else ''}"
                  f"{' + safety filter' if exp.safety.enabled else ''}, {exp.duration_s:g} s", verdict_lines(v))
     return v["exit_code"]
 

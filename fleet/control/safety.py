@@ -79,7 +79,9 @@ class Barrier(NamedTuple):
              omega_max: float = 1.5, law=None) -> "Barrier":
         """From the config's numbers (an Experiment's, or an AgentConfig's: the same formula)."""
         tau = 1.0 / pose_hz
-        orbit = speed / law.omega0 if law is not None and law.name.startswith("circular") else 0.0
+        orbit = sf.orbit
+        if orbit is None:
+            orbit = speed / law.omega0 if law is not None and law.circling else 0.0
         return cls(2 * radius + sf.margin + 2 * speed * latency_s, radius + sf.margin / 2 + speed * latency_s, tau,
                    1.0 - math.exp(-sf.gain * tau), 2 * math.sin(math.radians(sf.heading_error_deg) / 2), sf.range,
                    speed, None if arena is None else tuple(arena), omega_max, sf.lookahead, sf.steer, sf.deadlock_s,

@@ -138,16 +138,21 @@ class Forked:
         return self.returncode
 
 
+PRELOAD_LAW = "FLEET_PRELOAD_LAW"  # [module, file, sha256] of a custom law the fork server imports
+
+
 class ForkServer:
     """fleet.run.forkserver as a subprocess (fork+exec: a fresh interpreter that never opens a
     Zenoh session, so forking in it is safe whatever the supervisor has open); spawn() forks an
     agent from it in milliseconds. The constructor returns at once: the server imports while
     the supervisor starts the router."""
 
-    def __init__(self, logdir: Path, timeout_s: float = 60.0):
+    def __init__(self, logdir: Path, timeout_s: float = 60.0, law=None):
         logdir.mkdir(parents=True, exist_ok=True)
         self.log = logdir / "forkserver.log"
         env = {**os.environ, EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}
+        if law is not None and law.name == "custom":  # its agents' law, imported once (and checked) with the rest
+            env[PRELOAD_LAW] = json.dumps([law.function.partition(":")[0], law.file, law.sha256])
         with open(self.log, "ab") as f:
             self.proc = subprocess.Popen(python_argv("fleet.run.forkserver"), stdin=subprocess.PIPE,
                                          stdout=subprocess.PIPE, stderr=f, start_new_session=True, env=env)

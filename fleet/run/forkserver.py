@@ -143,6 +143,14 @@ def main() -> int:
 
     for mod in PRELOAD:
         importlib.import_module(mod)
+    law = os.environ.pop("FLEET_PRELOAD_LAW", None)  # the run's custom law (children.PRELOAD_LAW)
+    if law:
+        from fleet.control.custom import load_module
+
+        try:
+            load_module(*json.loads(law))
+        except Exception as exc:  # noqa: BLE001 - each agent imports it again and says why, one line
+            print(f"forkserver: custom law not preloaded: {exc}", file=sys.stderr, flush=True)
     server = Server()
     reaper = threading.Thread(target=server.reap, name="reaper", daemon=True)
     reaper.start()

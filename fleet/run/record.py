@@ -6,7 +6,7 @@ progress line, viewer and live server never compete with it for a GIL. What it k
 run's clock (fleet.run.ticks) comes from numbers read out of the bytes, not from decoding.
 
 Talks to the supervisor over its pipes:
-- stdin: one JSON line (metadata, attachment, start_ns, max_t, last_seq), then frames: ``V``
+- stdin: one JSON line (metadata, attachments (name, base64 bytes, media type), start_ns, max_t, last_seq), then frames: ``V``
   + (topic index, log time, length) + the viewer's encoded message, to write on /tf, /scene,
   /log or /metrics; ``C``: stop, write out the backlog, finish the file. End of file (the
   supervisor is gone) finishes the file too.
@@ -19,6 +19,7 @@ SIGINT and SIGTERM do not stop it: the supervisor decides when the recording end
 from __future__ import annotations
 
 import argparse
+import base64
 import json
 import signal
 import struct
@@ -127,12 +128,12 @@ def main(argv=None) -> int:
     stdin = sys.stdin.buffer
     head = json.loads(stdin.readline())
     book = TickBook(int(head["last_seq"]))
-    attachment = head.get("attachment")
+    attached = [(name, base64.b64decode(data), media) for name, data, media in head.get("attachments", ())]
     booked = Book(args.run, book)
     session = open_client(args, args.credentials)
     try:
         rec = Recorder(session, args.run, args.out, head["metadata"],
-                       (attachment[0], attachment[1].encode()) if attachment else None,
+                       attached,
                        on_message=booked, max_t=float(head["max_t"]),
                        start_ns=int(head["start_ns"]), hot_keys=head.get("keys", ()))
         token = session.liveliness().declare_token(keys.recorder_alive(args.run))

@@ -51,11 +51,11 @@ def _source_ns(ts: zenoh.Timestamp | None) -> int | None:
 
 class Recorder:
     def __init__(self, session: zenoh.Session, run: str, path, metadata: dict[str, str],
-                 attachment: tuple[str, bytes] | None = None, on_message=None, flush_s: float | None = None,
+                 attachments=(), on_message=None, flush_s: float | None = None,
                  view: ViewSpec | None = None, max_t: float = 1e7, start_ns: int | None = None,
                  hot_keys=()):
         self.flush_s = FLUSH_S if flush_s is None else flush_s
-        self.writer = RecordingWriter(path, metadata, attachment, flush_s=self.flush_s, view=view, max_t=max_t,
+        self.writer = RecordingWriter(path, metadata, attachments, flush_s=self.flush_s, view=view, max_t=max_t,
                                       start_ns=start_ns)
         self.on_message = on_message
         self.received = 0

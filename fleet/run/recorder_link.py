@@ -10,6 +10,7 @@ from its status lines, so the verdict speaks of the file, not of what the superv
 
 from __future__ import annotations
 
+import base64
 import json
 import subprocess
 import threading
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import zenoh
 
-from fleet.config_io import config_metadata
+from fleet.config_io import attachments, config_metadata
 from fleet.errors import StartupError
 from fleet.run.children import Child, python_argv, spawn
 from fleet.run.record import FRAME
@@ -163,7 +164,9 @@ class Recording:
         routes to it everything published from now on."""
         self.start_ns = time.time_ns()  # the recording's timeline starts here; the viewer draws on it
         rate = self.exp.tracker.pose_hz
-        head = {"metadata": config_metadata(self.exp), "attachment": ["experiment.yaml", self.config_text.decode()],
+        head = {"metadata": config_metadata(self.exp),
+                "attachments": [[name, base64.b64encode(data).decode(), media]
+                                for name, data, media in attachments(self.exp, self.config_text)],
                 "start_ns": self.start_ns, "max_t": self.exp.duration_s + 1.0,
                 "last_seq": int(round(self.exp.duration_s * rate)) + 1,
                 "keys": keys.per_tick(self.run, self.exp.robots.id_list(), self.exp.transport() == "view")}

@@ -63,6 +63,7 @@ class Reporting:
         else:  # what only the file shows: holes in its timeline; and the bodies' contacts
             failures += [f for f in summary["recording"]["failures"] if "hole" in f]
             failures += summary.get("world_faults", [])
+            failures += summary.get("law_faults", [])
             if summary.get("contact_failure"):
                 failures.append(summary["contact_failure"])
         v = verdict.decide(reason, self.exp.criterion_kind(), summary["formation_passed"], failures)

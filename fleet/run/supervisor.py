@@ -211,12 +211,12 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
         mcap_path = self.folder / "run.mcap"
         try:
             resolved = self.write_run_files()
-            self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.name}"
+            self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.label}"
                      f"{' + avoidance' if self.exp.avoidance.enabled else ''}"
                      f"{' + safety filter' if self.exp.safety.enabled else ''}, {self.exp.clock.mode}, "
                      f"{self.exp.duration_s:g} s -> {self.folder}")
             if self.opts.fork_agents and self.local_agents:  # its imports overlap the router's start
-                self.forks = ForkServer(self.folder / "logs")
+                self.forks = ForkServer(self.folder / "logs", law=self.exp.law)
             reason = self._execute(resolved, progress)
         finally:
             try:

@@ -134,7 +134,7 @@ CASES += [
     ("yaml-int-key", raw("1: x\n"), "1: unknown key `1`"),
     # in the author's words: the key or value they wrote, and the nearest one that exists
     ("typo-key", dump(avoidance={"kapa_p": 0.1}), "avoidance.kapa_p: unknown key `kapa_p` (did you mean `kappa_p`?)"),
-    ("typo-topology", dump(topology="rign"), "topology: 'rign' is not one of complete, ring, path, star, edges "
+    ("typo-topology", dump(topology="rign"), "topology: 'rign' is not one of complete, ring, path, star, cycle, edges "
                                             "(did you mean 'ring'?)"),
     ("typo-law", dump(law={"name": "circular-vison", "kappa": 0.05, "omega0": 0.2}), "(did you mean 'circular-vision'?)"),
 ]
