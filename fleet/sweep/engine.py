@@ -170,6 +170,27 @@ def open_client(scheduler: str | None, workers: int):
     return Client(cluster), cluster
 
 
+def ship_laws(client, points: list[Point]) -> None:
+    """Every custom law the points use, sent to the cluster's workers (Client.upload_file: a
+    single-file module lands on each worker's path) and imported there, checked by its sha256;
+    StartupError in one line naming the worker and what to install where, before any point runs."""
+    from fleet.errors import StartupError
+    from fleet.sweep.worker import law_check
+
+    laws = {(law["function"].partition(":")[0], law["file"], law["sha256"])
+            for p in points if (law := p.experiment.get("law", {})).get("name") == "custom"}
+    for module, file, sha in sorted(laws):
+        if "." not in module and Path(file).name != "__init__.py":
+            client.upload_file(file, load=False)
+        answers = client.run(law_check, module, file, sha)
+        bad = {w: why for w, why in answers.items() if why}
+        if bad:
+            worker, why = sorted(bad.items())[0]
+            raise StartupError(f"law {module} cannot be imported on Dask worker {worker} ({len(bad)} of "
+                               f"{len(answers)} workers): {why}; install it on every worker (pip install, or "
+                               f"{Path(file).name} on its PYTHONPATH)")
+
+
 def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None = None, workers: int = 2,
         networked: bool = False, in_process: bool = False, limit: int | None = None, quiet: bool = False) -> dict:
     """Run what the journal lacks; write rows.csv, rows.parquet and the maps. Returns a report."""
@@ -186,6 +207,14 @@ def run(spec: SweepSpec, points: list[Point], out: Path, scheduler: str | None =
     runs_dir = str(out / "runs")
     distributed = not in_process and bool(work)
     client, cluster = open_client(scheduler, workers) if distributed else (None, None)
+    if client is not None:
+        try:
+            ship_laws(client, pending)
+        except BaseException:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+            raise
     bar = Bar(len(points), len(points) - len(missing), quiet)
     bar.show()
     t0 = time.monotonic()

@@ -18,7 +18,7 @@ COLUMNS = ("passed", "settling_time", "settling_time_loose", "final_R", "final_c
            "polygon_step_error_deg", "closest_approach", "closest_neighbour_approach", "shape",
            "sensing_switches", "sensing_alone", "formation_passed", "contacts", "first_contact_t", "stalled_robots",
            "safety_active", "tol_centre", "tol_spacing_deg", "tol_heading_deg", "stalled_at_end",
-           "deadlocks", "deadlock_s", "deadlock_longest_s")
+           "deadlocks", "deadlock_s", "deadlock_longest_s", "final_radius", "law_faults")
 
 
 def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, tol=None, agents=None) -> dict:
@@ -38,6 +38,8 @@ def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, t
         "final_R": f.get("R"),
         "final_centre_spread": f.get("centre_spread"),
         "final_radius_error": f.get("radius_error"),
+        "final_radius": f.get("radius"),
+        "final_radius": f.get("radius"),
         "final_spacing_error_deg": _deg(f.get("spacing_error")),
         "final_heading_spread_deg": _deg(f.get("heading_spread")),
         "polygon": "",
@@ -60,11 +62,24 @@ def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, t
         "tol_spacing_deg": _deg(s.get("tolerances", {}).get("spacing")),
         "tol_heading_deg": _deg(s.get("tolerances", {}).get("heading")),
     }
-    if exp.topology.kind == "ring" and exp.law.name.startswith("circular"):
+    if exp.topology.kind == "cycle":  # pursuit: the polygon {n/d} that robot i+1 leads i by d steps of 2 pi / n in
+        fin_xy, fin_th = np.asarray(xy)[-1], np.asarray(theta)[-1]
+        rel = fin_xy - fin_xy.mean(axis=0)
+        phases = np.arctan2(rel[:, 1], rel[:, 0])
+        turn = 1.0 if np.mean(np.sin(fin_th - phases)) >= 0 else -1.0  # counter-clockwise: heading = phase + 90 deg
+        d, dev = M.ring_polygon(phases, -turn)  # steps along the motion, the pursued robot ahead
+        row["polygon"] = f"{{{exp.robots.n}/{d}}}" if dev < POLYGON_TOL else "none"
+        row["polygon_step_error_deg"] = math.degrees(dev)
+    elif exp.topology.kind == "ring" and exp.law.circling:
         fit = M.circle_fit(np.asarray(xy)[-1], np.asarray(theta)[-1], exp.robots.speed, exp.law.omega0)
         d, dev = M.ring_polygon(fit.phases, exp.law.omega0)
         row["polygon"] = f"{{{exp.robots.n}/{d}}}" if dev < POLYGON_TOL else "none"
         row["polygon_step_error_deg"] = math.degrees(dev)
+    # a custom law's failed calls (each a robot stopped for a tick): the row does not pass
+    faults = sum(int(c.get(k, 0)) for c in (agents if agents is not None else [counts])
+                 for k in ("law_error", "law_nonfinite") if isinstance(c, dict))
+    row["law_faults"] = faults
+    row["passed"] = row["passed"] and not faults
     return {k: _finite(v) for k, v in row.items()}
 
 

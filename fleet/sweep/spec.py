@@ -28,7 +28,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from fleet.config import Experiment
-from fleet.config_io import load_experiment, load_yaml, parse_experiment, validate_strict
+from fleet.config_io import load_experiment, load_yaml, locate_law, parse_experiment, validate_strict
 from fleet.errors import ConfigError
 
 ALIASES = {
@@ -161,6 +161,7 @@ def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     spec = validate_strict(SweepSpec, data, str(path))
     base = _load_base(path, spec.base)
+    base_dir = _base_path(path, spec.base).parent  # where a custom law's module is looked up
     doc = base.model_dump(mode="json")
     try:
         for p, v in spec.set.items():
@@ -192,7 +193,14 @@ def load_sweep(path) -> tuple[SweepSpec, list[Point]]:
             d = copy.deepcopy(doc)
             for a, v in params.items():
                 set_path(d, path_of(a), v)
-            template = validated[key] = parse_experiment(d, f"{path}: point {json.dumps(params)}").model_dump(mode="json")
+            where = f"{path}: point {json.dumps(params)}"
+            law = d.get("law") if isinstance(d.get("law"), dict) else {}
+            if law.get("function") != (doc.get("law") or {}).get("function"):  # another module: found anew
+                law.update(file=None, sha256=None)
+            exp = parse_experiment(d, where)
+            if exp.law.name == "custom":  # its params against the callable, and the probe call
+                exp = locate_law(exp, base_dir, where)
+            template = validated[key] = exp.model_dump(mode="json")
             experiment = template
         else:
             seed = params[seeded[0]]
@@ -215,11 +223,15 @@ def _row_id(base_text: str, params: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _base_path(path: Path, base: str) -> Path:
+    return Path(base) if Path(base).is_absolute() else path.parent / base
+
+
 def _load_base(path: Path, base: str) -> Experiment:
     """The base experiment, relative to the sweep file's folder (``../`` is allowed: the shipped
     sweeps share configs/paper/; an absolute path is taken as given). Errors name the sweep
     file and the field ``base``, whatever is wrong with it."""
-    target = Path(base) if Path(base).is_absolute() else path.parent / base
+    target = _base_path(path, base)
     if not target.exists():
         raise ConfigError(f"{path}: base: {base!r} does not exist (looked for {target})")
     if not target.is_file():

@@ -24,6 +24,22 @@ from fleet.sweep.spec import Point, experiment_of
 RUN_TIMEOUT_S = 3600.0
 
 
+def law_check(module: str, file: str, sha256: str) -> str | None:
+    """On a worker: import the sweep's custom law as its points will (by its recorded file, or
+    by name from the worker's path, where Client.upload_file puts it), checking its sha256; the
+    reason it cannot be had, or None."""
+    from fleet.control.custom import load_module
+    from fleet.errors import ConfigError
+
+    try:
+        load_module(module, file, sha256)
+    except ConfigError as exc:
+        return str(exc)
+    except Exception as exc:  # noqa: BLE001 - the module raised while importing: say what
+        return f"importing {module} raised {type(exc).__name__}: {exc}"
+    return None
+
+
 def run_chunk(points: list[dict], networked: bool = False, runs_dir: str | None = None) -> list[dict]:
     pts = [Point.model_validate(p) for p in points]
     if networked:
