@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 import re
 from functools import cached_property
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from fleet.control import placement
 from fleet.control.graph import Graph, make_graph
@@ -181,7 +181,18 @@ class Sensing(Strict):
         return math.inf if self.range is None else self.range
 
 
-LawParam = float | int | bool | str | list[float]
+def _law_param(v):
+    """A custom law's keyword argument: a finite number, a bool, a string or a list of numbers."""
+    def number(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+    if isinstance(v, (bool, str)) or number(v) or (isinstance(v, list) and len(v) <= 10_000 and all(map(number, v))):
+        return v
+    raise ValueError("a law parameter is a finite number, a bool, a string or a list of numbers "
+                     f"(got {type(v).__name__})")
+
+
+LawParam = Annotated[Any, AfterValidator(_law_param)]
 FUNCTION_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*$"
 
 

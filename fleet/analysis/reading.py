@@ -80,6 +80,24 @@ def read_metadata(path) -> dict[str, str]:
     raise RecordingError(f"{path}: no fleet.config metadata record")
 
 
+def read_attachments(path, limit: int = 16 << 20) -> dict[str, bytes]:
+    """The file's attachments by name (the experiment YAML, a custom law's source), read as a
+    stream: they come before the first message, so a file cut short still has them."""
+    from mcap.records import Attachment, Chunk
+
+    out: dict[str, bytes] = {}
+    with open(path, "rb") as f:
+        try:
+            for rec in _records(f, chunks=True):
+                if isinstance(rec, Attachment) and len(rec.data) <= limit:
+                    out[rec.name] = bytes(rec.data)
+                elif isinstance(rec, Chunk) and out:
+                    break  # fleet writes them all before its first chunk
+        except Exception:  # noqa: BLE001 - a damaged file: what was read before the damage
+            pass
+    return out
+
+
 def _records(f, chunks: bool = False):
     from mcap.stream_reader import StreamReader
 

@@ -249,6 +249,10 @@ def write_sim_result(result, path, yaml_text: bytes | None = None, live=None, pa
     meta = config_metadata(exp)
     if result.contacts is not None:  # fleet sim's own record, judged on every step (not only the samples)
         meta["sim_contacts"] = json.dumps(result.contacts)
+    from fleet.analysis.summary import sim_law_failures
+
+    if faults := sim_law_failures(result.counts):  # its custom law's faults, which no agent event records here
+        meta["sim_law_faults"] = json.dumps(faults)
     w = RecordingWriter(path, meta, attachments(exp, yaml_text),
                         view=spec_for(exp), max_t=exp.duration_s + 1.0, receipts=False)
     w.note("sim", "started", f"fleet sim: {len(ids)} robots, {exp.topology.kind} graph, {exp.law.label}"

@@ -8,7 +8,7 @@ short by a kill.
 from __future__ import annotations
 
 from pathlib import Path
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,6 +43,7 @@ class RunData:
     v: np.ndarray | None = None  # (T, n) the executed speeds on the truth
     contacts: dict | None = None  # the contact record (fleet.control.bodies), filled by load
     file: dict | None = None  # is the file whole (fleet.analysis.wholeness.file_state)
+    sim_law_faults: list[str] = field(default_factory=list)  # fleet sim's: robots its custom law failed on
 
 
 def load(path) -> RunData:
@@ -94,10 +95,20 @@ def load(path) -> RunData:
     run = RunData(exp, ids, [tuple(e) for e in doc["edges"]], np.array(stamps), arr[:, :, :2], arr[:, :, 2],
                   counts, events, malformed, ticks, arr[:, :, 3], file=state)
     run.contacts = contacts_of(run) or _sim_contacts(meta)
+    run.sim_law_faults = _sim_law_faults(meta)
     if run.contacts is None:  # neither the tracker's nor fleet sim's record: judged between the samples
         area = exp.arena.area if exp.arena is not None else None
         run.contacts = bodies.from_samples(run.t, run.xy, exp.robots.radius, ids, area)
     return run
+
+
+def _sim_law_faults(meta: dict) -> list[str]:
+    """fleet sim's record of the robots its custom law failed on (metadata ``sim_law_faults``)."""
+    try:
+        rec = loads_bounded(meta["sim_law_faults"].encode(), "sim_law_faults", max_depth=METADATA_DEPTH)
+    except (KeyError, ValueError, TypeError, MessageError):
+        return []
+    return [str(x)[:500] for x in rec[:100]] if isinstance(rec, list) else []
 
 
 def _sim_contacts(meta: dict) -> dict | None:
@@ -233,7 +244,7 @@ def analyze(path, run: RunData | None = None) -> dict:
     # a ROS 2 world's faults (a robot whose sensors went quiet: stopped) fail the run, from the file too
     out["world_faults"] = [e["detail"] for e in run.events if e["kind_of_key"] == "tracker" and e["kind"] == "fault"
                            and str(e.get("detail", "")).startswith("world:")]
-    out["law_faults"] = law_failures(by_robot)  # a custom law that failed on a robot (its safe stops)
+    out["law_faults"] = law_failures(by_robot) + run.sim_law_faults  # a custom law that failed on a robot
     v = decide(out["recording"].get("reason", "finished"), out["criterion"], out["formation_passed"],
                out["recording"]["failures"] + ([out["contact_failure"]] if out["contact_failure"] else [])
                + out["world_faults"] + out["law_faults"])

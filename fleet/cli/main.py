@@ -1,4 +1,4 @@
-"""The fleet command line: fleet {validate,sim,layout,run,router,tracker,agent,analyze,recover,reproduce,sweep}.
+"""The fleet command line: fleet {validate,sim,layout,new,run,router,tracker,agent,analyze,recover,reproduce,sweep}.
 
 Exit codes: 0 ok (and the experiment's criterion passed), 1 ran but failed, 2 bad input or
 could not start. Config and startup errors print one line, never a traceback.
@@ -49,7 +49,20 @@ def _cmd_sim(args) -> int:
     from fleet.sim import simulate
     from fleet.analysis.summary import deadlock_totals, evaluate, sim_law_failures
 
-    exp = load_experiment(args.config, sets=args.set or ())
+    yaml_text = None
+    if str(args.config).endswith(".mcap"):  # a recording's experiment, its law from the file itself
+        from fleet.analysis.replay import experiment_of
+        from fleet.config_io import apply_sets, check_law, parse_experiment
+
+        exp, yaml_text = experiment_of(args.config)
+        if args.set:
+            exp = parse_experiment(apply_sets(exp.model_dump(mode="json"), args.set),
+                                   f"{args.config} (with --set {' '.join(args.set)})")
+        if exp.law.name == "custom":
+            check_law(exp)
+    else:
+        exp = load_experiment(args.config, sets=args.set or ())
+        yaml_text = Path(args.config).read_bytes()
     if args.duration is not None:
         exp = with_overrides(exp, "--duration", duration_s=args.duration)
     result = simulate(exp)
@@ -61,7 +74,7 @@ def _cmd_sim(args) -> int:
     if live is not None and not args.out:
         args.out = str(Path(tempfile.mkdtemp(prefix="fleet-sim-")) / f"{exp.name}.mcap")
     if args.out:
-        path = write_sim_result(result, args.out, Path(args.config).read_bytes(), live=live,
+        path = write_sim_result(result, args.out, yaml_text, live=live,
                                 pace=exp.clock.time_scale if live is not None else None)
         print(f"wrote {path}")
     from fleet.run.verdict import decide, verdict_lines
@@ -85,6 +98,15 @@ def _cmd_layout(args) -> int:
               f"Layouts -> Import from file)")
     else:
         sys.stdout.write(text)
+    return 0
+
+
+def _cmd_new(args) -> int:
+    from fleet.cli.newlaw import write
+
+    for path in write(args.name, Path(args.dir)):
+        print(f"wrote {path}")
+    print(f"next: fleet sim {Path(args.dir) / (args.name + '.yaml')}, then pytest {Path(args.dir) / ('test_' + args.name + '.py')}")
     return 0
 
 
@@ -123,7 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_validate)
 
     s = sub.add_parser("sim", help="reference simulation in one process (no network)")
-    s.add_argument("config", metavar="CONFIG.yaml", help="the experiment")
+    s.add_argument("config", metavar="CONFIG.yaml", help="the experiment, or a recording (RUN.mcap) whose "
+                                                         "experiment (and custom law) to run again")
     s.add_argument("--out", help="write the run to this MCAP file")
     s.add_argument("--duration", type=float, help="override duration_s [s]")
     add_set_argument(s)
@@ -138,6 +161,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the viewer: foxglove (the app's {version, content}) or lichtblick (its LayoutData: "
                         "configById, layout, globalVariables, playbackConfig)")
     s.set_defaults(func=_cmd_layout)
+
+    s = sub.add_parser("new", help="start something of your own: fleet new law NAME")
+    what = s.add_subparsers(dest="what", required=True, metavar="WHAT", help="what to start: law")
+    s = what.add_parser("law", help="NAME.py (law (19) as a custom law, documented), NAME.yaml (an experiment "
+                                    "that runs it) and test_NAME.py (its pytest, with fleet's plugin)")
+    s.add_argument("name", metavar="NAME", help="the law's module name")
+    s.add_argument("--dir", default=".", help="where to write them (default: here)")
+    s.set_defaults(func=_cmd_new)
 
     from fleet.cli import net as cli_net
     from fleet.cli import sweep as cli_sweep

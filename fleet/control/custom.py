@@ -226,7 +226,7 @@ def call(fn: Callable, m: Measurements, params: dict, lead: tuple,
     omega = _as_lead(out, lead, "omega")
     for name, arr in (("v", v), ("omega", omega)):
         if arr is not None and not per_robot and not np.all(np.isfinite(arr)):
-            raise LawFault("law_nonfinite", f"returned a {name} that is not finite ({_first_bad(arr)})")
+            raise LawFault("law_nonfinite", f"returned {name} not finite ({_first_bad(arr)})")
     return v, omega
 
 
@@ -254,7 +254,8 @@ def _as_lead(value, lead: tuple, what: str) -> np.ndarray:
 def _first_bad(arr: np.ndarray) -> str:
     flat = np.ravel(arr)
     k = int(np.flatnonzero(~np.isfinite(flat))[0])
-    return f"{flat[k]}" if arr.ndim == 0 else f"{flat[k]} at index {np.unravel_index(k, arr.shape)}"
+    where = tuple(int(i) for i in np.unravel_index(k, arr.shape))
+    return f"{flat[k]}" if arr.ndim == 0 else f"{flat[k]} at index {where[0] if len(where) == 1 else where}"
 
 
 def agent_measurements(meas, speed: float, omega_self: float, t: float) -> Measurements:
