@@ -15,6 +15,7 @@ from __future__ import annotations
 import difflib
 import hashlib
 import importlib
+import importlib.machinery
 import importlib.util
 import inspect
 import sys
@@ -115,7 +116,8 @@ def load_module(module: str, file: str | Path, sha256: str | None) -> types.Modu
     if key in _loaded:
         return _loaded[key]
     if not file.is_file():
-        spec = importlib.util.find_spec(module) if "." not in module else None
+        # by name on this host's path (not sys.modules: a module of that name may be loaded already)
+        spec = importlib.machinery.PathFinder.find_spec(module) if "." not in module else None
         if spec is None or spec.origin is None:
             raise ConfigError(f"law.function: {module} ({file}) is not on this host: copy {file.name} there, "
                               f"beside the experiment or on the Python path (sha256 {sha256})")
@@ -136,8 +138,7 @@ def load_module(module: str, file: str | Path, sha256: str | None) -> types.Modu
         if Path(mod.__file__).resolve() != file.resolve():
             raise ConfigError(f"law.function: {module} imports from {mod.__file__}, not {file}")
     else:  # the very bytes hashed, compiled under the file's name (tracebacks show its lines)
-        mod = types.ModuleType(module)
-        mod.__file__ = str(file)
+        mod = importlib.util.module_from_spec(importlib.util.spec_from_file_location(module, file))
         previous = sys.modules.get(module)
         sys.modules[module] = mod
         try:
