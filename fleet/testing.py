@@ -92,7 +92,7 @@ def run_networked(config, folder: Path, sets: dict | None = None, timeout_s: flo
     sets = dict(sets or {})
     if lockstep:
         sets.setdefault("clock.mode", "lockstep")
-    argv = [sys.executable, "-m", "fleet", "run", str(config), "--out", str(folder), "--quiet"]
+    argv = [sys.executable, "-m", "fleet", "run", str(config), "--out", str(folder)]
     for item in _sets_args(sets):
         argv += ["--set", item]
     p = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s, env=env)
