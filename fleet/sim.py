@@ -24,7 +24,7 @@ from fleet.control.bodies import Bodies
 from fleet.control.deadlocks import Deadlocks
 from fleet.control.safety import Barrier, filter_all
 from fleet.control.kinematics import arc_step, rk4_step
-from fleet.control.measurements import all_pairs, offsets
+from fleet.control.measurements import all_pairs, offsets, pair_bearings
 from fleet.control.sensing import switches, visible
 
 
@@ -101,7 +101,7 @@ def formation_omega(exp, adjacency, xy, theta, omega_now, t: float = 0.0, v_now=
     batch = np.ndim(theta) > 1
     singular = np.zeros(np.shape(theta), bool)
     vis = off = v = faults = None
-    if law in ("parallel-vision", "parallel-normalized", "circular-vision"):
+    if law in ("parallel-vision", "parallel-normalized"):
         vis = all_pairs(xy, theta, p.speed, omega_now, rates=law == "parallel-vision")
     if p.avoidance:  # the position form: no angle per pair
         off = offsets(xy)
@@ -117,8 +117,8 @@ def formation_omega(exp, adjacency, xy, theta, omega_now, t: float = 0.0, v_now=
             om = laws.parallel_vision(vis.bearing, vis.flow, vis.loom, adjacency, p.kappa, omega_now)
     elif law == "circular-heading":
         om = laws.circular_heading(theta, adjacency, p.kappa, p.omega0)
-    elif law == "circular-vision":
-        om = laws.circular_vision(vis.bearing, adjacency, p.kappa, p.omega0)
+    elif law == "circular-vision":  # on the bearings, as the agents (and a custom (19)) evaluate it
+        om = laws.circular_vision(pair_bearings(xy, theta)[0], adjacency, p.kappa, p.omega0)
     elif law == "custom":
         v, om, faults = _custom(p, adjacency, xy, theta, omega_now, t, v_now)
     else:  # pragma: no cover - the config refuses other names
@@ -142,10 +142,13 @@ def _custom(p: Params, adjacency, xy, theta, omega_now, t, v_now):
     a value not finite fails its robot (law_nonfinite)."""
     lead = np.shape(theta)
     speed = np.broadcast_to(np.asarray(p.speed, float), lead)
-    vis = all_pairs(xy, theta, speed if v_now is None else v_now, omega_now, rates=p.rates)
-    nan = np.full(vis.range.shape, np.nan)
-    m = custom.Measurements(vis.bearing, vis.range, nan if vis.flow is None else vis.flow,
-                            nan if vis.loom is None else vis.loom, adjacency, speed,
+    if p.rates:
+        vis = all_pairs(xy, theta, speed if v_now is None else v_now, omega_now, rates=True)
+        bearing, rng, flow, loom = vis.bearing, vis.range, vis.flow, vis.loom
+    else:  # bearing and range alone, no flow or loom (NaN)
+        bearing, rng = pair_bearings(xy, theta, ranges=True)
+        flow = loom = np.full(rng.shape, np.nan)
+    m = custom.Measurements(bearing, rng, flow, loom, adjacency, speed,
                             np.broadcast_to(np.asarray(omega_now, float), lead), float(t))
     faults = {"law_error": np.zeros(lead, bool), "law_nonfinite": np.zeros(lead, bool)}
     try:

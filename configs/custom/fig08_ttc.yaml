@@ -25,7 +25,7 @@ avoidance:
 safety:                      # the barrier filter under the law (fleet.control.safety): it limits
   orbit: 1.0                 # the law's circle [m] (speed / omega0), by which the filter prices a turn
   enabled: true              # braking for what looms ahead does not stop a robot that is driven
-                             # into from the side: without the filter r1 and r2 touch at 2.9 s
+                             # into from the side: without the filter r1 and r2 touch at 2.8 s
 criterion:
   kind: circle               # the positions on one circle of radius 1 m (+- 5 cm), phases evenly
   radius: 1.0                # spaced within 5 deg, holding for 5 s (a custom law has no omega0)

@@ -73,16 +73,6 @@ def _body_sums(off, theta, pair_weights):
     return c * sx + s * sy, c * sy - s * sx
 
 
-def circular_vision_xy(off, theta, weights, kappa, omega0):
-    """Eq. (19) from exact relative positions (fleet.sim): cos(beta_ij) = <r_ij, v_i> / l_ij.
-
-    off: measurements.offsets(xy); theta (..., n); weights (..., n, n) with a zero diagonal.
-    Equal to circular_vision(all_pairs(...).bearing, ...) to rounding (tests/unit/test_laws.py).
-    """
-    qx, _ = _body_sums(off, theta, np.divide(weights, off.dist))
-    return omega0 - kappa * qx
-
-
 def avoidance_xy(off, theta, weights, kappa_p, d0):
     """Eq. (22) with (21) from exact relative positions: sin(beta_ij) = <r_ij, v_i_perp> / l_ij,
     so alpha_i = kappa_p sum_j a_ij mu(l_ij) / l_ij <r_ij, v_i_perp>. d0 scalar or (..., 1, 1)."""

@@ -64,9 +64,9 @@ class Offsets(NamedTuple):
 def offsets(xy) -> Offsets:
     """Offsets of all pairs from positions (..., n, 2): no angles, a few passes over n x n.
 
-    The position forms of the laws (fleet.control.laws, ``*_xy``) use them: cos and sin of a
-    bearing are <r_ij, v_i> / l_ij and <r_ij, v_i_perp> / l_ij, so fleet.sim needs no
-    arctan2, wrap or cosine per pair (8x less time at n = 50, docs/benchmarks.md).
+    The position form of the avoidance term (fleet.control.laws.avoidance_xy) uses them: the
+    sine of a bearing is <r_ij, v_i_perp> / l_ij, so fleet.sim needs no arctan2, wrap or sine
+    per pair for it.
     """
     xy = np.asarray(xy, float)
     x, y = xy[..., 0], xy[..., 1]
@@ -78,6 +78,31 @@ def offsets(xy) -> Offsets:
     n = xy.shape[-2]
     dist.reshape(*dist.shape[:-2], n * n)[..., :: n + 1] = 1.0  # the diagonal (dist is a fresh C array)
     return Offsets(rx, ry, dist)
+
+
+def pair_bearings(xy, theta, ranges: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+    """(bearing, range or None) of every pair (..., n, n), entry [..., i, j] = j seen by i,
+    diagonal NaN: the values of all_pairs(...).bearing and .range bit for bit (the same
+    operations on the same operands), in a few in-place passes (fleet sim's bearing-only laws:
+    2-3x less time than all_pairs at n = 50)."""
+    xy = np.asarray(xy, float)
+    theta = np.asarray(theta, float)
+    x, y = xy[..., 0], xy[..., 1]
+    rx = x[..., None, :] - x[..., :, None]
+    ry = y[..., None, :] - y[..., :, None]
+    bearing = np.arctan2(ry, rx)
+    bearing -= theta[..., :, None]
+    bearing += np.pi  # wrap_angle, in place: (a + pi) % 2 pi - pi
+    bearing %= 2.0 * np.pi
+    bearing -= np.pi
+    n = theta.shape[-1]
+    bearing.reshape(*bearing.shape[:-2], n * n)[..., :: n + 1] = np.nan
+    rng = None
+    if ranges:
+        rng = rx * rx + ry * ry
+        np.sqrt(rng, out=rng)
+        rng.reshape(*rng.shape[:-2], n * n)[..., :: n + 1] = np.nan
+    return bearing, rng
 
 
 def all_pairs(xy, theta, v, omega, rates: bool = True) -> Visual:

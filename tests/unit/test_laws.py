@@ -152,9 +152,10 @@ def test_weight_zero_entries_are_ignored_even_if_nan():
 
 @pytest.mark.parametrize("graph", ["complete", "ring"])
 def test_position_forms_equal_the_bearing_forms(graph):
-    """fleet.sim evaluates (19) and (22) from offsets (no angles); the agents from bearings.
-    Both must be the same law: equal to rounding, batched or not, and with the same signs."""
-    from fleet.control.measurements import offsets
+    """fleet.sim evaluates (22) from offsets (no angles), and (19) on pair_bearings; the agents
+    from bearings. The same law: (22) equal to rounding, the bearings bit for bit all_pairs',
+    batched or not, with the same signs."""
+    from fleet.control.measurements import offsets, pair_bearings
 
     rng = np.random.default_rng(11)
     adj = make_graph(graph, 7).adjacency()
@@ -163,12 +164,13 @@ def test_position_forms_equal_the_bearing_forms(graph):
     d0 = np.array([0.3, 0.5, 0.8, 1.2]).reshape(4, 1, 1)
     vis = all_pairs(xy, th, 0.2, 0.0, rates=False)
     off = offsets(xy)
-    circ = laws.circular_vision_xy(off, th, adj, 0.1, 0.2)
+    bearing, rng_ = pair_bearings(xy, th, ranges=True)
+    assert np.array_equal(bearing, vis.bearing, equal_nan=True) and np.array_equal(rng_, vis.range, equal_nan=True)
+    circ = laws.circular_vision(bearing, adj, 0.1, 0.2)
     avoid = laws.avoidance_xy(off, th, adj, 0.1, d0)
-    np.testing.assert_allclose(circ, laws.circular_vision(vis.bearing, adj, 0.1, 0.2), rtol=0, atol=1e-13)
     np.testing.assert_allclose(avoid, laws.avoidance(vis.bearing, vis.range, adj, 0.1, d0), rtol=0, atol=1e-12)
     # one experiment alone gives the batch's row to the bit (tests/sim/test_batch.py relies on it)
-    assert np.array_equal(laws.circular_vision_xy(offsets(xy[2]), th[2], adj, 0.1, 0.2), circ[2])
+    assert np.array_equal(laws.circular_vision(pair_bearings(xy[2], th[2])[0], adj, 0.1, 0.2), circ[2])
     assert np.array_equal(laws.avoidance_xy(offsets(xy[2]), th[2], adj, 0.1, 0.8), avoid[2])
 
 
