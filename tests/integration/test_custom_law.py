@@ -62,6 +62,23 @@ def test_law_19_as_a_custom_law_gives_the_built_in_truth_byte_for_byte_over_the_
     assert doc["experiment"]["law"]["sha256"] == __import__("hashlib").sha256(src).hexdigest()
 
 
+def test_law_19_as_a_custom_law_gives_the_built_in_sweep_rows(tmp_path):
+    import csv
+
+    rows = {}
+    for name, base in (("built-in", FIG08), ("custom", CUSTOM / "fig08_custom19.yaml")):
+        sweep = tmp_path / f"{name}.yaml"
+        sweep.write_text(f"name: s{name.replace('-', '')}\nbase: {base}\nset: {{duration_s: 60}}\n"
+                         f"axes:\n  seed: [1, 2, 3]\n")
+        p = fleet("sweep", str(sweep), "--out", str(tmp_path / name), "--in-process", "--quiet")
+        assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+        rows[name] = sorted(csv.DictReader(open(tmp_path / name / "rows.csv")), key=lambda r: r["p.seed"])
+    same = ("final_R", "final_heading_spread_deg", "closest_approach", "closest_neighbour_approach", "contacts",
+            "first_contact_t", "stalled_robots", "safety_active", "deadlocks")
+    for a, b in zip(rows["built-in"], rows["custom"]):  # the truth's figures; the criteria differ by kind
+        assert {k: a[k] for k in same} == {k: b[k] for k in same}
+
+
 def test_a_recording_replays_in_fleet_sim_from_the_file_alone(tmp_path):
     # the law file is not where the run found it: the recording's own attachment serves
     folder = tmp_path / "lab"
