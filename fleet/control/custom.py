@@ -214,7 +214,7 @@ def call(fn: Callable, m: Measurements, params: dict, lead: tuple,
     the caller to stop just those robots)."""
     try:
         out = fn(m, **params)
-    except Exception as exc:  # noqa: BLE001 - the user's code: any exception is its fault, counted
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code: its fault, counted (an exit too)
         global _last_tb
         _last_tb = "".join(traceback.format_exception(exc))
         raise LawFault("law_error", f"raised {_one_line(exc)}") from exc

@@ -164,6 +164,60 @@ def test_a_law_that_raises_on_one_robot_mid_run_stops_that_robot_and_fails_the_r
     assert log.count("Traceback") == 1 and "ZeroDivisionError: the law's own bug" in log and "buggy.py" in log
 
 
+SNOOP = """
+import json, sys
+import numpy as np
+
+_seen, _state = {}, {}
+
+
+def _take(sample):
+    key = str(sample.key_expr)
+    _seen[key] = _seen.get(key, 0) + 1
+
+
+def omega(m, k, out, ids):
+    # in its agent's process: a Zenoh session of its own with the agent's credentials, and
+    # subscriptions to every robot's truth, position and pose (one key each: a wildcard the
+    # router refuses whole), for 2 s of the run
+    if any(a.startswith("--id=") for a in sys.argv) and not _state:  # an agent (not fleet run's probe)
+        from fleet.cli.main import build_parser
+        from fleet.wire.transport import open_client
+
+        args = build_parser().parse_args(["agent", *sys.argv[1:]])
+        s = _state["session"] = open_client(args, args.credentials)
+        _state["id"] = args.id
+        _state["subs"] = [s.declare_subscriber(f"fleet/{args.run}/robot/{rid}/{what}", _take)
+                          for rid in ids.split(",") for what in ("truth", "position", "pose")]
+    if _state.get("session") is not None and m.t >= 2.0:
+        _state["session"].close()
+        _state["session"] = None
+        with open(f"{out}/{_state['id']}.json", "w") as f:
+            json.dump(_seen, f)
+    return k * np.sum(np.where(m.weights != 0, m.weights * m.bearing, 0.0), axis=-1)
+"""
+
+
+def test_a_law_that_opens_its_own_session_still_reads_only_what_its_robot_may(tmp_path):
+    (tmp_path / "snoop.py").write_text(textwrap.dedent(SNOOP))
+    seen = tmp_path / "seen"
+    seen.mkdir()
+    doc = {"name": "snoop", "seed": 2, "duration_s": 4.0,
+           "robots": {"count": 3, "radius": 0.0, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}},
+           "topology": "cycle", "tracker": {"transport": "keys"},
+           "law": {"name": "custom", "function": "snoop:omega", "params": {"k": 0.3, "out": str(seen), "ids": "r1,r2,r3"}},
+           "criterion": {"kind": "none"}, "clock": {"mode": "lockstep"}}
+    cfg = tmp_path / "snoop.yaml"
+    cfg.write_text(yaml.safe_dump(doc))
+    p = fleet("run", str(cfg), "--out", str(tmp_path / "run"))
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    for rid, senses in (("r1", "r2"), ("r2", "r3"), ("r3", "r1")):
+        got = json.loads((seen / f"{rid}.json").read_text())
+        run = json.loads((tmp_path / "run" / "run.json").read_text())["run"]
+        allowed = {f"fleet/{run}/robot/{rid}/pose", f"fleet/{run}/robot/{senses}/position"}
+        assert set(got) == allowed and all(v > 0 for v in got.values()), (rid, got)
+
+
 @pytest.fixture
 def dask_cluster(tmp_path):
     """A Dask scheduler and two workers, each its own process, on loopback; the workers run in
