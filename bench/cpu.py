@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from bench.perf import config
+from bench.common import config
 from bench.roles import sample
 from bench.run import table
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.perf import config
+from bench.common import config
 from bench.roles import sample
 from bench.run import table
 

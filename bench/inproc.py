@@ -35,7 +35,7 @@ def _tracker(n: int) -> float:
 
     import zenoh
 
-    from bench.perf import config
+    from bench.common import config
     from fleet.config_io import parse_experiment
     from tracker_sim.node import TrackerNode
 
@@ -67,7 +67,7 @@ def _agent(n: int) -> float:
 
     import zenoh
 
-    from bench.perf import config
+    from bench.common import config
     from fleet.config_io import parse_experiment
     from fleet.wire.messages import Seen, View, agent_config_for, encode
     from agents.node import AgentNode
@@ -148,7 +148,7 @@ def _lonely():
 def _recording(n: int, folder: Path) -> str:
     import yaml
 
-    from bench.perf import config
+    from bench.common import config
 
     cfg = config(n, "complete", "lockstep", 20.0, True, 401, "view")
     path = folder / "exp.yaml"

@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 import yaml
 
-from bench.perf import LOOP_AGENT, LOOP_POSE, LOOP_TRACKER_HEAD, _router, config
+from bench.common import LOOP_AGENT, LOOP_POSE, LOOP_TRACKER_HEAD, _router, config
 from bench.run import table
 from fleet.wire import keys
 
@@ -63,7 +63,7 @@ import sys, threading, zenoh
 sys.path.insert(0, {root!r})
 from agents.estimator import VisualEstimator
 from agents.policy import decide
-from bench.perf import config
+from bench.common import config
 from fleet.config_io import parse_experiment
 from fleet.wire import keys
 from fleet.wire.messages import Cmd, View, agent_config_for, decode, encode, view_bytes
@@ -106,7 +106,7 @@ with zenoh.open(conf) as s:
 LOOP_TRACKER_WORK = """
 import sys, threading, time, zenoh
 sys.path.insert(0, {root!r})
-from bench.perf import config
+from bench.common import config
 from fleet.config_io import parse_experiment
 from fleet.wire.messages import Cmd, decode
 from tracker_sim.node import TrackerNode
@@ -169,7 +169,7 @@ with zenoh.open(conf) as s:
 LOOP_OBSERVER_WORK = """
 import sys, threading, zenoh
 sys.path.insert(0, {root!r})
-from bench.perf import config
+from bench.common import config
 from fleet.config_io import parse_experiment
 from fleet.run.progress import Progress
 from fleet.view.scan import scan_number

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import yaml
 
-from bench.perf import config, fleet_run
+from bench.common import config
+from bench.perf import fleet_run
 from bench.run import table
 from fleet.config_io import parse_experiment
 

@@ -172,11 +172,28 @@ for _cls in (_Loader, _CLoader):
 _ANCHOR = re.compile(r"(?:^|[\s\[{,:?-])&")  # what could start an anchor (strings too: then the slow path)
 
 
+def set_path(doc: dict, path: str, value, field: str = "axis") -> None:
+    """Set a dotted path in a config mapping, creating mappings on the way. robots.count
+    replaces explicit ids and poses (a new n draws new poses); a sensing field creates the
+    sensing block."""
+    parts = path.split(".")
+    node = doc
+    for p in parts[:-1]:
+        if node.get(p) is None:
+            node[p] = {}
+        if not isinstance(node[p], dict):
+            raise ConfigError(f"{field} {path}: {p} is not a mapping in the base experiment")
+        node = node[p]
+    node[parts[-1]] = value
+    if path == "robots.count":
+        node.pop("ids", None)
+        if node.get("poses") is not None:
+            node.pop("poses")
+
+
 def apply_sets(data, sets) -> dict:
     """The experiment mapping with each ``--set PATH=VALUE`` applied (PATH dotted, as a sweep's
     ``set``; VALUE read as YAML: 0.1, true, ring, [1, 2]); ConfigError on a malformed one."""
-    from fleet.sweep.spec import set_path  # the sweeps' rule for dotted paths, one place
-
     if not isinstance(data, dict):
         return data
     data = json.loads(json.dumps(data, default=_not_json))

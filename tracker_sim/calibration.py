@@ -45,7 +45,7 @@ def fused_error(exp: Experiment) -> FusedError:
         return FusedError(math.sqrt(2.0) * r.fix_sigma_xy, math.radians(r.fix_sigma_theta_deg), slope)
     if not exp.noise.enabled:
         return FusedError(0.0, 0.0, 0.0)
-    circling = exp.law.name.startswith("circular")
+    circling = exp.law.circling
     return _measured(exp.noise.model_dump_json(), exp.tracker.model_dump_json(), exp.robots.speed,
                      exp.law.omega0 if circling else 0.0, exp.robots.omega_max, exp.agent.derivative_window_s)
 

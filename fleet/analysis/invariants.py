@@ -1,4 +1,4 @@
-"""What a run's recording must show whatever faults the run met (issue 24's fault harness).
+"""What a run's recording must show whatever faults the run met (bench/faults.py's fault harness).
 
 Pure over the file and the resolved experiment: the ticks it holds, the truth of every robot
 and every command, each decoded with its wire model. The checks:

@@ -245,7 +245,8 @@ def format_summary(summary: dict) -> str:
     if summary.get("truth_source") and summary["truth_source"] != "the simulated plant":
         lines.insert(0, f"truth      {summary['truth_source']}")
     lines.append(f"final      |p|={f.get('R', float('nan')):.4f}"
-                 + (f"  centre spread={f['centre_spread'] * 100:.1f} cm" if "centre_spread" in f else "")
+                 + (f"  centre spread={f['centre_spread'] * 100:.1f} cm" if "centre_spread" in f
+                    and not summary.get("ring") else "")
                  + (f"  radius={f['radius']:.3f} m" if "radius" in f else ""))
     if "target_radius" in f:
         lines.append(f"circle     target radius {f['target_radius']:.3f} m"

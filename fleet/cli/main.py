@@ -7,7 +7,6 @@ could not start. Config and startup errors print one line, never a traceback.
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
 import threading
@@ -15,6 +14,7 @@ import tempfile
 from pathlib import Path
 
 from fleet.cli.args import add_live_argument, add_set_argument, live_address
+from fleet.cli.output import show_summary
 
 from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, StartupError
 
@@ -108,19 +108,6 @@ def _cmd_new(args) -> int:
         print(f"wrote {path}")
     print(f"next: fleet sim {Path(args.dir) / (args.name + '.yaml')}, then pytest {Path(args.dir) / ('test_' + args.name + '.py')}")
     return 0
-
-
-def show_summary(summary: dict, as_json: bool, header: str, extra=()) -> None:
-    """A summary as JSON, or as a header line, the summary's lines and any extra lines."""
-    from fleet.analysis.summary import format_summary
-
-    if as_json:
-        print(json.dumps(summary, indent=2))
-        return
-    print(header)
-    print(format_summary(summary))
-    for line in extra:
-        print(line)
 
 
 EPILOG = """exit codes:

@@ -37,7 +37,7 @@ def _cmd_run(args) -> int:
 def _cmd_analyze(args) -> int:
     from fleet.analysis.plots import compare, plot
     from fleet.analysis.report import analyze, load
-    from fleet.cli.main import show_summary
+    from fleet.cli.output import show_summary
     from fleet.run.verdict import verdict_lines
 
     if args.compare:

@@ -227,7 +227,10 @@ class Progress:
             if speed > 0:
                 parts.append(f"ETA {max(0.0, dur - t) / speed:4.0f} s")
         parts.append(f"|p|={M.order_parameter(th):.3f}")
-        if self.exp.law.name.startswith("circular"):
+        if self.exp.criterion.radius is not None:  # a circle of the positions alone (a custom law)
+            s = series(self.exp, xy[None], th[None])
+            parts.append(f"radius={s['radius'][0]:5.2f} m spacing error={math.degrees(s['spacing_error'][0]):5.1f} deg")
+        elif self.exp.law.circling:
             s = series(self.exp, xy[None], th[None])
             parts.append(f"centre spread={s['centre_spread'][0] * 100:5.1f} cm")
         if self.exp.criterion_kind() != "none":

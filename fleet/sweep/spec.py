@@ -28,7 +28,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, field_validator, model_validator
 
 from fleet.config import Experiment
-from fleet.config_io import load_experiment, load_yaml, locate_law, parse_experiment, validate_strict
+from fleet.config_io import load_experiment, load_yaml, locate_law, parse_experiment, set_path, validate_strict
 from fleet.errors import ConfigError
 
 ALIASES = {
@@ -119,25 +119,6 @@ class SweepSpec(BaseModel):
 
 def path_of(axis: str) -> str:
     return ALIASES.get(axis, axis)
-
-
-def set_path(doc: dict, path: str, value, field: str = "axis") -> None:
-    """Set a dotted path in a config mapping, creating mappings on the way. robots.count
-    replaces explicit ids and poses (a new n draws new poses); a sensing field creates the
-    sensing block."""
-    parts = path.split(".")
-    node = doc
-    for p in parts[:-1]:
-        if node.get(p) is None:
-            node[p] = {}
-        if not isinstance(node[p], dict):
-            raise ConfigError(f"{field} {path}: {p} is not a mapping in the base experiment")
-        node = node[p]
-    node[parts[-1]] = value
-    if path == "robots.count":
-        node.pop("ids", None)
-        if node.get("poses") is not None:
-            node.pop("poses")
 
 
 def row_id(base_doc: dict, params: dict) -> str:

@@ -68,7 +68,7 @@ def spec_for(exp, sample_series=None) -> ViewSpec:
     def metrics(xy, theta):
         return {k: float(v[0]) for k, v in of(xy, theta).items()}
 
-    turn = math.copysign(1.0, exp.law.omega0) if exp.law.name.startswith("circular") else 0.0
+    turn = math.copysign(1.0, exp.law.omega0) if exp.law.circling else 0.0
     return ViewSpec(tuple(exp.robots.id_list()), tuple(tuple(e) for e in graph.edges), metrics, turn,
                     sensed=_sensed_edges(exp, graph) if exp.sensing is not None else None,
                     radius=exp.robots.radius, speed=exp.robots.speed,

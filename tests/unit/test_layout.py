@@ -11,7 +11,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 ROBOT_SIDE_ALLOWED = ("fleet.control", "fleet.wire", "fleet.config", "fleet.errors", "fleet.cli")
 # what the robot side itself imports through fleet.*: these must stay clear of run/ and analysis/
-SHARED = ("fleet/control", "fleet/wire", "fleet/config.py", "fleet/errors.py", "fleet/__init__.py")
+SHARED = ("fleet/control", "fleet/wire", "fleet/config", "fleet/errors.py", "fleet/__init__.py")
 FORBIDDEN = ("fleet.run", "fleet.analysis", "fleet.sim")
 
 
@@ -71,3 +71,56 @@ def test_every_package_says_what_lives_there():
     for pkg in ("fleet/control", "fleet/wire", "fleet/run", "fleet/analysis", "fleet/cli"):
         doc = ast.get_docstring(ast.parse((ROOT / pkg / "__init__.py").read_text()))
         assert doc and len(doc) > 40, pkg
+
+
+def _module_of(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def test_no_import_circles():
+    """No module imports (at the top or inside a function) one that imports it back, however
+    far round: each package's layers point one way (a lazy import that closes a circle was how
+    the cli, the config loader and the sweeps, and two benchmarks, reached each other)."""
+    paths = files("fleet", "agents", "tracker_sim", "bench")
+    mods = {_module_of(p): p for p in paths}
+    edges: dict[str, set[str]] = {m: set() for m in mods}
+    for m, path in mods.items():
+        for _line, name in imported_modules(path):
+            while name and name not in mods:  # "from a.b import c": the module a.b (c a name in it)
+                name = name.rpartition(".")[0]
+            if name and name != m:
+                edges[m].add(name)
+    # Tarjan's strongly connected components: any of more than one module is a circle
+    index, low, stack, on, circles = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                circles.append(sorted(comp))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    # a package's __init__ that re-exports its modules is not a circle with them
+    circles = [c for c in circles if not all(m == c[0] or m.startswith(c[0] + ".") for m in c)]
+    assert circles == []
