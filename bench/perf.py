@@ -1,4 +1,4 @@
-"""The performance table of issue 12: python -m bench.perf [--quick] [--largest]. Real fleet runs.
+"""The hot path's performance table: python -m bench.perf [--quick] [--largest]. Real fleet runs.
 
 Each row runs the real `fleet run` (router, tracker, one agent process per robot, supervisor,
 recorder) on loopback and reads what happened from the run's own files: the receipt wall time

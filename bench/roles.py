@@ -1,4 +1,4 @@
-"""CPU a tick by role, fleet against the bare middleware, in one run (issue 32's table).
+"""CPU a tick by role, fleet against the bare middleware, in one run (the targets table).
 
     python -m bench.roles [--sizes 5 20 50] [--ticks 1001] [--repeat 3] [--floor]     (python -m bench.perf --roles)
 

@@ -1,4 +1,4 @@
-"""Issue 22's sweeps: contacts, formation and settling with the safety filter off and on.
+"""The safety filter's sweeps: contacts, formation and settling with the safety filter off and on.
 
     python -m bench.safety                 # fleet sim, 20 seeds, filter off and on (minutes)
     python -m bench.safety --networked     # fleet run in lockstep, filter on, default tracker noise, 5 seeds

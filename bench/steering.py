@@ -1,4 +1,4 @@
-"""Issue 33's sweeps: the bare law, the brake-only filter of before and the steering filter.
+"""The steering filter's sweeps: the bare law, the brake-only filter of before and the steering filter.
 
     python -m bench.steering                # fleet sim, 20 seeds x 3 filters x 7 experiments (~20 min, 2 cores)
     python -m bench.steering --networked    # dense20 in fleet run (lockstep, default noise), 5 seeds

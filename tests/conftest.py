@@ -25,3 +25,11 @@ def experiment(**over):
 @pytest.fixture
 def make_exp():
     return lambda **over: parse_experiment(experiment(**over))
+
+
+def docs_text() -> str:
+    """The README and the guides (docs/guides/), whose examples the tests run as written."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    return "\n".join(p.read_text() for p in [root / "README.md", *sorted((root / "docs" / "guides").glob("*.md"))])

@@ -121,7 +121,7 @@ class Clocks:
         return self.clock_pub.matching_status.matching
 
     def link(self) -> tuple[str, ...]:
-        """The routers this session is connected to now (empty while the link is down)."""
+        """The routers this Zenoh session is connected to now (empty while the link is down)."""
         return tuple(str(z) for z in self.s.info.routers_zid())
 
     def wait_link(self, expect_agents: set[str], recorder_seen: bool) -> tuple[str, ...]:

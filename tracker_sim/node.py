@@ -265,7 +265,7 @@ class TrackerNode(Clocks):
 
     def flush(self, timeout_s: float = FLUSH_S) -> bool:
         """Wait until this run's last ticks have left for the router. Behind a slow link (a
-        recorder catching up holds the router back, which holds this session back) they can be
+        recorder catching up holds the router back, which holds this Zenoh session back) they can be
         seconds behind: closing the session sooner drops them (the last 110 ticks of a run that
         fell behind were missing from its recording with 2 s, docs/benchmarks.md)."""
         return flush(self.s, keys.tracker_config(self.run_id), timeout_s)

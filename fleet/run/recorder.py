@@ -66,7 +66,7 @@ class Recorder:
         self._progress = threading.Condition()
         self._closing = threading.Event()  # close() was called: the flush timer ends, and the stop put ends the writer
         self._session = session
-        # close() puts here from this session: the writer, blocked in the channel's recv, ends on it
+        # close() puts here from this Zenoh session: the writer, blocked in the channel's recv, ends on it
         self._stop_key = keys.recorder_stop(run)
         # the run's frequent keys (keys.per_tick) declared: their samples take cached routes
         self._declared = transport.declare_keys(session, hot_keys)

@@ -147,7 +147,7 @@ def open_client(args, credentials_file: str | None = None) -> zenoh.Session:
 
 
 def declare_keys(session: zenoh.Session, key_exprs) -> list[zenoh.KeyExpr]:
-    """Declare to zenoh the exact keys a wildcard subscriber of this session will take. A sample
+    """Declare to zenoh the exact keys a wildcard subscriber of this Zenoh session will take. A sample
     on a declared key takes that key's cached route; one on a key the session has not declared
     is matched against the session's whole table as it arrives (zenoh's Resource::get_matches:
     18-19 us a sample received into Python against 9-10 declared, docs/benchmarks.md). The

@@ -10,11 +10,13 @@ import json
 import math
 import re
 
-from tests.integration.conftest import ROOT, fleet_run
+from tests.integration.conftest import fleet_run
 
 
 def _example() -> str:
-    blocks = re.findall(r"```yaml\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    from tests.conftest import docs_text
+
+    blocks = re.findall(r"```yaml\n(.*?)```", docs_text(), re.S)
     return next(b for b in blocks if b.startswith("name: my-circle"))
 
 

@@ -1,4 +1,4 @@
-"""The README's Python example runs as written, on a real recording."""
+"""The README's and the guides' examples run as written (the Python one on a real recording)."""
 
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ from pathlib import Path
 from fleet.analysis.recording import write_sim_result
 from fleet.config_io import parse_experiment
 from fleet.sim import simulate
-from tests.conftest import experiment
+from tests.conftest import docs_text, experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_make_reader_example_defines_every_name_it_uses(tmp_path):
-    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    blocks = re.findall(r"```python\n(.*?)```", docs_text(), re.S)
     example = next(b for b in blocks if "make_reader" in b)
     write_sim_result(simulate(parse_experiment(experiment(duration_s=1.0))), tmp_path / "run.mcap")
     out = subprocess.run([sys.executable, "-c", example], cwd=tmp_path, capture_output=True, text=True)
@@ -26,7 +26,7 @@ def test_make_reader_example_defines_every_name_it_uses(tmp_path):
 
 
 def _yaml_blocks() -> list[str]:
-    return re.findall(r"```yaml\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    return re.findall(r"```yaml\n(.*?)```", docs_text(), re.S)
 
 
 def test_the_writing_an_experiment_example_validates_and_passes_as_written(tmp_path):

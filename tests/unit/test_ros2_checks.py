@@ -110,11 +110,12 @@ def test_the_ros2_topics_follow_templates_and_overrides():
 
 def test_the_readme_real_robots_snippet_validates(tmp_path):
     import re
-    from pathlib import Path
 
     from fleet.config_io import load_experiment
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    from tests.conftest import docs_text
+
+    readme = docs_text()
     block = next(b for b in re.findall(r"```yaml\n(.*?)```", readme, re.S) if "kind: ros2" in b)
     cfg = tmp_path / "lab.yaml"
     cfg.write_text(yaml.safe_dump({**BASE, **yaml.safe_load(block)}))
