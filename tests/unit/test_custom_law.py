@@ -140,10 +140,11 @@ def test_the_measurements_hold_no_heading_and_no_position():
 def test_law_19_as_a_custom_law_is_bit_for_bit_the_built_in_in_fleet_sim():
     built_in = load_experiment(FIG08)
     own = load_experiment(CUSTOM / "fig08_custom19.yaml")
-    for safety in (True, False):
-        a = simulate(built_in.model_copy(update={"safety": built_in.safety.model_copy(update={"enabled": safety})}))
-        b = simulate(own.model_copy(update={"safety": own.safety.model_copy(update={"enabled": safety})}))
-        assert a.xy.tobytes() == b.xy.tobytes() and a.theta.tobytes() == b.theta.tobytes(), safety
+    for safety, avoid in ((True, False), (False, False), (False, True)):
+        upd = lambda e: e.model_copy(update={"safety": e.safety.model_copy(update={"enabled": safety}),  # noqa: E731
+                                             "avoidance": e.avoidance.model_copy(update={"enabled": avoid})})
+        a, b = simulate(upd(built_in)), simulate(upd(own))
+        assert a.xy.tobytes() == b.xy.tobytes() and a.theta.tobytes() == b.theta.tobytes(), (safety, avoid)
         assert a.omega.tobytes() == b.omega.tobytes()
 
 
