@@ -256,7 +256,7 @@ class TrackerNode(Clocks):
         if self.stop.is_set():
             return False
         if missing:
-            self.event("fault", f"world: robots without sensors at the start after {cfg.start_timeout_s:g} s: "
+            self.event("fault", f"world: robots not ready at the start after {cfg.start_timeout_s:g} s: "
                                 f"{', '.join(missing)}; nothing was commanded")
             self.core.counts["sensor_lost"] += len(missing)
             return False

@@ -48,6 +48,7 @@ class Progress:
         self.tracker_counts: dict[str, int] = {}
         self.tracker_final: dict[str, int] | None = None  # counts of the tracker's last event
         self.agent_counts: dict[str, dict[str, int]] = {}
+        self.world_faults: list[str] = []  # a live world's faults on tracker/events (a robot not ready, lost)
         self.malformed: dict[str, int] = {}  # per key: payloads that failed their model
         self._pose: dict[str, tuple[str, str, bytes]] = {}  # each robot's newest fused pose: key, topic, bytes
         # or, from the observer: t -> each robot's fused pose of that tick (else its newest), taken when judged
@@ -192,6 +193,8 @@ class Progress:
     def _on_event(self, p: keys.Parsed, ev: Event) -> None:
         with self._lock:
             if p.kind == "tracker":
+                if ev.kind == "fault" and ev.detail.startswith("world:") and ev.detail not in self.world_faults:
+                    self.world_faults.append(ev.detail)  # the verdict's, also when nothing was recorded to judge
                 if ev.counts:
                     self.tracker_counts = dict(ev.counts)
                 if ev.kind in ("finished", "stopped"):

@@ -59,6 +59,7 @@ class Reporting:
             summary = analyze(mcap_path)
         except RecordingError as exc:
             summary = {"error": str(exc), "formation_passed": False, "criterion": self.exp.criterion_kind()}
+            failures += progress.world_faults  # what the world said, though no formation was recorded
             failures.append(f"no formation to judge: {exc}")
         else:  # what only the file shows: holes in its timeline; and the bodies' contacts
             failures += [f for f in summary["recording"]["failures"] if "hole" in f]

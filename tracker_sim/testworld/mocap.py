@@ -54,6 +54,8 @@ def main(argv=None) -> int:
     p.add_argument("--sigma-theta-deg", type=float, default=0.5)
     p.add_argument("--dropout", type=float, default=0.02)
     p.add_argument("--frame", default="world")
+    p.add_argument("--clock-offset", type=float, default=0.0,
+                   help="[s] the mocap host's clock ahead of this one (< 0: behind): added to every stamp")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--domain-id", type=int, default=0)
     p.add_argument("--network", choices=("loopback", "system"), default="loopback")
@@ -100,7 +102,7 @@ def main(argv=None) -> int:
             my = y + s * dx + c * dy + a.sigma_xy * rng.normal()
             mth = th + dyaw + math.radians(a.sigma_theta_deg) * rng.normal()
             m = PoseStamped()
-            stamp_of(capture, m.header)
+            stamp_of(capture + int(a.clock_offset * 1e9), m.header)
             m.header.frame_id = a.frame
             m.pose.position.x, m.pose.position.y = mx, my
             set_yaw(m.pose.orientation, mth)

@@ -105,6 +105,9 @@ class Ros2World:
         self.last_odom = np.full(n, mono)
         self.has_fix = np.zeros(n, bool)
         self.has_odom = np.zeros(n, bool)
+        # why each robot's messages were refused: (kind, reason) -> [count, an example], for the
+        # start's one line (a frame other than frame_id, stamps from a skewed clock)
+        self.refused: list[dict[tuple[str, str], list]] = [{} for _ in range(n)]
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
         self._sent: list = [None] * n  # each base's last command (v, omega) and when it went out
@@ -188,6 +191,7 @@ class Ros2World:
                                      10.0 * self.exp.robots.speed + 1.0)
                 if isinstance(got, str):
                     self.counts[f"ros_{got}"] += 1
+                    self._refused(k, kind, got, frame, stamp - now_ns)
                     continue
                 self.counts["ros_odometry"] += 1
                 self.has_odom[k] = True
@@ -198,6 +202,7 @@ class Ros2World:
                             self.offsets[k] if kind == "mocap" else (0.0, 0.0, 0.0))
             if isinstance(got, str):
                 self.counts[f"ros_{got}"] += 1
+                self._refused(k, kind, got, frame, stamp - now_ns)
                 continue
             if kind == "truth":
                 self.counts["ros_truth"] += 1
@@ -211,6 +216,49 @@ class Ros2World:
                 self.state[k] = got
             fixes.append((t, k, got))
         return odometry, fixes
+
+    def _refused(self, k: int, kind: str, reason: str, frame: str, ahead_ns: int) -> None:
+        """Keep a count and the newest example of why robot k's messages of this kind are refused."""
+        slot = self.refused[k].setdefault((kind, reason), [0, None])
+        slot[0] += 1
+        slot[1] = frame if reason == "frame" else ahead_ns / 1e9 if reason in ("future", "old") else None
+
+    def _why_not(self, k: int, kind: str) -> str:
+        """Why robot k has no message of this kind yet, in words: what was refused, and the
+        field to look at; "" when nothing of that kind arrived at all."""
+        topic = self.topics[self.ids[k]]["odom" if kind == "odom" else "mocap"]
+        parts = []
+        for (what, reason), (count, example) in sorted(self.refused[k].items()):
+            if what != kind:
+                continue
+            if reason == "frame":
+                parts.append(f"{count} in frame {example!r} refused on {topic} (world.ros2.frame_id is "
+                             f"{self.cfg.frame_id!r})")
+            elif reason == "future":
+                parts.append(f"{count} stamped {example:.3f} s in the future on {topic}: the publisher's clock "
+                             f"is ahead of this host's (world.ros2.future_s {self.cfg.future_s:g} s)")
+            elif reason == "old":
+                parts.append(f"{count} stamped {-example:.3f} s in the past on {topic}: the publisher's clock is "
+                             f"behind this host's, or a replayed or simulated clock (world.ros2.max_fix_age_s "
+                             f"{self.cfg.max_fix_age_s:g} s)")
+            else:
+                parts.append(f"{count} refused on {topic} ({reason})")
+        return "; ".join(parts)
+
+    def _unheard(self, k: int) -> str:
+        """"" when a base subscribes to robot k's command topic; else why not, in words (another
+        message type on that topic is a cmd_type that does not match the base's)."""
+        if self.cmd_pubs[k].get_subscription_count() > 0:
+            return ""
+        topic = self.topics[self.ids[k]]["cmd"]
+        try:
+            types = sorted({t for name, ts in self.node.get_topic_names_and_types() if name == topic for t in ts}
+                           - {self.cmd_type_name})
+        except Exception:  # noqa: BLE001 - the graph is going: say only what is known
+            types = []
+        other = (f": the topic carries {', '.join(types)} (world.ros2.cmd_type is {self.cfg.cmd_type})"
+                 if types else " (is the base's driver running, on this ROS domain?)")
+        return f"no base subscribes to {topic} as {self.cmd_type_name}{other}"
 
     def _read(self, cls: str, data: bytes):
         """(sec, nanosec, frame_id, a, b) of a message: a PoseStamped's position and quaternion,
@@ -253,18 +301,29 @@ class Ros2World:
                                      f"(world.ros2.robots.<id>.mocap_name)")
 
     def wait_ready(self, timeout_s: float, stop: threading.Event) -> list[str]:
-        """Wait until every robot has a fix and odometry (or timeout_s); the robots still
-        missing one, each with what it lacks."""
+        """Wait until every robot has a fix and odometry and a base subscribed to its commands
+        (or timeout_s); the robots still missing one, each with what it lacks and why: fixes
+        in another frame, stamps from a skewed clock, a command type the base does not take."""
         end = time.monotonic() + timeout_s
         while not stop.is_set():
             self._drain()
             self._scan_bodies()
-            if (self.has_fix.all() and self.has_odom.all()) or time.monotonic() > end:
+            heard = all(p.get_subscription_count() > 0 for p in self.cmd_pubs)
+            if (self.has_fix.all() and self.has_odom.all() and heard) or time.monotonic() > end:
                 break
-            stop.wait(0.02)  # polling the subscriptions (the world's start, once)
-        lacks = [[what for what, has in (("no fix", self.has_fix[k]), ("no odometry", self.has_odom[k])) if not has]
-                 for k in range(len(self.ids))]
-        return [f"{rid} ({' and '.join(lack)})" for rid, lack in zip(self.ids, lacks) if lack]
+            stop.wait(0.02)  # polling the subscriptions and the graph (the world's start, once)
+        out = []
+        for k, rid in enumerate(self.ids):
+            lack = []
+            for what, has, kind in (("no fix", self.has_fix[k], "mocap"), ("no odometry", self.has_odom[k], "odom")):
+                if not has:
+                    why = self._why_not(k, kind)
+                    lack.append(f"{what}: {why}" if why else what)
+            if unheard := self._unheard(k):
+                lack.append(unheard)
+            if lack:
+                out.append(f"{rid} ({'; '.join(lack)})")
+        return out
 
     def first_poses(self) -> np.ndarray:
         """Tick 0: the tracker's clock starts now; every track at its robot's newest fix."""

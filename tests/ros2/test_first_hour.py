@@ -1,0 +1,58 @@
+"""A lab's first hour: a mapping that does not match the lab is told in one line naming the
+robot, the topic and the cause, before any robot moves. The test world is started with the
+lab's side of the mismatch; fleet runs with its own config, as a lab's first try would."""
+
+from __future__ import annotations
+
+import json
+import pytest
+
+from tests.ros2.helpers import finish, resolved, ros2_experiment, start_run, truth_rows, write
+from tracker_sim.testworld.launch import TestWorld
+
+IDS = ["r1", "r2", "r3", "r4", "r5"]
+
+
+def _ros2(data: dict, **over) -> dict:
+    d = json.loads(json.dumps(data))
+    d["world"]["ros2"].update(over)
+    return d
+
+
+# (case, the lab's world, fleet's config, the test world's mocap options, what the line says)
+CASES = [
+    ("cmd type", {"cmd_type": "Twist"}, {"cmd_type": "TwistStamped"}, {},
+     ["no base subscribes to /r1/cmd_vel as geometry_msgs/msg/TwistStamped",
+      "the topic carries geometry_msgs/msg/Twist (world.ros2.cmd_type is TwistStamped)"]),
+    ("frame", {"frame_id": "map"}, {}, {},
+     ["no fix:", "in frame 'map' refused on /vrpn_mocap/scarab_a/pose (world.ros2.frame_id is 'world')"]),
+    ("mocap clock ahead", {}, {}, {"clock_offset": 0.2},
+     ["no fix:", "s in the future on /vrpn_mocap/scarab_a/pose: the publisher's clock is ahead of this host's"]),
+]
+
+
+@pytest.mark.parametrize("case,lab,ours,mocap,says", CASES, ids=[c[0] for c in CASES])
+def test_a_mismatch_is_one_line_naming_robot_topic_and_cause_before_any_robot_moves(
+        tmp_path, domain_id, case, lab, ours, mocap, says):
+    base = ros2_experiment("first-hour", domain_id, duration_s=20.0)
+    base["world"]["ros2"]["start_timeout_s"] = 3.0
+    (tmp_path / "lab").mkdir()
+    world_cfg = write(tmp_path / "lab", _ros2(base, **lab))
+    ours_cfg = write(tmp_path, _ros2(base, **ours))
+    logs = tmp_path / "truth"
+    world = TestWorld(resolved(world_cfg), logs, mocap=mocap)
+    try:
+        code, out = finish(start_run(ours_cfg, tmp_path / "run"), timeout_s=120)
+    finally:
+        world.stop()
+    assert code == 1, out[-3000:]
+    lines = [ln for ln in out.splitlines() if ln.startswith("FAILED") and "not ready at the start" in ln]
+    assert len(lines) == 1, out[-3000:]
+    line = lines[0]
+    assert "r1 (" in line and "nothing was commanded" in line and all(s in line for s in says), line
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert any(all(s in f for s in says) for f in summary["failures"]), summary["failures"]
+    # no base was driven: every truth row of every robot stands still
+    for rid in IDS:
+        rows = truth_rows(logs, rid)
+        assert rows and all(r["v"] == 0.0 and r["omega"] == 0.0 for r in rows), (rid, rows[-3:])
