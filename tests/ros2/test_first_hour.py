@@ -22,12 +22,15 @@ def _ros2(data: dict, **over) -> dict:
 # (case, the lab's world, fleet's config, the test world's mocap options, what the line says)
 CASES = [
     ("cmd type", {"cmd_type": "Twist"}, {"cmd_type": "TwistStamped"}, {},
-     ["no base subscribes to /r1/cmd_vel as geometry_msgs/msg/TwistStamped",
+     ["r1 (no base subscribes to /r1/cmd_vel as geometry_msgs/msg/TwistStamped",
       "the topic carries geometry_msgs/msg/Twist (world.ros2.cmd_type is TwistStamped)"]),
     ("frame", {"frame_id": "map"}, {}, {},
-     ["no fix:", "in frame 'map' refused on /vrpn_mocap/scarab_a/pose (world.ros2.frame_id is 'world')"]),
+     ["r1 (no fix:", "in frame 'map' refused on /vrpn_mocap/scarab_a/pose (world.ros2.frame_id is 'world')"]),
     ("mocap clock ahead", {}, {}, {"clock_offset": 0.2},
-     ["no fix:", "s in the future on /vrpn_mocap/scarab_a/pose: the publisher's clock is ahead of this host's"]),
+     ["r1 (no fix:", "s in the future on /vrpn_mocap/scarab_a/pose: the publisher's clock is ahead of this host's"]),
+    ("mocap name typo", {}, {"robots": {"r1": {"mocap_name": "scarab_aa", "offset": [0.03, 0.0, 90.0]}}}, {},
+     ["r1 (no fix: nothing on /vrpn_mocap/scarab_aa/pose; the mocap publishes /vrpn_mocap/scarab_a/pose, which no "
+      "robot maps to (world.ros2.robots.r1.mocap_name: did you mean 'scarab_a'?)"]),
 ]
 
 
@@ -46,13 +49,40 @@ def test_a_mismatch_is_one_line_naming_robot_topic_and_cause_before_any_robot_mo
     finally:
         world.stop()
     assert code == 1, out[-3000:]
+    _says_it_once(out, tmp_path, says, logs)
+
+
+def _says_it_once(out: str, tmp_path, says, logs) -> None:
     lines = [ln for ln in out.splitlines() if ln.startswith("FAILED") and "not ready at the start" in ln]
     assert len(lines) == 1, out[-3000:]
     line = lines[0]
-    assert "r1 (" in line and "nothing was commanded" in line and all(s in line for s in says), line
+    assert "nothing was commanded" in line and all(s in line for s in says), line
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert any(all(s in f for s in says) for f in summary["failures"]), summary["failures"]
     # no base was driven: every truth row of every robot stands still
     for rid in IDS:
         rows = truth_rows(logs, rid)
         assert rows and all(r["v"] == 0.0 and r["omega"] == 0.0 for r in rows), (rid, rows[-3:])
+
+
+def test_a_second_commander_on_a_robots_cmd_vel_keeps_the_run_from_starting(tmp_path, domain_id):
+    import subprocess
+    import sys
+
+    base = ros2_experiment("first-hour", domain_id, duration_s=20.0)
+    base["world"]["ros2"]["start_timeout_s"] = 3.0
+    cfg = write(tmp_path, base)
+    logs = tmp_path / "truth"
+    world = TestWorld(resolved(cfg), logs)
+    teleop = subprocess.Popen([sys.executable, "-m", "tests.ros2.teleop", "/r3/cmd_vel", str(domain_id)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert teleop.stdout.readline().strip() == "ready"
+        code, out = finish(start_run(cfg, tmp_path / "run"), timeout_s=120)
+    finally:
+        teleop.stdin.close()
+        teleop.wait(20)
+        world.stop()
+    assert code == 1, out[-3000:]
+    _says_it_once(out, tmp_path, ["r3 (/teleop_twist_keyboard also publishes to /r3/cmd_vel: the robot would have "
+                                  "two commanders (a teleop left running?))"], logs)

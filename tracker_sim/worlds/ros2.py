@@ -25,6 +25,7 @@ own cmd_vel timeout stops them (README, Real robots).
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import sys
@@ -243,7 +244,32 @@ class Ros2World:
                              f"{self.cfg.max_fix_age_s:g} s)")
             else:
                 parts.append(f"{count} refused on {topic} ({reason})")
+        if not parts and kind == "mocap":  # nothing at all on its topic: a name that is not the mocap's?
+            near = difflib.get_close_matches(topic, sorted(self.unmapped), n=1, cutoff=0.6)
+            if near:
+                parts.append(f"nothing on {topic}; the mocap publishes {near[0]}, which no robot maps to "
+                             f"(world.ros2.robots.{self.ids[k]}.mocap_name: did you mean {self._body_of(near[0])!r}?)")
+            else:
+                parts.append(f"nothing on {topic}")
         return "; ".join(parts)
+
+    def _body_of(self, topic: str) -> str:
+        """The rigid body's name in a mocap topic (the template's {id})."""
+        head, _, tail = self.cfg.topics.mocap.partition("{id}")
+        return topic[len(head):len(topic) - len(tail)] if tail else topic[len(head):]
+
+    def _other_commanders(self, k: int) -> str:
+        """"" unless another node publishes on robot k's command topic (a teleop left running, a
+        second controller): then which, in words."""
+        topic = self.topics[self.ids[k]]["cmd"]
+        try:
+            others = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                             for i in self.node.get_publishers_info_by_topic(topic)
+                             if i.node_name != self.node.get_name()})
+        except Exception:  # noqa: BLE001 - the graph is going: nothing to say
+            return ""
+        return (f"{', '.join(others)} also publishes to {topic}: the robot would have two commanders (a teleop "
+                f"left running?)") if others else ""
 
     def _unheard(self, k: int) -> str:
         """"" when a base subscribes to robot k's command topic; else why not, in words (another
@@ -321,6 +347,8 @@ class Ros2World:
                     lack.append(f"{what}: {why}" if why else what)
             if unheard := self._unheard(k):
                 lack.append(unheard)
+            if other := self._other_commanders(k):
+                lack.append(other)
             if lack:
                 out.append(f"{rid} ({'; '.join(lack)})")
         return out
