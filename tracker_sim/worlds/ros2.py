@@ -25,7 +25,6 @@ own cmd_vel timeout stops them (README, Real robots).
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import sys
@@ -36,6 +35,7 @@ import numpy as np
 
 from fleet.control.bodies import Bodies
 from tracker_sim.worlds import dds, ros2_cdr
+from tracker_sim.worlds import ros2_ready as ready
 from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
 
 SCAN_S = 0.5  # how often the ROS graph is scanned for unmapped rigid bodies [s]
@@ -224,68 +224,6 @@ class Ros2World:
         slot[0] += 1
         slot[1] = frame if reason == "frame" else ahead_ns / 1e9 if reason in ("future", "old") else None
 
-    def _why_not(self, k: int, kind: str) -> str:
-        """Why robot k has no message of this kind yet, in words: what was refused, and the
-        field to look at; "" when nothing of that kind arrived at all."""
-        topic = self.topics[self.ids[k]]["odom" if kind == "odom" else "mocap"]
-        parts = []
-        for (what, reason), (count, example) in sorted(self.refused[k].items()):
-            if what != kind:
-                continue
-            if reason == "frame":
-                parts.append(f"{count} in frame {example!r} refused on {topic} (world.ros2.frame_id is "
-                             f"{self.cfg.frame_id!r})")
-            elif reason == "future":
-                parts.append(f"{count} stamped {example:.3f} s in the future on {topic}: the publisher's clock "
-                             f"is ahead of this host's (world.ros2.future_s {self.cfg.future_s:g} s)")
-            elif reason == "old":
-                parts.append(f"{count} stamped {-example:.3f} s in the past on {topic}: the publisher's clock is "
-                             f"behind this host's, or a replayed or simulated clock (world.ros2.max_fix_age_s "
-                             f"{self.cfg.max_fix_age_s:g} s)")
-            else:
-                parts.append(f"{count} refused on {topic} ({reason})")
-        if not parts and kind == "mocap":  # nothing at all on its topic: a name that is not the mocap's?
-            near = difflib.get_close_matches(topic, sorted(self.unmapped), n=1, cutoff=0.6)
-            if near:
-                parts.append(f"nothing on {topic}; the mocap publishes {near[0]}, which no robot maps to "
-                             f"(world.ros2.robots.{self.ids[k]}.mocap_name: did you mean {self._body_of(near[0])!r}?)")
-            else:
-                parts.append(f"nothing on {topic}")
-        return "; ".join(parts)
-
-    def _body_of(self, topic: str) -> str:
-        """The rigid body's name in a mocap topic (the template's {id})."""
-        head, _, tail = self.cfg.topics.mocap.partition("{id}")
-        return topic[len(head):len(topic) - len(tail)] if tail else topic[len(head):]
-
-    def _other_commanders(self, k: int) -> str:
-        """"" unless another node publishes on robot k's command topic (a teleop left running, a
-        second controller): then which, in words."""
-        topic = self.topics[self.ids[k]]["cmd"]
-        try:
-            others = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                             for i in self.node.get_publishers_info_by_topic(topic)
-                             if i.node_name != self.node.get_name()})
-        except Exception:  # noqa: BLE001 - the graph is going: nothing to say
-            return ""
-        return (f"{', '.join(others)} also publishes to {topic}: the robot would have two commanders (a teleop "
-                f"left running?)") if others else ""
-
-    def _unheard(self, k: int) -> str:
-        """"" when a base subscribes to robot k's command topic; else why not, in words (another
-        message type on that topic is a cmd_type that does not match the base's)."""
-        if self.cmd_pubs[k].get_subscription_count() > 0:
-            return ""
-        topic = self.topics[self.ids[k]]["cmd"]
-        try:
-            types = sorted({t for name, ts in self.node.get_topic_names_and_types() if name == topic for t in ts}
-                           - {self.cmd_type_name})
-        except Exception:  # noqa: BLE001 - the graph is going: say only what is known
-            types = []
-        other = (f": the topic carries {', '.join(types)} (world.ros2.cmd_type is {self.cfg.cmd_type})"
-                 if types else " (is the base's driver running, on this ROS domain?)")
-        return f"no base subscribes to {topic} as {self.cmd_type_name}{other}"
-
     def _read(self, cls: str, data: bytes):
         """(sec, nanosec, frame_id, a, b) of a message: a PoseStamped's position and quaternion,
         an Odometry's twist linear.x and angular.z; None if it does not decode as its type.
@@ -338,20 +276,7 @@ class Ros2World:
             if (self.has_fix.all() and self.has_odom.all() and heard) or time.monotonic() > end:
                 break
             stop.wait(0.02)  # polling the subscriptions and the graph (the world's start, once)
-        out = []
-        for k, rid in enumerate(self.ids):
-            lack = []
-            for what, has, kind in (("no fix", self.has_fix[k], "mocap"), ("no odometry", self.has_odom[k], "odom")):
-                if not has:
-                    why = self._why_not(k, kind)
-                    lack.append(f"{what}: {why}" if why else what)
-            if unheard := self._unheard(k):
-                lack.append(unheard)
-            if other := self._other_commanders(k):
-                lack.append(other)
-            if lack:
-                out.append(f"{rid} ({'; '.join(lack)})")
-        return out
+        return ready.not_ready(self)
 
     def first_poses(self) -> np.ndarray:
         """Tick 0: the tracker's clock starts now; every track at its robot's newest fix."""
