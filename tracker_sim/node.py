@@ -240,6 +240,7 @@ class TrackerNode(Clocks):
         finally:
             if self.world.live:  # the run's end, a stop, a dead supervisor, an error: every robot at zero
                 self.world.stop_all()
+                self.tell_world()  # a stop that reached no base is said before the run's last event
         counts = self.all_counts()
         stopped = self.stop.is_set()
         self.event("finished" if not stopped else "stopped", counts=counts)

@@ -86,3 +86,29 @@ def test_a_second_commander_on_a_robots_cmd_vel_keeps_the_run_from_starting(tmp_
     assert code == 1, out[-3000:]
     _says_it_once(out, tmp_path, ["r3 (/teleop_twist_keyboard also publishes to /r3/cmd_vel: the robot would have "
                                   "two commanders (a teleop left running?))"], logs)
+
+
+def test_a_stop_that_reaches_no_base_is_told_naming_the_robot(tmp_path, domain_id):
+    """A stop is received only by a matched reader: a base whose driver left (here: shut down
+    cleanly, so DDS unmatches it at once) received none of the final stops, and the run says so."""
+    import signal
+
+    from tests.ros2.helpers import moving, wait_until
+
+    base = ros2_experiment("stop-unheard", domain_id, duration_s=60.0, criterion={"kind": "none"})
+    cfg = write(tmp_path, base)
+    logs = tmp_path / "truth"
+    world = TestWorld(resolved(cfg), logs)
+    try:
+        run = start_run(cfg, tmp_path / "run")
+        wait_until(lambda: moving(logs, IDS), 60, "every robot driving")
+        world.kill("robot-r3", signal.SIGTERM)  # its driver shuts down: its sensors go quiet too
+        code, out = finish(run, timeout_s=120)
+    finally:
+        world.stop()
+    assert code == 1, out[-3000:]
+    told = [ln for ln in out.splitlines() if "the stop reached no base of" in ln]
+    assert told == ["FAILED     world: the stop reached no base of r3: nothing subscribes to their cmd_vel (a driver "
+                    "gone?); only the bases' own cmd_vel timeout stops them"], out[-3000:]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["tracker_counts"]["ros_stops_unheard"] == 1

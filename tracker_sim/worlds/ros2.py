@@ -78,11 +78,12 @@ class Ros2World:
         n = len(self.ids)
         self.truth_source = "truth topic" if cfg.topics.truth else "mocap"
         counts.update({f"ros_{r}": 0 for r in REASONS}, ros_fixes=0, ros_odometry=0, ros_truth=0,
-                      ros_cmd_sent=0, ros_stops=0, sensor_lost=0)
+                      ros_cmd_sent=0, ros_stops=0, ros_stops_unheard=0, sensor_lost=0)
         self.record = None  # set by the tracker node: (topic, type name, bytes) -> None
         self._unrecorded: list = []  # this tick's ROS 2 input, recorded after the views went out
         self.faults: list[str] = []  # new fault lines for tracker/events, taken by the node
         self.warnings: list[str] = []  # new warning lines (an unmapped rigid body), taken by the node
+        self.stops_unheard: set[str] = set()  # robots whose final stop no base subscribed to
         self.unmapped: set[str] = set()
         self._scanned = -math.inf
         self.ended = False  # stop-all after a lost sensor: every robot held, the run is over
@@ -397,12 +398,22 @@ class Ros2World:
 
     def stop_all(self) -> None:
         """Zero velocity to every robot, stop_repeats times, each waited for until the bases
-        acknowledged it (reliable QoS; a base that is gone acknowledges nothing: 0.2 s each)."""
+        acknowledged it (reliable QoS; a base that is gone acknowledges nothing: 0.2 s each).
+        A stop with no base subscribed is acknowledged by nobody, whatever rclpy's wait says:
+        once robots were commanded, the robots whose stop nobody received are a world fault
+        (their own cmd_vel timeout is all that stops them), counted as ros_stops_unheard."""
         from rclpy.duration import Duration
 
         if not self.ctx.ok():
             return
         n = len(self.ids)
+        unheard = [rid for rid, pub in zip(self.ids, self.cmd_pubs)
+                   if rid not in self.stops_unheard and pub.get_subscription_count() == 0]
+        if unheard and self.counts["ros_cmd_sent"] > 0:
+            self.stops_unheard.update(unheard)
+            self.counts["ros_stops_unheard"] = len(self.stops_unheard)
+            self.faults.append(f"world: the stop reached no base of {', '.join(unheard)}: nothing subscribes to "
+                               f"their cmd_vel (a driver gone?); only the bases' own cmd_vel timeout stops them")
         for _ in range(self.cfg.stop_repeats):
             self.command(np.zeros(n), np.zeros(n), force=True)
             for pub in self.cmd_pubs:
