@@ -75,6 +75,8 @@ class Experiment(Strict):
         unknown = sorted(set(self.world.ros2.robots) - set(self.robots.id_list()))
         if unknown:
             raise ValueError(f"world.ros2.robots names unknown robots {unknown}")
+        if (bad := self.world.ros2.bad_topic(self.robots.id_list())) is not None:
+            raise ValueError(f"world.ros2: {bad}")
         return self
 
     @model_validator(mode="after")

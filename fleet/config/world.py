@@ -107,7 +107,27 @@ class Ros2(Strict):
     def _frame(cls, v):
         if not v or not re.match(r"^[A-Za-z0-9_/]+$", v):
             raise ValueError(f"frame_id {v!r} must be letters, digits, _ and /")
+        if v.startswith("/"):
+            raise ValueError(f"frame_id {v!r} must not start with / (tf2 refuses such frame ids: {v.lstrip('/')!r})")
         return v
+
+    def bad_topic(self, ids) -> str | None:
+        """The first topic a robot's id or mocap name makes that is not a ROS 2 name (a token
+        starting with a digit, a '-'), said with what to change; None if every one is."""
+        for rid in ids:
+            r = self.robots.get(rid)
+            name = (r.mocap_name if r is not None else None) or rid
+            for what, template, given, put in (("cmd", self.topics.cmd, r and r.cmd, rid),
+                                                ("odom", self.topics.odom, r and r.odom, rid),
+                                                ("mocap", self.topics.mocap, r and r.mocap, name)):
+                topic = given or template.replace("{id}", put)
+                tokens = [t for t in topic.lstrip("~/").split("/")]
+                if not all(re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", t) for t in tokens):
+                    cause = (f"mocap_name {put!r}" if what == "mocap" and put != rid else f"robot id {rid!r}")
+                    return (f"{cause} makes the {what} topic {topic!r}, which is not a ROS 2 topic name (each "
+                            f"part starts with a letter or _ and holds letters, digits and _ only): rename it, or "
+                            f"give world.ros2.robots.{rid}.{what}")
+        return None
 
 
 class World(Strict):

@@ -1,5 +1,6 @@
 """A custom law on the ROS 2 world, through fleet's pytest plugin (fleet_ros2): the agents run
-the researcher's callable exactly as they run the paper's laws, against the ROS 2 test world."""
+the researcher's callable exactly as they run the paper's laws, against the ROS 2 test world
+(in a frame other than 'world': the test world's mocap and truth take the config's frame)."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ def test_law_19_as_a_custom_law_drives_the_ros2_test_world(tmp_path, domain_id, 
     data["law"] = {"name": "custom", "function": "circle19:omega", "params": {"kappa": 0.05, "omega0": 0.2}}
     data["safety"] = {**data.get("safety", {}), "orbit": 1.0}
     data["criterion"] = {"kind": "none"}
+    data["world"]["ros2"]["frame_id"] = "map"  # a rehearsal in the lab's frame: the test world's truth is in it too
     cfg = tmp_path / "custom-ros2.yaml"
     cfg.write_text(yaml.safe_dump(data))
     out = fleet_ros2(cfg)

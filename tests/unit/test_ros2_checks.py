@@ -84,6 +84,9 @@ BASE = {"name": "r", "robots": {"count": 2}, "law": {"name": "circular-vision", 
     ({"kind": "ros2", "ros2": {"robots": {"r9": {}}}}, None, "unknown robots ['r9']"),
     ({"kind": "ros2", "ros2": {"topics": {"odom": "/{id}/odom{x}"}}}, None, "the only placeholder"),
     ({"kind": "sim", "ros2": {}}, None, "kind sim"),
+    ({"kind": "ros2", "ros2": {"frame_id": "/world"}}, None, "must not start with / (tf2 refuses"),
+    ({"kind": "ros2", "ros2": {"robots": {"r1": {"mocap_name": "2a"}}}}, None,
+     "mocap_name '2a' makes the mocap topic '/vrpn_mocap/2a/pose', which is not a ROS 2 topic name"),
 ])
 def test_bad_ros2_config_is_exit_2_with_one_line(tmp_path, world, clock, words):
     cfg = tmp_path / "bad.yaml"
@@ -130,3 +133,13 @@ def test_the_shipped_ros2_config_validates():
 
     exp = load_experiment(Path(__file__).resolve().parents[2] / "configs" / "ros2" / "fig08_testworld.yaml")
     assert exp.world.kind == "ros2" and exp.world.ros2.topics.truth == "/testworld/{id}/truth"
+
+
+@pytest.mark.parametrize("rid", ["1r", "r-1"])
+def test_a_robot_id_that_makes_no_ros_name_is_one_line_not_a_traceback(tmp_path, rid):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(yaml.safe_dump({**BASE, "robots": {"ids": [rid, "r2"]}, "world": {"kind": "ros2"}}))
+    done = subprocess.run([sys.executable, "-m", "fleet", "validate", str(cfg)], capture_output=True, text=True)
+    err = (done.stderr + done.stdout).strip()
+    assert done.returncode == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert f"world.ros2: robot id {rid!r} makes the cmd topic '/{rid}/cmd_vel', which is not a ROS 2 topic name" in err

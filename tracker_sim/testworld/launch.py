@@ -44,7 +44,7 @@ def commands(exp, log_dir: Path | None, mocap: dict) -> list[tuple[str, list[str
         argv = py + ["tracker_sim.testworld.robot", "--name", rid, "--pose", repr(pose.x), repr(pose.y),
                      repr(pose.theta), "--cmd", tp["cmd"], "--cmd-type", cfg.cmd_type, "--odom", tp["odom"],
                      "--truth", truth, "--speed", repr(exp.robots.speed), "--omega-max", repr(exp.robots.omega_max),
-                     "--seed", str(exp.seed * 1000 + k)] + common
+                     "--seed", str(exp.seed * 1000 + k), "--frame", cfg.frame_id] + common
         if log_dir is not None:
             argv += ["--log", str(log_dir / f"{rid}.jsonl")]
         out.append((f"robot-{rid}", argv))

@@ -42,6 +42,7 @@ def main(argv=None) -> int:
     p.add_argument("--domain-id", type=int, default=0)
     p.add_argument("--network", choices=("loopback", "system"), default="loopback")
     p.add_argument("--log")
+    p.add_argument("--frame", default="world", help="the frame of the ground truth (the mocap's)")
     a = p.parse_args(argv)
     stop = stop_event()
     rclpy, ctx, node = start(f"testworld_{a.name}", a.domain_id, a.network)
@@ -105,7 +106,7 @@ def main(argv=None) -> int:
         odom_pub.publish(o)
         t = PoseStamped()
         stamp_of(ns, t.header)
-        t.header.frame_id = "world"
+        t.header.frame_id = a.frame  # the mocap's frame (world.ros2.frame_id): the truth is judged in it
         t.pose.position.x, t.pose.position.y = state["x"], state["y"]
         set_yaw(t.pose.orientation, state["th"])
         truth_pub.publish(t)
