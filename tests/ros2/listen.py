@@ -21,7 +21,8 @@ def main() -> int:
         f.write(json.dumps({"stamp_ns": m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
                             "frame": m.header.frame_id, "x": m.pose.pose.position.x, "y": m.pose.pose.position.y,
                             "yaw": yaw(m.pose.pose.orientation),
-                            "var_x": m.pose.covariance[0]}) + "\n")
+                            "var_x": m.pose.covariance[0],
+                            "var_z_roll_pitch": [m.pose.covariance[k] for k in (14, 21, 28)]}) + "\n")
     node.create_subscription(PoseWithCovarianceStamped, topic, got,
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
     print("ready", flush=True)

@@ -110,6 +110,8 @@ def _fused_pose_is_the_robots(heard: Path, truth_log: Path, ticks: int) -> None:
     errors.sort()
     assert len(errors) > 0.8 * len(rows) and errors[len(errors) // 2] < 0.02, errors[len(errors) // 2:][:5]
     assert all(r["var_x"] > 0 for r in rows)
+    # z, roll and pitch are not estimated: said with a large variance, never 0 ("known exactly")
+    assert all(min(r["var_z_roll_pitch"]) >= 1e3 for r in rows)
 
 
 FAULTS = {  # what is done -> (which robots must stop, bound [s] from the fault to standing still,

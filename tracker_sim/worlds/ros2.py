@@ -35,6 +35,10 @@ import numpy as np
 
 from fleet.control.bodies import Bodies
 from tracker_sim.worlds import dds, ros2_cdr
+
+# the variance given to the fused pose's z, roll and pitch, which a planar EKF does not estimate:
+# large, as REP 105 consumers (robot_localization, RViz) read "unknown", never 0 ("known exactly")
+UNESTIMATED_VARIANCE = 1e6
 from tracker_sim.worlds import ros2_ready as ready
 from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
 
@@ -390,6 +394,7 @@ class Ros2World:
             if pub.get_subscription_count() == 0:  # 1.7 us: nobody listens, nothing to build
                 continue
             cov = [0.0] * 36
+            cov[14] = cov[21] = cov[28] = UNESTIMATED_VARIANCE  # z, roll, pitch: not estimated, not known
             for i, a in enumerate((0, 1, 5)):  # x, y, yaw of the 6x6 (x y z roll pitch yaw)
                 for j, b in enumerate((0, 1, 5)):
                     cov[6 * a + b] = e.cov[3 * i + j]
