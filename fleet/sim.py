@@ -156,10 +156,9 @@ def _custom(p: Params, adjacency, xy, theta, omega_now, t, v_now):
     except custom.LawFault as exc:
         faults[exc.reason] = np.ones(lead, bool)
         return np.zeros(lead), np.zeros(lead), faults
-    bad = ~np.isfinite(om) | (~np.isfinite(v) if v is not None else False)
-    faults["law_nonfinite"] = np.asarray(bad, bool) & np.ones(lead, bool)
-    v = speed if v is None else np.clip(np.where(bad, 0.0, v), 0.0, speed)
-    return v, np.where(bad, 0.0, om), faults
+    faults["law_nonfinite"] = ~np.isfinite(om) | (~np.isfinite(v) if v is not None else False)
+    # those robots stop in formation_omega, after the avoidance term is added
+    return (speed if v is None else np.clip(v, 0.0, speed)), om, faults
 
 
 @dataclass

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from fleet.config import Experiment
 from fleet.config_io import LAW_ATTACHMENT, experiment_from_metadata, metadata_doc
+from fleet.control.custom import sha256_of
 from fleet.errors import ConfigError, MessageError, RecordingError
 from fleet.analysis.reading import read_attachments, read_metadata
 
@@ -34,7 +35,7 @@ def experiment_of(path) -> tuple[Experiment, bytes | None]:
     if law.name == "custom":
         name = Path(law.file or "law.py").name
         here = Path(law.file) if law.file else None
-        if here is None or not here.is_file() or hashlib.sha256(here.read_bytes()).hexdigest() != law.sha256:
+        if here is None or not here.is_file() or sha256_of(here) != law.sha256:
             src = att.get(LAW_ATTACHMENT + name)
             if src is None:
                 raise RecordingError(f"{path}: the custom law {law.function} is not attached ({LAW_ATTACHMENT}{name})")

@@ -76,13 +76,14 @@ def criterion_mask(exp: Experiment, s: dict[str, np.ndarray], tol: Tolerances | 
     kind = exp.criterion_kind()
     tol = tol or exact(exp)
     if kind == "circle":
+        third_gap = 2 * math.pi / exp.robots.n / 3
         spacing = tol.spacing
         if exp.criterion.radius == "any" and tol.how["spacing"] != "set":  # the noise at each sample's radius
-            spacing = np.clip(tol.spacing_arc / np.maximum(s["radius"], 1e-9), tol.spacing, 2 * math.pi / exp.robots.n / 3)
+            spacing = np.clip(tol.spacing_arc / np.maximum(s["radius"], 1e-9), tol.spacing, third_gap)
         strict = (s["centre_spread"] <= tol.centre) & (s["radius_error"] <= tol.radius) & (
             s["spacing_error"] <= spacing)
         if exp.criterion.radius is not None:  # positions alone: no heading says the circle is travelled
-            return strict, s["spacing_error"] <= 2 * math.pi / exp.robots.n / 3
+            return strict, s["spacing_error"] <= third_gap
         return strict, s["R"] <= LOOSE_P
     if kind == "parallel":
         return s["heading_spread"] <= tol.heading, s["R"] >= LOOSE_R
@@ -130,7 +131,7 @@ def law_failures(counts_by_robot: dict[str, dict]) -> list[str]:
     shape (law_error) or a value not finite (law_nonfinite), each a safe stop."""
     out = []
     for rid, c in sorted(counts_by_robot.items()):
-        got = {k: int(c.get(k, 0)) for k in LAW_FAULTS if isinstance(c.get(k, 0), int) and c.get(k, 0)}
+        got = {k: n for k in LAW_FAULTS if isinstance(n := c.get(k, 0), int) and n}
         if got:
             what = ", ".join(f"{k} {v}" for k, v in got.items())
             out.append(f"robot {rid}: its law failed on {sum(got.values())} tick(s) ({what}); it was stopped "

@@ -14,7 +14,6 @@ from functools import cached_property
 import numpy as np
 
 TOPOLOGIES = ("complete", "ring", "path", "star", "cycle")
-DIRECTED_TOPOLOGIES = ("cycle",)
 
 
 @dataclass(frozen=True)

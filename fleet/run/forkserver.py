@@ -143,7 +143,9 @@ def main() -> int:
 
     for mod in PRELOAD:
         importlib.import_module(mod)
-    law = os.environ.pop("FLEET_PRELOAD_LAW", None)  # the run's custom law (children.PRELOAD_LAW)
+    from fleet.run.children import PRELOAD_LAW
+
+    law = os.environ.pop(PRELOAD_LAW, None)  # the run's custom law, set by children.ForkServer
     if law:
         from fleet.control.custom import load_module
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from fleet.analysis import metrics as M
-from fleet.analysis.summary import deadlock_totals, evaluate
+from fleet.analysis.summary import LAW_FAULTS, deadlock_totals, evaluate
 from fleet.config import Experiment
 
 POLYGON_TOL = 0.1  # rad: every ring step within this of 2 pi d / n counts as the polygon {n/d}
@@ -38,7 +38,6 @@ def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, t
         "final_R": f.get("R"),
         "final_centre_spread": f.get("centre_spread"),
         "final_radius_error": f.get("radius_error"),
-        "final_radius": f.get("radius"),
         "final_radius": f.get("radius"),
         "final_spacing_error_deg": _deg(f.get("spacing_error")),
         "final_heading_spread_deg": _deg(f.get("heading_spread")),
@@ -77,7 +76,7 @@ def outcome(exp: Experiment, t, xy, theta, counts=None, contacts=None, v=None, t
         row["polygon_step_error_deg"] = math.degrees(dev)
     # a custom law's failed calls (each a robot stopped for a tick): the row does not pass
     faults = sum(int(c.get(k, 0)) for c in (agents if agents is not None else [counts])
-                 for k in ("law_error", "law_nonfinite") if isinstance(c, dict))
+                 if isinstance(c, dict) for k in LAW_FAULTS)
     row["law_faults"] = faults
     row["passed"] = row["passed"] and not faults
     return {k: _finite(v) for k, v in row.items()}
