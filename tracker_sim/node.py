@@ -18,7 +18,7 @@ from fleet.control.sensing import seen_by, switches
 from fleet.wire import keys
 from fleet.config import Experiment
 from fleet.wire import batch
-from fleet.wire.messages import MAX_DETAIL, Clock, Event, encode
+from fleet.wire.messages import MAX_DETAIL, WORLD_NOT_STARTED, Clock, Event, encode
 from fleet.wire.transport import TokenWatch, declare_keys, flush, undeclare_keys
 from tracker_sim.clocks import Clocks
 from tracker_sim.core import TrackerCore
@@ -252,14 +252,19 @@ class TrackerNode(Clocks):
         """A live world: wait for every robot's first fix and odometry, then start every track
         there. A robot that never reports is a fault (the run ends, failed, naming it)."""
         cfg = self.exp.world.ros2
-        missing = self.world.wait_ready(cfg.start_timeout_s, self.stop)
+        started = time.monotonic()
+        problems = self.world.wait_ready(cfg.start_timeout_s, self.stop)
         self.tell_world()
         if self.stop.is_set():
             return False
-        if missing:
-            self.event("fault", f"world: robots not ready at the start after {cfg.start_timeout_s:g} s: "
-                                f"{', '.join(missing)}; nothing was commanded")
-            self.core.counts["sensor_lost"] += len(missing)
+        if problems:  # one fault a problem, then what it means: nothing moved (fleet doctor tells the same)
+            for line in problems:
+                self.event("fault", WORLD_NOT_STARTED + line)
+            self.event("fault", WORLD_NOT_STARTED + f"nothing was commanded ({len(problems)} problem"
+                                                    f"{'s' if len(problems) > 1 else ''} above, judged after "
+                                                    f"{time.monotonic() - started:.1f} s; `fleet doctor CONFIG` "
+                                                    f"shows every robot's topics)")
+            self.core.counts["world_refused"] = len(problems)
             return False
         self.core.start_live()
         return True

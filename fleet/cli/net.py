@@ -107,7 +107,9 @@ def add_commands(sub) -> None:
 
     cli_run.add_commands(sub)
 
+    from fleet.cli.doctor import add_command as add_doctor
     from fleet.cli.testworld import add_command as add_testworld
 
     add_testworld(sub)
+    add_doctor(sub)
 

@@ -100,6 +100,16 @@ class Ros2(Strict):
                                 "stop-robot: the others go on (the run still fails)")
     start_timeout_s: float = Field(10.0, gt=0, le=600.0, description="wait this long for every robot's first fix "
                                                                     "and odometry [s]")
+    discovery_s: float = Field(2.0, gt=0, le=60.0, description="the start judges the ROS graph (a base on each "
+                                                              "cmd_vel, no other publisher there) no sooner than "
+                                                              "this after fleet's node joined it: DDS discovery [s]")
+    max_clock_ahead_s: float = Field(0.01, ge=0, le=1.0, description="a source whose stamps run ahead of this "
+                                                                    "host's clock by more (its median, stamp against "
+                                                                    "receipt) keeps the run from starting [s]")
+    max_clock_behind_s: float = Field(0.25, gt=0, le=5.0, description="the same, behind this host's clock (skew "
+                                                                     "and transport delay together) [s]")
+    max_tilt_deg: float = Field(30.0, gt=0, le=90.0, description="a fix whose body z is further than this from "
+                                                                "the mocap's z is refused (a Y-up mocap) [deg]")
     stop_repeats: int = Field(3, ge=2, le=100, description="zero velocity is sent this many times at every stop")
 
     @field_validator("frame_id")

@@ -93,7 +93,15 @@ class Launcher:
         left = max(0.1, end - time.monotonic())
         if self.stop.is_set():
             return
-        if tracker.wait_for({keys.tracker_alive(self.run)}, left):
-            c = self.child("tracker")
-            raise StartupError("the tracker did not come up" + (f" (see {c.log}): {c.tail(2)}" if c else ""))
+        end = time.monotonic() + left
+        c = self.child("tracker")
+        # in slices: a tracker that exits while starting (its world could not start) is said at once
+        while tracker.wait_for({keys.tracker_alive(self.run)}, min(0.5, max(0.0, end - time.monotonic()))):
+            if c is not None and not c.alive():
+                raise StartupError(f"the tracker exited with code {c.proc.returncode} before coming up "
+                                   f"(see {c.log}): {c.tail(1)}")
+            if time.monotonic() >= end or self.stop.is_set():
+                if self.stop.is_set():
+                    return
+                raise StartupError("the tracker did not come up" + (f" (see {c.log}): {c.tail(2)}" if c else ""))
 

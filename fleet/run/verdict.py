@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from fleet.wire.messages import WORLD_NOT_STARTED
+
 DIED = ("router-died", "tracker-died", "recorder-died")
 
 
@@ -116,10 +118,15 @@ ENDED_WELL = ("finished", "passed")  # reasons a run may end with and still pass
 
 
 def decide(reason: str, criterion: str, formation_passed: bool, failures: list[str]) -> dict:
-    """The run's one verdict: ``passed`` (bool), ``verdict`` (passed | failed | interrupted),
-    every failure (the formation's among them) and the exit code (0, 1, 130). An interrupted
-    run never passed, whatever its criterion; a run with any failure failed."""
+    """The run's one verdict: ``passed`` (bool), ``verdict`` (passed | failed | refused |
+    interrupted), every failure (the formation's among them) and the exit code (0, 1, 2, 130).
+    An interrupted run never passed, whatever its criterion; a run whose world kept it from
+    starting (a ROS 2 mapping that does not match the lab) was refused, exit 2, with only the
+    world's lines; a run with any failure failed."""
     failures = list(dict.fromkeys(failures))
+    refused = [f for f in failures if f.startswith(WORLD_NOT_STARTED)]
+    if refused and reason != "interrupted":  # nothing moved: what kept it from starting, not its consequences
+        return {"passed": False, "verdict": "refused", "failures": refused, "exit_code": 2}
     if criterion != "none" and not formation_passed:
         failures.append(f"the {criterion} formation was not reached and held (criterion.kind {criterion})")
     if reason == "interrupted":

@@ -112,6 +112,11 @@ class Clock(Wire):
     t: float
 
 
+# a tracker fault event's detail that begins so: the world kept the run from starting (one
+# problem an event); the supervisor's verdict is then "refused", exit 2
+WORLD_NOT_STARTED = "world: not started: "
+
+
 class Event(Wire):
     """A lifecycle step, warning, fault or counts report. Who sent it is the key it came on
     (fleet/<run>/robot/<id>/events, tracker/events, supervisor/events), never ``source``."""

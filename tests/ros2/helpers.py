@@ -83,6 +83,16 @@ def stopped_row(log_dir: Path, rid: str, hold_s: float = 0.6) -> dict | None:
     return rows[k] if rows[-1]["wall_ns"] - rows[k]["wall_ns"] >= hold_s * 1e9 else None
 
 
+def zero_since(log_dir: Path, rid: str, since_ns: int) -> int | None:
+    """When the robot's base received its newest zero command [wall ns], if that was at or
+    after since_ns (a stop from fleet); None if no zero reached it since. Read from the base's
+    own receipt, not from the first standing row: a base starved of CPU for its cmd_vel timeout
+    (the hypervisor, a shutdown burst) stands by its timeout a tick before the zero is handled."""
+    rows = truth_rows(log_dir, rid)
+    got = max((r.get("zero_ns") or 0 for r in rows), default=0)
+    return got if got >= since_ns else None
+
+
 def stopped_since(log_dir: Path, rid: str, hold_s: float = 0.6) -> int | None:
     """The wall time [ns] from which the robot has stood still (stopped_row), or None."""
     row = stopped_row(log_dir, rid, hold_s)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.ros2.helpers import (all_stopped, finish, moving, pid_of, resolved, ros2_experiment,
+from tests.ros2.helpers import (all_stopped, zero_since, finish, moving, pid_of, resolved, ros2_experiment,
                                 start_run, wait_until, write)
 from tracker_sim.testworld.launch import TestWorld
 
@@ -47,7 +47,10 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
         code, out = finish(start_run(cfg, tmp_path / "run"), timeout_s=240)
         # the run's end: every robot stopped by fleet's zero, not by its base's timeout
         stops = wait_until(lambda: all_stopped(logs, IDS, hold_s=0.3), 10, "every robot standing at the end")
-        assert not any(row["timed_out"] for row in stops.values()), stops
+        # fleet's zero reached each base as it stopped (within a cmd_vel timeout of its last move)
+        zeros = {rid: zero_since(logs, rid, row["wall_ns"] - 10**9) for rid, row in stops.items()}
+        assert all(z is not None and z - stops[rid]["wall_ns"] <= 5 * 10**8 for rid, z in zeros.items()), \
+            (zeros, stops)
     finally:
         listener.terminate()
         listener.communicate(timeout=20)
@@ -135,7 +138,7 @@ def test_every_robot_stops_on_every_exit_path(tmp_path, domain_id, fault):
         wait_until(lambda: moving(logs, IDS), 60, "every robot driving")
         if fault == "mocap-silent":
             _inject_bad_input(domain_id)
-        at = time.time_ns()
+        at = before = time.time_ns()
         if fault == "supervisor-sigint":
             run.send_signal(signal.SIGINT)
         elif fault == "supervisor-sigkill":
@@ -153,7 +156,12 @@ def test_every_robot_stops_on_every_exit_path(tmp_path, domain_id, fault):
         stops = wait_until(lambda: all_stopped(logs, which), 15, f"{which} standing still after {fault}")
         delays = {rid: (row["wall_ns"] - at) / 1e9 for rid, row in stops.items()}
         assert max(delays.values()) <= bound, delays
-        assert {rid: row["timed_out"] for rid, row in stops.items()} == {rid: by_timeout for rid in which}
+        # stopped by fleet's zero: it reached the base within the bound; by the base's timeout: none came
+        zeros = {rid: zero_since(logs, rid, before) for rid in which}
+        if by_timeout:
+            assert zeros == {rid: None for rid in which}, zeros
+        else:
+            assert all(z is not None and (z - at) / 1e9 <= bound for z in zeros.values()), (zeros, before, at)
         if fault == "agent-sigkill":  # the others drive on
             assert moving(logs, [r for r in IDS if r != "r3"])
     finally:

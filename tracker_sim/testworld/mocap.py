@@ -56,6 +56,9 @@ def main(argv=None) -> int:
     p.add_argument("--frame", default="world")
     p.add_argument("--clock-offset", type=float, default=0.0,
                    help="[s] the mocap host's clock ahead of this one (< 0: behind): added to every stamp")
+    p.add_argument("--up", choices=("z", "y"), default="z",
+                   help="the mocap's up axis: y streams as Motive does by default (the floor is x-z)")
+    p.add_argument("--height", type=float, default=0.1, help="[m] the marker's height above the floor")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--domain-id", type=int, default=0)
     p.add_argument("--network", choices=("loopback", "system"), default="loopback")
@@ -104,8 +107,14 @@ def main(argv=None) -> int:
             m = PoseStamped()
             stamp_of(capture + int(a.clock_offset * 1e9), m.header)
             m.header.frame_id = a.frame
-            m.pose.position.x, m.pose.position.y = mx, my
-            set_yaw(m.pose.orientation, mth)
+            if a.up == "z":
+                m.pose.position.x, m.pose.position.y, m.pose.position.z = mx, my, a.height
+                set_yaw(m.pose.orientation, mth)
+            else:  # Y-up: the floor's (x, y) is the mocap's (x, -z); the body is turned -90 deg about x
+                m.pose.position.x, m.pose.position.y, m.pose.position.z = mx, a.height, -my
+                x1, w1, z2, w2 = -math.sin(math.pi / 4), math.cos(math.pi / 4), math.sin(mth / 2), math.cos(mth / 2)
+                q = m.pose.orientation
+                q.x, q.y, q.z, q.w = x1 * w2, -x1 * z2, w1 * z2, w1 * w2
             b["pub"].publish(m)
 
     print("ready", flush=True)

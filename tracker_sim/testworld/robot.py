@@ -5,7 +5,8 @@ stops when the newest is older than cmd_timeout_s, as Kobuki and TurtleBot bases
 exact arcs at 25 Hz, publishes wheel odometry (nav_msgs/Odometry: the twist from noisy
 wheel speeds, with slip events where one wheel's encoder reads off, and the pose integrated
 from it) and its ground truth (PoseStamped in 'world'), both at 25 Hz. --log writes the truth
-as JSON lines (tests judge stops on it).
+as JSON lines (tests judge stops on it). SIGUSR1 restarts its driver: the cmd_vel subscription
+goes, and comes back --restart-s later (a lab's base whose driver was restarted).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 import time
 
@@ -41,6 +43,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--domain-id", type=int, default=0)
     p.add_argument("--network", choices=("loopback", "system"), default="loopback")
+    p.add_argument("--restart-s", type=float, default=2.0, help="[s] a driver restart (SIGUSR1) lasts this long")
     p.add_argument("--log")
     p.add_argument("--frame", default="world", help="the frame of the ground truth (the mocap's)")
     a = p.parse_args(argv)
@@ -62,9 +65,21 @@ def main(argv=None) -> int:
         v, w = tw.linear.x, tw.angular.z
         if math.isfinite(v) and math.isfinite(w):  # a base ignores garbage
             cmd.update(v=min(max(v, -a.speed), a.speed), w=min(max(w, -a.omega_max), a.omega_max), at=time.monotonic())
+            if v == 0.0 and w == 0.0:  # when a stop arrived (a starved tick may see its timeout first)
+                cmd["zero_ns"] = time.time_ns()
 
     reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-    node.create_subscription(TwistStamped if a.cmd_type == "TwistStamped" else Twist, a.cmd, on_cmd, reliable)
+    cmd_msg = TwistStamped if a.cmd_type == "TwistStamped" else Twist
+    driver = {"sub": node.create_subscription(cmd_msg, a.cmd, on_cmd, reliable), "back_at": None, "asked": False}
+    signal.signal(signal.SIGUSR1, lambda *_: driver.update(asked=True))
+
+    def restart_driver(now: float) -> None:
+        """The driver restarts: its cmd_vel reader leaves the graph, and rejoins restart_s later."""
+        if driver["asked"] and driver["sub"] is not None:
+            node.destroy_subscription(driver["sub"])
+            driver.update(sub=None, asked=False, back_at=now + a.restart_s)
+        elif driver["sub"] is None and now >= driver["back_at"]:
+            driver["sub"] = node.create_subscription(cmd_msg, a.cmd, on_cmd, reliable)
     odom_pub = node.create_publisher(Odometry, a.odom, qos_profile_sensor_data)
     truth_pub = node.create_publisher(PoseStamped, a.truth, qos_profile_sensor_data)
     log = open(a.log, "a", buffering=1) if a.log else None
@@ -77,6 +92,7 @@ def main(argv=None) -> int:
 
     def tick():
         now = time.monotonic()
+        restart_driver(now)
         h = min(now - state["last"], 0.1)
         state["last"] = now
         fresh = now - cmd["at"] <= a.cmd_timeout
@@ -112,7 +128,8 @@ def main(argv=None) -> int:
         truth_pub.publish(t)
         if log is not None:
             log.write(json.dumps({"wall_ns": ns, "x": state["x"], "y": state["y"], "theta": state["th"],
-                                  "v": v, "omega": w, "timed_out": not fresh}) + "\n")
+                                  "v": v, "omega": w, "timed_out": not fresh,
+                                  "zero_ns": cmd.get("zero_ns")}) + "\n")
 
     print("ready", flush=True)
     try:

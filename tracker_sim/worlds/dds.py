@@ -21,6 +21,7 @@ PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
       <transport_id>fleet_loopback</transport_id>
       <type>UDPv4</type>
       <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
+      <maxInitialPeersRange>32</maxInitialPeersRange>
     </transport_descriptor>
   </transport_descriptors>
   <participant profile_name="fleet_loopback_only" is_default_profile="true">
@@ -28,6 +29,9 @@ PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
       <userTransports><transport_id>fleet_loopback</transport_id></userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
       <builtin>
+        <discovery_config>
+          <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
+        </discovery_config>
         <initialPeersList>
           <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
         </initialPeersList>
@@ -65,3 +69,17 @@ def confine(network: str, folder=None) -> None:
     if network == "loopback":
         os.environ.update(loopback_env(folder))
         os.environ.pop("ROS_STATIC_PEERS", None)
+
+
+def missing_rmw() -> str | None:
+    """The RMW_IMPLEMENTATION this process names when no library of it can be found (rcl would
+    exit the process with code 102 as rclpy loads, past any handler); None when it is unset or
+    found beside this Python's packages, on LD_LIBRARY_PATH or under AMENT_PREFIX_PATH."""
+    import sys
+
+    rmw = os.environ.get("RMW_IMPLEMENTATION", "").strip()
+    if not rmw:
+        return None
+    dirs = [Path(sys.prefix) / "lib", *(Path(d) for d in os.environ.get("LD_LIBRARY_PATH", "").split(":") if d),
+            *(Path(d) / "lib" for d in os.environ.get("AMENT_PREFIX_PATH", "").split(":") if d)]
+    return None if any((d / f"lib{rmw}.so").exists() for d in dirs) else rmw

@@ -25,6 +25,7 @@ own cmd_vel timeout stops them (README, Real robots).
 
 from __future__ import annotations
 
+import collections
 import math
 import re
 import sys
@@ -35,19 +36,19 @@ import numpy as np
 
 from fleet.control.bodies import Bodies
 from tracker_sim.worlds import dds, ros2_cdr
+from tracker_sim.worlds import ros2_ready as ready
+from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw, tilt_deg
 
 # the variance given to the fused pose's z, roll and pitch, which a planar EKF does not estimate:
 # large, as REP 105 consumers (robot_localization, RViz) read "unknown", never 0 ("known exactly")
 UNESTIMATED_VARIANCE = 1e6
-from tracker_sim.worlds import ros2_ready as ready
-from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw
-
-SCAN_S = 0.5  # how often the ROS graph is scanned for unmapped rigid bodies [s]
+SCAN_S = 0.5  # how often the ROS graph is scanned (unmapped rigid bodies, each cmd_vel's readers and writers) [s]
+OFFSET_SAMPLES = 64  # stamp-against-receipt samples kept per source for its clock offset
 KEEPALIVE_S = 0.2  # a base's held command is sent again at least this often (its cmd_vel timeout: 0.5 s)
 SUB_DEPTH = 50  # messages a subscription keeps between two ticks (a 120 Hz mocap: 6 a tick at 20 Hz)
 KIND_TYPES = {"odom": ("nav_msgs/msg/Odometry", "Odometry"), "mocap": ("geometry_msgs/msg/PoseStamped", "PoseStamped"),
               "truth": ("geometry_msgs/msg/PoseStamped", "PoseStamped")}  # what each subscription carries
-REASONS = ("nonfinite", "quaternion", "frame", "future", "old", "implausible", "malformed", "unmapped")
+REASONS = ("nonfinite", "quaternion", "tilted", "frame", "future", "old", "implausible", "malformed", "unmapped")
 
 
 def _never_called(_msg) -> None:  # subscriptions are taken from, never spun
@@ -73,8 +74,12 @@ def topics_for(exp) -> dict[str, dict[str, str | None]]:
 class Ros2World:
     live = True
 
-    def __init__(self, exp, counts: dict, log=None):
+    def __init__(self, exp, counts: dict, log=None, commanding: bool = True, node_name: str = "fleet_tracker"):
+        """commanding False (fleet doctor): no publisher at all, so nothing on the lab's graph
+        changes and a run in progress sees no second commander."""
         self.exp = exp
+        self.commanding = commanding
+        self.node_name = node_name
         self.cfg = cfg = exp.world.ros2
         self.counts = counts
         self.log = log or (lambda msg: print(f"tracker: {msg}", file=sys.stderr, flush=True))
@@ -82,7 +87,8 @@ class Ros2World:
         n = len(self.ids)
         self.truth_source = "truth topic" if cfg.topics.truth else "mocap"
         counts.update({f"ros_{r}": 0 for r in REASONS}, ros_fixes=0, ros_odometry=0, ros_truth=0,
-                      ros_cmd_sent=0, ros_stops=0, ros_stops_unheard=0, sensor_lost=0)
+                      ros_cmd_sent=0, ros_stops=0, ros_stops_unheard=0, ros_base_left=0, ros_other_commander=0,
+                      sensor_lost=0)
         self.record = None  # set by the tracker node: (topic, type name, bytes) -> None
         self._unrecorded: list = []  # this tick's ROS 2 input, recorded after the views went out
         self.faults: list[str] = []  # new fault lines for tracker/events, taken by the node
@@ -90,9 +96,10 @@ class Ros2World:
         self.stops_unheard: set[str] = set()  # robots whose final stop no base subscribed to
         self.unmapped: set[str] = set()
         self._scanned = -math.inf
+        self.started = False  # commanding began (first_poses): the graph's cmd_vel is watched from then
         self.ended = False  # stop-all after a lost sensor: every robot held, the run is over
         self.state = np.array([[p.x, p.y, p.theta] for p in exp.robots.poses], float)
-        self.offsets = [(cfg.robots[rid].offset if rid in cfg.robots else (0.0, 0.0, 0.0)) for rid in self.ids]
+        self.markers = [(cfg.robots[rid].offset if rid in cfg.robots else (0.0, 0.0, 0.0)) for rid in self.ids]
         self.horizon_s = cfg.max_fix_age_s
         sxy, sth = cfg.fix_sigma_xy, math.radians(cfg.fix_sigma_theta_deg)
         self.fix_sigma = (sxy, sth)
@@ -114,6 +121,14 @@ class Ros2World:
         # why each robot's messages were refused: (kind, reason) -> [count, an example], for the
         # start's one line (a frame other than frame_id, stamps from a skewed clock)
         self.refused: list[dict[tuple[str, str], list]] = [{} for _ in range(n)]
+        # each source's stamp minus its receipt [ns] (its clock's offset, less the transport's delay)
+        self.offset_ns = {(kind, k): collections.deque(maxlen=OFFSET_SAMPLES) for kind in ("mocap", "odom")
+                          for k in range(n)}
+        # what the doctor's table shows of each source: (kind, k) -> count, first and last receipt,
+        # the newest frame, marker height and tilt
+        self.seen: dict[tuple[str, int], dict] = {}
+        self.heard_once = np.zeros(n, bool)  # a base was subscribed to its cmd_vel (its loss is then a fault)
+        self.told_graph: set[tuple[str, str]] = set()  # mid-run graph faults said, (robot, what)
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
         self._sent: list = [None] * n  # each base's last command (v, omega) and when it went out
@@ -127,6 +142,12 @@ class Ros2World:
     # -- the ROS 2 side
     def _start_ros(self) -> None:
         dds.confine(self.cfg.network)
+        if (rmw := dds.missing_rmw()) is not None:
+            from fleet.errors import StartupError
+
+            raise StartupError(f"world.ros2: ROS 2 did not start with RMW_IMPLEMENTATION={rmw}: no lib{rmw}.so in "
+                               f"fleet's environment (fleet installs rmw_fastrtps_cpp: unset RMW_IMPLEMENTATION, or "
+                               f"install that RMW's ros- package into fleet's environment)")
         try:
             import rclpy
             from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -143,10 +164,22 @@ class Ros2World:
         from rclpy.signals import SignalHandlerOptions
 
         self.ctx = rclpy.Context()
-        # the tracker owns SIGINT and SIGTERM (its stop event): rclpy's handlers would shut the
-        # context down first, and the last zeros could not be sent
-        rclpy.init(context=self.ctx, domain_id=self.cfg.domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("fleet_tracker", context=self.ctx)
+        try:
+            # the tracker owns SIGINT and SIGTERM (its stop event): rclpy's handlers would shut the
+            # context down first, and the last zeros could not be sent
+            rclpy.init(context=self.ctx, domain_id=self.cfg.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+            self.node = rclpy.create_node(self.node_name, context=self.ctx)
+        except Exception as exc:  # noqa: BLE001 - an RMW that is not installed, a broken DDS profile: one line
+            import os
+
+            from fleet.errors import StartupError
+
+            rmw = os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp (the default)")
+            raise StartupError(f"world.ros2: ROS 2 did not start with RMW_IMPLEMENTATION={rmw}: "
+                               f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__} (fleet installs "
+                               f"rmw_fastrtps_cpp: unset RMW_IMPLEMENTATION, or install that RMW's ros- package "
+                               f"into fleet's environment)") from None
+        self.joined = time.monotonic()
         reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
         # sensor data (best effort: matches reliable and best-effort publishers), deep enough for a tick
         sensor = QoSProfile(depth=SUB_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
@@ -156,8 +189,9 @@ class Ros2World:
         self.cmd_pubs, self.fused_pubs, self.subs = [], [], []
         for k, rid in enumerate(self.ids):
             tp = self.topics[rid]
-            self.cmd_pubs.append(self.node.create_publisher(cmd_type, tp["cmd"], reliable1))
-            self.fused_pubs.append(self.node.create_publisher(PoseWithCovarianceStamped, tp["fused"], reliable1))
+            if self.commanding:
+                self.cmd_pubs.append(self.node.create_publisher(cmd_type, tp["cmd"], reliable1))
+                self.fused_pubs.append(self.node.create_publisher(PoseWithCovarianceStamped, tp["fused"], reliable1))
             for kind, (_name, cls) in KIND_TYPES.items():
                 if tp[kind] is None:
                     continue
@@ -165,7 +199,8 @@ class Ros2World:
                 self.subs.append((kind, k, tp[kind], sub))
 
     def _taken(self):
-        """Everything the subscriptions hold now: (kind, robot, topic, CDR bytes, receipt time)."""
+        """Everything the subscriptions hold now: (kind, robot, topic, CDR bytes, receipt time
+        (monotonic, this call's), receipt time by DDS (wall clock [ns]; 0 if the RMW gives none))."""
         now = time.monotonic()
         for kind, k, topic, sub in self.subs:
             with sub.handle:
@@ -173,7 +208,7 @@ class Ros2World:
                     got = sub.handle.take_message(sub.msg_type, True)
                     if got is None:
                         break
-                    yield kind, k, topic, got[0], now
+                    yield kind, k, topic, got[0], now, int(got[1].get("received_timestamp") or 0)
 
     # -- what arrived
     def _drain(self) -> tuple[list, list]:
@@ -181,7 +216,7 @@ class Ros2World:
         odometry, fixes = [], []
         now_ns = time.time_ns()
         cfg = self.cfg
-        for kind, k, topic, data, received in self._taken():
+        for kind, k, topic, data, received, rx_ns in self._taken():
             type_name, cls = KIND_TYPES[kind]
             if self.record is not None:
                 self._unrecorded.append((topic, type_name, data))  # as it came, also if dropped (forensics)
@@ -192,12 +227,16 @@ class Ros2World:
             sec, nsec, frame, a, b = read
             stamp = sec * 1_000_000_000 + nsec
             t = (stamp - self.t0_ns) / 1e9
+            rx_ns = rx_ns or now_ns  # an RMW without receipt stamps: judged against this drain
+            if kind != "truth":
+                self._saw(kind, k, frame, a, b, received)
+                self.offset_ns[(kind, k)].append(stamp - rx_ns)
             if kind == "odom":
                 got = check_odometry(a, b, stamp, now_ns, cfg.max_fix_age_s, cfg.future_s,
-                                     10.0 * self.exp.robots.speed + 1.0)
+                                     10.0 * self.exp.robots.speed + 1.0, received_ns=rx_ns)
                 if isinstance(got, str):
                     self.counts[f"ros_{got}"] += 1
-                    self._refused(k, kind, got, frame, stamp - now_ns)
+                    self._refused(k, kind, got, frame, stamp - rx_ns)
                     continue
                 self.counts["ros_odometry"] += 1
                 self.has_odom[k] = True
@@ -205,10 +244,10 @@ class Ros2World:
                 odometry.append((t, k, *got))
                 continue
             got = check_fix(a, b, frame, stamp, now_ns, cfg.frame_id, cfg.max_fix_age_s, cfg.future_s,
-                            self.offsets[k] if kind == "mocap" else (0.0, 0.0, 0.0))
+                            self.markers[k] if kind == "mocap" else (0.0, 0.0, 0.0), rx_ns, cfg.max_tilt_deg)
             if isinstance(got, str):
                 self.counts[f"ros_{got}"] += 1
-                self._refused(k, kind, got, frame, stamp - now_ns)
+                self._refused(k, kind, got, frame, stamp - rx_ns)
                 continue
             if kind == "truth":
                 self.counts["ros_truth"] += 1
@@ -223,11 +262,20 @@ class Ros2World:
             fixes.append((t, k, got))
         return odometry, fixes
 
+    def _saw(self, kind: str, k: int, frame: str, a, b, received: float) -> None:
+        """What the doctor's table shows of a source: how many, since when, the newest frame,
+        and for a pose its height and tilt."""
+        s = self.seen.setdefault((kind, k), {"count": 0, "first": received})
+        s.update(count=s["count"] + 1, last=received, frame=frame)
+        if kind == "mocap" and all(math.isfinite(v) for v in (*a, *b)):
+            s.update(z=a[2], tilt=tilt_deg(*b))
+
     def _refused(self, k: int, kind: str, reason: str, frame: str, ahead_ns: int) -> None:
         """Keep a count and the newest example of why robot k's messages of this kind are refused."""
         slot = self.refused[k].setdefault((kind, reason), [0, None])
         slot[0] += 1
-        slot[1] = frame if reason == "frame" else ahead_ns / 1e9 if reason in ("future", "old") else None
+        slot[1] = (frame if reason == "frame" else ahead_ns / 1e9 if reason in ("future", "old")
+                   else self.seen.get((kind, k), {}).get("tilt") if reason == "tilted" else None)
 
     def _read(self, cls: str, data: bytes):
         """(sec, nanosec, frame_id, a, b) of a message: a PoseStamped's position and quaternion,
@@ -248,44 +296,39 @@ class Ros2World:
         p, q = m.pose.position, m.pose.orientation
         return h.stamp.sec, h.stamp.nanosec, h.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)
 
-    def _scan_bodies(self) -> None:
-        """Rigid bodies the mocap publishes that no robot maps to (a mocap_name typo, a stray
-        marker set): their topics, matched on the mocap template, from the ROS graph every
-        SCAN_S. fleet never subscribes to them, so they cannot reach the EKF; each is counted
-        (ros_unmapped) and told once."""
+    def scan(self) -> None:
+        """Every SCAN_S: the ROS graph's rigid bodies that no robot maps to (ros2_ready.scan_bodies),
+        and once running, each cmd_vel's readers and writers (ros2_ready.watch_commands)."""
         now = time.monotonic()
         if now - self._scanned < SCAN_S:
             return
         self._scanned = now
-        mapped = {self.topics[rid]["mocap"] for rid in self.ids}
-        try:
-            names = self.node.get_topic_names_and_types()
-        except Exception:  # noqa: BLE001 - the graph is not there yet (or going): next scan
-            return
-        for name, _types in names:
-            if name not in mapped and name not in self.unmapped and self._mocap_pattern.match(name):
-                self.unmapped.add(name)
-                self.counts["ros_unmapped"] += 1
-                self.warnings.append(f"world: the mocap publishes {name}, which no robot maps to "
-                                     f"(world.ros2.robots.<id>.mocap_name)")
+        ready.scan_bodies(self)
+        if self.started:
+            ready.watch_commands(self)
 
     def wait_ready(self, timeout_s: float, stop: threading.Event) -> list[str]:
-        """Wait until every robot has a fix and odometry and a base subscribed to its commands
-        (or timeout_s); the robots still missing one, each with what it lacks and why: fixes
-        in another frame, stamps from a skewed clock, a command type the base does not take."""
+        """Wait until every robot has a fix, odometry and a base subscribed to its commands, and
+        the graph has had discovery_s to show what else is on it (or timeout_s); then what keeps
+        the run from starting, one line a problem (ros2_ready.problems): empty if nothing."""
         end = time.monotonic() + timeout_s
         while not stop.is_set():
             self._drain()
-            self._scan_bodies()
-            heard = all(p.get_subscription_count() > 0 for p in self.cmd_pubs)
-            if (self.has_fix.all() and self.has_odom.all() and heard) or time.monotonic() > end:
+            self.scan()
+            if (ready.complete(self) and time.monotonic() - self.joined >= self.cfg.discovery_s) \
+                    or time.monotonic() > end:
                 break
             stop.wait(0.02)  # polling the subscriptions and the graph (the world's start, once)
-        return ready.not_ready(self)
+        self._drain()
+        self._scanned = -math.inf
+        self.scan()
+        return ready.problems(self)
 
     def first_poses(self) -> np.ndarray:
         """Tick 0: the tracker's clock starts now; every track at its robot's newest fix."""
         self.t0_ns = time.time_ns()
+        self.started = True
+        self.heard_once[:] = [p.get_subscription_count() > 0 for p in self.cmd_pubs]
         now = time.monotonic()
         self.last_fix[:] = np.maximum(self.last_fix, now - 1e-3)
         self.last_odom[:] = np.maximum(self.last_odom, now - 1e-3)
@@ -298,7 +341,7 @@ class Ros2World:
         prev_xy = self.state[:, :2].copy()
         t_prev = self.now_t
         odometry, fixes = self._drain()
-        self._scan_bodies()
+        self.scan()
         self.now_t = t_now
         self._sensor_watch()
         if self.bodies.active:
@@ -331,13 +374,17 @@ class Ros2World:
             what = [w for w, last in (("mocap fix", self.last_fix[k]), ("odometry", self.last_odom[k]))
                     if now - last > timeout]
             if what:
-                self.lost[k] = True
                 self.counts["sensor_lost"] += 1
-                others = "; every robot stopped, the run ends" if self.cfg.on_sensor_loss == "stop-all" else ""
-                self.faults.append(f"world: robot {rid} lost: no {' and no '.join(what)} for {timeout:g} s at "
-                                   f"t = {self.now_t:.2f} s; stopped{others}")
-                if self.cfg.on_sensor_loss == "stop-all":
-                    self.ended = True
+                self.lose(k, f"robot {rid} lost: no {' and no '.join(what)} for {timeout:g} s at t = {self.now_t:.2f} s")
+
+    def lose(self, k: int, cause: str) -> None:
+        """Robot k can no longer be seen or commanded safely: held at zero from now on, and under
+        on_sensor_loss stop-all every robot with it (the run ends); a fault line says why."""
+        self.lost[k] = True
+        others = "; every robot stopped, the run ends" if self.cfg.on_sensor_loss == "stop-all" else ""
+        self.faults.append(f"world: {cause}; stopped{others}")
+        if self.cfg.on_sensor_loss == "stop-all":
+            self.ended = True
 
     def held(self) -> np.ndarray:
         if self.ended:
