@@ -16,7 +16,6 @@ counted (callback_errors) and logged, never silent, and the agent goes on.
 
 from __future__ import annotations
 
-import json
 import sys
 import threading
 import time
@@ -32,9 +31,8 @@ from fleet.control.safety import Barrier, filter_one
 from fleet.wire import keys
 from fleet.wire.acl import EVENT_HZ
 from fleet.errors import ConfigError, MessageError, StartupError
-from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import MAX_DETAIL, AgentConfig, Cmd, Event, Pose, Position, View, decode, encode, view_bytes
-from fleet.wire.transport import TokenWatch, fetch, flush, open_client
+from fleet.wire.transport import TokenWatch
 
 TRACKER_GRACE_S = 10.0  # longer than a Wi-Fi drop the link survives (lease 3 s + reconnect)
 EVENT_GAP_S = 1.0 / EVENT_HZ + 0.01  # [s] the router's rate cap on an events key, and a margin
@@ -367,36 +365,3 @@ class AgentNode:
         self.token.undeclare()
         for s in self.subs:
             s.undeclare()
-
-
-def fetch_config(session: zenoh.Session, run: str, rid: str, timeout_s: float, stop) -> AgentConfig:
-    data = fetch(session, keys.agent_config(run, rid), timeout_s, stop)
-    if data is None:
-        raise StartupError(f"agent {rid}: no config on {keys.agent_config(run, rid)} within {timeout_s:g} s "
-                           f"(is the supervisor up, and are the credentials those of robot-{rid}?)")
-    try:
-        cfg = AgentConfig.model_validate_json(data)
-    except ValueError as exc:
-        raise StartupError(f"agent {rid}: bad config reply: {exc}") from None
-    if cfg.id != rid or cfg.run != run:
-        raise StartupError(f"agent {rid}: config is for {cfg.run}/{cfg.id}")
-    return cfg
-
-
-def main(args) -> int:
-    keys.check_id(args.run, "run id")
-    keys.check_id(args.id)
-    stop = stop_event()
-    session = open_client(args, args.credentials)
-    try:
-        cfg = fetch_config(session, args.run, args.id, getattr(args, "config_timeout", 20.0), stop)
-        node = AgentNode(session, cfg, stop)
-        try:
-            node.run()
-        finally:
-            node.close()
-            flush(session, keys.agent_config(args.run, args.id))  # the last events reach the recording
-        print(json.dumps(node.all_counts()), flush=True)
-    finally:
-        session.close()
-    return 0

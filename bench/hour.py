@@ -6,7 +6,7 @@ WebSocket client stays subscribed to /tf and /scene for the whole run. Every min
 samples each process of the run (RSS, open files, threads from /proc), the recording's size,
 and from the progress line the tracker's lag behind the wall clock and the commands missed so
 far. At the end it times `fleet analyze` on the file (with plots), writes the samples as JSON
-and a plot, and prints a table and the checks of issue 24: memory growth from minute 5 to the
+and a plot, and prints a table and the hour's checks: memory growth from minute 5 to the
 end under 5 % in every process, the recording's size linear in time, lag and missed commands
 no worse in the last 10 minutes than in the first 10.
 """

@@ -237,7 +237,7 @@ def targets(runs: int = 5) -> None:
         "< 1 % in every run", max(worst) < 1)
     recorder_rows(row, (20.0,))
     row("end of a run: last tick -> summary on screen", f"n = 5: {end5:.2f} s, n = 50: {end50:.2f} s", "small", True)
-    table("issue 23's targets (fleet run on loopback, bare loops above in the same run)",
+    table("the hot path's targets (fleet run on loopback, bare loops above in the same run)",
           ["case", "figure", "target", "met"], rows)
 
 
@@ -280,7 +280,7 @@ def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = No
         if bare_figures:
             rows.append(("the same, bare + work (bench.roles: fleet's work in each role, none of its nodes)",
                          "missed + late %: " + ", ".join(bare_figures), "", ""))
-    table(f"issue 32's realtime targets ({runs} runs each; fleet run on loopback)", ["case", "figure", "target", "met"],
+    table(f"the realtime targets ({runs} runs each; fleet run on loopback)", ["case", "figure", "target", "met"],
           rows)
 
 
@@ -304,16 +304,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip the 50-robot realtime and lockstep runs")
     ap.add_argument("--largest", nargs="*", type=int, metavar="N", help="also try lockstep ring runs of these sizes")
-    ap.add_argument("--issue12", action="store_true", help="the older table of issue 12's cases (after the targets)")
+    ap.add_argument("--cases", action="store_true", help="also the table of the networked cases (after the targets)")
     ap.add_argument("--runs", type=int, default=5, help="realtime n = 20 runs in the targets table")
     ap.add_argument("--recorder", action="store_true",
                     help="only the recorder's rows: n = 50 on keys at 20, 10 and 5 Hz")
     ap.add_argument("--realtime", action="store_true",
-                    help="only issue 32's realtime rows: n = 50 at 20 Hz and n = 10 with safety for 240 s, --runs each")
+                    help="only the realtime rows: n = 50 at 20 Hz and n = 10 with safety for 240 s, --runs each")
     ap.add_argument("--keep", metavar="DIR", help="--realtime: keep each run's folder under DIR")
     ap.add_argument("--only", metavar="TEXT", help="--realtime: only the cases whose name holds TEXT (e.g. dense10)")
     ap.add_argument("--roles", action="store_true",
-                    help="only issue 32's table: CPU a tick by role beside the bare loop's, n = 5, 20, 50")
+                    help="only the table of CPU a tick by role beside the bare loop's, n = 5, 20, 50")
     args = ap.parse_args()
     import os
 
@@ -339,7 +339,7 @@ def main() -> None:
         return
     roles_table((5, 20) if args.quick else (5, 20, 50))
     targets(args.runs)
-    if not args.issue12:
+    if not args.cases:
         return
     rate, p50, tput = ceiling()
     table("zenoh-python ceiling through a router (same session)", ["what", "figure"],
@@ -392,7 +392,7 @@ def main() -> None:
         rows.append((f"lockstep ring n = {n}, 101 ticks", f"completes, {r['rate']:.2f} ticks/s" if done else "fails",
                      f"missing {r['missing']} of {n * 100} commands" if done else r.get("failed", "")[:60],
                      f"alive in {r.get('alive_s') or 0:.1f} s"))
-    table("issue 12's cases (401 ticks each, fleet run on loopback)", ["case", "figure", "detail", "start-up"], rows)
+    table("the networked cases (401 ticks each, fleet run on loopback)", ["case", "figure", "detail", "start-up"], rows)
 
 
 if __name__ == "__main__":

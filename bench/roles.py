@@ -8,7 +8,7 @@ summary; and the bare lockstep loop on zenoh-python (bench.perf: a tracker proce
 publishes 3 messages a robot and waits for one answer per robot, n agent processes answering
 in the callback, one router), its tracker's CPU from its own process clock over the loop, the
 agents' and the router's from /proc over the same stretch; and the same loop with fleet's work
-in each role and none of its nodes ("bare + work", issue 32's experiment for a target not met):
+in each role and none of its nodes ("bare + work": the same work with none of fleet's nodes):
 the bare tracker steps fleet's core and puts its real views and truth, each bare agent decodes
 its view and runs the estimator and law (19) in its callback, a bare supervisor runs the
 observer's progress and viewer on the truth, and a bare subscriber takes every sample into
@@ -16,7 +16,7 @@ Python as the recorder does (views at every n: fleet's transport auto takes keys
 What a role costs there is what its work costs on this middleware and machine. Each figure
 is CPU milliseconds per tick, the median of --repeat runs; the recorder's also per message
 recorded, the supervisor's also split into the run (until the tracker is gone) and the
-summary after it (closing the recording, analysing it); then issue 32's targets from the same
+summary after it (closing the recording, analysing it); then the lockstep targets from the same
 runs (TARGETS), bare + work beside each. --floor runs, in each fleet run, a bare subscriber of
 every sample beside the recorder (FLOOR): what taking the run's samples into Python costs
 there, with nothing done with them.
@@ -422,7 +422,7 @@ ROLES = ("each agent", "tracker", "supervisor", "supervisor, in the run", "super
          "recorder us/message", "bare subscriber us/message", "router", "all processes", "ticks/s")
 
 
-# issue 32's lockstep targets: (case, n, figure, target, at least)
+# the lockstep targets: (case, n, figure, target, at least)
 TARGETS = (("agent CPU a tick, n = 50 [ms]", 50, "each agent", 0.40, False),
            ("tracker CPU a tick, n = 5 [ms]", 5, "tracker", 1.0, False),
            ("tracker CPU a tick, n = 50 [ms]", 50, "tracker", 4.0, False),
@@ -447,7 +447,7 @@ def targets_table(got: dict) -> list[tuple]:
         met = f >= target if at_least else f <= target
         rows.append((case, f"{f:.2f}", f"{'>=' if at_least else '<='} {target:g}", "yes" if met else "NO",
                      "-" if w is None else f"{w:.2f}"))
-    table("issue 32's lockstep targets (the same runs)", ["case", "fleet", "target", "met", "bare + work"], rows)
+    table("the lockstep targets (the same runs)", ["case", "fleet", "target", "met", "bare + work"], rows)
     return rows
 
 

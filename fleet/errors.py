@@ -3,7 +3,7 @@
     FleetError                 base of everything fleet raises on purpose
     +-- ConfigError            a YAML experiment is invalid (names file and field)
     +-- MessageError           a payload on the bus cannot be decoded (dropped, counted)
-    +-- KeyError_              a key expression does not parse as a fleet key
+    +-- BadKeyError              a key expression does not parse as a fleet key
     +-- StartupError           a process or token did not come up before its deadline
     +-- RecordingError         an MCAP file cannot be read or recovered
 
@@ -23,7 +23,7 @@ class MessageError(FleetError):
     """A wire payload is malformed (bad JSON, unknown field, non-finite float)."""
 
 
-class KeyError_(FleetError):
+class BadKeyError(FleetError):
     """A key expression is not a fleet key (or carries an invalid robot id)."""
 
 

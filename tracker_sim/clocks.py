@@ -23,7 +23,7 @@ import time
 
 import zenoh
 
-from fleet.errors import KeyError_, MessageError
+from fleet.errors import BadKeyError, MessageError
 from fleet.wire import keys
 from fleet.wire.messages import Cmd, decode
 
@@ -70,7 +70,7 @@ class Clocks:
         if rid is None:
             try:
                 p = keys.parse(key)
-            except KeyError_:
+            except BadKeyError:
                 p = None
             if p is None or p.robot not in self.core.index or p.run != self.run_id:
                 self.counts["cmd_foreign"] += 1

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from fleet.analysis.reading import iter_messages
 from fleet.config import Experiment
-from fleet.errors import KeyError_, MessageError
+from fleet.errors import BadKeyError, MessageError
 from fleet.wire import keys
 from fleet.wire.messages import Clock, Cmd, Truth, decode
 
@@ -55,7 +55,7 @@ def read_motion(path) -> Motion:
                 m.cmds.setdefault(p.robot, []).append(c)
                 if c.seq >= newest:
                     m.in_time.add((p.robot, c.seq))
-        except (KeyError_, MessageError):
+        except (BadKeyError, MessageError):
             m.malformed += 1
     for rows in (*m.truth.values(), *m.cmds.values()):
         rows.sort(key=lambda r: r.t)

@@ -14,7 +14,7 @@ import numpy as np
 from fleet.analysis.report import RunData, load, tolerances_of
 from fleet.analysis.summary import STALL_FRACTION, evaluate, series
 from fleet.control.sensing import edge_list, seen_by
-from fleet.errors import KeyError_
+from fleet.errors import BadKeyError
 from fleet.wire import keys
 
 ARROW = 0.18  # heading arrow length [m]
@@ -35,7 +35,7 @@ def run_name(run: RunData, path) -> str:
     for topic in run.counts:
         try:
             return keys.parse(topic).run
-        except KeyError_:  # a viewer channel or a foreign topic
+        except BadKeyError:  # a viewer channel or a foreign topic
             continue
     return Path(path).name.removesuffix(".mcap")
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import foxglove
 from foxglove.mcap import MCAPWriteOptions
 
-from fleet.errors import KeyError_
+from fleet.errors import BadKeyError
 from fleet.view.scan import scan_number
 from fleet.view.viewer import VIEW_TOPICS, Viewer, ViewSpec, view_channel
 from fleet.wire import keys
@@ -127,7 +127,7 @@ class RecordingWriter:
             channel = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self.context)
             try:
                 p = keys.parse(topic)
-            except KeyError_:
+            except BadKeyError:
                 p = None
             clock = p is not None and (p.kind == "clock" or (p.kind == "robot" and p.topic in _CLOCK_TOPICS))
             view, name = None, None

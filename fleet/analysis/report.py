@@ -16,7 +16,7 @@ from fleet.wire import keys
 from fleet.wire.messages import Clock, Event, Truth, decode, loads_bounded
 from fleet.config import Experiment
 from fleet.config_io import METADATA_DEPTH, experiment_from_metadata, metadata_doc
-from fleet.errors import ConfigError, KeyError_, MessageError, RecordingError
+from fleet.errors import ConfigError, BadKeyError, MessageError, RecordingError
 from fleet.analysis.wholeness import DAMAGED, INCOMPLETE, WHOLE, file_state
 from fleet.analysis.reading import iter_messages, read_metadata
 from fleet.analysis.summary import deadlock_totals, law_failures, evaluate
@@ -71,7 +71,7 @@ def load(path) -> RunData:
         if p is False:
             try:
                 p = keys.parse(topic)
-            except KeyError_:
+            except BadKeyError:
                 p = None
             parsed[topic] = p
         if p is None:

@@ -16,7 +16,7 @@ from pathlib import Path
 from fleet.cli.args import add_live_argument, add_set_argument, live_address
 from fleet.cli.output import show_summary
 
-from fleet.errors import ConfigError, FleetError, KeyError_, RecordingError, StartupError
+from fleet.errors import ConfigError, FleetError, BadKeyError, RecordingError, StartupError
 
 
 def _cmd_validate(args) -> int:
@@ -196,7 +196,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ConfigError, StartupError, RecordingError, KeyError_) as exc:
+    except (ConfigError, StartupError, RecordingError, BadKeyError) as exc:
         for line in str(exc).splitlines():  # several errors: one a line
             print(f"fleet: error: {line}", file=sys.stderr)
         return 2

@@ -62,7 +62,7 @@ def _cmd_tracker(args) -> int:
 
 
 def _cmd_agent(args) -> int:
-    from agents.node import main as agent_main
+    from agents.main import main as agent_main
 
     return agent_main(args)
 

@@ -25,7 +25,7 @@ import signal
 import sys
 import threading
 
-PRELOAD = ("numpy", "pydantic", "zenoh", "fleet.cli.main", "fleet.cli.net", "agents.node")  # not __main__: it runs
+PRELOAD = ("numpy", "pydantic", "zenoh", "fleet.cli.main", "fleet.cli.net", "agents.node", "agents.main")  # not __main__: it runs
 
 
 def _child(req: dict) -> None:

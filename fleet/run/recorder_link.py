@@ -1,7 +1,6 @@
 """The supervisor's end of the recorder process (fleet.run.record): start it, hand it the
-viewer's frames, follow its counts, and end it (RecorderProcess; Recording, a mixin of
-fleet.run.supervisor.Supervisor, whose state it uses: run, exp, folder, cred, endpoint,
-startup_s, faults).
+viewer's frames, follow its counts, and end it (RecorderProcess; Recording, one part of a run:
+fleet.run.context).
 
 Everything the verdict needs from the recorder (ticks recorded and which are missing, the
 newest tick each robot's recorded commands answer, link gaps, a failure, a full disk) comes
@@ -22,6 +21,7 @@ import zenoh
 from fleet.config_io import attachments, config_metadata
 from fleet.errors import StartupError
 from fleet.run.children import Child, python_argv, spawn
+from fleet.run.context import RunContext
 from fleet.run.record import FRAME
 from fleet.run.ticks import gaps_over, missing_from
 from fleet.view import live as live_view
@@ -155,51 +155,59 @@ class RecorderProcess:
 
 
 class Recording:
-    """Starting and ending a run's recording (a mixin of Supervisor: it also uses its event,
-    say and _zenoh_flags)."""
+    """Starting and ending a run's recording."""
 
-    def start_recorder(self, session: zenoh.Session) -> RecorderProcess:
+    def __init__(self, ctx: RunContext):
+        self.ctx = ctx
+        self.recorder: RecorderProcess | None = None
+        self.start_ns = 0  # the recording's timeline starts here; the viewer draws on it
+        self.processes: dict = {}  # what the recorder and the observer had to do, for summary.json
+        self.disk_full = False
+
+    def start(self, session: zenoh.Session, endpoint: str) -> RecorderProcess:
         """The recorder process, subscribed and ready before anything runs: its token, declared
         after its subscriber on the same link, has come through the router, so the router
         routes to it everything published from now on."""
-        self.start_ns = time.time_ns()  # the recording's timeline starts here; the viewer draws on it
-        rate = self.exp.tracker.pose_hz
-        head = {"metadata": config_metadata(self.exp),
+        ctx, exp = self.ctx, self.ctx.exp
+        self.start_ns = time.time_ns()
+        rate = exp.tracker.pose_hz
+        head = {"metadata": config_metadata(exp),
                 "attachments": [[name, base64.b64encode(data).decode(), media]
-                                for name, data, media in attachments(self.exp, self.config_text)],
-                "start_ns": self.start_ns, "max_t": self.exp.duration_s + 1.0,
-                "last_seq": int(round(self.exp.duration_s * rate)) + 1,
-                "keys": keys.per_tick(self.run, self.exp.robots.id_list(), self.exp.transport() == "view")}
-        rec = RecorderProcess(self.folder / "logs", [
-            f"--run={self.run}", f"--credentials={self.cred(acl.SUPERVISOR)}", f"--connect={self.endpoint}",
-            f"--out={self.folder / 'run.mcap'}", *self._zenoh_flags()], head)
-        token = keys.recorder_alive(self.run)
+                                for name, data, media in attachments(exp, ctx.config_text)],
+                "start_ns": self.start_ns, "max_t": exp.duration_s + 1.0,
+                "last_seq": int(round(exp.duration_s * rate)) + 1,
+                "keys": keys.per_tick(ctx.run, exp.robots.id_list(), exp.transport() == "view")}
+        rec = RecorderProcess(ctx.folder / "logs", [
+            f"--run={ctx.run}", f"--credentials={ctx.cred(acl.SUPERVISOR)}", f"--connect={endpoint}",
+            f"--out={ctx.folder / 'run.mcap'}", *ctx.zenoh_flags()], head)
+        token = keys.recorder_alive(ctx.run)
         watch = transport.TokenWatch(session, token)
         try:
-            up = rec.wait_ready(self.startup_s) and not watch.wait_for({token}, self.startup_s)
+            up = rec.wait_ready(ctx.startup_s) and not watch.wait_for({token}, ctx.startup_s)
         finally:
             watch.close()
         if not up:
             rec.close(5.0)
             raise StartupError(f"the recorder did not come up (see {rec.child.log}): {rec.child.tail(2)}")
+        self.recorder = rec
         return rec
 
-    def end_recording(self, session: zenoh.Session, observer, live, reason: str) -> None:
+    def end(self, session: zenoh.Session, observer, live, reason: str) -> None:
         """Say 'stopped' (the recorder closes once it has recorded it), draw the last frame,
         and close the file; the live server is let go within its deadline."""
-        recorder = self.recorder
-        self.event(session, "stopped", reason)
+        ctx, recorder = self.ctx, self.recorder
+        ctx.event(session, "stopped", reason)
         if observer is not None:
             observer.close()
         recorder.close()
         final = recorder.final or {}
-        self.processes = {  # what the recorder and the observer had to do, for summary.json
+        self.processes = {
             "recorder": {k: final.get(k) for k in ("received", "max_backlog", "callback_errors")}
             | {"viewer_frames_lost": recorder.frames_lost},
             "observer": None if observer is None else {"max_backlog": observer.max_backlog,
                                                        "errors": observer.errors}}
         if live is not None and not live_view.stop(live):
-            self.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
+            ctx.say(f"live view: a viewer did not let go within {live_view.STOP_S:g} s; left behind")
         if recorder.failure and reason != "recorder-died":
-            self.faults.append(f"the recorder stopped: {recorder.failure}")
+            ctx.faults.append(f"the recorder stopped: {recorder.failure}")
         self.disk_full = recorder.disk_full

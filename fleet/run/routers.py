@@ -2,9 +2,7 @@
 on one host the mesh of relay routers on loopback, each dialling the main router (fleet router
 --relay K --upstream EP), the agents spread over them. One zenoh router takes ~350 client
 sessions on a 2-core machine (python -m bench.sessions). Any of them that dies is reported and
-restarted on its endpoint (--router-restarts). A mixin of fleet.run.supervisor.Supervisor,
-whose state (run, folder, secrets, opts, children, router, endpoint, relays, relay_endpoints,
-n_relays, router_restarts, faults, advertise) it uses.
+restarted on its endpoint (--router-restarts). One part of a run (fleet.run.context).
 """
 
 from __future__ import annotations
@@ -16,6 +14,7 @@ import zenoh
 
 from fleet.errors import StartupError
 from fleet.run.children import Child, LineReader, python_argv, spawn
+from fleet.run.context import RunContext
 from fleet.run.router import endpoint_host
 
 ROUTER_AGENTS = 250  # beyond this many local agents, they go to relays
@@ -32,17 +31,31 @@ def relays_for(local_agents: int, asked: int | None) -> int:
 
 
 class Routers:
+    def __init__(self, ctx: RunContext):
+        self.ctx = ctx
+        opts = ctx.opts
+        self.listen = [ctx.scheme(ep) for ep in (opts.listen or ["tcp/127.0.0.1:0"])]
+        self.advertise = ctx.scheme(opts.advertise) if opts.advertise else None
+        self.n_relays = relays_for(len(ctx.local_agents), opts.relays)
+        self.router: Child | None = None
+        self.endpoint: str | None = None  # where this host's processes dial the main router
+        self.relays: list[Child | None] = []  # the mesh's relay routers, and the endpoints they listen on
+        self.relay_endpoints: list[str] = []
+        self.restarts = 0
+        self._upstream: str | None = None
+
     def spawn_router(self, name: str, what: str, resolved: Path, listen: list[str], *extra: str
                      ) -> tuple[Child, list[str]]:
         """Start a `fleet router` process (the main one, or a relay with its extra flags) and
         wait for its READY line: (child, locators). "router..." names are stopped last."""
-        args = ["router", str(resolved), "--run", self.run, "--secrets", str(self.secrets)]
-        if self.opts.tls:
+        ctx = self.ctx
+        args = ["router", str(resolved), "--run", ctx.run, "--secrets", str(ctx.secrets)]
+        if ctx.opts.tls:
             args.append("--tls")
-        args += [f"--listen={ep}" for ep in listen] + list(extra) + self._zenoh_flags()
-        child = spawn(name, python_argv("fleet", *args), self.folder / "logs", stdout_pipe=True)
-        self.children.append(child)
-        line = LineReader(child).wait_for("READY ", self.startup_s)
+        args += [f"--listen={ep}" for ep in listen] + list(extra) + ctx.zenoh_flags()
+        child = spawn(name, python_argv("fleet", *args), ctx.folder / "logs", stdout_pipe=True)
+        ctx.children.append(child)
+        line = LineReader(child).wait_for("READY ", ctx.startup_s)
         if line is None:
             raise StartupError(f"the {what} did not start (see {child.log}): {child.tail(3)}")
         locators = json.loads(line[len("READY "):])
@@ -52,7 +65,7 @@ class Routers:
 
     def start_router(self, resolved: Path, listen: list[str]) -> list[str]:
         """Start the main router; its locators."""
-        name = "router" if self.router is None else f"router-{self.router_restarts}"
+        name = "router" if self.router is None else f"router-{self.restarts}"
         self.router, locators = self.spawn_router(name, "router", resolved, listen)
         return locators
 
@@ -65,27 +78,28 @@ class Routers:
     def revive(self, session: zenoh.Session, child: Child, label: str, endpoint: str, restart) -> bool:
         """A router (main or relay, called label) has died: report it and restart it on its
         endpoint with restart(), within --router-restarts. False if it stays down."""
+        ctx = self.ctx
         code = child.proc.returncode
-        self.faults.append(f"{label} died (exit code {code})")
-        if self.out.isatty():
-            print(file=self.out)
-        self.say(f"{label} died (exit code {code})"
-                 + ("; restarting it" if self.router_restarts < self.opts.router_restarts else ""))
-        if self.router_restarts >= self.opts.router_restarts:
+        ctx.faults.append(f"{label} died (exit code {code})")
+        if ctx.out.isatty():
+            print(file=ctx.out)
+        ctx.say(f"{label} died (exit code {code})"
+                + ("; restarting it" if self.restarts < ctx.opts.router_restarts else ""))
+        if self.restarts >= ctx.opts.router_restarts:
             return False
-        self.router_restarts += 1
+        self.restarts += 1
         try:
             restart()
         except StartupError as exc:
-            self.faults.append(f"{label.removeprefix('the ')} restart {self.router_restarts} failed: {exc}")
+            ctx.faults.append(f"{label.removeprefix('the ')} restart {self.restarts} failed: {exc}")
             return False
-        self.event(session, "fault", f"{label.removeprefix('the ')} died (exit code {code}); restarted on {endpoint}")
+        ctx.event(session, "fault", f"{label.removeprefix('the ')} died (exit code {code}); restarted on {endpoint}")
         return True
 
-    def _connectable(self, locators: list[str]) -> str:
+    def connectable(self, locators: list[str]) -> str:
         """The endpoint this host's processes dial: a locator the router's certificate names
         (with TLS, loopback is always named), else the first one."""
-        if self.opts.tls:
+        if self.ctx.opts.tls:
             for loc in locators:
                 if endpoint_host(loc) in ("127.0.0.1", "localhost"):
                     return loc
@@ -99,13 +113,13 @@ class Routers:
         self._upstream = loop[0] if loop else self.endpoint
         for k in range(self.n_relays):
             self.relays.append(None)
-            self.relay_endpoints.append(self._connectable(self.start_relay(resolved, k, self._scheme("tcp/127.0.0.1:0"))))
+            self.relay_endpoints.append(self.connectable(self.start_relay(resolved, k, self.ctx.scheme("tcp/127.0.0.1:0"))))
         if self.n_relays:
-            self.say(f"{self.n_relays} relay routers for the agents on {self.relay_endpoints}")
+            self.ctx.say(f"{self.n_relays} relay routers for the agents on {self.relay_endpoints}")
 
     def start_relay(self, resolved: Path, k: int, listen: str) -> list[str]:
         """Start (or restart) relay k listening on listen; its locators."""
-        name = f"router-relay-{k}" + (f"-{self.router_restarts}" if self.relays[k] is not None else "")
+        name = f"router-relay-{k}" + (f"-{self.restarts}" if self.relays[k] is not None else "")
         self.relays[k], locators = self.spawn_router(name, f"relay {k}", resolved, [listen], f"--relay={k}",
                                                      f"--upstream={self._upstream}")
         return locators

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,25 +25,23 @@ from pathlib import Path
 import foxglove
 import zenoh
 
-from fleet.config import Experiment, resolve
+from fleet.config import Experiment
 from fleet.analysis.tolerances import describe
 from fleet.errors import StartupError
 from fleet.run import host_cpu
-from fleet.run.children import Child, ForkServer, stop_all
-from fleet.run.launch import Launcher
-from fleet.run.routers import Routers, relays_for
+from fleet.run.children import stop_all
 from fleet.run.config_service import ConfigService
-from fleet.run.folders import check_run_folder, claim_run_folder, run_id
-from fleet.run.progress import Progress
+from fleet.run.context import RunContext
+from fleet.run.launch import Launcher
 from fleet.run.observer import Observer
+from fleet.run.progress import Progress
 from fleet.run.recorder_link import RecorderProcess, Recording
 from fleet.run.reporting import Reporting
+from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
+from fleet.run.routers import Routers
 from fleet.view.live import serve
 from fleet.view.viewer import Viewer, spec_for
-from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
 from fleet.wire import acl, keys, transport
-from fleet.wire.lifecycle import stop_event
-from fleet.wire.messages import Event, encode
 
 ANSWERS_DRAIN_S = 2.0  # the longest the end of a run waits for the live agents' answers to the last tick
 RECORD_STALL_S = 10.0  # the end of a run waits for the ticks on their way to the recorder while it writes; this long idle, no more
@@ -69,83 +66,35 @@ class RunOptions:
     relays: int | None = None  # relay routers for this host's agents (None: as many as the run needs)
 
 
-class Supervisor(Launcher, Routers, Recording, Reporting):
+class Supervisor:
+    """A run, composed of its parts: the context they share (fleet.run.context), the routers,
+    the launch of the processes, the recording and the report."""
+
     def __init__(self, exp: Experiment, config_text: bytes, opts: RunOptions):
-        self.exp = resolve(exp)
-        self.opts = opts
-        # absolute: every path printed says where it is, wherever the user stands
-        if opts.out:
-            self.run = run_id(self.exp)
-            self.folder = Path(opts.out).absolute()
-            check_run_folder(self.folder)
-        else:
-            self.run, self.folder = claim_run_folder(self.exp, Path("runs").absolute())
-        self.secrets = self.folder / "secrets"
-        self.config_text = config_text
-        self.children: list[Child] = []
-        self.cpu_at_start = None  # host_cpu.snapshot() as the robots start: the report's host line
-        self.forks: ForkServer | None = None  # started by execute() when agents run here
-        self.router: Child | None = None
-        self.recorder: RecorderProcess | None = None
-        self.processes: dict = {}
-        self.start_ns = 0
-        self.endpoint: str | None = None
-        self.relays: list[Child] = []  # the mesh's relay routers, and the endpoints they listen on
-        self.relay_endpoints: list[str] = []
-        self.ids = self.exp.robots.id_list()
-        if opts.deploy == "lan":
-            self.external = set(self.ids) | {"tracker"}
-        else:
-            self.external = set(opts.external)
-        unknown = self.external - set(self.ids) - {"tracker"}
-        if unknown:
-            raise StartupError(f"--external names unknown robots {sorted(unknown)}")
-        self.listen = [self._scheme(ep) for ep in (opts.listen or ["tcp/127.0.0.1:0"])]
-        self.advertise = self._scheme(opts.advertise) if opts.advertise else None
-        if opts.tls and self.external and self.advertise is None and any(
-                endpoint_host(ep) in WILDCARDS for ep in self.listen):
+        self.ctx = ctx = RunContext(exp, config_text, opts)
+        self.routers = Routers(ctx)
+        if opts.tls and ctx.external and self.routers.advertise is None and any(
+                endpoint_host(ep) in WILDCARDS for ep in self.routers.listen):
             raise StartupError("mutual TLS across hosts: give --advertise tls/HOST:PORT, the address the other "
                                "hosts dial (it goes in the router's certificate)")
-        # spawning and importing take ~0.1-0.2 s an agent on 2 cores: the deadline grows with n
-        self.startup_s = opts.startup_timeout_s or 30.0 + 0.2 * max(0, len(self.ids) - 50)
-        self.stop = stop_event()
-        self.out = sys.stdout
-        self.died: dict[str, int] = {}
-        self.disk_full = False
-        self.faults: list[str] = []
-        self.router_restarts = 0
-        self.local_agents = [rid for rid in self.ids if rid not in self.external]
-        self.n_relays = relays_for(len(self.local_agents), opts.relays)
-
-    def _scheme(self, endpoint: str) -> str:
-        """tcp/ endpoints become tls/ ones when the run uses mutual TLS."""
-        if self.opts.tls and endpoint.startswith("tcp/"):
-            return "tls/" + endpoint[4:]
-        return endpoint
-
-    def cred(self, user: str) -> Path:
-        """Where a user's identity is: a TLS bundle folder, or a usrpwd credentials file."""
-        return self.secrets / user if self.opts.tls else self.secrets / f"{user}.cred.json"
-
-    def say(self, msg: str) -> None:
-        if not self.opts.quiet:
-            print(msg, file=self.out, flush=True)
+        self.launch = Launcher(ctx, self.routers)
+        self.recording = Recording(ctx)
+        self.reports = Reporting(ctx, self.routers, self.recording)
 
     # -- set up
     def write_run_files(self) -> Path:
-        resolved = self.folder / "resolved.json"
+        ctx = self.ctx
+        resolved = ctx.folder / "resolved.json"
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            (self.folder / "experiment.yaml").write_bytes(self.config_text)
-            resolved.write_text(self.exp.model_dump_json(indent=2))
+            ctx.folder.mkdir(parents=True, exist_ok=True)
+            (ctx.folder / "experiment.yaml").write_bytes(ctx.config_text)
+            resolved.write_text(ctx.exp.model_dump_json(indent=2))
         except OSError as exc:  # exit 2, one line: nothing has started yet
-            raise StartupError(f"--out {self.folder}: cannot write the run folder: {exc.strerror}") from None
-        hosts = [endpoint_host(ep) for ep in self.listen + ([self.advertise] if self.advertise else [])]
-        make_secrets(self.exp, self.secrets, self.opts.tls, hosts, self.n_relays)
+            raise StartupError(f"--out {ctx.folder}: cannot write the run folder: {exc.strerror}") from None
+        r = self.routers
+        hosts = [endpoint_host(ep) for ep in r.listen + ([r.advertise] if r.advertise else [])]
+        make_secrets(ctx.exp, ctx.secrets, ctx.opts.tls, hosts, r.n_relays)
         return resolved
-
-    def event(self, session: zenoh.Session, kind: str, detail: str = "") -> None:
-        session.put(keys.supervisor_events(self.run), encode(Event(source="supervisor", kind=kind, detail=detail)))
 
     # -- run
     def watch(self, progress: Progress, agents: transport.TokenWatch, session: zenoh.Session,
@@ -153,7 +102,8 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
         """Wait for the end; return why: finished | passed | interrupted | tracker-died |
         router-died | recorder-died | tracker-gone (an external tracker left without its
         'finished' event reaching us)."""
-        tty = self.out.isatty()
+        ctx, routers = self.ctx, self.routers
+        tty = ctx.out.isatty()
         last_print = 0.0
         started = time.monotonic()
         seen_dead: set[str] = set()
@@ -161,134 +111,136 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
         while True:
             # refresh period of the progress line; the tracker's 'finished' ends the wait at once
             progress.tracker_done.wait(0.25)
-            if self.stop.is_set():
+            if ctx.stop.is_set():
                 return "interrupted"
-            tr = self.child("tracker")
+            tr = ctx.child("tracker")
             if progress.tracker_done.is_set():
                 return "finished"
             if tr is None and tracker is not None:
                 # a tracker on another host: we have only its token. Gone for longer than a
                 # router restart lasts, it has ended (or died); the verdict judges the recording
-                if keys.tracker_alive(self.run) in tracker.snapshot():
+                if keys.tracker_alive(ctx.run) in tracker.snapshot():
                     tracker_gone_since = None
                 elif tracker_gone_since is None:
                     tracker_gone_since = time.monotonic()
                 elif time.monotonic() - tracker_gone_since > TRACKER_GONE_S:
-                    self.faults.append("the tracker's token went away without its 'finished' event arriving")
+                    ctx.faults.append("the tracker's token went away without its 'finished' event arriving")
                     return "tracker-gone"
             if not recorder.alive():
-                self.faults.append(f"the recorder stopped: {recorder.failure}")
+                ctx.faults.append(f"the recorder stopped: {recorder.failure}")
                 return "recorder-died"
-            if self.router is not None and not self.router.alive() and not self.revive(
-                    session, self.router, "the router", self.endpoint, lambda: self.restart_router(resolved)):
+            if routers.router is not None and not routers.router.alive() and not routers.revive(
+                    session, routers.router, "the router", routers.endpoint,
+                    lambda: routers.restart_router(resolved)):
                 return "router-died"
-            if not self.relays_up(session, resolved):
+            if not routers.relays_up(session, resolved):
                 return "router-died"
             if tr is not None and not tr.alive():
                 # the tracker has exited: its last samples are in flight; give them a moment
                 progress.tracker_done.wait(3.0)
                 return "finished" if tr.proc.returncode == 0 else "tracker-died"
-            for c in self.children:
+            for c in ctx.children:
                 if c.name.startswith("agent-") and not c.alive() and c.name not in seen_dead:
                     seen_dead.add(c.name)
-                    self.died[c.name] = c.proc.returncode
-                    self.event(session, "fault", f"{c.name} exited with code {c.proc.returncode}")
-            if self.exp.criterion.stop_on_pass and progress.passed_and_held():
+                    ctx.died[c.name] = c.proc.returncode
+                    ctx.event(session, "fault", f"{c.name} exited with code {c.proc.returncode}")
+            if ctx.exp.criterion.stop_on_pass and progress.passed_and_held():
                 return "passed"
             alive = len(agents.snapshot())
             now = time.monotonic()
             wall = now - started
             if tty:
                 cols = shutil.get_terminal_size((80, 24)).columns - 1  # never wrap: one line, redrawn
-                print("\r" + progress.line(alive, wall, cols).ljust(cols), end="", file=self.out, flush=True)
+                print("\r" + progress.line(alive, wall, cols).ljust(cols), end="", file=ctx.out, flush=True)
             elif now - last_print >= 5.0:
-                self.say(progress.line(alive, wall))
+                ctx.say(progress.line(alive, wall))
                 last_print = now
 
     def execute(self) -> int:
+        ctx, exp = self.ctx, self.ctx.exp
         reason = "not started"
-        progress = Progress(self.exp, self.run)
-        mcap_path = self.folder / "run.mcap"
+        progress = Progress(exp, ctx.run)
+        mcap_path = ctx.folder / "run.mcap"
         try:
             resolved = self.write_run_files()
-            self.say(f"run {self.run}: {len(self.ids)} robots, {self.exp.topology.kind} graph, {self.exp.law.label}"
-                     f"{' + avoidance' if self.exp.avoidance.enabled else ''}"
-                     f"{' + safety filter' if self.exp.safety.enabled else ''}, {self.exp.clock.mode}, "
-                     f"{self.exp.duration_s:g} s -> {self.folder}")
-            if self.opts.fork_agents and self.local_agents:  # its imports overlap the router's start
-                self.forks = ForkServer(self.folder / "logs", law=self.exp.law)
+            ctx.say(f"run {ctx.run}: {len(ctx.ids)} robots, {exp.topology.kind} graph, {exp.law.label}"
+                    f"{' + avoidance' if exp.avoidance.enabled else ''}"
+                    f"{' + safety filter' if exp.safety.enabled else ''}, {exp.clock.mode}, "
+                    f"{exp.duration_s:g} s -> {ctx.folder}")
+            self.launch.start_forks()
             reason = self._execute(resolved, progress)
         finally:
             try:
-                stop_all(self.children, self.opts.grace_s)
-                if self.forks is not None:
-                    self.forks.close()
+                stop_all(ctx.children, ctx.opts.grace_s)
+                self.launch.close()
             finally:
                 # per-run secrets are of no use once the run is over, wherever it ended
-                shutil.rmtree(self.secrets, ignore_errors=True)
+                shutil.rmtree(ctx.secrets, ignore_errors=True)
         try:
-            return self.report(mcap_path, reason, progress)
+            return self.reports.report(mcap_path, reason, progress)
         finally:
-            if self.recorder is not None:
-                self.recorder.reap()
+            if self.recording.recorder is not None:
+                self.recording.recorder.reap()
 
     def _execute(self, resolved: Path, progress: Progress) -> str:
-        locators = self.start_router(resolved, self.listen)
-        self.endpoint = self._connectable(locators)
-        self.start_relays(resolved, locators)
-        (self.folder / "run.json").write_text(json.dumps({"run": self.run, "endpoints": locators,
-                                                          "relays": self.relay_endpoints, "tls": self.opts.tls}))
-        ident = transport.load_identity(self.cred(acl.SUPERVISOR))
-        session = zenoh.open(transport.client_config([self.endpoint], ident, self.opts.zenoh_config))
+        ctx, exp, routers = self.ctx, self.ctx.exp, self.routers
+        locators = routers.start_router(resolved, routers.listen)
+        routers.endpoint = endpoint = routers.connectable(locators)
+        routers.start_relays(resolved, locators)
+        (ctx.folder / "run.json").write_text(json.dumps({"run": ctx.run, "endpoints": locators,
+                                                         "relays": routers.relay_endpoints, "tls": ctx.opts.tls}))
+        ident = transport.load_identity(ctx.cred(acl.SUPERVISOR))
+        session = zenoh.open(transport.client_config([endpoint], ident, ctx.opts.zenoh_config))
         reason = "not started"
         live = observer = None
         try:
-            self.recorder = recorder = self.start_recorder(session)
+            recorder = self.recording.start(session, endpoint)
             try:
-                live_ctx = foxglove.Context() if self.opts.live else None
-                live = serve(live_ctx, *self.opts.live) if self.opts.live else None
-                observer = Observer(session, self.run, progress,
-                                    Viewer(spec_for(self.exp, progress.sample_series), live_ctx, self.start_ns, sink=recorder.send_view))
-                service = ConfigService(session, self.exp, self.run)
+                live_ctx = foxglove.Context() if ctx.opts.live else None
+                live = serve(live_ctx, *ctx.opts.live) if ctx.opts.live else None
+                observer = Observer(session, ctx.run, progress,
+                                    Viewer(spec_for(exp, progress.sample_series), live_ctx, self.recording.start_ns,
+                                           sink=recorder.send_view))
+                service = ConfigService(session, exp, ctx.run)
             except BaseException:
-                self.end_recording(session, observer, live, "not started")
+                self.recording.end(session, observer, live, "not started")
                 raise
-            agents = transport.TokenWatch(session, keys.all_robots(self.run, "alive"))
-            tracker = transport.TokenWatch(session, keys.tracker_alive(self.run))
+            agents = transport.TokenWatch(session, keys.all_robots(ctx.run, "alive"))
+            tracker = transport.TokenWatch(session, keys.tracker_alive(ctx.run))
             try:
-                if self.external:
-                    advertised = self.advertise or self.endpoint
-                    what = ("its TLS bundle folder (key, cert and CA of this run)" if self.opts.tls
+                if ctx.external:
+                    advertised = routers.advertise or endpoint
+                    what = ("its TLS bundle folder (key, cert and CA of this run)" if ctx.opts.tls
                             else "its credentials file")
-                    self.say(f"router listening on {locators}; start these on their hosts "
-                             f"(copy each one {what} first, keeping mode 0600):")
-                    for cmd in self.commands_for_hosts(advertised):
-                        self.say("  " + cmd)
-                self.start_processes(self.endpoint, agents)
-                self.wait_tokens(agents, tracker)
-                if self.stop.is_set():  # interrupted while starting: stop now, not after the first ticks
-                    self.say("interrupted while the processes started; stopping them")
+                    ctx.say(f"router listening on {locators}; start these on their hosts "
+                            f"(copy each one {what} first, keeping mode 0600):")
+                    for cmd in self.launch.commands_for_hosts(advertised):
+                        ctx.say("  " + cmd)
+                self.launch.start_processes(endpoint, agents, recorder.child.pid)
+                self.launch.wait_tokens(agents, tracker)
+                if ctx.stop.is_set():  # interrupted while starting: stop now, not after the first ticks
+                    ctx.say("interrupted while the processes started; stopping them")
                     reason = "interrupted"
                     return reason
-                if self.exp.criterion_kind() != "none":  # measured while the processes started
-                    self.say(describe(progress.tolerances.as_dict(), self.exp.criterion_kind()))
+                if exp.criterion_kind() != "none":  # measured while the processes started
+                    ctx.say(describe(progress.tolerances.as_dict(), exp.criterion_kind()))
                     if progress.tolerance_error:
-                        self.say(f"the tracker's calibration failed ({progress.tolerance_error}): judged by the "
-                                 f"paper's tolerances")
-                self.event(session, "started", f"all {len(self.ids)} robots alive")
-                self.say(f"all {len(self.ids)} agents and the tracker are alive")
-                self.cpu_at_start = host_cpu.snapshot()
+                        ctx.say(f"the tracker's calibration failed ({progress.tolerance_error}): judged by the "
+                                f"paper's tolerances")
+                ctx.event(session, "started", f"all {len(ctx.ids)} robots alive")
+                ctx.say(f"all {len(ctx.ids)} agents and the tracker are alive")
+                ctx.cpu_at_start = host_cpu.snapshot()
                 reason = self.watch(progress, agents, session, recorder, resolved, tracker)
-                if self.out.isatty():
-                    print(file=self.out)
+                if ctx.out.isatty():
+                    print(file=ctx.out)
                 ran = (progress.tracker_final or {}).get("ticks")
                 if reason in ("finished", "passed") and ran:
                     # the live agents' answers to the last tick are on their way: record them too
                     up = agents.snapshot()
-                    answering = [rid for rid in self.ids if keys.alive(self.run, rid) in up]
+                    answering = [rid for rid in ctx.ids if keys.alive(ctx.run, rid) in up]
                     recorder.wait_answered(int(ran) - 1, answering, ANSWERS_DRAIN_S)
             finally:
-                stop_all([c for c in self.children if not c.name.startswith("router")], self.opts.grace_s)
+                stop_all([c for c in ctx.children if not c.name.startswith("router")], ctx.opts.grace_s)
                 # the tracker's last event closes the record of its ticks; let it land, and the
                 # ticks still on their way to the recorder with it
                 progress.tracker_done.wait(2.0 if reason in ("finished", "passed", "interrupted") else 0.0)
@@ -298,7 +250,7 @@ class Supervisor(Launcher, Routers, Recording, Reporting):
                 agents.close()
                 tracker.close()
                 service.close()
-                self.end_recording(session, observer, live, reason)
+                self.recording.end(session, observer, live, reason)
         finally:
             session.close()
         return reason

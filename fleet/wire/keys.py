@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
-from fleet.errors import KeyError_
+from fleet.errors import BadKeyError
 
 # An id is one key chunk: no wildcard, no separator, no trailing newline (fullmatch, not "$"),
 # and no leading "-" (it would read as an option on a child's command line).
@@ -28,9 +28,9 @@ def is_id(value) -> bool:
 
 
 def check_id(value: str, what: str = "robot id") -> str:
-    """Return value if it is a valid id chunk (ID_PATTERN), else raise KeyError_."""
+    """Return value if it is a valid id chunk (ID_PATTERN), else raise BadKeyError."""
     if not is_id(value):
-        raise KeyError_(f"invalid {what} {value!r}: must match {ID_PATTERN}")
+        raise BadKeyError(f"invalid {what} {value!r}: must match {ID_PATTERN}")
     return value
 
 
@@ -45,7 +45,7 @@ def everything(run: str) -> str:
 
 def robot(run: str, rid: str, topic: str) -> str:
     if topic not in ROBOT_TOPICS:
-        raise KeyError_(f"unknown robot topic {topic!r}")
+        raise BadKeyError(f"unknown robot topic {topic!r}")
     return f"{root(run)}/robot/{check_id(rid)}/{topic}"
 
 
@@ -77,7 +77,7 @@ def alive(run: str, rid: str) -> str:
 def all_robots(run: str, topic: str) -> str:
     """Wildcard over robots for one topic, e.g. every cmd (the tracker's subscription)."""
     if topic not in ROBOT_TOPICS:
-        raise KeyError_(f"unknown robot topic {topic!r}")
+        raise BadKeyError(f"unknown robot topic {topic!r}")
     return f"{root(run)}/robot/*/{topic}"
 
 
@@ -174,15 +174,15 @@ def try_parse(key: str) -> Parsed | None:
     """parse(key), or None for a key of no fleet form (a recorded topic, a stray sample)."""
     try:
         return parse(key)
-    except KeyError_:
+    except BadKeyError:
         return None
 
 
 def parse(key: str) -> Parsed:
-    """Split a fleet key into its parts; raise KeyError_ for anything else."""
+    """Split a fleet key into its parts; raise BadKeyError for anything else."""
     parts = str(key).split("/")
     if len(parts) < 3 or parts[0] != "fleet" or not is_id(parts[1]):
-        raise KeyError_(f"not a fleet key: {key!r}")
+        raise BadKeyError(f"not a fleet key: {key!r}")
     run, rest = parts[1], parts[2:]
     if len(rest) == 3 and rest[0] == "robot" and is_id(rest[1]) and rest[2] in ROBOT_TOPICS:
         return Parsed(run, "robot", rest[1], rest[2])
@@ -196,4 +196,4 @@ def parse(key: str) -> Parsed:
         return Parsed(run, "tracker", None, rest[1])
     if rest == ["supervisor", "events"]:
         return Parsed(run, "supervisor", None, "events")
-    raise KeyError_(f"not a fleet key: {key!r}")
+    raise BadKeyError(f"not a fleet key: {key!r}")

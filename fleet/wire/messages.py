@@ -18,7 +18,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from fleet.config import Arena, Avoidance, Experiment, Law, Safety
-from fleet.errors import KeyError_, MessageError
+from fleet.errors import BadKeyError, MessageError
 from fleet.wire.keys import parse
 
 VERSION = 1
@@ -313,7 +313,7 @@ def model_for_topic(key: str) -> type[Wire] | None:
     """The model of a fleet key (None for keys without one, e.g. configs)."""
     try:
         p = parse(key)
-    except KeyError_:
+    except BadKeyError:
         return None
     if p.is_events:
         return Event

@@ -3,7 +3,7 @@ import json
 import pytest
 
 from fleet.wire import keys
-from fleet.errors import KeyError_, MessageError
+from fleet.errors import BadKeyError, MessageError
 from fleet.wire.messages import Cmd, Event, Pose, Position, Truth, decode, encode, model_for_topic, schema_for
 
 
@@ -28,7 +28,7 @@ def test_per_tick_keys_are_the_runs_frequent_keys_by_transport():
 
 @pytest.mark.parametrize("bad", ["a/b", "r 1", "", "*", "**", "r1\n", "-x", "r1$", "é"])
 def test_invalid_ids_refused(bad):
-    with pytest.raises(KeyError_):
+    with pytest.raises(BadKeyError):
         keys.pose("run", bad)
 
 
@@ -40,9 +40,9 @@ def test_parse_round_trip():
         p = keys.parse(key)
         assert p.kind == kind and p.is_events and model_for_topic(key) is Event
     assert keys.parse(keys.robot_events("x", "r1")).robot == "r1"
-    with pytest.raises(KeyError_):
+    with pytest.raises(BadKeyError):
         keys.parse("fleet/x/events")  # the shared events key is gone: one key per source
-    with pytest.raises(KeyError_):
+    with pytest.raises(BadKeyError):
         keys.parse("fleet/x/robot/r1/heading")
 
 

@@ -8,7 +8,7 @@ to the EKF and the command goes to the base without a hop between processes, and
 own identity in the ACL covers it (docs/design.md, Worlds).
 
 No executor and no thread: once a tick the tracker's main thread takes what each subscription
-holds (raw CDR bytes, a queue of SUB_DEPTH per topic), decodes it, checks it
+holds (raw CDR bytes, a queue per topic: ros2_inbox), decodes it, checks it
 (tracker_sim.worlds.ros2_checks) and drops what fails, counted by reason. What the agents do
 not wait for goes out after their views (``after_views``): the bytes to the recording as they
 came, and fleet's fused poses. (rclpy's executor, woken once a message, cost the tracker about a
@@ -25,7 +25,6 @@ own cmd_vel timeout stops them (README, Real robots).
 
 from __future__ import annotations
 
-import collections
 import math
 import re
 import sys
@@ -37,22 +36,15 @@ import numpy as np
 from fleet.control.bodies import Bodies
 from tracker_sim.worlds import dds, ros2_cdr
 from tracker_sim.worlds import ros2_ready as ready
-from tracker_sim.worlds.ros2_checks import check_fix, check_odometry, quaternion_of_yaw, tilt_deg
+from tracker_sim.worlds.ros2_checks import quaternion_of_yaw
+from tracker_sim.worlds.ros2_inbox import Inbox
 
 # the variance given to the fused pose's z, roll and pitch, which a planar EKF does not estimate:
 # large, as REP 105 consumers (robot_localization, RViz) read "unknown", never 0 ("known exactly")
 UNESTIMATED_VARIANCE = 1e6
-SCAN_S = 0.5  # how often the ROS graph is scanned (unmapped rigid bodies, each cmd_vel's readers and writers) [s]
-OFFSET_SAMPLES = 64  # stamp-against-receipt samples kept per source for its clock offset
 KEEPALIVE_S = 0.2  # a base's held command is sent again at least this often (its cmd_vel timeout: 0.5 s)
-SUB_DEPTH = 50  # messages a subscription keeps between two ticks (a 120 Hz mocap: 6 a tick at 20 Hz)
-KIND_TYPES = {"odom": ("nav_msgs/msg/Odometry", "Odometry"), "mocap": ("geometry_msgs/msg/PoseStamped", "PoseStamped"),
-              "truth": ("geometry_msgs/msg/PoseStamped", "PoseStamped")}  # what each subscription carries
+SCAN_S = 0.5  # how often the ROS graph is scanned (unmapped rigid bodies, each cmd_vel's readers and writers) [s]
 REASONS = ("nonfinite", "quaternion", "tilted", "frame", "future", "old", "implausible", "malformed", "unmapped")
-
-
-def _never_called(_msg) -> None:  # subscriptions are taken from, never spun
-    pass
 
 
 def topics_for(exp) -> dict[str, dict[str, str | None]]:
@@ -116,19 +108,7 @@ class Ros2World:
         mono = time.monotonic()
         self.last_fix = np.full(n, mono)  # monotonic receipt of each robot's newest good fix / odometry
         self.last_odom = np.full(n, mono)
-        self.has_fix = np.zeros(n, bool)
-        self.has_odom = np.zeros(n, bool)
-        # why each robot's messages were refused: (kind, reason) -> [count, an example], for the
-        # start's one line (a frame other than frame_id, stamps from a skewed clock)
-        self.refused: list[dict[tuple[str, str], list]] = [{} for _ in range(n)]
-        # each source's stamp minus its receipt [ns] (its clock's offset, less the transport's delay)
-        self.offset_ns = {(kind, k): collections.deque(maxlen=OFFSET_SAMPLES) for kind in ("mocap", "odom")
-                          for k in range(n)}
-        # what the doctor's table shows of each source: (kind, k) -> count, first and last receipt,
-        # the newest frame, marker height and tilt
-        self.seen: dict[tuple[str, int], dict] = {}
         self.heard_once = np.zeros(n, bool)  # a base was subscribed to its cmd_vel (its loss is then a fault)
-        self.told_graph: set[tuple[str, str]] = set()  # mid-run graph faults said, (robot, what)
         self.fix_pose = np.full((n, 3), np.nan)  # newest good fix, body frame
         self.odom_vw = np.zeros((n, 2))  # held odometry twist
         self._sent: list = [None] * n  # each base's last command (v, omega) and when it went out
@@ -150,15 +130,13 @@ class Ros2World:
                                f"install that RMW's ros- package into fleet's environment)")
         try:
             import rclpy
-            from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-            from rclpy.serialization import deserialize_message
+            from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
             from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
             from nav_msgs.msg import Odometry
         except ImportError as exc:  # the base install has no ROS: say how to get it
             from fleet.errors import StartupError
 
             raise StartupError(f"world.kind ros2 needs ROS 2 for Python (pip install -e '.[ros2]'): {exc}") from None
-        self._de = deserialize_message
         self.msg = {"PoseStamped": PoseStamped, "Odometry": Odometry, "Twist": Twist, "TwistStamped": TwistStamped,
                     "PoseWithCovarianceStamped": PoseWithCovarianceStamped}
         from rclpy.signals import SignalHandlerOptions
@@ -181,120 +159,40 @@ class Ros2World:
                                f"into fleet's environment)") from None
         self.joined = time.monotonic()
         reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
-        # sensor data (best effort: matches reliable and best-effort publishers), deep enough for a tick
-        sensor = QoSProfile(depth=SUB_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
-                            history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
         cmd_type = self.msg[self.cfg.cmd_type]
         self.cmd_type_name = f"geometry_msgs/msg/{self.cfg.cmd_type}"
-        self.cmd_pubs, self.fused_pubs, self.subs = [], [], []
-        for k, rid in enumerate(self.ids):
-            tp = self.topics[rid]
-            if self.commanding:
+        self.cmd_pubs, self.fused_pubs = [], []
+        if self.commanding:
+            for rid in self.ids:
+                tp = self.topics[rid]
                 self.cmd_pubs.append(self.node.create_publisher(cmd_type, tp["cmd"], reliable1))
                 self.fused_pubs.append(self.node.create_publisher(PoseWithCovarianceStamped, tp["fused"], reliable1))
-            for kind, (_name, cls) in KIND_TYPES.items():
-                if tp[kind] is None:
-                    continue
-                sub = self.node.create_subscription(self.msg[cls], tp[kind], _never_called, sensor, raw=True)
-                self.subs.append((kind, k, tp[kind], sub))
-
-    def _taken(self):
-        """Everything the subscriptions hold now: (kind, robot, topic, CDR bytes, receipt time
-        (monotonic, this call's), receipt time by DDS (wall clock [ns]; 0 if the RMW gives none))."""
-        now = time.monotonic()
-        for kind, k, topic, sub in self.subs:
-            with sub.handle:
-                while True:
-                    got = sub.handle.take_message(sub.msg_type, True)
-                    if got is None:
-                        break
-                    yield kind, k, topic, got[0], now, int(got[1].get("received_timestamp") or 0)
+        self.inbox = Inbox(self.node, self.exp, self.topics, self.counts, self.msg, self.markers)
+        # what the start's lines and the doctor's table read (ros2_ready)
+        self.refused, self.offset_ns, self.seen = self.inbox.refused, self.inbox.offset_ns, self.inbox.seen
 
     # -- what arrived
     def _drain(self) -> tuple[list, list]:
-        """Decode and check everything queued: (odometry [(t, k, v, omega)], fixes [(t, k, z)])."""
+        """Apply everything queued that passed its checks (ros2_inbox): (odometry [(t, k, v,
+        omega)], fixes [(t, k, z)])."""
         odometry, fixes = [], []
-        now_ns = time.time_ns()
-        cfg = self.cfg
-        for kind, k, topic, data, received, rx_ns in self._taken():
-            type_name, cls = KIND_TYPES[kind]
-            if self.record is not None:
-                self._unrecorded.append((topic, type_name, data))  # as it came, also if dropped (forensics)
-            read = self._read(cls, data)
-            if read is None:
-                self.counts["ros_malformed"] += 1
-                continue
-            sec, nsec, frame, a, b = read
-            stamp = sec * 1_000_000_000 + nsec
+        for kind, k, stamp, got, received in self.inbox.checked(self._unrecorded if self.record else None):
             t = (stamp - self.t0_ns) / 1e9
-            rx_ns = rx_ns or now_ns  # an RMW without receipt stamps: judged against this drain
-            if kind != "truth":
-                self._saw(kind, k, frame, a, b, received)
-                self.offset_ns[(kind, k)].append(stamp - rx_ns)
             if kind == "odom":
-                got = check_odometry(a, b, stamp, now_ns, cfg.max_fix_age_s, cfg.future_s,
-                                     10.0 * self.exp.robots.speed + 1.0, received_ns=rx_ns)
-                if isinstance(got, str):
-                    self.counts[f"ros_{got}"] += 1
-                    self._refused(k, kind, got, frame, stamp - rx_ns)
-                    continue
                 self.counts["ros_odometry"] += 1
-                self.has_odom[k] = True
                 self.last_odom[k] = received
                 odometry.append((t, k, *got))
-                continue
-            got = check_fix(a, b, frame, stamp, now_ns, cfg.frame_id, cfg.max_fix_age_s, cfg.future_s,
-                            self.markers[k] if kind == "mocap" else (0.0, 0.0, 0.0), rx_ns, cfg.max_tilt_deg)
-            if isinstance(got, str):
-                self.counts[f"ros_{got}"] += 1
-                self._refused(k, kind, got, frame, stamp - rx_ns)
-                continue
-            if kind == "truth":
+            elif kind == "truth":
                 self.counts["ros_truth"] += 1
                 self.state[k] = got
-                continue
-            self.counts["ros_fixes"] += 1
-            self.has_fix[k] = True
-            self.last_fix[k] = received
-            self.fix_pose[k] = got
-            if self.truth_source == "mocap":
-                self.state[k] = got
-            fixes.append((t, k, got))
+            else:
+                self.counts["ros_fixes"] += 1
+                self.last_fix[k] = received
+                self.fix_pose[k] = got
+                if self.truth_source == "mocap":
+                    self.state[k] = got
+                fixes.append((t, k, got))
         return odometry, fixes
-
-    def _saw(self, kind: str, k: int, frame: str, a, b, received: float) -> None:
-        """What the doctor's table shows of a source: how many, since when, the newest frame,
-        and for a pose its height and tilt."""
-        s = self.seen.setdefault((kind, k), {"count": 0, "first": received})
-        s.update(count=s["count"] + 1, last=received, frame=frame)
-        if kind == "mocap" and all(math.isfinite(v) for v in (*a, *b)):
-            s.update(z=a[2], tilt=tilt_deg(*b))
-
-    def _refused(self, k: int, kind: str, reason: str, frame: str, ahead_ns: int) -> None:
-        """Keep a count and the newest example of why robot k's messages of this kind are refused."""
-        slot = self.refused[k].setdefault((kind, reason), [0, None])
-        slot[0] += 1
-        slot[1] = (frame if reason == "frame" else ahead_ns / 1e9 if reason in ("future", "old")
-                   else self.seen.get((kind, k), {}).get("tilt") if reason == "tilted" else None)
-
-    def _read(self, cls: str, data: bytes):
-        """(sec, nanosec, frame_id, a, b) of a message: a PoseStamped's position and quaternion,
-        an Odometry's twist linear.x and angular.z; None if it does not decode as its type.
-        The plain CDR every Fast DDS publisher writes is read directly (ros2_cdr); anything
-        else goes through rclpy's decoder, which decides."""
-        fast = ros2_cdr.odometry(data) if cls == "Odometry" else ros2_cdr.pose_stamped(data)
-        if fast is not None:
-            return fast
-        try:
-            m = self._de(data, self.msg[cls])
-        except Exception:  # noqa: BLE001 - a payload that is not what the topic says
-            return None
-        h = m.header
-        if cls == "Odometry":
-            tw = m.twist.twist
-            return h.stamp.sec, h.stamp.nanosec, h.frame_id, tw.linear.x, tw.angular.z
-        p, q = m.pose.position, m.pose.orientation
-        return h.stamp.sec, h.stamp.nanosec, h.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)
 
     def scan(self) -> None:
         """Every SCAN_S: the ROS graph's rigid bodies that no robot maps to (ros2_ready.scan_bodies),

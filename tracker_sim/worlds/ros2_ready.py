@@ -17,9 +17,14 @@ import statistics
 SIM_CLOCK_S = 86400.0  # stamps this far behind the wall clock come from a simulated or replayed clock
 
 
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # an endpoint DDS has found before its node's ROS graph info came
+
+
 def complete(w) -> bool:
-    """Every robot has a fix, odometry and a base subscribed to its commands."""
-    return all(delivers(w, k, "mocap") and delivers(w, k, "odom") and not unheard(w, k) for k in range(len(w.ids)))
+    """Every robot has a fix, odometry and a base subscribed to its commands, and every node on
+    its cmd_vel is known by name (the graph's node info trails DDS's discovery of the endpoint)."""
+    return all(delivers(w, k, "mocap") and delivers(w, k, "odom") and not unheard(w, k)
+               and not any(UNKNOWN_NODE in name for name in commanders(w, k)) for k in range(len(w.ids)))
 
 
 def problems(w) -> list[str]:
