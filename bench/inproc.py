@@ -4,6 +4,7 @@ code saves, measured apart from the rest of a run (the full run's CPU a tick var
 interleaving and the least of the runs).
 
     python -m bench.inproc tracker|agent|supervisor [--n 5 50] [--against REV] [--pairs 3]
+    python -m bench.inproc agent|tracker --gaps 0 5 40 [--churn-mb 64] [--spin]
 
 tracker: TrackerNode on a zenoh peer session with nothing to talk to, each tick commands for
 every robot, publish_tick and the core's step (lockstep, complete, noise on, views).
@@ -14,6 +15,13 @@ observer's rings give them. --against REV runs the same on git revision REV (a w
 interleaved with the working tree, --pairs times, and prints both: the least of the runs
 first (interference on a shared VM only ever adds CPU time; runs of one code differ by up to
 60 % here), then the median.
+
+--gaps G ...: the same work a tick (agent or tracker), timed on the thread's own CPU clock, with
+the thread asleep G ms between ticks (0: back to back; 50: a 20 Hz run's rhythm), and the
+thread's context switches a tick; --churn-mb M runs beside it a process that streams M MB
+through memory without pause (another process's working set, as a run's others are); --spin
+passes the gap in a busy loop instead, so the core never idles. What a tick costs once it wakes
+from sleep, against the same tick hot.
 """
 
 from __future__ import annotations
@@ -97,6 +105,103 @@ def _agent(n: int) -> float:
             node.close()
 
 
+def _gapped(role: str, n: int, gap_ms: float, spin: bool = False) -> tuple[float, float, float]:
+    """(CPU ms a tick on the thread's clock, voluntary and involuntary context switches a tick)
+    of the role's work with the thread asleep gap_ms between ticks (spin: busy in a loop that
+    touches nothing instead, so the core never idles)."""
+    import resource
+    import threading
+    import time
+
+    import zenoh
+
+    from bench.common import config
+    from fleet.config_io import parse_experiment
+
+    ticks = 200 if gap_ms >= 5 else TICKS
+    with zenoh.open(_lonely()) as s:
+        if role == "agent":
+            from agents.node import AgentNode
+            from fleet.wire.messages import Seen, View, agent_config_for, encode
+
+            exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 4 * TICKS, "view"))
+            node = AgentNode(s, agent_config_for(exp, "inproc", "r1"), threading.Event(), log=lambda m: None)
+            views = iter([encode(View(seq=k, t=k * 0.05, x=0.01 * k, y=0.0, theta=0.3, cov=[1e-4] * 9,
+                                      seen=[Seen(id=f"r{j}", x=0.3 * j + 0.001 * k, y=1.0 + 0.01 * j)
+                                            for j in range(2, n + 1)])) for k in range(1, ticks + 52)])
+
+            def tick():
+                with node.lock:
+                    node.handle("view", None, next(views))
+                    node.maybe_act()
+        else:
+            from tracker_sim.node import TrackerNode
+
+            exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 4 * TICKS, "view"))
+            node = TrackerNode(s, exp, "inproc", threading.Event(), log=lambda m: None)
+            c = node.core
+
+            def tick():
+                for rid in c.ids:
+                    c.set_command(rid, 0.1, 0.2, c.t)
+                node.publish_tick()
+                c.step()
+        try:
+            for _ in range(50):
+                tick()
+            spent = 0.0
+            r0 = resource.getrusage(resource.RUSAGE_THREAD)
+            for _ in range(ticks):
+                if gap_ms and spin:
+                    end = time.perf_counter() + gap_ms / 1000
+                    while time.perf_counter() < end:
+                        pass
+                elif gap_ms:
+                    time.sleep(gap_ms / 1000)
+                t0 = time.thread_time()
+                tick()
+                spent += time.thread_time() - t0
+            r1 = resource.getrusage(resource.RUSAGE_THREAD)
+            return (spent / ticks * 1000, (r1.ru_nvcsw - r0.ru_nvcsw) / ticks, (r1.ru_nivcsw - r0.ru_nivcsw) / ticks)
+        finally:
+            node.close()
+
+
+def churn(mb: int) -> None:
+    """Stream mb MB through memory, again and again, until killed (another process's working set)."""
+    import numpy as np
+
+    a = np.ones(mb * 2**20 // 8)
+    while True:
+        a += 1.0
+
+
+def _gaps(role: str, sizes, gaps, churn_mb: int, pairs: int, spin: bool = False) -> None:
+    streamer = (subprocess.Popen([sys.executable, "-c", f"from bench.inproc import churn; churn({churn_mb})"],
+                                 cwd=ROOT) if churn_mb else None)
+    try:
+        print(f"{role}: its work a tick on the thread's CPU clock, {'spinning' if spin else 'asleep'} G ms between ticks"
+              + (f", beside a process streaming {churn_mb} MB" if churn_mb else "")
+              + f" (least / median of {pairs} runs; context switches a tick, voluntary + involuntary)")
+        print("| n | gap [ms] | CPU ms a tick | context switches a tick |\n|---|---|---|---|")
+        for n in sizes:
+            for gap in gaps:
+                runs = []
+                for _ in range(pairs):
+                    code = (f"import sys; sys.path.insert(0, {str(ROOT)!r}); from bench import inproc; "
+                            f"print(*inproc._gapped({role!r}, {n}, {gap}, {spin}))")
+                    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, capture_output=True,
+                                         text=True).stdout.split()
+                    runs.append(tuple(float(x) for x in out[-3:]))
+                ms = sorted(r[0] for r in runs)
+                best = min(runs)
+                print(f"| {n} | {gap:g} | {ms[0]:.3f} / {statistics.median(ms):.3f} | {best[1]:.2f} + {best[2]:.2f} |")
+    finally:
+        if streamer is not None:
+            streamer.kill()
+            streamer.wait()
+
+
 def _supervisor(n: int, recording: str) -> float:
     import time
 
@@ -175,7 +280,15 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, nargs="+", default=[5, 50])
     ap.add_argument("--against", help="a git revision to measure interleaved with the working tree")
     ap.add_argument("--pairs", type=int, default=3)
+    ap.add_argument("--gaps", type=float, nargs="+", help="agent, tracker: asleep this many ms between ticks")
+    ap.add_argument("--churn-mb", type=int, default=0, help="with --gaps: a process streaming this many MB beside")
+    ap.add_argument("--spin", action="store_true", help="with --gaps: spin through the gap instead of sleeping")
     args = ap.parse_args(argv)
+    if args.gaps:
+        if args.role == "supervisor":
+            ap.error("--gaps: agent or tracker")
+        _gaps(args.role, args.n, args.gaps, args.churn_mb, args.pairs, args.spin)
+        return 0
     with tempfile.TemporaryDirectory(prefix="fleet-inproc-") as tmp:
         trees = [("now", ROOT)]
         if args.against:

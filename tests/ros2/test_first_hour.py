@@ -219,3 +219,19 @@ def test_an_rmw_fleet_cannot_load_is_one_line_and_exit_2(tmp_path, domain_id):
     run = subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--out", str(tmp_path / "run")],
                          capture_output=True, text=True, timeout=120, env=env)
     assert run.returncode == 2 and says in run.stdout + run.stderr, (run.stdout + run.stderr)[-3000:]
+
+
+def test_the_runs_summary_carries_each_sources_clock_offset(tmp_path, domain_id):
+    """A mocap 45 ms ahead with 5 ms of latency (the refused case above): the tracker's counts
+    say its stamps ran ~40 ms ahead of their receipt, and the odometry's ~0."""
+    base = ros2_experiment("first-hour", domain_id, duration_s=20.0)
+    base["world"]["ros2"]["start_timeout_s"] = START_S
+    cfg = write(tmp_path, base)
+    world = TestWorld(resolved(cfg), tmp_path / "truth", mocap={"clock_offset": 0.045, "latency": 0.005})
+    try:
+        code, out = finish(start_run(cfg, tmp_path / "run"), timeout_s=120)
+    finally:
+        world.stop()
+    assert code == 2, out[-3000:]
+    tc = json.loads((tmp_path / "run" / "summary.json").read_text())["tracker_counts"]
+    assert 25_000 < tc["ros_mocap_offset_us"] < 45_000 and abs(tc["ros_odom_offset_us"]) < 20_000, tc

@@ -80,7 +80,7 @@ class Ros2World:
         self.truth_source = "truth topic" if cfg.topics.truth else "mocap"
         counts.update({f"ros_{r}": 0 for r in REASONS}, ros_fixes=0, ros_odometry=0, ros_truth=0,
                       ros_cmd_sent=0, ros_stops=0, ros_stops_unheard=0, ros_base_left=0, ros_other_commander=0,
-                      sensor_lost=0)
+                      ros_mocap_offset_us=0, ros_odom_offset_us=0, sensor_lost=0)
         self.record = None  # set by the tracker node: (topic, type name, bytes) -> None
         self._unrecorded: list = []  # this tick's ROS 2 input, recorded after the views went out
         self.faults: list[str] = []  # new fault lines for tracker/events, taken by the node
@@ -204,6 +204,10 @@ class Ros2World:
         ready.scan_bodies(self)
         if self.started:
             ready.watch_commands(self)
+        for kind in ("mocap", "odom"):  # each source's clock offset, the median over the robots, for the summary
+            got = [o for k in range(len(self.ids)) if (o := ready.offset_s(self, k, kind)) is not None]
+            if got:
+                self.counts[f"ros_{kind}_offset_us"] = int(round(float(np.median(got)) * 1e6))
 
     def wait_ready(self, timeout_s: float, stop: threading.Event) -> list[str]:
         """Wait until every robot has a fix, odometry and a base subscribed to its commands, and
