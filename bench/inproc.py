@@ -38,26 +38,12 @@ TICKS = 600
 
 
 def _tracker(n: int) -> float:
-    import threading
     import time
 
     import zenoh
 
-    from bench.common import config
-    from fleet.config_io import parse_experiment
-    from tracker_sim.node import TrackerNode
-
-    exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 1001, "view"))
     with zenoh.open(_lonely()) as s:
-        node = TrackerNode(s, exp, "inproc", threading.Event(), log=lambda m: None)
-        c = node.core
-
-        def tick():
-            for rid in c.ids:
-                c.set_command(rid, 0.1, 0.2, c.t)
-            node.publish_tick()
-            c.step()
-
+        node, tick = _tracker_ticks(s, n)
         try:
             for _ in range(50):
                 tick()
@@ -67,6 +53,27 @@ def _tracker(n: int) -> float:
             return (time.process_time() - t0) / TICKS * 1000
         finally:
             node.close()
+
+
+def _tracker_ticks(s, n: int):
+    """A tracker on session s at n robots, and its tick: every robot's command, publish_tick
+    and the core's step (lockstep, complete, noise on, views)."""
+    import threading
+
+    from bench.common import config
+    from fleet.config_io import parse_experiment
+    from tracker_sim.node import TrackerNode
+
+    exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 4 * TICKS, "view"))
+    node = TrackerNode(s, exp, "inproc", threading.Event(), log=lambda m: None)
+    c = node.core
+
+    def tick():
+        for rid in c.ids:
+            c.set_command(rid, 0.1, 0.2, c.t)
+        node.publish_tick()
+        c.step()
+    return node, tick
 
 
 def _agent(n: int) -> float:
@@ -135,17 +142,7 @@ def _gapped(role: str, n: int, gap_ms: float, spin: bool = False) -> tuple[float
                     node.handle("view", None, next(views))
                     node.maybe_act()
         else:
-            from tracker_sim.node import TrackerNode
-
-            exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 4 * TICKS, "view"))
-            node = TrackerNode(s, exp, "inproc", threading.Event(), log=lambda m: None)
-            c = node.core
-
-            def tick():
-                for rid in c.ids:
-                    c.set_command(rid, 0.1, 0.2, c.t)
-                node.publish_tick()
-                c.step()
+            node, tick = _tracker_ticks(s, n)
         try:
             for _ in range(50):
                 tick()

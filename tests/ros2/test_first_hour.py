@@ -147,25 +147,35 @@ def test_the_doctor_on_the_fig8_test_world_says_every_robot_is_ready(tmp_path, d
     assert lines[-1].startswith("fleet doctor: every robot ready"), out
 
 
-def test_a_base_whose_driver_restarts_mid_run_stops_every_robot(tmp_path, domain_id):
-    """Its cmd_vel loses its reader: a world fault naming robot and topic, like a lost sensor
-    (stop-all): every robot stops, the run fails."""
-    import signal
+def _while_driving(tmp_path, domain_id, name: str, act) -> tuple[int, str]:
+    """A 60 s run on the test world; once every robot drives, act(world, logs); then the run's
+    end: (exit code, output)."""
+    from tests.ros2.helpers import moving, wait_until
 
-    from tests.ros2.helpers import all_stopped, moving, wait_until
-
-    base = ros2_experiment("driver-restart", domain_id, duration_s=60.0, criterion={"kind": "none"})
-    cfg = write(tmp_path, base)
+    cfg = write(tmp_path, ros2_experiment(name, domain_id, duration_s=60.0, criterion={"kind": "none"}))
     logs = tmp_path / "truth"
     world = TestWorld(resolved(cfg), logs)
     try:
         run = start_run(cfg, tmp_path / "run")
         wait_until(lambda: moving(logs, IDS), 60, "every robot driving")
-        world.kill("robot-r3", signal.SIGUSR1)  # its driver restarts: no reader on /r3/cmd_vel for 2 s
-        wait_until(lambda: all_stopped(logs, [r for r in IDS if r != "r3"]), 15, "the others standing")
-        code, out = finish(run, timeout_s=120)
+        act(world, logs)
+        return finish(run, timeout_s=120)
     finally:
         world.stop()
+
+
+def test_a_base_whose_driver_restarts_mid_run_stops_every_robot(tmp_path, domain_id):
+    """Its cmd_vel loses its reader: a world fault naming robot and topic, like a lost sensor
+    (stop-all): every robot stops, the run fails."""
+    import signal
+
+    from tests.ros2.helpers import all_stopped, wait_until
+
+    def restart(world, logs):
+        world.kill("robot-r3", signal.SIGUSR1)  # its driver restarts: no reader on /r3/cmd_vel for 2 s
+        wait_until(lambda: all_stopped(logs, [r for r in IDS if r != "r3"]), 15, "the others standing")
+
+    code, out = _while_driving(tmp_path, domain_id, "driver-restart", restart)
     assert code == 1, out[-3000:]
     told = [ln for ln in out.splitlines() if ln.startswith("FAILED     world: robot r3: no base subscribes")]
     assert len(told) == 1 and "to /r3/cmd_vel any more at t = " in told[0] and \
@@ -179,19 +189,9 @@ def test_a_stop_that_reaches_no_base_is_told_naming_the_robot(tmp_path, domain_i
     cleanly, so DDS unmatches it at once) received none of the final stops, and the run says so."""
     import signal
 
-    from tests.ros2.helpers import moving, wait_until
-
-    base = ros2_experiment("stop-unheard", domain_id, duration_s=60.0, criterion={"kind": "none"})
-    cfg = write(tmp_path, base)
-    logs = tmp_path / "truth"
-    world = TestWorld(resolved(cfg), logs)
-    try:
-        run = start_run(cfg, tmp_path / "run")
-        wait_until(lambda: moving(logs, IDS), 60, "every robot driving")
-        world.kill("robot-r3", signal.SIGTERM)  # its driver shuts down: its sensors go quiet too
-        code, out = finish(run, timeout_s=120)
-    finally:
-        world.stop()
+    # its driver shuts down: its sensors go quiet too
+    code, out = _while_driving(tmp_path, domain_id, "stop-unheard",
+                               lambda world, logs: world.kill("robot-r3", signal.SIGTERM))
     assert code == 1, out[-3000:]
     told = [ln for ln in out.splitlines() if "the stop reached no base of" in ln]
     assert told == ["FAILED     world: the stop reached no base of r3: nothing subscribes to their cmd_vel (a driver "
