@@ -249,8 +249,10 @@ class TrackerNode(Clocks):
         return counts
 
     def start_world(self) -> bool:
-        """A live world: wait for every robot's first fix and odometry, then start every track
-        there. A robot that never reports is a fault (the run ends, failed, naming it)."""
+        """A live world: wait until every robot can be seen and commanded (its fix, odometry and
+        base, nobody else on its cmd_vel, its clocks in bounds), then start every track there.
+        Anything that keeps the run from starting is a fault a problem (ros2_ready.problems,
+        the lines `fleet doctor` prints) and nothing is commanded: the verdict is refused."""
         cfg = self.exp.world.ros2
         started = time.monotonic()
         problems = self.world.wait_ready(cfg.start_timeout_s, self.stop)
