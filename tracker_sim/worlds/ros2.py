@@ -115,7 +115,7 @@ class Ros2World:
         self._sent_at = np.full(n, -math.inf)
         self._odom_pending: list = []  # odometry samples (t, k, v, omega) not yet reached by the EKF
         self.topics = topics_for(exp)
-        self._mocap_pattern = re.compile("^" + re.escape(cfg.topics.mocap).replace(re.escape("{id}"), "[A-Za-z0-9_]+")
+        self.mocap_pattern = re.compile("^" + re.escape(cfg.topics.mocap).replace(re.escape("{id}"), "[A-Za-z0-9_]+")
                                          + "$")
         self._start_ros()
 
@@ -209,21 +209,27 @@ class Ros2World:
             if got:
                 self.counts[f"ros_{kind}_offset_us"] = int(round(float(np.median(got)) * 1e6))
 
-    def wait_ready(self, timeout_s: float, stop: threading.Event) -> list[str]:
-        """Wait until every robot has a fix, odometry and a base subscribed to its commands, and
-        the graph has had discovery_s to show what else is on it (or timeout_s); then what keeps
-        the run from starting, one line a problem (ros2_ready.problems): empty if nothing."""
+    def settle(self, timeout_s: float, stop: threading.Event, at_least_s: float) -> None:
+        """Take what arrives and look at the graph until every robot is complete (ros2_ready)
+        and at_least_s have passed since the node joined, or timeout_s; then once more, graph
+        included, so what is judged is the newest."""
         end = time.monotonic() + timeout_s
         while not stop.is_set():
             self._drain()
             self.scan()
-            if (ready.complete(self) and time.monotonic() - self.joined >= self.cfg.discovery_s) \
-                    or time.monotonic() > end:
+            now = time.monotonic()
+            if (ready.complete(self) and now - self.joined >= at_least_s) or now > end:
                 break
-            stop.wait(0.02)  # polling the subscriptions and the graph (the world's start, once)
+            stop.wait(0.02)  # polling the subscriptions and the graph (a start, or the doctor's look)
         self._drain()
         self._scanned = -math.inf
         self.scan()
+
+    def wait_ready(self, timeout_s: float, stop: threading.Event) -> list[str]:
+        """Wait until every robot has a fix, odometry and a base subscribed to its commands, and
+        the graph has had discovery_s to show what else is on it (or timeout_s); then what keeps
+        the run from starting, one line a problem (ros2_ready.problems): empty if nothing."""
+        self.settle(timeout_s, stop, self.cfg.discovery_s)
         return ready.problems(self)
 
     def first_poses(self) -> np.ndarray:

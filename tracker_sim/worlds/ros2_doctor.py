@@ -35,7 +35,7 @@ class Checkup:
 
 def _endpoints(infos) -> str:
     """Nodes on a topic with their type and QoS, or 'none'."""
-    got = [f"{i.node_namespace.rstrip('/')}/{i.node_name} ({i.topic_type}, "
+    got = [f"{ready.node_of(i)} ({i.topic_type}, "
            f"{i.qos_profile.reliability.name.lower().replace('_', ' ')}, "
            f"{i.qos_profile.durability.name.lower().replace('_', ' ')})" for i in infos]
     return ", ".join(sorted(got)) if got else "none"
@@ -82,17 +82,7 @@ def examine(exp, window_s: float, stop=None) -> Checkup:
     began = time.monotonic()
     try:
         cfg = exp.world.ros2
-        end = began + max(window_s, cfg.start_timeout_s)
-        while not stop.is_set():
-            w._drain()
-            w.scan()
-            waited = time.monotonic() - began
-            if waited >= max(window_s, cfg.discovery_s) and (ready.complete(w) or time.monotonic() > end):
-                break
-            stop.wait(0.05)  # polling the subscriptions and the graph for the window (a measurement)
-        w._drain()
-        w._scanned = float("-inf")
-        w.scan()
+        w.settle(max(window_s, cfg.start_timeout_s), stop, max(window_s, cfg.discovery_s))
         up = Checkup(problems=ready.problems(w), waited_s=time.monotonic() - began,
                      unmapped=[f"{t} (rigid body {ready.body_of(w, t)!r})" for t in sorted(w.unmapped)])
         for k, rid in enumerate(w.ids):

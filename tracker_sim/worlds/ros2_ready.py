@@ -15,9 +15,12 @@ import difflib
 import statistics
 
 SIM_CLOCK_S = 86400.0  # stamps this far behind the wall clock come from a simulated or replayed clock
-
-
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # an endpoint DDS has found before its node's ROS graph info came
+
+
+def node_of(info) -> str:
+    """A graph endpoint's node as ROS names it: /namespace/name."""
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
 
 
 def complete(w) -> bool:
@@ -82,8 +85,7 @@ def clock_problem(w, k: int, kind: str) -> str:
 def sim_clock(w) -> str:
     """Why stamps days behind the wall clock are refused, naming /clock's publishers if any."""
     try:
-        pubs = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                       for i in w.node.get_publishers_info_by_topic("/clock")})
+        pubs = sorted({node_of(i) for i in w.node.get_publishers_info_by_topic("/clock")})
     except Exception:  # noqa: BLE001 - the graph is going
         pubs = []
     by = f" ({', '.join(pubs)} publishes /clock)" if pubs else ""
@@ -137,8 +139,7 @@ def body_of(w, topic: str) -> str:
 def commanders(w, k: int) -> list[str]:
     """The nodes other than fleet's that publish on robot k's command topic."""
     try:
-        return sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
-                       for i in w.node.get_publishers_info_by_topic(w.topics[w.ids[k]]["cmd"])
+        return sorted({node_of(i) for i in w.node.get_publishers_info_by_topic(w.topics[w.ids[k]]["cmd"])
                        if i.node_name != w.node.get_name()})
     except Exception:  # noqa: BLE001 - the graph is going: nothing to say
         return []
@@ -198,7 +199,7 @@ def scan_bodies(w) -> None:
     except Exception:  # noqa: BLE001 - the graph is not there yet (or going): next scan
         return
     for name, _types in names:
-        if name not in mapped and name not in w.unmapped and w._mocap_pattern.match(name):
+        if name not in mapped and name not in w.unmapped and w.mocap_pattern.match(name):
             w.unmapped.add(name)
             w.counts["ros_unmapped"] += 1
             w.warnings.append(f"world: the mocap publishes {name}, which no robot maps to "
