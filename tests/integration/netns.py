@@ -28,7 +28,7 @@ def unavailable() -> str | None:
     for tool in ("ip", "nft"):
         if shutil.which(tool) is None:
             return f"'{tool}' is not installed (apt-get install {'iproute2' if tool == 'ip' else 'nftables'})"
-    probe = f"{PREFIX}probe{uuid.uuid4().hex[:6]}"
+    probe = f"{PREFIX}{os.getpid()}xprobe{uuid.uuid4().hex[:6]}"
     made = _run("ip", "netns", "add", probe, check=False)
     if made.returncode != 0:
         return f"cannot create a network namespace: {made.stderr.strip()}"
@@ -36,12 +36,19 @@ def unavailable() -> str | None:
     return None
 
 
+def _owner_alive(name: str) -> bool:
+    """Whether the process that made a namespace of ours (its pid follows PREFIX) still runs."""
+    pid = name[len(PREFIX):].split("x", 1)[0]
+    return pid.isdigit() and os.path.exists(f"/proc/{pid}")
+
+
 def remove_stale() -> None:
-    """Namespaces left by a test run that was killed before its cleanup."""
+    """Namespaces left by a test run that was killed before its cleanup (not those of a test
+    that another pytest worker is running now)."""
     out = _run("ip", "netns", "list", check=False).stdout
     for line in out.splitlines():
         name = line.split()[0] if line.split() else ""
-        if name.startswith(PREFIX):
+        if name.startswith(PREFIX) and not _owner_alive(name):
             _run("ip", "netns", "del", name, check=False)
 
 
@@ -50,8 +57,9 @@ class Lan:
 
     def __init__(self, hosts: list[str]):
         self.tag = uuid.uuid4().hex[:5]
-        self.bridge = f"{PREFIX}{self.tag}br"
-        self.hosts = {h: f"{PREFIX}{self.tag}{h}" for h in hosts}
+        owner = f"{PREFIX}{os.getpid()}x{self.tag}"  # whose they are: remove_stale leaves a live owner's
+        self.bridge = f"{owner}br"
+        self.hosts = {h: f"{owner}{h}" for h in hosts}
         self.addrs = {h: f"{SUBNET}.{k + 1}" for k, h in enumerate(hosts)}
         self.made: list[str] = []
         try:

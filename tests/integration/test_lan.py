@@ -23,9 +23,9 @@ from tests.integration.conftest import ROOT
 from tests.waiting import poll
 
 WHY = netns.unavailable()
-# one worker for them all: each test first removes stale namespaces, which would be another
-# worker's live ones
-pytestmark = [pytest.mark.lan, pytest.mark.xdist_group("lan"),
+# each test first removes the namespaces of test processes that are gone (netns.remove_stale),
+# never another worker's live ones
+pytestmark = [pytest.mark.lan,
               pytest.mark.skipif(WHY is not None, reason=f"emulated LAN hosts: {WHY}")]
 PAPER = ROOT / "configs" / "paper"
 PORT = 7447
@@ -243,7 +243,9 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real
     # the formation forms; but at x2 (25 ms ticks) a lost packet's retransmission makes a
     # quarter of the commands miss their tick, and the verdict says the run was not real time
     assert s["formation_passed"], r.out
-    assert code == 1 and s["failures"] == [f for f in s["failures"] if "steered by a stale command" in f] != [], r.out
+    # (a tracker that fell behind the wall clock, on a loaded host, is the same verdict's other line)
+    assert code == 1 and all(f.startswith("not real time: ") for f in s["failures"]), r.out
+    assert any("steered by a stale command" in f for f in s["failures"]), r.out
     tc = s["tracker_counts"]
     # the link's effect is in the summary: commands that missed their tick or came late
     assert s["missed_frac"] > 0.02 and tc["cmd_missing"] + tc["cmd_late"] > 0, tc

@@ -13,13 +13,18 @@ except ImportError as exc:
                             f"{exc}") from None
 
 pytestmark = [pytest.mark.integration, pytest.mark.alone]
-_domains = itertools.count(int(os.environ.get("FLEET_TEST_ROS_DOMAIN", "40")))
+# each pytest-xdist worker draws from a range of its own: gw0 from 40, gw1 from 70, ...
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
+_DOMAINS_EACH = 30
+_base = int(os.environ.get("FLEET_TEST_ROS_DOMAIN", "40")) + _DOMAINS_EACH * _WORKER
+_domains = itertools.count()
 
 
 @pytest.fixture
 def domain_id() -> int:
-    """A ROS domain of the test's own (a test's leftovers never talk to the next one)."""
-    return next(_domains)
+    """A ROS domain of the test's own (a test's leftovers never talk to the next one, nor do two
+    workers' tests talk to each other)."""
+    return _base + next(_domains) % _DOMAINS_EACH
 
 
 def pytest_collection_modifyitems(items):
