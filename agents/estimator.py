@@ -24,16 +24,24 @@ from typing import NamedTuple
 import numpy as np
 
 
-MAX_SAMPLES = 256
+MAX_SAMPLES = 256  # a track's samples when the estimator is not told its rate
 TWO_PI = 2.0 * math.pi
+
+
+def samples_for(window_s: float, stale_s: float, pose_hz: float) -> int:
+    """How many samples a track must keep at pose_hz: a fit's window back from a tick that is
+    at most stale_s older than the newest sample, and a second more. Not more: every tick
+    drops a track's oldest sample, and a longer list is memory a tick touches for nothing."""
+    return math.ceil((window_s + stale_s + 1.0) * pose_hz) + 8
 
 
 @dataclass
 class Track:
-    """Stamped 2-D samples of one body, kept sorted by time, one per stamp."""
+    """Stamped 2-D samples of one body, kept sorted by time, one per stamp, at most ``keep``."""
 
     t: list[float] = field(default_factory=list)
     xy: list[tuple[float, float]] = field(default_factory=list)
+    keep: int = MAX_SAMPLES
 
     def add(self, t: float, x: float, y: float) -> bool:
         """Insert a sample; False (ignored) if that stamp is already held or it is non-finite."""
@@ -47,7 +55,7 @@ class Track:
         if not ts or t > ts[-1]:  # the usual case, the newest stamp: appended, no search
             ts.append(t)
             self.xy.append((x, y))
-            if len(ts) > MAX_SAMPLES:
+            if len(ts) > self.keep:
                 del ts[0], self.xy[0]
             return True
         k = bisect.bisect_left(self.t, t)
@@ -55,7 +63,7 @@ class Track:
             return False
         self.t.insert(k, t)
         self.xy.insert(k, (x, y))
-        if len(self.t) > MAX_SAMPLES:
+        if len(self.t) > self.keep:
             del self.t[0], self.xy[0]
         return True
 
@@ -113,14 +121,16 @@ class VisualEstimator:
     for stale_s; flow and loom are estimated only from a track that spans at least half the
     derivative window (a younger one has too few samples for a velocity)."""
 
-    def __init__(self, neighbours, window_s: float, stale_s: float, switching: bool = False):
+    def __init__(self, neighbours, window_s: float, stale_s: float, switching: bool = False,
+                 keep: int = MAX_SAMPLES):
         self.window_s = window_s
         self.stale_s = stale_s
         self.switching = switching
+        self.keep = keep  # samples a track keeps (samples_for the run's rate)
         self.allowed = frozenset(neighbours)
-        self.own = Track()
+        self.own = Track(keep=keep)
         self.own_theta: dict[float, float] = {}
-        self.tracks = {} if switching else {rid: Track() for rid in neighbours}
+        self.tracks = {} if switching else {rid: Track(keep=keep) for rid in neighbours}
         self.counts = {"duplicate": 0, "stale_neighbour": 0}
         if switching:
             self.counts.update(tracks_created=0, tracks_expired=0, rates_immature=0)
@@ -130,15 +140,15 @@ class VisualEstimator:
             self.counts["duplicate"] += 1
             return False
         self.own_theta[t] = theta
-        if len(self.own_theta) > MAX_SAMPLES:
-            for old in sorted(self.own_theta)[: len(self.own_theta) - MAX_SAMPLES]:
+        if len(self.own_theta) > self.keep:  # the headings of the stamps the own track still holds
+            for old in [s for s in self.own_theta if s < self.own.t[0]]:
                 del self.own_theta[old]
         return True
 
     def add_neighbour(self, rid: str, t: float, x: float, y: float) -> bool:
         track = self.tracks.get(rid)
         if track is None and self.switching and rid in self.allowed:
-            track = self.tracks[rid] = Track()
+            track = self.tracks[rid] = Track(keep=self.keep)
             self.counts["tracks_created"] += 1
         if track is None or not track.add(t, x, y):
             self.counts["duplicate"] += 1

@@ -23,7 +23,7 @@ import traceback
 
 import zenoh
 
-from agents.estimator import VisualEstimator
+from agents.estimator import VisualEstimator, samples_for
 from agents.policy import Decision, decide, decide_custom, stop as stop_decision
 from fleet.control import custom
 from fleet.control.deadlocks import Deadlocks
@@ -46,7 +46,8 @@ class AgentNode:
         self.stop = stop
         self.log = log or (lambda m: print(f"agent {cfg.id}: {m}", file=sys.stderr, flush=True))
         run, rid = cfg.run, cfg.id
-        self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s, switching=cfg.sensing)
+        self.est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s, switching=cfg.sensing,
+                                   keep=samples_for(cfg.derivative_window_s, cfg.stale_s, cfg.pose_hz))
         self.seen_at: dict[float, tuple[str, ...]] = {}  # sensing: who the view of each stamp lists
         self.lock = threading.Lock()  # the node's state: callbacks (any zenoh thread) and the timers
         self.wake = threading.Event()  # a callback left a tick pending (or a stop came): the timers have a deadline
@@ -104,6 +105,7 @@ class AgentNode:
         self.last_cmd: bytes | None = None  # the answer to tick last_answered, as sent
         self.last_answered = -1
         self.complete_t: float | None = None  # the stamp of the newest view that completed its tick by itself
+        self.wakes_at = 0.0  # when the main thread wakes by itself (monotonic); 0: not yet asleep
 
     def on_clock(self, seq: int, t: float) -> bool:
         """A stamp the tracker could have made: t = seq / pose_hz, within the run. A pose from
@@ -151,8 +153,12 @@ class AgentNode:
                 before = self.pending
                 self.handle(kind, rid, payload)
                 self.maybe_act()
-                waiting = self.pending is not None and self.pending != before
-            if waiting:  # a new tick left partial: its deadline is the main thread's (once a tick)
+                # a new tick left partial: its deadline is the main thread's, woken only when
+                # that is sooner than it would wake anyway (in lockstep never: a wake-up a tick
+                # for each agent, for nothing)
+                waiting = (self.pending is not None and self.pending != before
+                           and self.pending_since + self.wait_s < self.wakes_at)
+            if waiting:
                 self.wake.set()
         except Exception:  # noqa: BLE001 - a bug here must not go silent, nor stop the agent
             self.counts["callback_errors"] += 1
@@ -354,6 +360,7 @@ class AgentNode:
                 self.maybe_act()  # a partial tick whose wait is over
                 self.check_own_pose()
                 wait = self.next_wait()
+                self.wakes_at = time.monotonic() + wait
             self.wake.wait(wait)
             self.wake.clear()
         with self.lock:

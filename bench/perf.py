@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from bench.common import LOOP_AGENT, LOOP_POSE, LOOP_TRACKER, ROOT, THROUGHPUT, _router, config
+from bench.common import ROOT, _router, config, loop
 from bench.run import table
 from fleet.analysis.reading import iter_received
 from fleet.run import host_cpu
@@ -126,12 +126,11 @@ def bare_loop(n: int, how: str = "callback", ticks: int = 2000, ep: str | None =
     if ep is None:
         router, ep = _router()
     try:
-        agents = [subprocess.Popen([sys.executable, "-c", LOOP_AGENT.format(ep=ep, i=i, how=how)],
-                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) for i in range(n)]
+        agents = [loop("agent", ep, i, how) for i in range(n)]
         for a in agents:
             a.stdout.readline()
-        script = LOOP_TRACKER.format(ep=ep, n=n, ticks=ticks, payload=repr(LOOP_POSE))
-        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600).stdout.split()
+        out = subprocess.run([sys.executable, "-m", "bench.loop.tracker", ep, str(n), str(ticks)], capture_output=True,
+                             text=True, timeout=600, cwd=ROOT).stdout.split()
         for a in agents:
             a.stdin.close()
             a.wait(10)
@@ -148,11 +147,9 @@ def ceiling(n: int = 5, ticks: int = 2000) -> tuple[float, float, float]:
     try:
         rate, p50 = bare_loop(n, "callback", ticks, ep)
         count = 200_000
-        sub = subprocess.Popen([sys.executable, "-c", THROUGHPUT.format(ep=ep, count=count), "sub"],
-                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        sub = loop("throughput", ep, count, "sub")
         sub.stdout.readline()
-        pub = subprocess.Popen([sys.executable, "-c", THROUGHPUT.format(ep=ep, count=count), "pub"],
-                               stdin=subprocess.PIPE, text=True)
+        pub = loop("throughput", ep, count, "pub")
         sub.stdin.write("go\n")
         sub.stdin.flush()
         tput = float(sub.stdout.readline())

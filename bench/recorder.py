@@ -60,7 +60,7 @@ with zenoh.open(transport.client_config(["{ep}"])) as s:
 # speaks the recorder's protocol on its pipes, so case() measures it the same way.
 BARE = """
 import json, sys, threading, zenoh
-from bench.roles import take_all
+from bench.loop.floor import take_all
 from fleet.wire import keys, transport
 sys.stdin.buffer.readline()
 with zenoh.open(transport.client_config(["{ep}"])) as s:

@@ -18,7 +18,7 @@ is CPU milliseconds per tick, the median of --repeat runs; the recorder's also p
 recorded, the supervisor's also split into the run (until the tracker is gone) and the
 summary after it (closing the recording, analysing it); then the lockstep targets from the same
 runs (TARGETS), bare + work beside each. --floor runs, in each fleet run, a bare subscriber of
-every sample beside the recorder (FLOOR): what taking the run's samples into Python costs
+every sample beside the recorder (bench.loop.floor): what taking the run's samples into Python costs
 there, with nothing done with them.
 """
 
@@ -38,206 +38,12 @@ from typing import NamedTuple
 import numpy as np
 import yaml
 
-from bench.common import LOOP_AGENT, LOOP_POSE, LOOP_TRACKER_HEAD, _router, config
+from bench.common import _router, config, loop
 from bench.run import table
 from fleet.wire import keys
 
 TICK_S = os.sysconf("SC_CLK_TCK")
 ROOT = Path(__file__).resolve().parents[1]
-
-LOOP_TRACKER_CPU = LOOP_TRACKER_HEAD + """    print("start", flush=True)
-    input()
-    c0, w0 = time.process_time(), time.perf_counter()
-    for k in range(ticks):
-        tick()
-    print(time.process_time() - c0, time.perf_counter() - w0, flush=True)
-    input()
-"""
-
-
-# the bare agent doing the fleet agent's work in its callback: its view of n - 1 neighbours (the
-# bare tracker's real payload, LOOP_TRACKER_WORK) decoded with its model, the estimator, the law
-# (19), a Cmd encoded and put; no node around it (no lock, timers, tokens, counts or events)
-LOOP_AGENT_WORK = """
-import sys, threading, zenoh
-sys.path.insert(0, {root!r})
-from agents.estimator import VisualEstimator
-from agents.policy import decide
-from bench.common import config
-from fleet.config_io import parse_experiment
-from fleet.wire import keys
-from fleet.wire.messages import Cmd, View, agent_config_for, decode, encode, view_bytes
-cfg = agent_config_for(parse_experiment(config({n}, "complete", "lockstep", 20.0, True, 10, "view")), "loop", "{rid}")
-est = VisualEstimator(cfg.neighbours, cfg.derivative_window_s, cfg.stale_s)
-limit, lock, seq = view_bytes(len(cfg.neighbours)), threading.Lock(), [0]
-conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
-conf.insert_json5("scouting/multicast/enabled", "false")
-def answer(smp):
-    with lock:
-        seq[0] += 1
-        try:
-            v = decode(View, smp.payload.to_bytes(), limit)
-            for s in v.seen:
-                track = est.tracks.get(s.id)
-                if track is not None:
-                    track.add_finite(v.t, s.x, s.y)
-            est.add_own(v.t, v.x, v.y, v.theta)
-            meas, _ = est.measure(v.t, 0.0, rates=False)
-            d = decide(cfg, meas, 0.0)
-            cmd = Cmd(t=v.t, seq=v.seq, v=d.v, omega=d.omega)
-        except Exception as exc:  # said, and answered anyway: the loop must not wait for a timeout
-            print(f"r{i}: {{type(exc).__name__}}: {{exc}}", file=sys.stderr, flush=True)
-            cmd = Cmd(t=0.0, seq=seq[0], v=0.0, omega=0.0)
-        pub.put(encode(cmd))
-with zenoh.open(conf) as s:
-    pub = s.declare_publisher("loop/r{i}/cmd")
-    sub = s.declare_subscriber(keys.view("loop", "{rid}"), answer)
-    print("ready", flush=True)
-    sys.stdin.read()
-"""
-
-
-# the bare tracker doing the fleet tracker's work: its core stepped and each tick's views and
-# truth encoded and put by the tracker's own code (TrackerNode.publish_tick, transport view), each
-# command decoded with its model and applied in the callback; none of the node's clock around it
-# (no liveliness, link or recorder checks, counts, events). hz 0: lockstep, the last answer of a
-# tick wakes the loop; else real time, a tick every 1/hz s of wall time, and the answers to tick
-# k not in when tick k + 1 starts are missed (those that come after it late), as fleet counts them
-LOOP_TRACKER_WORK = """
-import sys, threading, time, zenoh
-sys.path.insert(0, {root!r})
-from bench.common import config
-from fleet.config_io import parse_experiment
-from fleet.wire.messages import Cmd, decode
-from tracker_sim.node import TrackerNode
-n, ticks, hz = {n}, {ticks}, {hz}
-exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, ticks + 10, "view"))
-conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
-conf.insert_json5("scouting/multicast/enabled", "false")
-with zenoh.open(conf) as s:
-    node = TrackerNode(s, exp, "loop", threading.Event(), log=lambda m: None)
-    c = node.core
-    lock, done, got = threading.Lock(), threading.Event(), [0]
-    rid_of = {{f"loop/r{{i}}/cmd": f"r{{i + 1}}" for i in range(n)}}
-    answered, missed, late = set(), [0], [0]
-    def reply(smp):
-        rid, cmd = rid_of[str(smp.key_expr)], decode(Cmd, smp.payload.to_bytes())
-        with lock:
-            if hz and cmd.seq != c.tick:
-                late[0] += 1
-                return
-            c.set_command(rid, cmd.v, cmd.omega, c.t)
-            answered.add(rid)
-            got[0] += 1
-            if got[0] >= n:
-                done.set()
-    sub = s.declare_subscriber("loop/*/cmd", reply)
-    while not all(p.matching_status.matching for pubs in node.pubs.values() for p in pubs):
-        time.sleep(0.01)
-    def tick():
-        with lock:
-            got[0] = 0
-            done.clear()
-            node.publish_tick()
-        done.wait(5)
-        with lock:
-            c.step()
-    print("start", flush=True)
-    input()
-    c0, w0 = time.process_time(), time.perf_counter()
-    if not hz:
-        for k in range(ticks):
-            tick()
-    else:
-        with lock:
-            node.publish_tick()
-        for k in range(1, ticks):
-            time.sleep(max(0.0, w0 + k / hz - time.perf_counter()))  # the wall clock's schedule
-            with lock:
-                missed[0] += n - len(answered)
-                answered.clear()
-                c.step()
-                node.publish_tick()
-    print(time.process_time() - c0, time.perf_counter() - w0, missed[0], late[0], flush=True)
-    input()
-    node.close()
-"""
-
-# the bare supervisor doing the observer's work in its callback: every truth through the
-# progress (the live criterion) and the viewer's frames, the fused poses from zenoh rings as
-# the observer takes them; no queue, thread, events or console around it
-LOOP_OBSERVER_WORK = """
-import sys, threading, zenoh
-sys.path.insert(0, {root!r})
-from bench.common import config
-from fleet.config_io import parse_experiment
-from fleet.run.progress import Progress
-from fleet.view.scan import scan_number
-from fleet.view.viewer import Viewer, spec_for
-from fleet.wire import keys
-exp = parse_experiment(config({n}, "complete", "lockstep", 20.0, True, 10, "view"))
-prog = Progress(exp, "loop")
-prog.tolerances  # measured before the loop starts, as the supervisor does while processes start
-viewer = Viewer(spec_for(exp, prog.sample_series), None, 0, sink=lambda i, b, ns: None)
-conf = zenoh.Config(); conf.insert_json5("mode", '"client"'); conf.insert_json5("connect/endpoints", '["{ep}"]')
-conf.insert_json5("scouting/multicast/enabled", "false")
-with zenoh.open(conf) as s:
-    rings = {{rid: (keys.view("loop", rid), s.declare_subscriber(keys.view("loop", rid), zenoh.handlers.RingChannel(8)))
-             for rid in prog.ids}}
-    latest = {{}}
-    def estimates(t=None):
-        for rid, (key, ring) in rings.items():
-            while (smp := ring.try_recv()) is not None:
-                latest[rid] = (key, "view", smp.payload.to_bytes())
-        return dict(latest)
-    prog.estimates = viewer.estimates = estimates
-    lock = threading.Lock()
-    def on_truth(smp):
-        key, data = str(smp.key_expr), smp.payload.to_bytes()
-        t = scan_number(data)
-        with lock:
-            prog.on_message(key, data, t)
-            viewer.on_truth(prog.parsed(key).robot, data, round(t * 1e9))
-    sub = s.declare_subscriber(keys.all_robots("loop", "truth"), on_truth)
-    print("ready", flush=True)
-    sys.stdin.read()
-"""
-
-# a bare subscriber: every sample under a key expression taken into Python as the recorder
-# takes it (key, bytes, source stamp) and dropped. --floor runs it beside the recorder in the
-# fleet run, with the supervisor's identity (its CPU a message is the floor under any Python
-# recorder there); bare + work runs it as the loop's recorder. argv: endpoint, key expression,
-# [credentials]; "ready" once subscribed, then each stdin line asks for the count so far.
-FLOOR = """
-import sys, threading, zenoh
-from bench.roles import take_all
-from fleet.wire import transport
-from fleet.wire.acl import read_credentials
-ep, key, cred = sys.argv[1], sys.argv[2], (sys.argv[3:] or [None])[0]
-with zenoh.open(transport.client_config([ep], read_credentials(cred) if cred else None)) as s:
-    sub = s.declare_subscriber(key, zenoh.handlers.FifoChannel(1 << 16))
-    got = [0]
-    threading.Thread(target=take_all, args=(sub, got), daemon=True).start()
-    print("ready", flush=True)
-    for _line in sys.stdin:
-        print(got[0], flush=True)
-"""
-
-
-def take_all(sub, got: list) -> None:
-    """Take each sample of sub into Python as the recorder does (key, bytes, source stamp), drop
-    it and count it in got[0], until the subscriber goes (bench.recorder's bare subscriber too)."""
-    import zenoh
-
-    while True:
-        try:
-            smp = sub.recv()
-        except zenoh.ZError:
-            return
-        ts = smp.timestamp
-        str(smp.key_expr), smp.payload.to_bytes(), ts.get_time_as_ntp64().as_nanos() if ts else None
-        got[0] += 1
-
 
 def _start_floor(folder: Path):
     """The floor subscriber, once the run's folder names its router and holds its secrets."""
@@ -248,8 +54,7 @@ def _start_floor(folder: Path):
         return None
     if not cred.exists():
         return None
-    proc = subprocess.Popen([sys.executable, "-c", FLOOR, info["endpoints"][0], keys.everything(info["run"]),
-                             str(cred)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = loop("floor", info["endpoints"][0], keys.everything(info["run"]), cred)
     proc.stdout.readline()  # subscribed
     return proc
 
@@ -271,29 +76,26 @@ def cpu_s(pid: int) -> float | None:
 def bare(n: int, ticks: int, work: bool = False, hz: float = 0.0) -> dict:
     """CPU ms a tick of the bare loop's tracker, each agent and the router, and its ticks/s;
     ``work``: every role does fleet's work for it with none of its node around it: the
-    tracker steps its core and puts real views and truth (LOOP_TRACKER_WORK), each agent
-    decodes its view and runs the estimator and law (LOOP_AGENT_WORK), a supervisor runs the
-    observer's progress and viewer on the truth (LOOP_OBSERVER_WORK), and a bare subscriber
-    takes every sample into Python as the recorder does (FLOOR). hz (with work): the
+    tracker steps its core and puts real views and truth (bench.loop.tracker_work), each agent
+    decodes its view and runs the estimator and law (bench.loop.agent_work), a supervisor runs the
+    observer's progress and viewer on the truth (bench.loop.observer_work), and a bare subscriber
+    takes every sample into Python as the recorder does (bench.loop.floor). hz (with work): the
     loop on the wall clock at hz, with the share of robot-ticks missed and answers late."""
     router, ep = _router()
     procs = []
     try:
-        spawn = (lambda code, *argv: subprocess.Popen([sys.executable, "-c", code, *argv], stdin=subprocess.PIPE,
-                                                      stdout=subprocess.PIPE, text=True, cwd=ROOT))
         if work:
-            agents = [spawn(LOOP_AGENT_WORK.format(ep=ep, i=i, rid=f"r{i + 1}", n=n, root=str(ROOT))) for i in range(n)]
-            watchers = {"supervisor": spawn(LOOP_OBSERVER_WORK.format(ep=ep, n=n, root=str(ROOT))),
-                        "recorder": spawn(FLOOR, ep, "**")}
-            tracker = LOOP_TRACKER_WORK.format(ep=ep, n=n, ticks=ticks, root=str(ROOT), hz=hz)
+            agents = [loop("agent_work", ep, n, i) for i in range(n)]
+            watchers = {"supervisor": loop("observer_work", ep, n), "recorder": loop("floor", ep, "**")}
+            tracker = ("tracker_work", ep, n, ticks, hz)
         else:
-            agents = [spawn(LOOP_AGENT.format(ep=ep, i=i, how="callback")) for i in range(n)]
+            agents = [loop("agent", ep, i, "callback") for i in range(n)]
             watchers = {}
-            tracker = LOOP_TRACKER_CPU.format(ep=ep, n=n, ticks=ticks, payload=repr(LOOP_POSE))
+            tracker = ("tracker", ep, n, ticks, "--cpu")
         procs = [*agents, *watchers.values()]
         for a in procs:
             a.stdout.readline()
-        tr = spawn(tracker)
+        tr = loop(*tracker)
         procs.append(tr)
         assert tr.stdout.readline().strip() == "start"
         others = [router, *agents, *watchers.values()]
@@ -342,7 +144,7 @@ class Sampled(NamedTuple):
 
 def sample(cfg: dict, floor: bool = False) -> Sampled:
     """Run one fleet run and sample every process's CPU from "all alive" to the summary
-    (floor: with the bare subscriber beside the recorder, see FLOOR)."""
+    (floor: with the bare subscriber beside the recorder, bench.loop.floor)."""
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "exp.yaml"
         path.write_text(yaml.safe_dump(cfg))
