@@ -67,9 +67,11 @@ class Launcher:
                 else:
                     ctx.children.append(spawn(f"agent-{rid}", python_argv("agents", *args), logs))
         if "tracker" not in ctx.external and not ctx.stop.is_set():
-            ctx.children.append(spawn("tracker", python_argv(
-                "tracker_sim", f"--run={ctx.run}", f"--credentials={ctx.cred(acl.TRACKER)}",
-                f"--connect={endpoint}", f"--wait-agents={ctx.startup_s:g}", *ctx.zenoh_flags()), logs))
+            args = [f"--run={ctx.run}", f"--credentials={ctx.cred(acl.TRACKER)}", f"--connect={endpoint}",
+                    f"--wait-agents={ctx.startup_s:g}", *ctx.zenoh_flags()]
+            # forked like the agents: its imports (0.6 s of CPU) were the last step before the run could start
+            ctx.children.append(self.forks.spawn("tracker", "tracker_sim", args, logs) if self.forks is not None
+                                else spawn("tracker", python_argv("tracker_sim", *args), logs))
         pids = {c.name: c.pid for c in ctx.children}
         if recorder_pid is not None:
             pids["recorder"] = recorder_pid

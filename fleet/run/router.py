@@ -135,6 +135,8 @@ def serve(exp: Experiment, run: str, listen, secrets, open_mode: bool, ready_fil
     stop = stop_event()
     cfg = build_config(exp, run, listen, Path(secrets) if secrets else None, open_mode, config_file, tls, relay,
                        upstream)
+    if relay is None:  # a relay dials the main router: it keeps zenoh's wait for its links
+        transport.start_at_once(cfg)
     try:
         session = zenoh.open(cfg)
     except zenoh.ZError as exc:

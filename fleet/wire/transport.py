@@ -120,6 +120,14 @@ def router_config(listen=None, dictionary_file: str | None = None, acl: dict | N
     return cfg
 
 
+def start_at_once(cfg: zenoh.Config) -> None:
+    """A router that dials nobody opens without zenoh's scouting delay (500 ms, for peers to
+    answer a scout this router never sends): it was a sixth of every run's start. Unless the
+    user's config file sets the delay."""
+    if json.loads(cfg.get_json("scouting/delay")) is None:
+        cfg.insert_json5("scouting/delay", "0")
+
+
 def dial_upstream(cfg: zenoh.Config, upstream: str, identity: "Credentials | Bundle", dictionary_file: str) -> None:
     """Make a router config a relay: it dials the main router (retrying for as long as it runs,
     so a restarted main router is found again) with its own identity, and still authenticates
