@@ -86,7 +86,7 @@ def main() -> None:
 
     threading.Thread(target=sample, daemon=True).start()
     from fleet.cli.main import main as fleet
-    from fleet.run import recorder
+    from fleet.run.recorder import writer as recorder
 
     if args.flush_s is not None:
         recorder.FLUSH_S = args.flush_s

@@ -1,6 +1,6 @@
 """The recorder process alone: python -m bench.recorder [--robots 5 50] [--hz 20] [--seconds 10].
 
-A router, the real recorder process (python -m fleet.run.record) and one publisher process
+A router, the real recorder process (python -m fleet.run.recorder) and one publisher process
 that sends what a run records each tick (pose, position, truth and cmd of every robot, and the
 clock) at the given rate. Prints, per case: what was sent and recorded, the ticks booked, the
 recorder's CPU per message and its share of a core (/proc, user + system), and the
@@ -82,7 +82,7 @@ def case(n: int, hz: float, seconds: float, bare: bool = False) -> tuple:
     ids = [f"r{i + 1}" for i in range(n)]
     with tempfile.TemporaryDirectory() as d, zenoh.open(transport.router_config([sock])):
         argv = (["-c", BARE.format(ep=sock, run=RUN)] if bare else
-                ["-m", "fleet.run.record", f"--run={RUN}", f"--connect={sock}", f"--out={Path(d) / 'r.mcap'}"])
+                ["-m", "fleet.run.recorder", f"--run={RUN}", f"--connect={sock}", f"--out={Path(d) / 'r.mcap'}"])
         rec = subprocess.Popen([sys.executable, *argv], stdin=subprocess.PIPE, stdout=subprocess.PIPE, cwd=ROOT)
         head = {"metadata": {"json": "{}", "version": "bench"}, "attachment": None, "start_ns": time.time_ns(),
                 "max_t": ticks / 20 + 1, "last_seq": ticks + 1}

@@ -165,7 +165,7 @@ def bench_recorder():
     import zenoh
 
     from fleet.wire import transport
-    from fleet.run.recorder import Recorder
+    from fleet.run.recorder.writer import Recorder
 
     rows = []
     for n in (5, 20, 50):
@@ -228,7 +228,7 @@ def bench_recorder_saturation(n=20, ticks=1000):
     import zenoh
 
     from fleet.run.progress import Progress
-    from fleet.run.recorder import Recorder
+    from fleet.run.recorder.writer import Recorder
     from fleet.view.viewer import spec_for
     from fleet.wire import transport
 

@@ -14,7 +14,7 @@ from fleet.errors import RecordingError
 from fleet.run import host_cpu, verdict
 from fleet.run.context import RunContext
 from fleet.run.progress import Progress
-from fleet.run.recorder_link import Recording
+from fleet.run.recorder.link import Recording
 from fleet.run.routers import Routers
 
 

@@ -35,7 +35,7 @@ from fleet.run.context import RunContext
 from fleet.run.launch import Launcher
 from fleet.run.observer import Observer
 from fleet.run.progress import Progress
-from fleet.run.recorder_link import RecorderProcess, Recording
+from fleet.run.recorder.link import RecorderProcess, Recording
 from fleet.run.reporting import Reporting
 from fleet.run.router import WILDCARDS, endpoint_host, make_secrets
 from fleet.run.routers import Routers

@@ -7,7 +7,7 @@ import zenoh
 from mcap.reader import make_reader
 
 from fleet.wire import keys
-from fleet.run.recorder import Recorder
+from fleet.run.recorder.writer import Recorder
 
 RUN = "it"
 

@@ -1,4 +1,4 @@
-"""The recorder process (python -m fleet.run.record): every sample under fleet/<run>/** into
+"""The recorder process (python -m fleet.run.recorder): every sample under fleet/<run>/** into
 the run's MCAP, bytes as received, and nothing else on its path.
 
 It has its own session (the supervisor's identity) and its own interpreter, so the supervisor's
@@ -27,7 +27,7 @@ import sys
 import threading
 
 from fleet.cli.args import add_zenoh_arguments
-from fleet.run.recorder import Recorder
+from fleet.run.recorder.writer import Recorder
 from fleet.run.ticks import TickBook
 from fleet.view.scan import scan_number
 from fleet.wire import keys
@@ -116,7 +116,7 @@ def read_frames(stream, rec: Recorder, done: threading.Event) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m fleet.run.record", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m fleet.run.recorder", description=__doc__.splitlines()[0])
     p.add_argument("--run", required=True)
     p.add_argument("--credentials", default=None)
     p.add_argument("--out", required=True)

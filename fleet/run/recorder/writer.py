@@ -6,7 +6,7 @@ sample costs no hand-off between Python threads (a callback and a queue cost 2-3
 CPU a sample, docs/benchmarks.md). A slow disk or a burst fills the channel, and past its
 capacity holds the session back, instead of losing samples. A timer flushes at least every
 flush_s seconds, even when idle. No payload can stop it: what on_message makes of a sample
-(the recorder process books the clock and the commands, fleet.run.record) is guarded, and
+(the recorder process books the clock and the commands, fleet.run.recorder.process) is guarded, and
 only a failing writer (a full disk) ends the thread, which the supervisor then reports.
 """
 

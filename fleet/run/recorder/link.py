@@ -1,4 +1,4 @@
-"""The supervisor's end of the recorder process (fleet.run.record): start it, hand it the
+"""The supervisor's end of the recorder process (fleet.run.recorder.process): start it, hand it the
 viewer's frames, follow its counts, and end it (RecorderProcess; Recording, one part of a run:
 fleet.run.context).
 
@@ -22,7 +22,7 @@ from fleet.config_io import attachments, config_metadata
 from fleet.errors import StartupError
 from fleet.run.children import Child, python_argv, spawn
 from fleet.run.context import RunContext
-from fleet.run.record import FRAME
+from fleet.run.recorder.process import FRAME
 from fleet.run.ticks import gaps_over, missing_from
 from fleet.view import live as live_view
 from fleet.wire import acl, keys, transport
@@ -32,7 +32,7 @@ CLOSE_S = 120.0  # the longest the end of a run waits for the recorder to write 
 
 class RecorderProcess:
     def __init__(self, logdir: Path, args: list[str], head: dict):
-        self.child: Child = spawn("recorder", python_argv("fleet.run.record", *args), logdir,
+        self.child: Child = spawn("recorder", python_argv("fleet.run.recorder", *args), logdir,
                                   stdout_pipe=True, stdin_pipe=True)
         self._cv = threading.Condition()
         self.ready = False
