@@ -1,8 +1,8 @@
 """The agent's decision: the configured vision law on its measurements (pure).
 
-Uses exactly the functions of fleet.control.laws with one weight per fresh neighbour, or a
-custom law's callable (fleet.control.custom) on the same measurements as (k,) arrays. A value
-that is not finite is never returned as a motion: the policy answers a stop flagged ``safe``
+Evaluates the law as its entry in fleet.control.lawbook does (the functions of
+fleet.control.laws) with one weight per fresh neighbour, or a custom law's callable
+(fleet.control.custom) on the same measurements as (k,) arrays. A value that is not finite is never returned as a motion: the policy answers a stop flagged ``safe``
 and says why; a custom law that raises, returns the wrong shape or a value not finite is a
 stop too, its ``fault`` the count it goes to (law_error, law_nonfinite).
 """
@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fleet.control import custom, laws
+from fleet.control import custom, lawbook, laws
 from fleet.wire.messages import AgentConfig
 
 
@@ -50,31 +50,21 @@ def decide_custom(cfg: AgentConfig, fn, meas, omega_self: float, t: float) -> De
 def decide(cfg: AgentConfig, meas, omega_self: float) -> Decision:
     """omega from the law (+ avoidance), saturated; v = the configured speed."""
     law = cfg.law
+    spec = lawbook.spec(law.name)
     if not meas:
         # no neighbour in sight: keep the formation's free motion (circle at omega0, or straight)
-        omega = law.omega0 if law.name == "circular-vision" else 0.0
+        omega = law.omega0 if spec.family == "circular" else 0.0
         return Decision(cfg.speed, float(np.clip(omega, -cfg.omega_max, cfg.omega_max)), False, False, "alone")
+    if spec.one_robot is None:
+        return stop(f"law {law.name} needs headings and is for the simulator only")
     _, ranges, bearings, flows, looms = zip(*meas)  # one pass over the measurements (rid, range, bearing, flow, loom)
     beta = np.array(bearings)
     rng = np.array(ranges)
     w = np.ones(len(meas))
-    singular = False
-    if law.name == "circular-vision":
-        omega = laws.circular_vision(beta, w, law.kappa, law.omega0)
-    elif law.name == "parallel-vision":
-        flow = np.array(flows)
-        loom = np.array(looms)
-        known = np.isfinite(flow) & np.isfinite(loom)
-        if not known.any():
-            return Decision(cfg.speed, 0.0, False, False, "no flow yet")
-        beta_k, flow_k, loom_k, w_k = beta[known], flow[known], loom[known], w[known]
-        if law.form == "printed":
-            out = laws.parallel_vision_printed(beta_k, flow_k, loom_k, w_k, law.kappa, cfg.omega_max, law.singular_eps)
-            omega, singular = out.omega, bool(out.singular)
-        else:
-            omega = laws.parallel_vision(beta_k, flow_k, loom_k, w_k, law.kappa, omega_self)
-    else:
-        return stop(f"law {law.name} needs headings and is for the simulator only")
+    got = spec.one_robot(law, (beta, rng, flows, looms, w), omega_self, cfg.omega_max)
+    if isinstance(got, str):  # nothing to turn by yet (law (18) before its first flow)
+        return Decision(cfg.speed, 0.0, False, False, got)
+    omega, singular = got
     if cfg.avoidance.enabled:
         omega = omega + laws.avoidance(beta, rng, w, cfg.avoidance.kappa_p, cfg.avoidance.d0)
     omega = float(omega)

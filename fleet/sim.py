@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fleet.config import Experiment, resolve
-from fleet.control import custom, laws
+from fleet.control import custom, lawbook, laws
 from fleet.control.bodies import Bodies
 from fleet.control.deadlocks import Deadlocks
 from fleet.control.safety import Barrier, filter_all
@@ -99,30 +99,17 @@ def formation_omega(exp, adjacency, xy, theta, omega_now, t: float = 0.0, v_now=
     adjacency = p.neighbours(adjacency, xy, theta)
     law = p.law
     batch = np.ndim(theta) > 1
-    singular = np.zeros(np.shape(theta), bool)
-    vis = off = v = faults = None
-    if law in ("parallel-vision", "parallel-normalized"):
-        vis = all_pairs(xy, theta, p.speed, omega_now, rates=law == "parallel-vision")
+    off = v = faults = None
     if p.avoidance:  # the position form: no angle per pair
         off = offsets(xy)
-    if law == "parallel-heading":
-        om = laws.parallel_heading(theta, adjacency, p.kappa)
-    elif law == "parallel-normalized":
-        om = laws.parallel_normalized(theta, vis.range, adjacency, p.kappa)
-    elif law == "parallel-vision":
-        if p.form == "printed":
-            om, singular = laws.parallel_vision_printed(vis.bearing, vis.flow, vis.loom, adjacency, p.kappa,
-                                                        p.omega_max, p.singular_eps)
-        else:
-            om = laws.parallel_vision(vis.bearing, vis.flow, vis.loom, adjacency, p.kappa, omega_now)
-    elif law == "circular-heading":
-        om = laws.circular_heading(theta, adjacency, p.kappa, p.omega0)
-    elif law == "circular-vision":  # on the bearings, as the agents (and a custom (19)) evaluate it
-        om = laws.circular_vision(pair_bearings(xy, theta)[0], adjacency, p.kappa, p.omega0)
-    elif law == "custom":
+    if law == "custom":
         v, om, faults = _custom(p, adjacency, xy, theta, omega_now, t, v_now)
-    else:  # pragma: no cover - the config refuses other names
-        raise ValueError(law)
+        singular = np.zeros(np.shape(theta), bool)
+    else:  # a built-in law, as the table evaluates it (fleet.control.lawbook)
+        scene = lawbook.Scene(p, adjacency, theta, omega_now,
+                              lambda rates: all_pairs(xy, theta, p.speed, omega_now, rates=rates),
+                              lambda: pair_bearings(xy, theta)[0])
+        om, singular = lawbook.spec(law).all_robots(scene)
     if p.avoidance:
         om = om + laws.avoidance_xy(off, theta, adjacency, p.kappa_p, p.d0)
     if faults is not None:  # a robot whose law failed stops (its agent's safe stop)

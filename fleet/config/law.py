@@ -9,15 +9,12 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, Field, model_validator
 
 from fleet.config.base import Strict
+from fleet.control import lawbook
 
 
-LAWS = ("parallel-heading", "parallel-normalized", "parallel-vision", "circular-heading", "circular-vision")
+LAWS = tuple(lawbook.BUILT_IN)  # the paper's laws, by the names of fleet.control.lawbook's table
 # laws that need what no robot measures (neighbour headings, shape variables): fleet sim only
-SIM_ONLY_LAWS = {
-    "parallel-heading": "(4) needs the neighbours' headings, which no robot measures",
-    "parallel-normalized": "(12) needs the neighbours' headings, which no robot measures",
-    "circular-heading": "(6) needs the shape variables (neighbours' headings), which no robot measures",
-}
+SIM_ONLY_LAWS = {name: spec.sim_only for name, spec in lawbook.BUILT_IN.items() if spec.sim_only}
 
 
 def _law_param(v):
@@ -74,9 +71,10 @@ class Law(Strict):
                              f"(law {self.name} is built in)")
         if self.kappa is None:
             raise ValueError(f"law {self.name} needs kappa")
-        if self.name.startswith("parallel") and not self.kappa < 0:
+        family = lawbook.spec(self.name).family
+        if family == "parallel" and not self.kappa < 0:
             raise ValueError(f"kappa must be < 0 for {self.name} (got {self.kappa})")
-        if self.name.startswith("circular"):
+        if family == "circular":
             if self.omega0 == 0:
                 raise ValueError(f"omega0 must be non-zero for {self.name}")
             # the balanced circle is stable for kappa * omega0 > 0 (Sec. III-B): a clockwise
@@ -101,12 +99,12 @@ class Law(Strict):
     @property
     def circling(self) -> bool:
         """A built-in circular law (6), (19): its circle has radius speed / |omega0|."""
-        return self.name.startswith("circular")
+        return lawbook.spec(self.name).family == "circular"
 
     @property
     def wants_rates(self) -> bool:
         """Does the law read optical flow and loom (the estimator then fits a track per neighbour)?"""
-        return self.name == "parallel-vision" or (self.name == "custom" and self.rates)
+        return lawbook.spec(self.name).rates or (self.name == "custom" and self.rates)
 
     @property
     def label(self) -> str:
