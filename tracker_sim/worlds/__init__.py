@@ -20,18 +20,23 @@ layout) can tell which world it runs in:
   ROS 2 node.
 
 ``sim`` is fleet's emulator (tracker_sim.worlds.sim); ``ros2`` a lab's robots and mocap over
-rclpy (tracker_sim.worlds.ros2, imported only when chosen: the base install has no ROS).
+rclpy (tracker_sim.worlds.ros2, imported only when chosen: the base install has no ROS). They
+are one table by name (WORLDS), as the experiment's ``world.kind`` names them.
 """
 
 from __future__ import annotations
 
+import importlib
+
+# the worlds by the name an experiment gives (world.kind): each module's class takes
+# (exp, counts, log) and offers the surface above; a module is imported only when chosen
+WORLDS = {
+    "sim": ("tracker_sim.worlds.sim", "SimWorld"),
+    "ros2": ("tracker_sim.worlds.ros2", "Ros2World"),  # rclpy: the [ros2] extra
+}
+
 
 def make_world(exp, counts: dict, log=None):
     """The world the experiment asks for (exp resolved)."""
-    if exp.world.kind == "ros2":
-        from tracker_sim.worlds.ros2 import Ros2World  # rclpy: the [ros2] extra
-
-        return Ros2World(exp, counts, log)
-    from tracker_sim.worlds.sim import SimWorld
-
-    return SimWorld(exp, counts)
+    module, name = WORLDS[exp.world.kind]
+    return getattr(importlib.import_module(module), name)(exp, counts, log)

@@ -21,7 +21,7 @@ class SimWorld:
     live = False  # stepped by the tracker, not by the wall clock
     truth_source = "plant"
 
-    def __init__(self, exp, counts: dict):
+    def __init__(self, exp, counts: dict, log=None):  # log: the worlds' common signature; the emulator says nothing
         self.exp = exp
         self.counts = counts
         n = len(exp.robots.id_list())
