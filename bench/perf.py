@@ -190,8 +190,49 @@ def missed_pct(r: dict) -> float:
     return r["missing_pct"]
 
 
+def costs(runs: int = 3) -> None:
+    """What the same work costs in a run: lockstep n = 5 and 50 beside the bare loop in the same
+    window, an agent's CPU a tick at n = 50 beside the bare agent's, and the realtime cases
+    (robot-ticks with no command in time, and ticks that overran) at n = 50 20 Hz (``runs``
+    runs), n = 50 30 Hz, n = 100 10 Hz and n = 20 50 Hz; complete graphs, noise on, transport auto."""
+    from bench.roles import bare, fleet
+
+    rows = []
+
+    def row(case, figure, target, met):
+        rows.append((case, figure, target, "" if met is None else "yes" if met else "NO"))
+        print("  " + " | ".join(rows[-1]), flush=True)
+
+    b5, b50 = bare_loop(5, "callback", 2000)[0], bare_loop(50, "callback", 400)[0]
+    for n, b, want, share in ((5, b5, 300, 0.2), (50, b50, 45, 0.32)):
+        r = fleet_run(config(n, "complete", "lockstep", 20.0, True, transport="auto"))
+        if "failed" in r:
+            row(f"lockstep n = {n}", "failed: " + r["failed"][-80:], "", False)
+            continue
+        row(f"lockstep n = {n}, ticks/s (bare loop {b:.0f})", f"{r['rate']:.1f} = {r['rate'] / b:.2f} of bare",
+            f">= {want} and >= {share} of bare", r["rate"] >= want and r["rate"] >= share * b)
+    mine, theirs = fleet(50, 401)["each agent"], bare(50, 401)["each agent"]
+    row("agent CPU a tick, n = 50 [ms]", f"{mine:.2f} = {mine / theirs:.1f}x the bare agent ({theirs:.3f})", "<= 2.2x",
+        mine <= 2.2 * theirs)
+    for n, hz, k in ((50, 20.0, runs), (50, 30.0, 1), (100, 10.0, 1), (20, 50.0, 1)):
+        figs, met = [], True
+        for seed in range(1, k + 1):
+            r = fleet_run({**config(n, "complete", "realtime", hz, True, transport="auto"), "seed": seed})
+            if "failed" in r:
+                figs.append("failed")
+                met = False
+                continue
+            over = 100.0 * r["overrun"] / max(1, r["ticks"])
+            figs.append(f"{r['missing_pct']:.2f} % ({over:.2f} % overrun, steal {r['steal_mean_pct']:.0f} %)")
+            met &= r["missing_pct"] < 1.0
+        row(f"realtime n = {n}, {hz:g} Hz, robot-ticks with no command in time", ", ".join(figs), "< 1 % in every run",
+            met)
+    table("the same work in a run (fleet run on loopback, the bare loop in the same window)",
+          ["case", "figure", "target", "met"], rows)
+
+
 def targets(runs: int = 5) -> None:
-    """Issue 23's table: the bare loops (callback, hand-off, FIFO) beside fleet's cases."""
+    """The hot path's table: the bare loops (callback, hand-off, FIFO) beside fleet's cases."""
     bare = {(n, how): bare_loop(n, how, 2000 if n == 5 else 400) for n in (5, 50) for how in ("callback", "queue", "recv")}
     table("bare lockstep loop on zenoh-python through a router (same run)", ["agents", "answer from", "ticks/s", "p50 tick [ms]"],
           [(n, how, f"{r:.0f}", f"{p:.2f}") for (n, how), (r, p) in bare.items()])
@@ -239,7 +280,7 @@ def targets(runs: int = 5) -> None:
 
 
 def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = None) -> None:
-    """Issue 32's realtime targets: n = 50 at 20 Hz (complete, noise on, auto), and n = 10 at
+    """The realtime targets: n = 50 at 20 Hz (complete, noise on, auto), and n = 10 at
     20 Hz with the safety filter on for 240 s (configs/safety/dense10.yaml: Scarab bodies drawn
     into 2 x 2 m, the default tracker), each `runs` times (seeds 1..runs), every run's missed
     and late share of its robot-ticks and whether its recording holds every tick; before each
@@ -282,7 +323,7 @@ def realtime_rows(runs: int = 5, keep: Path | None = None, only: str | None = No
 
 
 def recorder_rows(row, rates) -> None:
-    """Issue 23's recorder target: every tick in the recording of a run that keeps real time.
+    """The recorder's target: every tick in the recording of a run that keeps real time.
     At 20 Hz, n = 50 on keys does not keep real time on 2 cores; the lower rates say whether
     the recorder keeps up when the run does."""
     for hz in rates:
@@ -309,6 +350,9 @@ def main() -> None:
                     help="only the realtime rows: n = 50 at 20 Hz and n = 10 with safety for 240 s, --runs each")
     ap.add_argument("--keep", metavar="DIR", help="--realtime: keep each run's folder under DIR")
     ap.add_argument("--only", metavar="TEXT", help="--realtime: only the cases whose name holds TEXT (e.g. dense10)")
+    ap.add_argument("--costs", action="store_true",
+                    help="only the table of what the same work costs in a run (lockstep beside the bare loop, "
+                         "the agent's CPU beside the bare agent's, the realtime cases)")
     ap.add_argument("--roles", action="store_true",
                     help="only the table of CPU a tick by role beside the bare loop's, n = 5, 20, 50")
     args = ap.parse_args()
@@ -320,6 +364,9 @@ def main() -> None:
 
     if args.roles:
         roles_table()
+        return
+    if args.costs:
+        costs(min(args.runs, 3))
         return
     if args.realtime:
         realtime_rows(args.runs, Path(args.keep) if args.keep else None, args.only)

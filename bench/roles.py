@@ -236,7 +236,7 @@ TARGETS = (("agent CPU a tick, n = 50 [ms]", 50, "each agent", 0.40, False),
 
 
 def targets_table(got: dict) -> list[tuple]:
-    """Issue 32's lockstep targets from the same runs as the roles table: fleet's figure, the
+    """The lockstep targets from the same runs as the roles table: fleet's figure, the
     target, whether it is met, and the bare loop doing the same work (bare + work) beside it:
     a target fleet misses and bare + work misses too is the work's cost here, not the node's."""
     rows = []

@@ -18,6 +18,7 @@ both = pytest.mark.parametrize("stack", ["router", "relay"], indirect=True)
 
 
 @both
+@pytest.mark.slow
 def test_robot_sees_own_pose_and_neighbours_only_even_with_wildcards(stack):
     stack.start_tracker("--wait-agents", "0")
     s = stack.open("robot-r1")
@@ -55,6 +56,7 @@ def view_stack(tmp_path, request):
     s.close()
 
 
+@pytest.mark.slow
 def test_transport_view_reaches_its_robot_only(view_stack):
     """Transport 'view': r1 gets its own view (its pose and r2's and r5's positions), nothing
     of anybody else's, whatever it subscribes to; nor may it publish one."""
@@ -93,6 +95,7 @@ def test_transport_view_reaches_its_robot_only(view_stack):
         sub.undeclare()
 
 
+@pytest.mark.slow
 def test_the_proximity_sensor_tells_a_robot_only_of_robots_within_range(tmp_path):
     """Safety on: r1's view lists its ring neighbours (seen) and, as its proximity sensor, the
     robots within safety.range that are not neighbours (near): r3 at 0.5 m. r4, 4.2 m away and
@@ -186,6 +189,7 @@ def test_wrong_or_missing_credentials_are_refused(stack, user, password):
 
 
 @both
+@pytest.mark.slow
 def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack):
     tracker = stack.start_tracker("--wait-agents", "0")
     sup = stack.open("supervisor")
@@ -226,6 +230,7 @@ def test_malformed_commands_are_dropped_and_counted_tracker_keeps_running(stack)
 
 
 @pytest.mark.parametrize("stack", ["relay"], indirect=True)
+@pytest.mark.slow
 def test_a_robot_claiming_the_main_routers_zenoh_id_on_a_relay_gains_nothing(stack):
     """The relay knows the main router by its zenoh id alone (it dialled it). A robot that
     presents that id (as if it had read the secrets folder) must not get the main router's

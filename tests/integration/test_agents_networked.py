@@ -55,6 +55,7 @@ def run_beside_sim(tmp_path, cfg, *flags):
     # a window): close to fleet sim's exact values, not equal
     ("fig12_parallel_vision.yaml", "parallel", 0.05),
 ])
+@pytest.mark.slow
 def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, expect, tol):
     cfg = variant(tmp_path, fig, noise={"enabled": False})
     _out, summary, ref, err = run_beside_sim(tmp_path, cfg, "--quiet")
@@ -73,6 +74,7 @@ def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fi
           f"(fleet sim {ref.counts['safety_active']})")
 
 
+@pytest.mark.slow
 def test_a_dense_start_under_the_steering_filter_equals_fleet_sim_deadlocks_and_all(tmp_path):
     """Issue 33: ten agent processes drawn into 2 x 2 m steer (v and omega) and resolve their
     deadlocks exactly as fleet sim's batched filter does, tick for tick."""
@@ -89,6 +91,7 @@ def test_a_dense_start_under_the_steering_filter_equals_fleet_sim_deadlocks_and_
     assert "deadlocks  " in out.stdout
 
 
+@pytest.mark.slow
 def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_who_was_seen(tmp_path):
     """Fig. 8 with a 120-degree camera, range and occlusion: directed, switching neighbours. The
     tracker judges who sees whom on the true poses each tick, sends each robot only those, and
@@ -110,6 +113,7 @@ def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_
     assert all(a["foreign_seen"] == 0 and a["partial_ticks"] == 0 for a in agents.values())
 
 
+@pytest.mark.slow
 def test_with_default_noise_the_circle_still_forms(tmp_path):
     cfg = variant(tmp_path, "fig08_circle_complete.yaml")  # noise on: 2 cm, 5 deg, 5 % dropouts
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
@@ -119,6 +123,7 @@ def test_with_default_noise_the_circle_still_forms(tmp_path):
     assert summary["tracker_counts"]["cmd_missing"] == 0
 
 
+@pytest.mark.slow
 def test_parallel_vision_law_over_zenoh(tmp_path):
     cfg = variant(tmp_path, "fig12_parallel_vision.yaml", duration_s=30.0)
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
@@ -128,6 +133,7 @@ def test_parallel_vision_law_over_zenoh(tmp_path):
 
 
 @pytest.mark.alone  # "the others go on": beside another test's load they too can miss the watchdog
+@pytest.mark.slow
 def test_killed_agent_is_stopped_by_watchdog_others_go_on_and_restart_rejoins(tmp_path):
     cfg = variant(tmp_path, "fig08_circle_complete.yaml", duration_s=40.0, noise={"enabled": False},
                   clock={"mode": "realtime", "time_scale": 2.0, "max_missed_frac": 1.0}, criterion={"kind": "none"})

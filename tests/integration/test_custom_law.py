@@ -42,6 +42,7 @@ def truth_bytes(mcap: Path) -> dict:
     return out
 
 
+@pytest.mark.slow
 def test_law_19_as_a_custom_law_gives_the_built_in_truth_byte_for_byte_over_the_network(tmp_path):
     # lockstep, noise on (Fig. 8's white camera and wheels), the safety filter on; 20 s of it
     runs = {}
@@ -62,6 +63,7 @@ def test_law_19_as_a_custom_law_gives_the_built_in_truth_byte_for_byte_over_the_
     assert doc["experiment"]["law"]["sha256"] == __import__("hashlib").sha256(src).hexdigest()
 
 
+@pytest.mark.slow
 def test_law_19_as_a_custom_law_gives_the_built_in_sweep_rows(tmp_path):
     import csv
 
@@ -79,6 +81,7 @@ def test_law_19_as_a_custom_law_gives_the_built_in_sweep_rows(tmp_path):
         assert {k: a[k] for k in same} == {k: b[k] for k in same}
 
 
+@pytest.mark.slow
 def test_a_recording_replays_in_fleet_sim_from_the_file_alone(tmp_path):
     # the law file is not where the run found it: the recording's own attachment serves
     folder = tmp_path / "lab"
@@ -94,6 +97,7 @@ def test_a_recording_replays_in_fleet_sim_from_the_file_alone(tmp_path):
     assert list((tmp_path / "cache" / "fleet" / "laws").glob("*/pursuit.py"))
 
 
+@pytest.mark.slow
 def test_cyclic_pursuit_forms_the_predicted_pentagon_in_fleet_sim_and_fleet_run(tmp_path):
     exp = load_experiment(CUSTOM / "pursuit.yaml")
     v, n, k = exp.robots.speed, exp.robots.n, exp.law.params["k"]
@@ -198,6 +202,7 @@ def omega(m, k, out, ids):
 """
 
 
+@pytest.mark.slow
 def test_a_law_that_opens_its_own_session_still_reads_only_what_its_robot_may(tmp_path):
     (tmp_path / "snoop.py").write_text(textwrap.dedent(SNOOP))
     seen = tmp_path / "seen"
@@ -251,6 +256,7 @@ def dask_cluster(tmp_path):
                 p.kill()
 
 
+@pytest.mark.slow
 def test_the_pursuit_sweep_over_k_runs_on_a_dask_scheduler_and_two_workers(tmp_path, dask_cluster):
     sweep = ROOT / "configs" / "sweeps" / "custom" / "pursuit_k.yaml"
     p = fleet("sweep", str(sweep), "--out", str(tmp_path / "o"), "--scheduler", dask_cluster, "--quiet")
@@ -265,6 +271,7 @@ def test_the_pursuit_sweep_over_k_runs_on_a_dask_scheduler_and_two_workers(tmp_p
         assert float(r["final_radius"]) == pytest.approx(0.2 * 5 / (k * math.pi * d), abs=0.05), r
 
 
+@pytest.mark.slow
 def test_a_law_is_shipped_to_workers_that_cannot_see_its_file_and_refused_where_it_differs(tmp_path, dask_cluster):
     from dask.distributed import Client
 

@@ -15,6 +15,7 @@ def held(res):
     return {name: ok for name, (ok, _what) in res.items()}, {name: what for name, (_ok, what) in res.items()}
 
 
+@pytest.mark.slow
 def test_lockstep_through_stalls_and_a_kill_keeps_every_invariant(tmp_path):
     cfg = experiment("lockstep", duration_s=40.0)
     exp = parse_experiment(cfg)
@@ -38,6 +39,7 @@ def test_lockstep_through_stalls_and_a_kill_keeps_every_invariant(tmp_path):
     assert r["code"] == 1 and "agent-r4 exited with code -9" in r["out"]
 
 
+@pytest.mark.slow
 def test_realtime_through_a_stall_and_a_kill_keeps_every_invariant(tmp_path):
     cfg = experiment("realtime", duration_s=15.0)
     exp = parse_experiment(cfg)

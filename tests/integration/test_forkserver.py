@@ -41,6 +41,7 @@ def test_forked_children_run_their_module_report_exits_and_stop_on_sigint(tmp_pa
     assert server.proc.returncode == 0
 
 
+@pytest.mark.slow
 def test_when_the_supervisor_dies_the_server_and_its_children_leave(tmp_path):
     """A parent process that holds a fork server and one forked child is SIGKILLed: the server
     stops the child (SIGINT to its group) and leaves; nothing is left behind."""

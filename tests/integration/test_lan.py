@@ -165,6 +165,7 @@ def in_host(lan: netns.Lan, host: str, code: str, timeout=60) -> subprocess.Comp
 
 
 @pytest.mark.parametrize("scheme", ["tls", "quic"])
+@pytest.mark.slow
 def test_across_hosts_mutual_tls_and_the_acl_hold(make_lan, tmp_path, scheme):
     lan = make_lan(4)
     # the per-key contract (transport keys): the safety filter's views are off here, and so
@@ -221,6 +222,7 @@ def _lockstep_truth(make_lan, tmp_path, loss: float) -> list[tuple[str, bytes]]:
     return sorted((t, d) for t, _lt, d in iter_messages(r.folder / "run.mcap") if t.endswith("/truth"))
 
 
+@pytest.mark.slow
 def test_lockstep_with_10_percent_loss_is_byte_identical_to_the_loss_free_run(make_lan, tmp_path):
     clean = _lockstep_truth(make_lan, tmp_path / "a", 0.0)
     lossy = _lockstep_truth(make_lan, tmp_path / "b", 0.10)
@@ -228,6 +230,7 @@ def test_lockstep_with_10_percent_loss_is_byte_identical_to_the_loss_free_run(ma
     assert [(t.split("/", 2)[2], d) for t, d in lossy] == strip and len(strip) == 5 * 81
 
 
+@pytest.mark.slow
 def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real_time(make_lan, tmp_path):
     lan = make_lan(5)
     for k in range(5):
@@ -253,6 +256,7 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real
     assert s["ticks_run"] == s["ticks_recorded"] == 4801
 
 
+@pytest.mark.slow
 def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tmp_path):
     lan = make_lan(5)
     # the bare law (no safety filter, robots pass through each other): a robot that is not cut
@@ -299,6 +303,7 @@ def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tm
     assert all(ok for ok, _ in held.values()), held
 
 
+@pytest.mark.slow
 def test_a_partitioned_tracker_host_fails_the_run_saying_what_was_lost(make_lan, tmp_path):
     lan = make_lan(3)
     cfg = fig8(tmp_path, name="lan-trk", duration_s=25.0, robots={"count": 3},

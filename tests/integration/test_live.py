@@ -179,6 +179,7 @@ def stalled_viewer(port: int):
     return s
 
 
+@pytest.mark.slow
 def test_a_stalled_viewer_never_holds_up_the_run_or_its_end(tmp_path):
     import threading
 

@@ -10,6 +10,8 @@ import json
 import math
 import re
 
+import pytest
+
 from tests.integration.conftest import fleet_run
 
 
@@ -20,6 +22,7 @@ def _example() -> str:
     return next(b for b in blocks if b.startswith("name: my-circle"))
 
 
+@pytest.mark.slow
 def test_the_writing_an_experiment_example_passes_in_fleet_run_as_written(tmp_path):
     cfg = tmp_path / "my-circle.yaml"
     cfg.write_text(_example())

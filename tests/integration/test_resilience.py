@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from fleet.wire import keys
 from fleet.config_io import load_experiment
 from fleet.run.config_service import ConfigService
@@ -14,6 +16,7 @@ from tests.integration.conftest import ROOT, Collector, small_experiment, write_
 RUN = "it"
 
 
+@pytest.mark.slow
 def test_agent_survives_a_router_restart(stack):
     sup = stack.open("supervisor")
     svc = ConfigService(sup, load_experiment(stack.config), RUN)
@@ -36,6 +39,7 @@ def test_agent_survives_a_router_restart(stack):
     svc.close()
 
 
+@pytest.mark.slow
 def test_lan_deploy_prints_commands_that_work_from_another_process(tmp_path):
     data = small_experiment("lan", topology="complete", duration_s=10.0, clock={"mode": "lockstep"},
                             robots={"count": 3, "random": {"area": [-1, 1, -1, 1], "min_separation": 0.3}})

@@ -82,6 +82,7 @@ def test_fleet_run_end_to_end_recording_follows_the_contract(tmp_path):
     assert not (folder / "secrets").exists()
 
 
+@pytest.mark.slow
 def test_agent_that_never_comes_up_fails_fast_naming_it(tmp_path):
     cfg = quick(tmp_path)
     t0 = time.monotonic()
@@ -188,6 +189,7 @@ def _kill_mid_run(tmp_path, victim: str):
     return proc, folder, float(last.split("t=")[1].split("/")[0]), pids
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_supervisor_leaves_a_closed_recording_and_no_orphans(tmp_path):
     """The recorder is a process of its own: the supervisor's death ends its input, and it
     closes the file with everything it had (no recover needed)."""
@@ -208,6 +210,7 @@ def test_sigkill_of_the_supervisor_leaves_a_closed_recording_and_no_orphans(tmp_
     assert len(again.stderr.strip().splitlines()) == 1 and "Traceback" not in again.stderr
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_recorder_fails_the_run_and_leaves_a_recoverable_file(tmp_path):
     proc, folder, shown_t, pids = _kill_mid_run(tmp_path, "recorder")
     try:
@@ -230,6 +233,7 @@ def test_sigkill_of_the_recorder_fails_the_run_and_leaves_a_recoverable_file(tmp
     assert analyze(folder / "rec.mcap")["samples"] > 100
 
 
+@pytest.mark.slow
 def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):
     cfg = quick(tmp_path)
     assert fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"]).returncode == 0
@@ -258,6 +262,7 @@ def test_analyze_same_schema_for_sim_and_run_and_plots(tmp_path):
     assert json.loads(js.stdout)["passed"] is True
 
 
+@pytest.mark.slow
 def test_lockstep_same_seed_gives_byte_identical_truth_over_either_transport(tmp_path):
     # noise on: camera, dropouts, odometry; the second run sends each robot one view a tick
     # instead of its pose and its neighbours' positions: the agents see the same, so do as much
@@ -279,6 +284,7 @@ def test_lockstep_same_seed_gives_byte_identical_truth_over_either_transport(tmp
     assert_per_tick_keys_named(tmp_path / "run1" / "run.mcap", run, ("r1", "r2", "r3", "r4"), views=True)
 
 
+@pytest.mark.slow
 def test_lockstep_through_relay_routers_gives_the_same_truth_as_one_router(tmp_path):
     """The mesh for runs beyond one router's sessions (--relays): the agents dial relay routers
     that dial the main one. Lockstep is deterministic, so the ground truth must not change."""
@@ -296,6 +302,7 @@ def test_lockstep_through_relay_routers_gives_the_same_truth_as_one_router(tmp_p
     assert {"router", "router-relay-0", "router-relay-1"} <= set(pids)
 
 
+@pytest.mark.slow
 def test_an_agent_dying_mid_run_makes_the_run_fail_with_exit_1(tmp_path):
     cfg = quick(tmp_path, duration_s=15.0, clock={"mode": "realtime", "time_scale": 1.0}, criterion={"kind": "none"})
     proc = _start(tmp_path, cfg)
@@ -352,6 +359,7 @@ def test_a_planted_secrets_folder_is_refused_before_anything_starts(tmp_path):
     assert out.returncode == 2 and "Traceback" not in out.stderr
 
 
+@pytest.mark.slow
 def test_a_folder_that_holds_a_run_is_refused(tmp_path):
     cfg = quick(tmp_path, duration_s=3.0, criterion={"kind": "none"})
     folder = tmp_path / "run"
@@ -363,6 +371,7 @@ def test_a_folder_that_holds_a_run_is_refused(tmp_path):
     assert fleet_run([str(cfg), "--out", str(empty), "--quiet"]).returncode == 0  # an empty folder is fine
 
 
+@pytest.mark.slow
 def test_a_realtime_run_that_cannot_keep_up_says_so_and_fails(tmp_path):
     # 2000 ticks at 1000x real time are 0.1 s of wall time; the tracker's own work for them
     # (>= 1 ms a tick: physics, EKF, 13 messages) is seconds, far beyond the 0.5 s bound
@@ -376,6 +385,7 @@ def test_a_realtime_run_that_cannot_keep_up_says_so_and_fails(tmp_path):
     assert any("behind the wall clock" in f for f in summary["failures"])
 
 
+@pytest.mark.slow
 def test_an_external_tracker_killed_mid_run_ends_the_run_failed_instead_of_hanging(tmp_path):
     """A tracker on another host (--external tracker) is seen only by its token. SIGKILLed, it
     sends no 'finished' event; the supervisor must notice the token is gone, end the run and
@@ -421,6 +431,7 @@ def test_an_impossible_out_is_exit_2_one_line(tmp_path):
     assert "--out /proc/fleet-cannot/run: cannot write the run folder" in out.stderr
 
 
+@pytest.mark.slow
 def test_recover_refuses_to_write_over_its_input_and_keeps_it(tmp_path):
     import subprocess
     import sys
@@ -443,6 +454,7 @@ def test_recover_refuses_to_write_over_its_input_and_keeps_it(tmp_path):
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="mounting a small tmpfs to fill needs root (CI runs as root)")
+@pytest.mark.slow
 def test_a_full_disk_ends_the_run_with_one_line_and_a_summary(tmp_path):
     import subprocess
 

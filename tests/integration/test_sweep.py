@@ -33,6 +33,7 @@ def fleet(*args, timeout=300, **kw):
                           cwd=ROOT, **kw)
 
 
+@pytest.mark.slow
 def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(tmp_path):
     path = sweep_file(tmp_path, "  kappa: [0.05, 0.5]\n  fov: [120, 360]\n  seed: {count: 2}")
     out = fleet("sweep", path, "--out", str(tmp_path / "o"), "--workers", "2")
@@ -56,6 +57,7 @@ def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(
     assert again.returncode == 0 and "ran 0, skipped 8" in again.stdout, again.stdout
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 60}")
     out = tmp_path / "o"
@@ -91,6 +93,7 @@ def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     assert len(journal.read()) == 64 and len(lines) == 64  # nothing ran twice
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_a_local_cluster_sweep_stops_it_with_130_and_keeps_what_finished(tmp_path):
     """SIGINT to the whole process group, as a terminal's Ctrl-C sends it: the local Dask
     workers get it too (their chunks will never finish), and the sweep ends at once as
@@ -121,6 +124,7 @@ def test_ctrl_c_on_a_local_cluster_sweep_stops_it_with_130_and_keeps_what_finish
     assert 0 < done < 64, done
 
 
+@pytest.mark.slow
 def test_a_networked_sweep_runs_fleet_run_in_lockstep_and_equals_the_sim_sweep(tmp_path):
     set_ = "{duration_s: 8, noise.enabled: false, integrator: zoh, record.truth_hz: 20.0}"
     path = sweep_file(tmp_path, "  kappa: [0.05]\n  seed: {count: 2}", set_)

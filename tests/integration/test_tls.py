@@ -86,6 +86,7 @@ def _self_signed(folder: Path, cn: str) -> certs.Bundle:
     return b
 
 
+@pytest.mark.slow
 def test_another_runs_certificate_a_self_signed_one_or_none_cannot_connect(tls_router, tmp_path):
     secrets, endpoint, open_as = tls_router
     (tmp_path / "other").mkdir(mode=0o700)
@@ -117,6 +118,7 @@ def test_fleet_run_with_tls_end_to_end(tmp_path):
     assert not (tmp_path / "run" / "secrets").exists()
 
 
+@pytest.mark.slow
 def test_across_hosts_tls_is_the_default_and_insecure_says_so(tmp_path):
     cfg = write_config(tmp_path, small_experiment("lanflags"))
     out = subprocess.run([sys.executable, "-m", "fleet", "run", str(cfg), "--deploy", "lan", "--listen",

@@ -106,6 +106,7 @@ def wait_poses(session: zenoh.Session, run: str, rid: str, n: int) -> Collector:
     return poses
 
 
+@pytest.mark.slow
 def test_a_robot_cannot_end_silence_or_falsify_the_recording(tmp_path, runs):
     r = Run(tmp_path, "forge")
     runs.append(r)
@@ -157,6 +158,7 @@ def encode_event(k: int) -> bytes:
     return json.dumps({"source": "agent/r1", "kind": "warning", "detail": f"burst {k}"}).encode()
 
 
+@pytest.mark.slow
 def test_a_command_from_the_future_does_not_disable_the_watchdog(tmp_path, runs):
     r = Run(tmp_path, "future", duration_s=30.0)
     runs.append(r)
@@ -234,6 +236,7 @@ def kill_router(r: Run) -> None:
     os.kill(r.pids()["router"], signal.SIGKILL)
 
 
+@pytest.mark.slow
 def test_lockstep_router_killed_and_restarted_waits_and_records_every_tick(tmp_path, runs):
     r = Run(tmp_path, "rlock", duration_s=30.0)
     runs.append(r)
@@ -254,6 +257,7 @@ def test_lockstep_router_killed_and_restarted_waits_and_records_every_tick(tmp_p
     assert all(len(v) == 1 for v in by_tick.values()), [k for k, v in by_tick.items() if len(v) > 1][:5]
 
 
+@pytest.mark.slow
 def test_lockstep_router_killed_without_restart_fails_saying_so(tmp_path, runs):
     r = Run(tmp_path, "rdead", "--router-restarts", "0", duration_s=30.0)
     runs.append(r)
@@ -270,6 +274,7 @@ def test_lockstep_router_killed_without_restart_fails_saying_so(tmp_path, runs):
 
 
 @pytest.mark.parametrize("restarts", ["1", "0"])
+@pytest.mark.slow
 def test_realtime_router_killed_fails_with_the_count_of_ticks_missed(tmp_path, runs, restarts):
     r = Run(tmp_path, f"rrt{restarts}", "--router-restarts", restarts, duration_s=20.0,
             clock={"mode": "realtime", "time_scale": 2.0})
@@ -381,6 +386,7 @@ def test_a_client_gets_in_while_the_half_open_links_are_at_their_cap(tmp_path):
         stack.close()
 
 
+@pytest.mark.slow
 def test_lockstep_relay_killed_and_restarted_records_every_tick(tmp_path, runs):
     """A mesh (--relays 2): robots behind two relay routers. A relay that dies is restarted on
     its endpoint like the main router; its robots (r1 and r3) reconnect and answer again, and the

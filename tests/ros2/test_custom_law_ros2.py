@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from tests.ros2.helpers import ros2_experiment
@@ -15,6 +16,7 @@ from tests.ros2.helpers import ros2_experiment
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_law_19_as_a_custom_law_drives_the_ros2_test_world(tmp_path, domain_id, fleet_ros2):
     shutil.copy(ROOT / "configs" / "custom" / "circle19.py", tmp_path / "circle19.py")
     data = ros2_experiment("custom-ros2", domain_id, duration_s=20.0,

@@ -58,6 +58,7 @@ def _doctor(cfg) -> tuple[int, str]:
 
 
 @pytest.mark.parametrize("case,lab,ours,mocap,says", CASES, ids=[c[0] for c in CASES])
+@pytest.mark.slow
 def test_a_mismatch_is_one_line_naming_robot_topic_and_cause_before_any_robot_moves(
         tmp_path, domain_id, case, lab, ours, mocap, says):
     base = ros2_experiment("first-hour", domain_id, duration_s=20.0)
@@ -100,6 +101,7 @@ def _says_it_once(code: int, out: str, tmp_path, rid: str, says, logs) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_a_second_commander_on_a_robots_cmd_vel_keeps_the_run_from_starting(tmp_path, domain_id):
     import subprocess
     import sys
@@ -125,6 +127,7 @@ def test_a_second_commander_on_a_robots_cmd_vel_keeps_the_run_from_starting(tmp_
     assert "other publishers: /teleop_twist_keyboard" in doctor_out, doctor_out[-3000:]
 
 
+@pytest.mark.slow
 def test_the_doctor_on_the_fig8_test_world_says_every_robot_is_ready(tmp_path, domain_id):
     """`fleet doctor` on the shipped test-world config, against its test world: exit 0 and a
     table per robot (its cmd_vel's reader, odometry and mocap with rate, frame and clock)."""
@@ -164,6 +167,7 @@ def _while_driving(tmp_path, domain_id, name: str, act) -> tuple[int, str]:
         world.stop()
 
 
+@pytest.mark.slow
 def test_a_base_whose_driver_restarts_mid_run_stops_every_robot(tmp_path, domain_id):
     """Its cmd_vel loses its reader: a world fault naming robot and topic, like a lost sensor
     (stop-all): every robot stops, the run fails."""
@@ -184,6 +188,7 @@ def test_a_base_whose_driver_restarts_mid_run_stops_every_robot(tmp_path, domain
     assert summary["tracker_counts"]["ros_base_left"] == 1
 
 
+@pytest.mark.slow
 def test_a_stop_that_reaches_no_base_is_told_naming_the_robot(tmp_path, domain_id):
     """A stop is received only by a matched reader: a base whose driver left (here: shut down
     cleanly, so DDS unmatches it at once) received none of the final stops, and the run says so."""
@@ -221,6 +226,7 @@ def test_an_rmw_fleet_cannot_load_is_one_line_and_exit_2(tmp_path, domain_id):
     assert run.returncode == 2 and says in run.stdout + run.stderr, (run.stdout + run.stderr)[-3000:]
 
 
+@pytest.mark.slow
 def test_the_runs_summary_carries_each_sources_clock_offset(tmp_path, domain_id):
     """A mocap 45 ms ahead with 5 ms of latency (the refused case above): the tracker's counts
     say its stamps ran ~40 ms ahead of their receipt, and the odometry's ~0."""

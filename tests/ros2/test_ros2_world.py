@@ -129,6 +129,7 @@ FAULTS = {  # what is done -> (which robots must stop, bound [s] from the fault 
 
 
 @pytest.mark.parametrize("fault", list(FAULTS))
+@pytest.mark.slow
 def test_every_robot_stops_on_every_exit_path(tmp_path, domain_id, fault):
     data = ros2_experiment(f"stop-{fault}", domain_id, duration_s=60.0, criterion={"kind": "none"})
     cfg, logs, world = _world(tmp_path, data)
@@ -201,6 +202,7 @@ def _silence(body: str, seconds: float, domain_id: int) -> None:
     _helper("silence", body, seconds, domain_id)
 
 
+@pytest.mark.slow
 def test_ros2_traffic_never_leaves_the_machine(tmp_path, domain_id):
     """A confined ROS 2 process sends nothing on any interface but loopback (sniffed as root)."""
     if not hasattr(socket, "AF_PACKET"):

@@ -68,6 +68,7 @@ def test_fig8_with_proximity_sensing_loses_the_formation():
     assert all(r.counts["sensing_switches"] > 0 for r in res)
 
 
+@pytest.mark.slow
 def test_law_18_with_proximity_sensing_splits_into_groups_that_part():
     """docs/sensing.md: the paper's Fig. 12 aligns from every seed; within 1 m the graph splits
     and most seeds end as groups with different headings, driving apart."""

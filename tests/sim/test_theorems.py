@@ -17,6 +17,7 @@ HALF = {**AREA, "heading": [-1.5, 1.5]}
 
 @pytest.mark.parametrize("topology", ["complete", "ring", "path"])
 @pytest.mark.parametrize("law,kappa", [("parallel-heading", -0.3), ("parallel-normalized", -0.2), ("parallel-vision", -1.0)])
+@pytest.mark.slow
 def test_theorem1_parallel_consensus_from_a_half_circle(topology, law, kappa):
     for seed in range(3):
         exp = parse_experiment(experiment(seed=seed, duration_s=120, topology=topology,
@@ -70,6 +71,7 @@ def test_theorem3_five_ring_ends_in_a_star_polygon(seed):
     assert fit.spread < 0.05
 
 
+@pytest.mark.slow
 def test_avoidance_keeps_neighbours_apart():
     worst = {}
     for enabled in (False, True):
@@ -100,12 +102,14 @@ def _energy_rises(kappa1, kp, d0, topology, seed):
 
 
 @pytest.mark.parametrize("topology", ["ring", "path"])
+@pytest.mark.slow
 def test_theorem4_energy_decreases_under_eq23_at_the_strong_alignment_gain(topology):
     for seed in range(3):
         rises, w = _energy_rises(-0.5, 0.1, 0.6, topology, seed)
         assert not rises and w[-1] < w[0]
 
 
+@pytest.mark.slow
 def test_theorem4_energy_is_not_monotone_at_every_gain():
     # measured, as the proof's gap suggests (docs/paper-notes.md): kappa1 = -0.1, kappa_p = 0.05,
     # d0 = 1 m rises in 4 of 10 ring runs (python -m bench.claims theorem4)

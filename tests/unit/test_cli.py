@@ -3,6 +3,8 @@ option with a help text, the exit codes, --version."""
 
 import argparse
 
+import pytest
+
 from fleet import __version__
 from fleet.cli.main import build_parser, main
 
@@ -91,6 +93,7 @@ def test_a_run_not_fully_observed_fails_saying_what_is_missing(tmp_path):
     assert verdict.tracker_ticks(None, {"ticks": 100}) == 100
 
 
+@pytest.mark.slow
 def test_sweep_with_an_unreachable_scheduler_or_a_bad_file_exits_2_with_one_line(tmp_path):
     import subprocess
     import sys

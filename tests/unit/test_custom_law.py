@@ -137,6 +137,7 @@ def test_the_measurements_hold_no_heading_and_no_position():
     assert custom.Measurements._fields == ("bearing", "range", "flow", "loom", "weights", "speed", "omega_self", "t")
 
 
+@pytest.mark.slow
 def test_law_19_as_a_custom_law_is_bit_for_bit_the_built_in_in_fleet_sim():
     built_in = load_experiment(FIG08)
     own = load_experiment(CUSTOM / "fig08_custom19.yaml")

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from fleet.analysis.recording import write_sim_result
 from fleet.config_io import parse_experiment
 from fleet.sim import simulate
@@ -29,6 +31,7 @@ def _yaml_blocks() -> list[str]:
     return re.findall(r"```yaml\n(.*?)```", docs_text(), re.S)
 
 
+@pytest.mark.slow
 def test_the_writing_an_experiment_example_validates_and_passes_as_written(tmp_path):
     """Every snippet runs as shown (issue 25: the 7-robot ring needed ~520 s, the text said 120);
     fleet sim here, fleet run in tests/integration/test_readme_run.py (issue 35)."""
