@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 TICKS = 401
@@ -22,6 +23,17 @@ def config(n: int, graph: str, mode: str, hz: float, noise: bool, ticks: int = T
             "topology": graph, "law": {"name": "circular-vision", "kappa": 0.05, "omega0": 0.2},
             "criterion": {"kind": "none", "allow_contact": True}, "noise": {"enabled": noise},
             "clock": {"mode": mode}, "tracker": {"pose_hz": hz, "transport": transport}}
+
+
+def start_run(cfg: dict, d: str | Path) -> tuple[subprocess.Popen, Path]:
+    """`fleet run` of cfg in folder d (its experiment file and its run folder there), its
+    console on a pipe: (the process, the run folder)."""
+    path = Path(d) / "exp.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    folder = Path(d) / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(path), "--out", str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    return proc, folder
 
 
 def loop(name: str, *args) -> subprocess.Popen:

@@ -28,17 +28,14 @@ import argparse
 import json
 import os
 import platform
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-import yaml
 
-from bench.common import _router, config, loop
+from bench.common import _router, config, loop, start_run
 from bench.run import table
 from fleet.wire import keys
 
@@ -146,11 +143,7 @@ def sample(cfg: dict, floor: bool = False) -> Sampled:
     """Run one fleet run and sample every process's CPU from "all alive" to the summary
     (floor: with the bare subscriber beside the recorder, bench.loop.floor)."""
     with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "exp.yaml"
-        path.write_text(yaml.safe_dump(cfg))
-        folder = Path(d) / "run"
-        proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(path), "--out", str(folder)],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+        proc, folder = start_run(cfg, d)
         last: dict[str, float] = {}
         base: dict[str, float] = {}
         pids: dict[str, int] = {}

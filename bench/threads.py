@@ -17,16 +17,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from collections import defaultdict
-from pathlib import Path
 
-import yaml
 
-from bench.common import ROOT, config
+from bench.common import config, start_run
 from bench.run import table
 
 FIELDS = ("cpu_ns", "wait_ns", "slices", "vol", "invol")
@@ -71,11 +67,7 @@ def run(n: int, ticks: int) -> tuple[dict, int, int]:
     """One run: {(role, thread name): summed deltas}, its ticks, and the agents counted."""
     cfg = config(n, "complete", "lockstep", 20.0, True, ticks=ticks, transport="auto")
     with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "exp.yaml"
-        path.write_text(yaml.safe_dump(cfg))
-        folder = Path(d) / "run"
-        proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(path), "--out", str(folder)],
-                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+        proc, folder = start_run(cfg, d)
         os.set_blocking(proc.stdout.fileno(), False)
         pids: dict[str, int] = {}
         base: dict[tuple[str, int], tuple[str, tuple[int, ...]]] = {}
