@@ -163,8 +163,8 @@ def main() -> int:
             load_module(*json.loads(law))
         except Exception as exc:  # noqa: BLE001 - each agent imports it again and says why, one line
             print(f"forkserver: custom law not preloaded: {exc}", file=sys.stderr, flush=True)
-    # what the server imported stays out of every child's garbage collections: a full collection
-    # in a child walked them all (and copied their pages), a forked tracker's ticks overran
+    # what the server imported stays out of every child's garbage collections: a child's full
+    # collection would walk all of it and copy the pages it touched (gc.freeze)
     gc.collect()
     gc.freeze()
     server = Server()
