@@ -4,8 +4,8 @@ Every agent process imports numpy, pydantic, zenoh and fleet's models (~0.3 s of
 which made start-up grow by ~0.15 s a robot on 2 cores. The server (``python -m
 fleet.run.forkserver``, started by the supervisor as a plain subprocess) imports them once,
 *before any Zenoh session exists anywhere in it* (ZENOH.md: never fork after opening one), and
-forks one child per request. A child gets its own session and so its own process group (made
-before the server reports the pid, so a signal to the group can never miss it), points stdin at
+forks one child per request. A child gets its own process group (set by the server before it
+reports the pid, so a signal to the group can never miss it, and by the child), points stdin at
 /dev/null and stdout/stderr at its log file, and runs the module as ``python -m`` would, so
 it is the same agent as before, with its own process, pid and Zenoh session. Pages are
 shared copy-on-write.
@@ -19,7 +19,6 @@ the children watch the server in turn.
 
 from __future__ import annotations
 
-import gc
 import json
 import os
 import signal
@@ -31,17 +30,11 @@ PRELOAD = ("numpy", "pydantic", "zenoh", "fleet.cli.main", "fleet.cli.net", "age
            "tracker_sim.node", "tracker_sim.worlds.sim")
 
 
-def _child(req: dict, ready: int) -> None:
+def _child(req: dict) -> None:
     """In the forked child: become the requested module's process; never returns."""
     code = 1
     try:
-        # its own session (so its own process group, pgid = pid), before the server reports the
-        # pid: a killpg(pid) may follow at once. And its own share of the CPU where the kernel
-        # groups tasks by session (autogroup): in the server's session all its children shared
-        # one process's share, the agents and a forked tracker among them
-        os.setsid()
-        os.write(ready, b".")
-        os.close(ready)
+        os.setpgid(0, 0)  # its own group, as the server also sets: whichever runs first wins the race
         null = os.open(os.devnull, os.O_RDONLY)
         log = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(null, 0)
@@ -132,14 +125,13 @@ class Server:
             except ValueError:
                 continue
             with self.changed:  # fork under the lock: the reaper never holds it while waiting
-                r, w = os.pipe()
                 pid = os.fork()
                 if pid == 0:
-                    os.close(r)
-                    _child(req, w)
-                os.close(w)
-                os.read(r, 1)  # its session is made (or it died: end of file)
-                os.close(r)
+                    _child(req)
+                try:  # here too, before the pid is reported: a killpg(pid) may follow at once
+                    os.setpgid(pid, pid)
+                except OSError:  # it already did (EACCES after exec: not here) or died (ESRCH)
+                    pass
                 self.children.add(pid)
                 self.changed.notify_all()
             self.say({"id": req.get("id"), "pid": pid})
@@ -163,10 +155,6 @@ def main() -> int:
             load_module(*json.loads(law))
         except Exception as exc:  # noqa: BLE001 - each agent imports it again and says why, one line
             print(f"forkserver: custom law not preloaded: {exc}", file=sys.stderr, flush=True)
-    # what the server imported stays out of every child's garbage collections: a child's full
-    # collection would walk all of it and copy the pages it touched (gc.freeze)
-    gc.collect()
-    gc.freeze()
     server = Server()
     reaper = threading.Thread(target=server.reap, name="reaper", daemon=True)
     reaper.start()
