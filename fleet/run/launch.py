@@ -69,9 +69,9 @@ class Launcher:
         if "tracker" not in ctx.external and not ctx.stop.is_set():
             args = [f"--run={ctx.run}", f"--credentials={ctx.cred(acl.TRACKER)}", f"--connect={endpoint}",
                     f"--wait-agents={ctx.startup_s:g}", *ctx.zenoh_flags()]
-            # forked like the agents: its imports (0.6 s of CPU) were the last step before the run could start
-            ctx.children.append(self.forks.spawn("tracker", "tracker_sim", args, logs) if self.forks is not None
-                                else spawn("tracker", python_argv("tracker_sim", *args), logs))
+            # spawned, not forked: in the fork server's session it would share the agents' CPU
+            # share (the kernel's autogroup) and its realtime ticks overran (docs/benchmarks.md)
+            ctx.children.append(spawn("tracker", python_argv("tracker_sim", *args), logs))
         pids = {c.name: c.pid for c in ctx.children}
         if recorder_pid is not None:
             pids["recorder"] = recorder_pid
