@@ -2,9 +2,10 @@
 
 Evaluates the law as its entry in fleet.control.lawbook does (the functions of
 fleet.control.laws) with one weight per fresh neighbour, or a custom law's callable
-(fleet.control.custom) on the same measurements as (k,) arrays. A value that is not finite is never returned as a motion: the policy answers a stop flagged ``safe``
-and says why; a custom law that raises, returns the wrong shape or a value not finite is a
-stop too, its ``fault`` the count it goes to (law_error, law_nonfinite).
+(fleet.control.custom) on the same measurements as (k,) arrays. A value that is not finite
+is never returned as a motion: the policy answers a stop flagged ``safe`` and says why; a
+custom law that raises, returns the wrong shape or a value not finite is a stop too, its
+``fault`` the count it goes to (law_error, law_nonfinite).
 """
 
 from __future__ import annotations

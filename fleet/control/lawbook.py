@@ -40,10 +40,14 @@ class LawSpec(NamedTuple):
     equation: str  # in the paper
     family: str  # "parallel" (kappa < 0) or "circular" (kappa > 0, omega0 != 0)
     sees: str  # "headings" (no robot measures them: fleet sim only), "bearings", "vision" (+ flow, loom), "own"
-    rates: bool  # needs optical flow and loom
     sim_only: str | None  # why no robot can run it, or None
     all_robots: Callable | None  # fleet sim: Scene -> (omega, singular); None: the custom law's own path
     one_robot: Callable | None  # an agent: (law, m, omega_self, omega_max) -> (omega, singular) | str
+
+    @property
+    def rates(self) -> bool:
+        """Does it read optical flow and loom (a custom law says so itself: ``law.rates``)?"""
+        return self.sees == "vision"
 
 
 def _none(theta) -> np.ndarray:
@@ -94,15 +98,15 @@ def _one_circular_vision(law, m, omega_self: float, omega_max: float):
 
 _HEADINGS = "needs the neighbours' headings, which no robot measures"
 BUILT_IN = {s.name: s for s in (
-    LawSpec("parallel-heading", "(4)", "parallel", "headings", False, f"(4) {_HEADINGS}", _parallel_heading, None),
-    LawSpec("parallel-normalized", "(12)", "parallel", "headings", False, f"(12) {_HEADINGS}", _parallel_normalized,
+    LawSpec("parallel-heading", "(4)", "parallel", "headings", f"(4) {_HEADINGS}", _parallel_heading, None),
+    LawSpec("parallel-normalized", "(12)", "parallel", "headings", f"(12) {_HEADINGS}", _parallel_normalized,
             None),
-    LawSpec("parallel-vision", "(18)", "parallel", "vision", True, None, _parallel_vision, _one_parallel_vision),
-    LawSpec("circular-heading", "(6)", "circular", "headings", False,
+    LawSpec("parallel-vision", "(18)", "parallel", "vision", None, _parallel_vision, _one_parallel_vision),
+    LawSpec("circular-heading", "(6)", "circular", "headings",
             "(6) needs the shape variables (neighbours' headings), which no robot measures", _circular_heading, None),
-    LawSpec("circular-vision", "(19)", "circular", "bearings", False, None, _circular_vision, _one_circular_vision),
+    LawSpec("circular-vision", "(19)", "circular", "bearings", None, _circular_vision, _one_circular_vision),
 )}
-CUSTOM = LawSpec("custom", "", "custom", "own", False, None, None, None)  # rates: the law's own `rates`
+CUSTOM = LawSpec("custom", "", "custom", "own", None, None, None)
 TABLE = {**BUILT_IN, CUSTOM.name: CUSTOM}
 
 
