@@ -85,11 +85,18 @@ class Server:
         self.changed = threading.Condition(self.lock)
         self.children: set[int] = set()
         self.closing = False
+        self.deaf = False  # the supervisor stopped reading (it died): keep reaping, stop reporting
 
     def say(self, obj: dict) -> None:
         with self.lock:
-            sys.stdout.write(json.dumps(obj) + "\n")
-            sys.stdout.flush()
+            if self.deaf:
+                return
+            try:
+                sys.stdout.write(json.dumps(obj) + "\n")
+                sys.stdout.flush()
+            except OSError:  # EPIPE: nobody reads; a dead reaper would leave zombies and an orphan server
+                self.deaf = True
+                sys.stdout = open(os.devnull, "w")  # so the interpreter's last flush cannot raise it again
 
     def reap(self) -> None:
         """Report every child's end; leave once stdin has closed and none is left."""

@@ -73,3 +73,23 @@ sys.stdin.read()  # hold them until killed
     for fd in fds.values():
         os.close(fd)
     assert exited == set(fds.values()), {name: fd in exited for name, fd in fds.items()}
+
+
+def test_a_server_whose_reader_is_gone_keeps_reaping_and_leaves_cleanly(tmp_path):
+    """The supervisor stops reading (it died, its end of the pipe closed): reporting a fork or an
+    exit meets EPIPE. The server must not die of it (its children would go unreaped); it goes on
+    forking and reaping, and leaves with 0 once stdin closes."""
+    (tmp_path / "logs").mkdir()
+    server = subprocess.Popen([sys.executable, "-m", "fleet.run.forkserver"], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    assert json.loads(server.stdout.readline())["ready"]
+    server.stdout.close()  # nobody reads from here on
+    for k in range(3):
+        req = {"id": k, "module": "json.tool", "args": ["--help"], "log": str(tmp_path / "logs" / f"{k}.log")}
+        server.stdin.write((json.dumps(req) + "\n").encode())
+        server.stdin.flush()
+    server.stdin.close()
+    assert server.wait(30) == 0
+    err = server.stderr.read().decode()
+    assert "Traceback" not in err, err
+    assert all("usage" in (tmp_path / "logs" / f"{k}.log").read_text() for k in range(3))
