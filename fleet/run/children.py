@@ -1,5 +1,13 @@
 """Child processes of the supervisor: own process groups, logs to files, clean stop.
 
+Every child leads a process group of its own (a stop signals the group) inside the
+supervisor's process session, except where own_session asks for a session of its own. The
+session matters for the CPU: with the kernel's autogroup on (`kernel.sched_autogroup_enabled`,
+the default of most distributions) the scheduler shares the CPU between sessions first: with
+the 50 agents in one session and the router, recorder, supervisor and tracker each in another,
+the agents would get a fifth of a loaded CPU between them. The tracker alone has a session of its own: its
+tick holds while the agents and the router share the rest (docs/benchmarks.md).
+
 Started with subprocess (fork+exec, no Python code runs in the child before exec), so it is
 safe after a Zenoh session is open. Each child gets FLEET_EXIT_WITH_PARENT=1 and leaves by
 itself if the supervisor dies. Agents may instead be forked by ForkServer (a subprocess that
@@ -42,18 +50,22 @@ class Child:
             return ""
 
 
+def _group(own_session: bool) -> dict:
+    return {"start_new_session": True} if own_session else {"process_group": 0}
+
+
 def python_argv(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", module, *args]
 
 
-def spawn(name: str, argv: list[str], logdir: Path, stdout_pipe: bool = False, stdin_pipe: bool = False) -> Child:
+def spawn(name: str, argv: list[str], logdir: Path, stdout_pipe: bool = False, stdin_pipe: bool = False,
+          own_session: bool = False) -> Child:
     logdir.mkdir(parents=True, exist_ok=True)
     log = logdir / f"{name}.log"
     env = {**os.environ, EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}
     with open(log, "ab") as f:
         proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL,
-                                stdout=subprocess.PIPE if stdout_pipe else f, stderr=f, start_new_session=True,
-                                env=env)
+                                stdout=subprocess.PIPE if stdout_pipe else f, stderr=f, env=env, **_group(own_session))
     return Child(name, proc, log)
 
 
@@ -155,7 +167,7 @@ class ForkServer:
             env[PRELOAD_LAW] = json.dumps([law.function.partition(":")[0], law.file, law.sha256])
         with open(self.log, "ab") as f:
             self.proc = subprocess.Popen(python_argv("fleet.run.forkserver"), stdin=subprocess.PIPE,
-                                         stdout=subprocess.PIPE, stderr=f, start_new_session=True, env=env)
+                                         stdout=subprocess.PIPE, stderr=f, env=env, **_group(False))
         self._cond = threading.Condition()
         self._pids: dict[int, int] = {}  # request id -> pid
         self._procs: dict[int, Forked] = {}
