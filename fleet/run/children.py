@@ -1,12 +1,11 @@
 """Child processes of the supervisor: own process groups, logs to files, clean stop.
 
-Every child leads a process group of its own (a stop signals the group) inside the
-supervisor's process session, except where own_session asks for a session of its own. The
-session matters for the CPU: with the kernel's autogroup on (`kernel.sched_autogroup_enabled`,
-the default of most distributions) the scheduler shares the CPU between sessions first: with
-the 50 agents in one session and the router, recorder, supervisor and tracker each in another,
-the agents would get a fifth of a loaded CPU between them. The tracker alone has a session of its own: its
-tick holds while the agents and the router share the rest (docs/benchmarks.md).
+Every child leads a process session of its own, and so a process group (a stop signals the
+group), forked agents too. The session matters for the CPU: with the kernel's autogroup on
+(`kernel.sched_autogroup_enabled`, the default of most distributions) the scheduler shares a
+loaded CPU between sessions first. One session a process gives every fleet process the share
+it would have without autogroup, beside anything else on the host (a ROS 2 driver, a second
+run); children sharing a session would share one share between them (docs/benchmarks.md).
 
 Started with subprocess (fork+exec, no Python code runs in the child before exec), so it is
 safe after a Zenoh session is open. Each child gets FLEET_EXIT_WITH_PARENT=1 and leaves by
@@ -50,22 +49,18 @@ class Child:
             return ""
 
 
-def _group(own_session: bool) -> dict:
-    return {"start_new_session": True} if own_session else {"process_group": 0}
-
-
 def python_argv(module: str, *args: str) -> list[str]:
     return [sys.executable, "-m", module, *args]
 
 
-def spawn(name: str, argv: list[str], logdir: Path, stdout_pipe: bool = False, stdin_pipe: bool = False,
-          own_session: bool = False) -> Child:
+def spawn(name: str, argv: list[str], logdir: Path, stdout_pipe: bool = False, stdin_pipe: bool = False) -> Child:
     logdir.mkdir(parents=True, exist_ok=True)
     log = logdir / f"{name}.log"
     env = {**os.environ, EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}
     with open(log, "ab") as f:
         proc = subprocess.Popen(argv, stdin=subprocess.PIPE if stdin_pipe else subprocess.DEVNULL,
-                                stdout=subprocess.PIPE if stdout_pipe else f, stderr=f, env=env, **_group(own_session))
+                                stdout=subprocess.PIPE if stdout_pipe else f, stderr=f, start_new_session=True,
+                                env=env)
     return Child(name, proc, log)
 
 
@@ -167,7 +162,7 @@ class ForkServer:
             env[PRELOAD_LAW] = json.dumps([law.function.partition(":")[0], law.file, law.sha256])
         with open(self.log, "ab") as f:
             self.proc = subprocess.Popen(python_argv("fleet.run.forkserver"), stdin=subprocess.PIPE,
-                                         stdout=subprocess.PIPE, stderr=f, env=env, **_group(False))
+                                         stdout=subprocess.PIPE, stderr=f, start_new_session=True, env=env)
         self._cond = threading.Condition()
         self._pids: dict[int, int] = {}  # request id -> pid
         self._procs: dict[int, Forked] = {}

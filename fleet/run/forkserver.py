@@ -4,8 +4,9 @@ Every agent process imports numpy, pydantic, zenoh and fleet's models (~0.3 s of
 which made start-up grow by ~0.15 s a robot on 2 cores. The server (``python -m
 fleet.run.forkserver``, started by the supervisor as a plain subprocess) imports them once,
 *before any Zenoh session exists anywhere in it* (ZENOH.md: never fork after opening one), and
-forks one child per request. A child gets its own process group (set by the server before it
-reports the pid, so a signal to the group can never miss it, and by the child), points stdin at
+forks one child per request. A child leads a process session of its own, and so a process group
+(the server reports its pid only once the child has said so, so a signal to the group can never
+miss it; a session of its own for the kernel's autogroup: fleet.run.children), points stdin at
 /dev/null and stdout/stderr at its log file, and runs the module as ``python -m`` would, so
 it is the same agent as before, with its own process, pid and Zenoh session. Pages are
 shared copy-on-write.
@@ -28,11 +29,13 @@ import threading
 PRELOAD = ("numpy", "pydantic", "zenoh", "fleet.cli.main", "fleet.cli.net", "agents.node", "agents.main")  # not __main__: it runs
 
 
-def _child(req: dict) -> None:
+def _child(req: dict, ready: int) -> None:
     """In the forked child: become the requested module's process; never returns."""
     code = 1
     try:
-        os.setpgid(0, 0)  # its own group, as the server also sets: whichever runs first wins the race
+        os.setsid()  # a session and a group of its own; then the server may report the pid
+        os.write(ready, b"s")
+        os.close(ready)
         null = os.open(os.devnull, os.O_RDONLY)
         log = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
         os.dup2(null, 0)
@@ -130,13 +133,16 @@ class Server:
             except ValueError:
                 continue
             with self.changed:  # fork under the lock: the reaper never holds it while waiting
+                said, ready = os.pipe()
                 pid = os.fork()
                 if pid == 0:
-                    _child(req)
-                try:  # here too, before the pid is reported: a killpg(pid) may follow at once
-                    os.setpgid(pid, pid)
-                except OSError:  # it already did (EACCES after exec: not here) or died (ESRCH)
-                    pass
+                    os.close(said)
+                    _child(req, ready)
+                os.close(ready)
+                try:  # the child's group exists before its pid is reported: a killpg(pid) may follow at once
+                    os.read(said, 1)  # b"" if it died first: the reaper reports its exit
+                finally:
+                    os.close(said)
                 self.children.add(pid)
                 self.changed.notify_all()
             self.say({"id": req.get("id"), "pid": pid})

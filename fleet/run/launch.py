@@ -69,9 +69,7 @@ class Launcher:
         if "tracker" not in ctx.external and not ctx.stop.is_set():
             args = [f"--run={ctx.run}", f"--credentials={ctx.cred(acl.TRACKER)}", f"--connect={endpoint}",
                     f"--wait-agents={ctx.startup_s:g}", *ctx.zenoh_flags()]
-            # spawned in a process session of its own: the kernel's autogroup then gives its
-            # ticks a share the 50 agents cannot take (fleet.run.children, docs/benchmarks.md)
-            ctx.children.append(spawn("tracker", python_argv("tracker_sim", *args), logs, own_session=True))
+            ctx.children.append(spawn("tracker", python_argv("tracker_sim", *args), logs))
         pids = {c.name: c.pid for c in ctx.children}
         if recorder_pid is not None:
             pids["recorder"] = recorder_pid

@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from fleet.run.children import ForkServer, stop_all
+from fleet.run.children import ForkServer, spawn, stop_all
 from tests.integration.conftest import ROOT
 
 pytestmark = pytest.mark.integration
@@ -31,7 +31,8 @@ def test_forked_children_run_their_module_report_exits_and_stop_on_sigint(tmp_pa
                                               "--config-timeout", "600"], tmp_path / "logs")
         dead = server.spawn("dead", "fleet", ["agent", "--run", "r", "--id", "b", "--connect", "tcp/127.0.0.1:9",
                                               "--config-timeout", "600"], tmp_path / "logs")
-        assert slow.alive() and os.getpgid(slow.pid) == slow.pid  # its own process group
+        # its own process session and group (the kernel's autogroup shares the CPU by session)
+        assert slow.alive() and os.getsid(slow.pid) == os.getpgid(slow.pid) == slow.pid
         os.kill(dead.pid, signal.SIGKILL)
         assert dead.proc.wait(30) == -signal.SIGKILL
         codes = stop_all([slow], grace_s=20)
@@ -93,3 +94,12 @@ def test_a_server_whose_reader_is_gone_keeps_reaping_and_leaves_cleanly(tmp_path
     err = server.stderr.read().decode()
     assert "Traceback" not in err, err
     assert all("usage" in (tmp_path / "logs" / f"{k}.log").read_text() for k in range(3))
+
+
+def test_every_spawned_child_leads_a_process_session_of_its_own(tmp_path):
+    child = spawn("sleeper", [sys.executable, "-c", "import sys; sys.stdin.read()"], tmp_path / "logs", stdin_pipe=True)
+    try:
+        assert os.getsid(child.pid) == os.getpgid(child.pid) == child.pid != os.getsid(0)
+    finally:
+        child.proc.stdin.close()
+        assert child.proc.wait(30) == 0
