@@ -15,7 +15,7 @@ import pytest
 import yaml
 import zenoh
 
-from fleet.wire import acl, transport
+from fleet.wire import acl, keys, transport
 from fleet.run.children import Child, LineReader, python_argv, spawn, stop_all
 from tests.waiting import poll
 
@@ -78,8 +78,23 @@ class Stack:
         return child
 
     def start_tracker(self, *extra: str) -> Child:
+        if not any(c.name == "tracker" for c in self.children):
+            self._answer_flush()
         return self.start("tracker", "tracker_sim", "--run", self.run, "--config", str(self.config), "--credentials",
                           str(self.cred(acl.TRACKER)), "--connect", self.endpoint, *extra)
+
+    def _answer_flush(self) -> None:
+        """The supervisor's part the tracker's last act needs: its flush (a query on its config
+        key, answered once its last puts have reached the router); unanswered, each stop waits
+        out the flush's deadline."""
+        from fleet.config import resolve
+        from fleet.config_io import load_experiment
+
+        key = keys.tracker_config(self.run)
+        answer = resolve(load_experiment(self.config)).model_dump_json().encode()  # as the supervisor's
+        # held: a dropped queryable is undeclared
+        self._flush_answer = self.open("supervisor").declare_queryable(key, lambda q: q.reply(key, answer),
+                                                                       complete=True)
 
     def open(self, user: str | None, password: str | None = None, timeout_ms: int = 10000) -> zenoh.Session:
         creds = None
@@ -93,6 +108,8 @@ class Stack:
         return self.endpoint
 
     def close(self):
+        # the tracker first, while the routers and the answer to its flush are there
+        stop_all([c for c in self.children if c.name == "tracker"], grace_s=5.0)
         for s in self.sessions:
             s.close()
         stop_all(self.children, grace_s=5.0)
