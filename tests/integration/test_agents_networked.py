@@ -64,7 +64,7 @@ def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fi
         d = int(summary["shape"].split("{5/")[1][0])
         assert d in (2, 3)  # the star, in either ordering
     assert err < tol, err
-    # the paper configs run under the safety filter (issue 22): no contact, and each agent
+    # the paper configs run under the safety filter: no contact, and each agent
     # filtered the very ticks fleet sim's batched filter did
     assert summary["contacts"]["count"] == 0 == ref.contacts["count"]
     active = sum(c.get("safety_active", 0) for c in summary["agent_counts"].values())
@@ -76,7 +76,7 @@ def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fi
 
 @pytest.mark.slow
 def test_a_dense_start_under_the_steering_filter_equals_fleet_sim_deadlocks_and_all(tmp_path):
-    """Issue 33: ten agent processes drawn into 2 x 2 m steer (v and omega) and resolve their
+    """Ten agent processes drawn into 2 x 2 m steer (v and omega) and resolve their
     deadlocks exactly as fleet sim's batched filter does, tick for tick."""
     data = yaml.safe_load((ROOT / "configs" / "safety" / "dense10.yaml").read_text())
     data.update(duration_s=40.0, seed=3, noise={"enabled": False}, criterion={"kind": "none"})

@@ -1,4 +1,4 @@
-"""Callbacks that fail are counted and said, never silent, and the node goes on (issue 23: the
+"""Callbacks that fail are counted and said, never silent, and the node goes on (the
 agent answers in its zenoh callback, the lockstep tracker applies commands in theirs)."""
 
 import threading

@@ -1,4 +1,4 @@
-"""The short fault-injection run (issue 24): real runs, agents SIGKILLed and SIGSTOPped on a
+"""The short fault-injection run: real runs, agents SIGKILLed and SIGSTOPped on a
 fixed schedule, the invariants of fleet.analysis.invariants checked against the recording.
 `python -m bench.faults` runs seeded random schedules of the same."""
 

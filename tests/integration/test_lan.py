@@ -294,7 +294,7 @@ def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tm
     # machine; counted late) was received at the tick after its own t (CI: 8.35 -> 9.0)
     assert min(stopped) - last <= 0.5 + 0.1 + 0.05 + 1e-9, (last, min(stopped))
     assert s["tracker_counts"]["watchdog_stops"] >= 1
-    # the fault harness's invariants (issue 24) hold through the cut link: every tick recorded,
+    # the fault harness's invariants (bench.faults) hold through the cut link: every tick recorded,
     # no robot moved without a young valid command of its own, nothing of the run left behind
     from bench.faults import check
     from fleet.config_io import load_experiment

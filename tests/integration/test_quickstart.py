@@ -1,4 +1,4 @@
-"""The README's first contact, as a new shell would run it (issue 25): the quick start's
+"""The README's first contact, as a new shell would run it: the quick start's
 command from another folder with a relative config path, and `fleet` on the PATH the way the
 README says."""
 

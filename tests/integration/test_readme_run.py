@@ -1,4 +1,4 @@
-"""The README's experiment passes where the README shows it: in fleet run too (issue 35).
+"""The README's experiment passes where the README shows it: in fleet run too.
 
 `fleet sim` of it is tests/unit/test_readme.py; here the networked run, on the default tracker
 noise it is written with, judged by the criterion that noise gives.

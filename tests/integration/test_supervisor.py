@@ -152,8 +152,8 @@ def test_sigint_finishes_the_file_and_leaves_no_child(tmp_path):
 
 
 def test_sigint_while_the_processes_start_stops_the_run_then_not_after_its_first_ticks(tmp_path):
-    """Issue 35: a Ctrl-C during start-up was acted on only once every process was alive (51
-    ticks recorded). r3 is started on 'another host' that never comes: the supervisor waits
+    """A Ctrl-C during start-up is acted on at once, not only once every process is alive
+    (which once let 51 ticks be recorded). r3 is started on 'another host' that never comes: the supervisor waits
     for it, is interrupted, and stops at once, 130, no tick run and no child left."""
     proc = _start(tmp_path, quick(tmp_path), "--external", "r3", "--startup-timeout", "120")
     rest, t0 = _interrupt(proc, "start these on their hosts")

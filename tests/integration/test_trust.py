@@ -294,7 +294,7 @@ def test_realtime_router_killed_fails_with_the_count_of_ticks_missed(tmp_path, r
         out = subprocess.run([sys.executable, "-m", "fleet", "analyze", str(r.folder / "run.mcap"), "--no-plots"],
                              capture_output=True, text=True, cwd=ROOT, timeout=120)
         # FAILED, or INCOMPLETE where the router died for good before the supervisor's last word
-        # could reach the file (then the file does not hold the run's end: issue 34)
+        # could reach the file (then the file does not hold the run's end)
         assert out.returncode == 1 and ("verdict    FAILED" in out.stdout or "verdict    INCOMPLETE" in out.stdout), \
             out.stdout + out.stderr
         if restarts == "1":

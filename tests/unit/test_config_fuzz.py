@@ -93,7 +93,7 @@ def raw(text: str) -> bytes:
     return ("name: t\nrobots: {count: 5}\nlaw: {name: circular-vision, kappa: 0.05, omega0: 0.2}\n" + text).encode()
 
 
-# third wave: no type coercion (a string is not a number, a bool not a count, "no" not a bool),
+# no type coercion (a string is not a number, a bool not a count, "no" not a bool),
 # bounds that overflowed, placements that cannot be drawn, YAML types that are not config values
 CASES += [
     ("sigma-string", dump(noise={"camera": {"sigma_xy": "0.02"}}), "noise.camera.sigma_xy: Input should be a valid number"),
@@ -153,7 +153,7 @@ def test_malformed_file_is_exit_2_and_one_line(tmp_path, capsys, name, data, fra
 
 
 def test_at_least_seventy_malformed_files():
-    assert len(CASES) >= 70  # 40 of the second wave, 30 of the third
+    assert len(CASES) >= 70  # 40 malformed values and fields, 30 coercions, bounds and YAML types
 
 
 def test_a_fifo_given_as_config_is_refused_at_once(tmp_path, capsys):

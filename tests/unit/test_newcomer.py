@@ -1,4 +1,4 @@
-"""What a newcomer meets in their second hour (issue 35's smaller items): a mistyped command,
+"""What a newcomer meets in their second hour: a mistyped command,
 a value YAML read as text, the run folder, ./run-experiment with flags only."""
 
 from __future__ import annotations

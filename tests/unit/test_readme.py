@@ -33,8 +33,8 @@ def _yaml_blocks() -> list[str]:
 
 @pytest.mark.slow
 def test_the_writing_an_experiment_example_validates_and_passes_as_written(tmp_path):
-    """Every snippet runs as shown (issue 25: the 7-robot ring needed ~520 s, the text said 120);
-    fleet sim here, fleet run in tests/integration/test_readme_run.py (issue 35)."""
+    """Every snippet runs as shown (a 7-robot ring once needed ~520 s where the text said 120);
+    fleet sim here, fleet run in tests/integration/test_readme_run.py."""
     import yaml
 
     from fleet.analysis.summary import evaluate

@@ -1,4 +1,4 @@
-"""The steering safety filter and deadlock resolution (issue 33): closed-form cases, minimal
+"""The steering safety filter and deadlock resolution: closed-form cases, minimal
 intervention, the feasibility check, and a dense start the brake-only filter froze."""
 
 from __future__ import annotations
@@ -114,8 +114,8 @@ def _dense(seed, kind="none", **safety):
 
 
 @pytest.mark.slow
-def test_the_issues_dense_start_froze_under_the_brake_only_filter_and_moves_under_the_steering_one():
-    """Issue 33, seed 101: 30 Scarabs in 3 x 3 m on a 2 m circle; the brake-only filter had 0 of
+def test_a_dense_start_of_30_froze_under_the_brake_only_filter_and_moves_under_the_steering_one():
+    """Seed 101: 30 Scarabs in 3 x 3 m on a 2 m circle; the brake-only filter had 0 of
     30 moving from t = 30 s on."""
     from fleet.analysis.summary import evaluate
     from fleet.sim import simulate_batch

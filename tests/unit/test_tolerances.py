@@ -1,4 +1,4 @@
-"""The strict criterion follows the fused pose error the robots steer on (issue 35)."""
+"""The strict criterion follows the fused pose error the robots steer on."""
 
 from __future__ import annotations
 

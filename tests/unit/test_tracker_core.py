@@ -320,9 +320,9 @@ def _track_errors(seed: int, noise: dict, seconds: float = 300.0):
 
 @pytest.mark.slow
 def test_a_track_gone_wrong_is_reacquired_from_the_camera():
-    """Issue 24: seed 1 lost robot r1's track at t ~ 135 s; the 99.9 % gate then refused its
+    """Seed 1 once lost robot r1's track at t ~ 135 s, and the 99.9 % gate then refused its
     good fixes for ~25 s (503 ticks over 10 cm, 46 cm at worst, before re-acquisition). A run of
-    gated fixes that agree with each other now restarts the track from the camera."""
+    gated fixes that agree with each other restarts the track from the camera."""
     worst, over, counts = _track_errors(1, {"enabled": True})
     assert counts["reacquired"] >= 1
     assert over == 0 and worst < 0.1, (worst, over)

@@ -128,7 +128,7 @@ def test_with_sensing_the_scene_draws_who_sees_whom_at_each_frame(tmp_path):
 
 def test_the_lichtblick_layout_is_layout_data_with_every_panel_of_the_foxglove_one():
     """Lichtblick's importer wants LayoutData (configById, globalVariables, playbackConfig; a
-    split tree of panel ids), not foxglove-sdk's {version, content} (issue 25)."""
+    split tree of panel ids), not foxglove-sdk's {version, content}."""
     import json
     from pathlib import Path
 
