@@ -12,7 +12,6 @@ except ImportError as exc:
     raise pytest.UsageError(f"tests/ros2 need the [ros2] extra (pip install -e '.[ros2]'; ./run-tests installs it): "
                             f"{exc}") from None
 
-pytestmark = [pytest.mark.integration, pytest.mark.alone]
 # each pytest-xdist worker draws from a range of its own: gw0 from 40, gw1 from 70, ...
 _WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
 _DOMAINS_EACH = 30
@@ -28,7 +27,9 @@ def domain_id() -> int:
 
 
 def pytest_collection_modifyitems(items):
+    # `alone` unless marked `untimed`: no ROS 2 world runs, so CPU-bound tests beside it change nothing
     for item in items:
         if "/tests/ros2/" in str(item.fspath):
-            item.add_marker(pytest.mark.alone)
+            if item.get_closest_marker("untimed") is None:
+                item.add_marker(pytest.mark.alone)
             item.add_marker(pytest.mark.integration)

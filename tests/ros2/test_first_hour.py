@@ -205,6 +205,7 @@ def test_a_stop_that_reaches_no_base_is_told_naming_the_robot(tmp_path, domain_i
     assert summary["tracker_counts"]["ros_stops_unheard"] == 1
 
 
+@pytest.mark.untimed
 def test_an_rmw_fleet_cannot_load_is_one_line_and_exit_2(tmp_path, domain_id):
     """RMW_IMPLEMENTATION naming an RMW not in fleet's environment (cyclonedds, say): one line
     naming it, exit 2, from `fleet doctor` and from `fleet run` alike; rclpy fails before any

@@ -10,6 +10,7 @@ world asks rclpy, so what is refused is rclpy's decision alone.
 import math
 import struct
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
@@ -17,6 +18,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from tracker_sim.worlds import ros2_cdr
+
+pytestmark = pytest.mark.untimed  # bytes only: no ROS 2 world runs
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 frames = st.one_of(st.sampled_from(["world", "odom", "map", "", "base_link", "vrpn/scarab_a"]),
