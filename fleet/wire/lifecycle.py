@@ -6,8 +6,10 @@ import faulthandler
 import os
 import signal
 import threading
+import time
 
 EXIT_WITH_PARENT = "FLEET_EXIT_WITH_PARENT"
+WAKE_S = 0.5  # the longest a stop event's wait sleeps before the main thread runs bytecode again
 
 
 class StopEvent(threading.Event):
@@ -27,6 +29,19 @@ class StopEvent(threading.Event):
         super().set()
         for ev in self._also:
             ev.set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """As Event.wait, but waking at least twice a second: Python runs a signal's handler only
+        in the main thread, when it next runs bytecode, and a SIGINT the kernel hands to one of
+        zenoh's threads would leave a main thread asleep in a long wait deaf to it (a router
+        stopped so did not leave until SIGKILL)."""
+        end = None if timeout is None else time.monotonic() + timeout
+        while True:
+            left = WAKE_S if end is None else min(WAKE_S, end - time.monotonic())
+            if left <= 0:
+                return self.is_set()
+            if super().wait(left):
+                return True
 
 
 def stop_event() -> StopEvent:

@@ -56,3 +56,40 @@ def test_a_stop_signal_landing_inside_the_events_own_wait_does_not_hang_the_node
     itself would wait for ever for the lock that very thread holds."""
     p = subprocess.run([sys.executable, "-c", HELD], cwd=ROOT, capture_output=True, text=True, timeout=30)
     assert p.stdout.split("\n")[:2] == ["handler returned", "stopped"], p.stdout + p.stderr
+
+
+ASLEEP = """
+import signal, sys, threading, time
+from fleet.wire.lifecycle import stop_event
+stop = stop_event()
+main = threading.main_thread()
+
+
+def asleep() -> bool:  # the main thread is in the event's wait and the kernel has it sleeping there
+    frame = sys._current_frames().get(main.ident)
+    if frame is None or frame.f_code.co_name != "wait" or frame.f_back.f_code.co_name != "wait":
+        return False
+    with open(f"/proc/self/task/{main.native_id}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()[0] == "S"
+
+
+def other():
+    # once the main thread sleeps in its untimed wait, SIGINT to this thread: the kernel may hand
+    # a process's signal to any thread that does not block it (zenoh's do not)
+    end = time.monotonic() + 10
+    while time.monotonic() < end and not asleep():
+        time.sleep(0.01)
+    signal.pthread_kill(threading.get_ident(), signal.SIGINT)
+    threading.Event().wait(30)
+
+
+threading.Thread(target=other, daemon=True).start()
+print("stopped" if stop.wait(TIMEOUT) else "timed out", flush=True)
+"""
+
+
+@pytest.mark.parametrize("timeout", [None, 60.0])
+def test_a_stop_signal_taken_by_another_thread_still_wakes_a_long_wait(timeout):
+    code = ASLEEP.replace("TIMEOUT", repr(timeout))
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0 and done.stdout.strip() == "stopped", done.stdout + done.stderr
