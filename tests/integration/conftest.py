@@ -56,6 +56,7 @@ class Stack:
         self.endpoint = f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
         self.children: list[Child] = []
         self.sessions: list[zenoh.Session] = []
+        self._flush_answer = None  # the queryable answering the tracker's flush, once one is started
 
     def spawn_router(self, name: str, endpoint: str, *extra: str) -> tuple[Child, list[str]]:
         child = spawn(name, python_argv("fleet", "router", str(self.config), "--run", self.run, "--secrets",
@@ -78,7 +79,7 @@ class Stack:
         return child
 
     def start_tracker(self, *extra: str) -> Child:
-        if not any(c.name == "tracker" for c in self.children):
+        if self._flush_answer is None:
             self._answer_flush()
         return self.start("tracker", "tracker_sim", "--run", self.run, "--config", str(self.config), "--credentials",
                           str(self.cred(acl.TRACKER)), "--connect", self.endpoint, *extra)

@@ -59,8 +59,9 @@ def test_a_stop_signal_landing_inside_the_events_own_wait_does_not_hang_the_node
 
 
 ASLEEP = """
-import signal, sys, threading, time
+import signal, sys, threading
 from fleet.wire.lifecycle import stop_event
+from tests.waiting import poll
 stop = stop_event()
 main = threading.main_thread()
 
@@ -76,9 +77,7 @@ def asleep() -> bool:  # the main thread is in the event's wait and the kernel h
 def other():
     # once the main thread sleeps in its untimed wait, SIGINT to this thread: the kernel may hand
     # a process's signal to any thread that does not block it (zenoh's do not)
-    end = time.monotonic() + 10
-    while time.monotonic() < end and not asleep():
-        time.sleep(0.01)
+    poll(asleep, 10, every_s=0.01)
     signal.pthread_kill(threading.get_ident(), signal.SIGINT)
     threading.Event().wait(30)
 
