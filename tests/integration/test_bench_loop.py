@@ -19,6 +19,8 @@ def test_the_bare_loop_runs_and_answers_every_tick():
 def test_the_bare_loop_doing_fleets_work_reports_every_role():
     from bench.roles import bare
 
-    out = bare(2, 40, work=True)
+    # /proc counts CPU in 10 ms clock ticks: 40 ticks of a 2-robot router (~0.4 ms each) can
+    # read as none on a busy host; 300 give each role a dozen clock ticks or more
+    out = bare(2, 300, work=True)
     for role in ("each agent", "tracker", "router", "supervisor", "recorder", "ticks/s", "recorder us/message"):
         assert math.isfinite(out[role]) and out[role] > 0, (role, out)
