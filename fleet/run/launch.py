@@ -69,7 +69,10 @@ class Launcher:
         if "tracker" not in ctx.external and not ctx.stop.is_set():
             args = [f"--run={ctx.run}", f"--credentials={ctx.cred(acl.TRACKER)}", f"--connect={endpoint}",
                     f"--wait-agents={ctx.startup_s:g}", *ctx.zenoh_flags()]
-            ctx.children.append(spawn("tracker", python_argv("tracker_sim", *args), logs))
+            # forked like the agents (in a process session of its own all the same): its imports
+            # (~0.6 s of CPU) were the last step before a run could start
+            ctx.children.append(self.forks.spawn("tracker", "tracker_sim", args, logs) if self.forks is not None
+                                else spawn("tracker", python_argv("tracker_sim", *args), logs))
         pids = {c.name: c.pid for c in ctx.children}
         if recorder_pid is not None:
             pids["recorder"] = recorder_pid
