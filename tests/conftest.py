@@ -33,3 +33,14 @@ def docs_text() -> str:
 
     root = Path(__file__).resolve().parents[1]
     return "\n".join(p.read_text() for p in [root / "README.md", *sorted((root / "docs" / "guides").glob("*.md"))])
+
+
+def pytest_collection_modifyitems(items):
+    # the tests marked lasts(SECONDS) first, longest first: a worker that takes one of them late
+    # runs it on alone while the other has finished (the suite's two workers take the tests in
+    # this order); the rest keep their order
+    def lasts(item) -> float:
+        m = item.get_closest_marker("lasts")
+        return float(m.args[0]) if m is not None else 0.0
+
+    items.sort(key=lambda item: -lasts(item))

@@ -47,17 +47,19 @@ def run_beside_sim(tmp_path, cfg, *flags):
     return out, summary, ref, float(np.max(np.linalg.norm(run.xy - ref.xy, axis=-1)))
 
 
-@pytest.mark.parametrize("fig,expect,tol", [
+# each run lasts until a little after the strict criterion has held (fleet sim, noise off:
+# settled at 185.3, 85.5 and 4.7 s, then held 5 s), not the figure's full length
+@pytest.mark.parametrize("fig,duration_s,expect,tol", [
     # the bearing-only laws (19), (24) see exactly what fleet sim computes: equal to rounding
-    ("fig11_ring_avoidance.yaml", "ring polygon {5/", 1e-9),
-    ("fig08_circle_complete.yaml", "circle r=1.0", 1e-9),
+    pytest.param("fig11_ring_avoidance.yaml", 240.0, "ring polygon {5/", 1e-9, marks=pytest.mark.lasts(45)),
+    pytest.param("fig08_circle_complete.yaml", 110.0, "circle r=1.0", 1e-9, marks=pytest.mark.lasts(20)),
     # (18) needs optical flow and loom, which agents estimate from positions (least squares over
     # a window): close to fleet sim's exact values, not equal
-    ("fig12_parallel_vision.yaml", "parallel", 0.05),
+    ("fig12_parallel_vision.yaml", 20.0, "parallel", 0.05),
 ])
 @pytest.mark.slow
-def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, expect, tol):
-    cfg = variant(tmp_path, fig, noise={"enabled": False})
+def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, duration_s, expect, tol):
+    cfg = variant(tmp_path, fig, duration_s=duration_s, noise={"enabled": False})
     _out, summary, ref, err = run_beside_sim(tmp_path, cfg, "--quiet")
     assert summary["passed"] and expect in summary["shape"], summary["shape"]
     if "ring" in fig:
@@ -114,13 +116,17 @@ def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(30)
 def test_with_default_noise_the_circle_still_forms(tmp_path):
-    cfg = variant(tmp_path, "fig08_circle_complete.yaml")  # noise on: 2 cm, 5 deg, 5 % dropouts
+    # noise on: 2 cm, 5 deg, 5 % dropouts; the run stops once the strict criterion has held
+    cfg = variant(tmp_path, "fig08_circle_complete.yaml", criterion={"stop_on_pass": True})
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), "--quiet"], timeout=600)
     assert out.returncode == 0, out.stdout + out.stderr
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["passed"], summary
     assert summary["tracker_counts"]["cmd_missing"] == 0
+    # stopped by the pass, before the 150 s the figure gives it, and judged on the hold that did
+    assert summary["ticks_run"] < 3001 and summary["settling_time"] + 5.0 <= summary["ticks_run"] / 20.0, summary
 
 
 @pytest.mark.slow

@@ -223,6 +223,7 @@ def _lockstep_truth(make_lan, tmp_path, loss: float) -> list[tuple[str, bytes]]:
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(50)
 def test_lockstep_with_10_percent_loss_is_byte_identical_to_the_loss_free_run(make_lan, tmp_path):
     clean = _lockstep_truth(make_lan, tmp_path / "a", 0.0)
     lossy = _lockstep_truth(make_lan, tmp_path / "b", 0.10)
@@ -231,6 +232,7 @@ def test_lockstep_with_10_percent_loss_is_byte_identical_to_the_loss_free_run(ma
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(140)
 def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real_time(make_lan, tmp_path):
     lan = make_lan(5)
     for k in range(5):
@@ -257,6 +259,7 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(60)
 def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tmp_path):
     lan = make_lan(5)
     # the bare law (no safety filter, robots pass through each other): a robot that is not cut
@@ -304,6 +307,7 @@ def test_a_partitioned_robot_host_stops_by_the_watchdog_and_rejoins(make_lan, tm
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(50)
 def test_a_partitioned_tracker_host_fails_the_run_saying_what_was_lost(make_lan, tmp_path):
     lan = make_lan(3)
     cfg = fig8(tmp_path, name="lan-trk", duration_s=25.0, robots={"count": 3},

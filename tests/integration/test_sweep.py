@@ -58,8 +58,9 @@ def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(15)
 def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
-    path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 60}")
+    path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 20}")
     out = tmp_path / "o"
     # in this process, 4 chunks of 16: the next chunk is computed only after the last one's
     # progress line, so the SIGSTOP below lands while a chunk is being computed, not journaled

@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(30)
 def test_law_19_as_a_custom_law_drives_the_ros2_test_world(tmp_path, domain_id, fleet_ros2):
     shutil.copy(ROOT / "configs" / "custom" / "circle19.py", tmp_path / "circle19.py")
     data = ros2_experiment("custom-ros2", domain_id, duration_s=20.0,

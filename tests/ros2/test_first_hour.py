@@ -24,7 +24,7 @@ def _ros2(data: dict, **over) -> dict:
     return d
 
 
-START_S = 6.0  # the start's wait in these runs (discovery on loopback takes under a second)
+START_S = 4.0  # the start's wait in these runs (discovery on loopback takes under a second)
 NOT_STARTED = "FAILED     world: not started: "
 
 # (case, the lab's world, fleet's config, the test world's mocap options, what r1's line says)

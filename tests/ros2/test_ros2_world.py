@@ -28,6 +28,7 @@ def _world(tmp_path: Path, data: dict):
 
 
 @pytest.mark.slow
+@pytest.mark.lasts(125)
 def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain_id):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
