@@ -25,7 +25,7 @@ import zenoh
 
 from fleet.errors import BadKeyError, MessageError
 from fleet.wire import keys
-from fleet.wire.messages import Cmd, decode
+from fleet.wire.messages import Cmd, Event, decode
 
 WARN_FIRST = 10  # malformed commands reported one by one; the rest are counted
 REPLAY_EVERY_S = 0.1  # lockstep: how often a tick is published again for robots just back
@@ -45,6 +45,15 @@ class Clocks:
             self.counts["callback_errors"] += 1
             if self.counts["callback_errors"] <= WARN_FIRST:
                 self.log(f"command callback failed: {type(exc).__name__}: {exc}")
+
+    def _on_supervisor(self, sample: zenoh.Sample) -> None:
+        """The supervisor's 'stop' ends the run as SIGINT would (the only way to reach a tracker
+        on another host); anything else on its key, or a payload that does not decode, is let be."""
+        try:
+            if decode(Event, sample.payload.to_bytes()).kind == "stop":
+                self.stop.set()
+        except Exception:  # noqa: BLE001 - not a stop: the run goes on
+            self.counts["supervisor_malformed"] += 1
 
     def _take(self, key: str, payload: bytes) -> None:
         """lockstep (under the lock): a command for the tick being collected is applied, one

@@ -59,7 +59,7 @@ class TrackerNode(Clocks):
         self._cmd_keys: dict[str, str] = {}  # cmd key -> robot id, parsed once
         self.counts = {"cmd_malformed": 0, "cmd_foreign": 0, "cmd_late": 0, "cmd_missing": 0, "ticks": 0,
                        "cmd_duplicate": 0, "cmd_future": 0, "cmd_stale": 0, "ticks_replayed": 0, "link_lost": 0,
-                       "ticks_overrun": 0, "lag_ms_max": 0, "callback_errors": 0}
+                       "ticks_overrun": 0, "lag_ms_max": 0, "callback_errors": 0, "supervisor_malformed": 0}
         self.answered: dict[str, int] = {}  # realtime: newest tick each robot has answered
         pub = dict(congestion_control=zenoh.CongestionControl.BLOCK, express=False)
         self.views = self.exp.transport() == "view"
@@ -87,6 +87,7 @@ class TrackerNode(Clocks):
         self.alive_keys = {keys.alive(run, rid): rid for rid in self.ids}
         self._declared = declare_keys(session, [keys.cmd(run, rid) for rid in self.ids])  # cached routes
         self.sub = session.declare_subscriber(keys.all_robots(run, "cmd"), self._on_cmd)
+        self.told = session.declare_subscriber(keys.supervisor_events(run), self._on_supervisor)
         self.token = session.liveliness().declare_token(keys.tracker_alive(run))
 
     def event(self, kind: str, detail: str = "", counts=None, t=None) -> None:
@@ -283,5 +284,6 @@ class TrackerNode(Clocks):
             self.world.close()
         self.token.undeclare()
         self.sub.undeclare()
+        self.told.undeclare()
         undeclare_keys(self.s, self._declared)
         self.agents.close()

@@ -240,6 +240,8 @@ class Supervisor:
                     answering = [rid for rid in ctx.ids if keys.alive(ctx.run, rid) in up]
                     recorder.wait_answered(int(ran) - 1, answering, ANSWERS_DRAIN_S)
             finally:
+                if "tracker" in ctx.external and reason not in ("finished", "tracker-died", "tracker-gone"):
+                    ctx.event(session, "stop", reason)  # a tracker on another host: no signal of ours reaches it
                 stop_all([c for c in ctx.children if not c.name.startswith("router")], ctx.opts.grace_s)
                 # the tracker's last event closes the record of its ticks; let it land, and the
                 # ticks still on their way to the recorder with it

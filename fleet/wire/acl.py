@@ -113,6 +113,9 @@ def acl_config(run: str, ids, neighbours: dict[str, list[str]], match: str = "us
         # receive every robot's command
         _rule("tracker-cmd-sub", ["declare_subscriber"], ["ingress"], [cmds]),
         _rule("tracker-cmd-in", ["put"], ["egress"], [cmds]),
+        # hear the supervisor's events: its 'stop' ends a tracker on another host
+        _rule("tracker-supervisor-sub", ["declare_subscriber"], ["ingress"], [keys.supervisor_events(run)]),
+        _rule("tracker-supervisor-in", ["put"], ["egress"], [keys.supervisor_events(run)]),
         _rule("tracker-config", ["query"], ["ingress"], [keys.tracker_config(run)]),
         _rule("tracker-config-reply", ["reply"], ["egress"], [keys.tracker_config(run)]),
         _rule("tracker-presence", ["liveliness_token", "liveliness_query", "declare_liveliness_subscriber"],

@@ -122,7 +122,9 @@ class Event(Wire):
     (fleet/<run>/robot/<id>/events, tracker/events, supervisor/events), never ``source``."""
 
     source: str = Field(max_length=64, description="informative only; provenance is the key")
-    kind: Literal["started", "stopped", "finished", "fault", "warning", "recovered", "counts"]
+    # stop: the supervisor ends the run (stop-on-pass, Ctrl-C, a fault); a tracker on another
+    # host, which no signal of the supervisor's reaches, stops on it as on SIGINT
+    kind: Literal["started", "stopped", "finished", "fault", "warning", "recovered", "counts", "stop"]
     t: float | None = Field(None, description="sim time [s], if known")
     detail: str = Field("", max_length=MAX_DETAIL)
     counts: dict[str, int] = Field(default_factory=dict, max_length=64)

@@ -232,16 +232,18 @@ def test_lockstep_with_10_percent_loss_is_byte_identical_to_the_loss_free_run(ma
 
 
 @pytest.mark.slow
-@pytest.mark.lasts(140)
+@pytest.mark.lasts(90)
 def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real_time(make_lan, tmp_path):
     lan = make_lan(5)
     for k in range(5):
         lan.loss(f"r{k + 1}", 0.10)
     # over QUIC (mutual TLS 1.3 on UDP): TLS over TCP stalls on every loss for the 200 ms minimum
     # retransmission timeout and misses the strict criterion here (docs/benchmarks.md)
-    # 240 s rather than the figure's 150: a quarter of the commands missing slows the law down,
-    # and the strict criterion settled at 102 s here and after 150 s on a slower machine
-    cfg = fig8(tmp_path, name="lan-loss", duration_s=240.0, clock={"mode": "realtime", "time_scale": 2.0})
+    # up to 240 s rather than the figure's 150: a quarter of the commands missing slows the law
+    # down, and the strict criterion settled at 102 s here and after 150 s on a slower machine;
+    # the run stops once it has held
+    cfg = fig8(tmp_path, name="lan-loss", duration_s=240.0, clock={"mode": "realtime", "time_scale": 2.0},
+               criterion={"stop_on_pass": True})
     r = LanRun(lan, tmp_path, cfg, scheme="quic")
     code = r.finish()
     s = r.summary()
@@ -255,7 +257,8 @@ def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real
     # the link's effect is in the summary: commands that missed their tick or came late
     assert s["missed_frac"] > 0.02 and tc["cmd_missing"] + tc["cmd_late"] > 0, tc
     assert "missing cmds" in r.out and "stale_neighbour" in json.dumps(s["agent_counts"])
-    assert s["ticks_run"] == s["ticks_recorded"] == 4801
+    # stopped by the pass (before the 240 s), every tick it ran in the recording
+    assert s["ticks_run"] == s["ticks_recorded"] < 4801 and s["settling_time"] is not None, s
 
 
 @pytest.mark.slow

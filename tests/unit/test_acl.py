@@ -94,3 +94,15 @@ def test_mesh_subjects_bind_relays_by_name_and_id_and_the_upstream_by_id():
     for user in ("robot-a", "robot-b"):
         assert rules_of(relay, user) == rules_of(plain, user) == rules_of(main, user)
     assert "mesh-all" not in {r["id"] for r in plain["rules"]}
+
+
+def test_only_the_supervisor_may_say_stop_and_the_tracker_hears_it():
+    # the supervisor's 'stop' on supervisor/events ends a tracker on another host: the tracker
+    # may subscribe there and receive it; no robot may put there (nor subscribe)
+    cfg = acl.acl_config("x", ["a", "b"], {"a": ["b"], "b": ["a"]})
+    ev = keys.supervisor_events("x")
+    assert ev in allowed(cfg, acl.TRACKER, "declare_subscriber", "ingress")
+    assert ev in allowed(cfg, acl.TRACKER, "put", "egress")
+    assert ev not in allowed(cfg, acl.TRACKER, "put", "ingress")
+    for user in ("robot-a", "robot-b"):
+        assert ev not in allowed(cfg, user, "put", "ingress") and ev not in allowed(cfg, user, "put", "egress")
