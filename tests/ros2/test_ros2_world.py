@@ -28,19 +28,19 @@ def _world(tmp_path: Path, data: dict):
 
 
 @pytest.mark.slow
-@pytest.mark.lasts(125)
+@pytest.mark.lasts(90)
 def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain_id):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    # the paper's Fig. 8 (seed 1): strict settling at ~67 s on the test world (86 s in fleet sim),
-    # then held for hold_s
+    # the paper's Fig. 8 (seed 1): strict settling at ~67 s on the test world (86 s in fleet sim);
+    # the run stops once it has held for hold_s (110 s at most)
     # clock.max_missed_frac 0.1: on this 2-core machine the test world's six rclpy processes share
     # the cores with fleet, and the hypervisor takes up to half of them in bursts (steal, the
     # summary's host line): 1.7 % of the robot-ticks missed at 26 % steal; before the cuts of
     # docs/ros2.md (2026-12-21) 34 % at ~35 % steal, and 11 % in CI
     data = ros2_experiment("fig08-ros2", domain_id, duration_s=110.0,
-                           clock={"mode": "realtime", "max_missed_frac": 0.1})
+                           clock={"mode": "realtime", "max_missed_frac": 0.1}, criterion={"stop_on_pass": True})
     cfg, logs, world = _world(tmp_path, data)
     heard = tmp_path / "fused_r2.jsonl"  # fleet's fused pose of r2, as RViz would take it
     listener = _listen("/fleet/r2/pose", domain_id, heard)
@@ -59,6 +59,7 @@ def test_fig08_forms_on_the_ros2_test_world_judged_on_its_truth(tmp_path, domain
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert code == 0, out[-3000:]
     assert summary["formation_passed"] and summary["verdict"] == "passed"
+    assert summary["ticks_run"] < 2201  # stopped by its pass, before the 110 s
     assert summary["missed_frac"] <= 0.1
     assert summary["contacts"]["count"] == 0 and "contacts   none" in out
     assert "truth      the ROS 2 world's truth topic" in out
