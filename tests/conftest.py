@@ -37,8 +37,10 @@ def docs_text() -> str:
 
 def pytest_collection_modifyitems(items):
     # the tests marked lasts(SECONDS) first, longest first: a worker that takes one of them late
-    # runs it on alone while the other has finished (the suite's two workers take the tests in
-    # this order); the rest keep their order
+    # runs it on alone while the other has finished (the workers take the tests in this order);
+    # the rest keep their order. Only the second part's long tests are marked: they wait on
+    # real time, not on the CPU, while the first part's long runs share the CPU with everything
+    # beside them and come early in the collection anyway
     def lasts(item) -> float:
         m = item.get_closest_marker("lasts")
         return float(m.args[0]) if m is not None else 0.0

@@ -51,8 +51,8 @@ def run_beside_sim(tmp_path, cfg, *flags):
 # settled at 185.3, 85.5 and 4.7 s, then held 5 s), not the figure's full length
 @pytest.mark.parametrize("fig,duration_s,expect,tol", [
     # the bearing-only laws (19), (24) see exactly what fleet sim computes: equal to rounding
-    pytest.param("fig11_ring_avoidance.yaml", 240.0, "ring polygon {5/", 1e-9, marks=pytest.mark.lasts(45)),
-    pytest.param("fig08_circle_complete.yaml", 110.0, "circle r=1.0", 1e-9, marks=pytest.mark.lasts(20)),
+    ("fig11_ring_avoidance.yaml", 240.0, "ring polygon {5/", 1e-9),
+    ("fig08_circle_complete.yaml", 110.0, "circle r=1.0", 1e-9),
     # (18) needs optical flow and loom, which agents estimate from positions (least squares over
     # a window): close to fleet sim's exact values, not equal
     ("fig12_parallel_vision.yaml", 20.0, "parallel", 0.05),
@@ -116,7 +116,6 @@ def test_lockstep_sensing_graph_matches_fleet_sim_and_the_views_carried_exactly_
 
 
 @pytest.mark.slow
-@pytest.mark.lasts(30)
 def test_with_default_noise_the_circle_still_forms(tmp_path):
     # noise on: 2 cm, 5 deg, 5 % dropouts; the run stops once the strict criterion has held
     cfg = variant(tmp_path, "fig08_circle_complete.yaml", criterion={"stop_on_pass": True})

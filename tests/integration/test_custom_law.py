@@ -98,7 +98,6 @@ def test_a_recording_replays_in_fleet_sim_from_the_file_alone(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.lasts(30)
 def test_cyclic_pursuit_forms_the_predicted_pentagon_in_fleet_sim_and_fleet_run(tmp_path):
     exp = load_experiment(CUSTOM / "pursuit.yaml")
     v, n, k = exp.robots.speed, exp.robots.n, exp.law.params["k"]
@@ -303,7 +302,6 @@ def test_a_law_is_shipped_to_workers_that_cannot_see_its_file_and_refused_where_
 
 
 @pytest.mark.slow
-@pytest.mark.lasts(30)
 def test_fleet_new_law_passes_its_own_test_with_plain_pytest_outside_the_repository(tmp_path):
     lab = tmp_path / "mylab"
     p = fleet("new", "law", "swirl", "--dir", str(lab))

@@ -232,7 +232,7 @@ def test_lockstep_with_10_percent_loss_is_byte_identical_to_the_loss_free_run(ma
 
 
 @pytest.mark.slow
-@pytest.mark.lasts(90)
+@pytest.mark.lasts(80)
 def test_realtime_with_10_percent_loss_on_every_robot_host_forms_but_is_not_real_time(make_lan, tmp_path):
     lan = make_lan(5)
     for k in range(5):

@@ -58,7 +58,6 @@ def test_a_sweep_on_a_local_cluster_gives_each_point_what_fleet_sim_gives_alone(
 
 
 @pytest.mark.slow
-@pytest.mark.lasts(15)
 def test_an_interrupted_sweep_rerun_runs_only_what_is_missing(tmp_path):
     path = sweep_file(tmp_path, "  kappa: [0.05, 0.1, 0.2, 0.5]\n  seed: {count: 16}", "{duration_s: 20}")
     out = tmp_path / "o"
