@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from bench.common import ROOT, _router, config, loop
+from bench.common import ROOT, TICKS, _router, config, loop
 from bench.run import table
 from fleet.analysis.reading import iter_received
 from fleet.run import host_cpu
@@ -227,6 +227,10 @@ def costs(runs: int = 3) -> None:
             met &= r["missing_pct"] < 1.0
         row(f"realtime n = {n}, {hz:g} Hz, robot-ticks with no command in time", ", ".join(figs), "< 1 % in every run",
             met)
+        # the floor under it: the same processes doing fleet's work on the same clock, none of its nodes
+        b = bare(n, TICKS, work=True, hz=hz)
+        row(f"  the bare loop doing the same work, n = {n}, {hz:g} Hz", f"{b['missed %']:.2f} % (late {b['late %']:.2f} %)",
+            "", None)
     table("the same work in a run (fleet run on loopback, the bare loop in the same window)",
           ["case", "figure", "target", "met"], rows)
 
