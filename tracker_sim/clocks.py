@@ -50,10 +50,12 @@ class Clocks:
         """The supervisor's 'stop' ends the run as SIGINT would (the only way to reach a tracker
         on another host); anything else on its key, or a payload that does not decode, is let be."""
         try:
-            if decode(Event, sample.payload.to_bytes()).kind == "stop":
-                self.stop.set()
-        except Exception:  # noqa: BLE001 - not a stop: the run goes on
+            event = decode(Event, sample.payload.to_bytes())
+        except MessageError:  # not a stop: counted, and the run goes on
             self.counts["supervisor_malformed"] += 1
+            return
+        if event.kind == "stop":
+            self.stop.set()
 
     def _take(self, key: str, payload: bytes) -> None:
         """lockstep (under the lock): a command for the tick being collected is applied, one
