@@ -23,6 +23,19 @@ pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def unix_endpoint() -> str:
+    """A unix-socket endpoint: no port races between tests; short, for the 108-byte limit."""
+    return f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
+
+
+def remove_socket(endpoint: str) -> None:
+    """A unix socket's file and lock, once nothing listens on it: zenoh removes them on a clean
+    close, a router the test killed leaves them in /tmp."""
+    path = endpoint.removeprefix("unixsock-stream/")
+    for p in (path, path + ".lock"):
+        Path(p).unlink(missing_ok=True)
+
+
 def write_config(folder: Path, data: dict) -> Path:
     p = folder / f"{data['name']}.yaml"
     p.write_text(yaml.safe_dump(data))
@@ -52,8 +65,7 @@ class Stack:
         self.config = config
         self.run = run
         self.secrets = folder / "secrets"
-        # unix sockets: no port races between tests; keep the path short (108-byte limit)
-        self.endpoint = f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
+        self.endpoint = unix_endpoint()
         self.children: list[Child] = []
         self.sessions: list[zenoh.Session] = []
         self._flush_answer = None  # the queryable answering the tracker's flush, once one is started
@@ -114,6 +126,9 @@ class Stack:
         for s in self.sessions:
             s.close()
         stop_all(self.children, grace_s=5.0)
+        for ep in (self.endpoint, getattr(self, "relay_endpoint", None)):
+            if ep is not None:
+                remove_socket(ep)
 
     def logs(self) -> str:
         return "\n".join(f"--- {c.name} (rc={c.proc.returncode})\n{c.tail(30)}" for c in self.children)
@@ -129,7 +144,7 @@ class MeshStack(Stack):
 
         make_secrets(load_experiment(self.config), self.secrets, relays=1)
         child = super().start_router()
-        self.relay_endpoint = f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
+        self.relay_endpoint = unix_endpoint()
         self.spawn_router("relay", self.relay_endpoint, "--relay", "0", "--upstream", self.endpoint)
         return child
 

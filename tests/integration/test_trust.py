@@ -11,7 +11,6 @@ import subprocess
 import sys
 import threading
 import time
-import uuid
 from pathlib import Path
 
 import pytest
@@ -20,7 +19,8 @@ import zenoh
 from fleet.analysis.reading import iter_messages
 from fleet.wire import acl, keys, transport
 from fleet.wire.messages import Cmd, Pose, Position, encode
-from tests.integration.conftest import ROOT, Collector, small_experiment, wait_gone, write_config
+from tests.integration.conftest import (ROOT, Collector, remove_socket, small_experiment, unix_endpoint, wait_gone,
+                                        write_config)
 
 
 def wait_file(path: Path, timeout_s: float, proc: subprocess.Popen) -> bool:
@@ -45,7 +45,7 @@ class Run:
         data.update(over)
         self.cfg = write_config(tmp_path, data)
         self.folder = tmp_path / "run"
-        self.endpoint = f"unixsock-stream//tmp/fleet-{uuid.uuid4().hex[:12]}.sock"
+        self.endpoint = unix_endpoint()
         self.proc = subprocess.Popen([sys.executable, "-m", "fleet", "run", str(self.cfg), "--out", str(self.folder),
                                       "--listen", self.endpoint, *extra], cwd=ROOT, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True)
@@ -77,6 +77,7 @@ class Run:
             if self.proc.poll() is None:
                 self.proc.kill()
                 self.proc.communicate()
+            remove_socket(self.endpoint)
         return self.out + self.err
 
     def summary(self) -> dict:
