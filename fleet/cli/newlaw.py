@@ -100,8 +100,8 @@ def test_{ident}_forms_the_circle_in_fleet_sim(fleet_sim):
 
 
 def test_{ident}_forms_it_over_the_network(fleet_run):
-    # router, tracker, one agent process per robot, in lockstep
-    out = fleet_run(CONFIG)
+    # router, tracker, one agent process per robot, in lockstep; stopped once the criterion has held
+    out = fleet_run(CONFIG, sets={{"criterion.stop_on_pass": True}})
     assert out.passed, out.console[-2000:]
     assert out.xy.shape[1:] == (5, 2)
 

@@ -29,26 +29,28 @@ def variant(tmp_path, name, **over):
     return p
 
 
-def sim_reference(cfg_path, truth_hz):
+def sim_reference(cfg_path, truth_hz, duration_s=None):
     exp = load_experiment(cfg_path)
-    exp = with_overrides(exp, integrator="zoh", dt_s=1.0 / exp.tracker.pose_hz, record={"truth_hz": truth_hz})
+    exp = with_overrides(exp, integrator="zoh", dt_s=1.0 / exp.tracker.pose_hz, record={"truth_hz": truth_hz},
+                         duration_s=duration_s or exp.duration_s)
     return simulate(exp)
 
 
 def run_beside_sim(tmp_path, cfg, *flags):
-    """fleet run of cfg (lockstep), and fleet sim's reference of it: (console output, summary,
-    reference, largest distance between their truths over the run [m])."""
+    """fleet run of cfg (lockstep), and fleet sim's reference of it over as long as the run went
+    (a run that stops on its pass ends early): (console output, summary, reference, largest
+    distance between their truths over the run [m])."""
     out = fleet_run([str(cfg), "--out", str(tmp_path / "run"), *flags], timeout=600)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-2000:]
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     run = load(tmp_path / "run" / "run.mcap")
-    ref = sim_reference(cfg, 20.0)
+    ref = sim_reference(cfg, 20.0, float(run.t[-1]))
     assert np.array_equal(run.t, ref.t)
     return out, summary, ref, float(np.max(np.linalg.norm(run.xy - ref.xy, axis=-1)))
 
 
-# each run lasts until a little after the strict criterion has held (fleet sim, noise off:
-# settled at 185.3, 85.5 and 4.7 s, then held 5 s), not the figure's full length
+# each run stops once the strict criterion has held (fleet sim, noise off: settled at 185.3,
+# 85.5 and 4.7 s, then held 5 s); its duration bounds how long that may take
 @pytest.mark.parametrize("fig,duration_s,expect,tol", [
     # the bearing-only laws (19), (24) see exactly what fleet sim computes: equal to rounding
     ("fig11_ring_avoidance.yaml", 240.0, "ring polygon {5/", 1e-9),
@@ -59,9 +61,11 @@ def run_beside_sim(tmp_path, cfg, *flags):
 ])
 @pytest.mark.slow
 def test_lockstep_noise_off_reaches_formation_and_matches_fleet_sim(tmp_path, fig, duration_s, expect, tol):
-    cfg = variant(tmp_path, fig, duration_s=duration_s, noise={"enabled": False})
+    cfg = variant(tmp_path, fig, duration_s=duration_s, noise={"enabled": False}, criterion={"stop_on_pass": True})
     _out, summary, ref, err = run_beside_sim(tmp_path, cfg, "--quiet")
     assert summary["passed"] and expect in summary["shape"], summary["shape"]
+    # stopped by the pass, judged on the hold that did
+    assert summary["ticks_run"] < duration_s * 20 + 1 and summary["settling_time"] + 5.0 <= summary["ticks_run"] / 20.0
     if "ring" in fig:
         d = int(summary["shape"].split("{5/")[1][0])
         assert d in (2, 3)  # the star, in either ordering

@@ -108,9 +108,11 @@ def test_cyclic_pursuit_forms_the_predicted_pentagon_in_fleet_sim_and_fleet_run(
     assert sim.returncode == 0 and s["formation_passed"], sim.stdout[-2000:]
     assert abs(s["final"]["radius"] - rho) <= s["tolerances"]["radius"]
     out = tmp_path / "run"
-    p = fleet("run", str(CUSTOM / "pursuit.yaml"), "--out", str(out), "--quiet")
+    # networked, it stops once the criterion has held (fleet sim: settled at 47.8 s of 150)
+    p = fleet("run", str(CUSTOM / "pursuit.yaml"), "--out", str(out), "--quiet", "--set", "criterion.stop_on_pass=true")
     summary = json.loads((out / "summary.json").read_text())
     assert p.returncode == 0 and summary["verdict"] == "passed", p.stdout[-3000:] + p.stderr[-2000:]
+    assert summary["ticks_run"] < 3001 and summary["settling_time"] + 5.0 <= summary["ticks_run"] / 20.0, summary
     assert abs(summary["final"]["radius"] - rho) <= summary["tolerances"]["radius"]
     assert summary["final"]["spacing_error"] <= summary["tolerances"]["spacing"]
     # each robot saw only the robot it pursues: one neighbour, and the ACL allowed no other
