@@ -4,7 +4,7 @@ code saves, measured apart from the rest of a run (the full run's CPU a tick var
 interleaving and the least of the runs).
 
     python -m bench.inproc tracker|agent|supervisor [--n 5 50] [--against REV] [--pairs 3]
-    python -m bench.inproc agent|tracker --gaps 0 5 40 [--churn-mb 64] [--spin]
+    python -m bench.inproc agent|tracker --gaps 0 5 40 [--churn-mb 64] [--spin] [--decoded]
 
 tracker: TrackerNode on a zenoh peer session with nothing to talk to, each tick commands for
 every robot, publish_tick and the core's step (lockstep, complete, noise on, views).
@@ -20,8 +20,10 @@ first (interference on a shared VM only ever adds CPU time; runs of one code dif
 the thread asleep G ms between ticks (0: back to back; 50: a 20 Hz run's rhythm), and the
 thread's context switches a tick; --churn-mb M runs beside it a process that streams M MB
 through memory without pause (another process's working set, as a run's others are); --spin
-passes the gap in a busy loop instead, so the core never idles. What a tick costs once it wakes
-from sleep, against the same tick hot.
+passes the gap in a busy loop instead, so the core never idles; --decoded (agent) hands the
+agent views decoded beforehand, so its tick is all but the decoding: what the tick would cost
+with a payload that cost nothing to decode. What a tick costs once it wakes from sleep, against
+the same tick hot.
 """
 
 from __future__ import annotations
@@ -112,10 +114,12 @@ def _agent(n: int) -> float:
             node.close()
 
 
-def _gapped(role: str, n: int, gap_ms: float, spin: bool = False) -> tuple[float, float, float]:
+def _gapped(role: str, n: int, gap_ms: float, spin: bool = False, decoded: bool = False
+            ) -> tuple[float, float, float]:
     """(CPU ms a tick on the thread's clock, voluntary and involuntary context switches a tick)
     of the role's work with the thread asleep gap_ms between ticks (spin: busy in a loop that
-    touches nothing instead, so the core never idles)."""
+    touches nothing instead, so the core never idles; decoded: the agent's views decoded
+    before the clock starts)."""
     import resource
     import threading
     import time
@@ -129,18 +133,27 @@ def _gapped(role: str, n: int, gap_ms: float, spin: bool = False) -> tuple[float
     with zenoh.open(_lonely()) as s:
         if role == "agent":
             from agents.node import AgentNode
-            from fleet.wire.messages import Seen, View, agent_config_for, encode
+            from fleet.wire.messages import Seen, View, agent_config_for, decode, encode
 
             exp = parse_experiment(config(n, "complete", "lockstep", 20.0, True, 4 * TICKS, "view"))
             node = AgentNode(s, agent_config_for(exp, "inproc", "r1"), threading.Event(), log=lambda m: None)
-            views = iter([encode(View(seq=k, t=k * 0.05, x=0.01 * k, y=0.0, theta=0.3, cov=[1e-4] * 9,
-                                      seen=[Seen(id=f"r{j}", x=0.3 * j + 0.001 * k, y=1.0 + 0.01 * j)
-                                            for j in range(2, n + 1)])) for k in range(1, ticks + 52)])
+            payloads = [encode(View(seq=k, t=k * 0.05, x=0.01 * k, y=0.0, theta=0.3, cov=[1e-4] * 9,
+                                    seen=[Seen(id=f"r{j}", x=0.3 * j + 0.001 * k, y=1.0 + 0.01 * j)
+                                          for j in range(2, n + 1)])) for k in range(1, ticks + 52)]
+            if decoded:
+                views = iter([decode(View, p, node.view_bytes) for p in payloads])
 
-            def tick():
-                with node.lock:
-                    node.handle("view", None, next(views))
-                    node.maybe_act()
+                def tick():
+                    with node.lock:
+                        node._on_view(next(views))
+                        node.maybe_act()
+            else:
+                views = iter(payloads)
+
+                def tick():
+                    with node.lock:
+                        node.handle("view", None, next(views))
+                        node.maybe_act()
         else:
             node, tick = _tracker_ticks(s, n)
         try:
@@ -173,11 +186,12 @@ def churn(mb: int) -> None:
         a += 1.0
 
 
-def _gaps(role: str, sizes, gaps, churn_mb: int, pairs: int, spin: bool = False) -> None:
+def _gaps(role: str, sizes, gaps, churn_mb: int, pairs: int, spin: bool = False, decoded: bool = False) -> None:
     streamer = (subprocess.Popen([sys.executable, "-c", f"from bench.inproc import churn; churn({churn_mb})"],
                                  cwd=ROOT) if churn_mb else None)
     try:
-        print(f"{role}: its work a tick on the thread's CPU clock, {'spinning' if spin else 'asleep'} G ms between ticks"
+        print(f"{role}{' (views decoded beforehand)' if decoded else ''}: its work a tick on the thread's CPU clock, "
+              f"{'spinning' if spin else 'asleep'} G ms between ticks"
               + (f", beside a process streaming {churn_mb} MB" if churn_mb else "")
               + f" (least / median of {pairs} runs; context switches a tick, voluntary + involuntary)")
         print("| n | gap [ms] | CPU ms a tick | context switches a tick |\n|---|---|---|---|")
@@ -186,7 +200,7 @@ def _gaps(role: str, sizes, gaps, churn_mb: int, pairs: int, spin: bool = False)
                 runs = []
                 for _ in range(pairs):
                     code = (f"import sys; sys.path.insert(0, {str(ROOT)!r}); from bench import inproc; "
-                            f"print(*inproc._gapped({role!r}, {n}, {gap}, {spin}))")
+                            f"print(*inproc._gapped({role!r}, {n}, {gap}, {spin}, {decoded}))")
                     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, capture_output=True,
                                          text=True).stdout.split()
                     runs.append(tuple(float(x) for x in out[-3:]))
@@ -280,11 +294,14 @@ def main(argv=None) -> int:
     ap.add_argument("--gaps", type=float, nargs="+", help="agent, tracker: asleep this many ms between ticks")
     ap.add_argument("--churn-mb", type=int, default=0, help="with --gaps: a process streaming this many MB beside")
     ap.add_argument("--spin", action="store_true", help="with --gaps: spin through the gap instead of sleeping")
+    ap.add_argument("--decoded", action="store_true", help="with --gaps, agent: its views decoded beforehand")
     args = ap.parse_args(argv)
+    if args.decoded and (not args.gaps or args.role != "agent"):
+        ap.error("--decoded: with --gaps, for the agent")
     if args.gaps:
         if args.role == "supervisor":
             ap.error("--gaps: agent or tracker")
-        _gaps(args.role, args.n, args.gaps, args.churn_mb, args.pairs, args.spin)
+        _gaps(args.role, args.n, args.gaps, args.churn_mb, args.pairs, args.spin, args.decoded)
         return 0
     with tempfile.TemporaryDirectory(prefix="fleet-inproc-") as tmp:
         trees = [("now", ROOT)]
