@@ -4,7 +4,7 @@ code saves, measured apart from the rest of a run (the full run's CPU a tick var
 interleaving and the least of the runs).
 
     python -m bench.inproc tracker|agent|supervisor [--n 5 50] [--against REV] [--pairs 3]
-    python -m bench.inproc agent|tracker --gaps 0 5 40 [--churn-mb 64] [--spin] [--decoded]
+    python -m bench.inproc agent|tracker|arith --gaps 0 5 40 [--churn-mb 64] [--spin] [--decoded]
 
 tracker: TrackerNode on a zenoh peer session with nothing to talk to, each tick commands for
 every robot, publish_tick and the core's step (lockstep, complete, noise on, views).
@@ -22,8 +22,9 @@ thread's context switches a tick; --churn-mb M runs beside it a process that str
 through memory without pause (another process's working set, as a run's others are); --spin
 passes the gap in a busy loop instead, so the core never idles; --decoded (agent) hands the
 agent views decoded beforehand, so its tick is all but the decoding: what the tick would cost
-with a payload that cost nothing to decode. What a tick costs once it wakes from sleep, against
-the same tick hot.
+with a payload that cost nothing to decode; arith's tick is n x 1 000 integer additions, work
+that touches a handful of objects. What a tick costs once it wakes from sleep, against the same
+tick hot.
 """
 
 from __future__ import annotations
@@ -154,6 +155,13 @@ def _gapped(role: str, n: int, gap_ms: float, spin: bool = False, decoded: bool 
                     with node.lock:
                         node.handle("view", None, next(views))
                         node.maybe_act()
+        elif role == "arith":  # the floor: n x 1 000 integer additions, a handful of objects touched
+            node = None
+
+            def tick():
+                total = 0
+                for i in range(n * 1000):
+                    total += i
         else:
             node, tick = _tracker_ticks(s, n)
         try:
@@ -174,7 +182,8 @@ def _gapped(role: str, n: int, gap_ms: float, spin: bool = False, decoded: bool 
             r1 = resource.getrusage(resource.RUSAGE_THREAD)
             return (spent / ticks * 1000, (r1.ru_nvcsw - r0.ru_nvcsw) / ticks, (r1.ru_nivcsw - r0.ru_nivcsw) / ticks)
         finally:
-            node.close()
+            if node is not None:
+                node.close()
 
 
 def churn(mb: int) -> None:
@@ -287,7 +296,7 @@ def _measure(root: Path, role: str, n: int, recording: str | None) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("role", choices=["tracker", "agent", "supervisor"])
+    ap.add_argument("role", choices=["tracker", "agent", "supervisor", "arith"])
     ap.add_argument("--n", type=int, nargs="+", default=[5, 50])
     ap.add_argument("--against", help="a git revision to measure interleaved with the working tree")
     ap.add_argument("--pairs", type=int, default=3)
@@ -300,9 +309,11 @@ def main(argv=None) -> int:
         ap.error("--decoded: with --gaps, for the agent")
     if args.gaps:
         if args.role == "supervisor":
-            ap.error("--gaps: agent or tracker")
+            ap.error("--gaps: agent, tracker or arith")
         _gaps(args.role, args.n, args.gaps, args.churn_mb, args.pairs, args.spin, args.decoded)
         return 0
+    if args.role == "arith":
+        ap.error("arith: only with --gaps")
     with tempfile.TemporaryDirectory(prefix="fleet-inproc-") as tmp:
         trees = [("now", ROOT)]
         if args.against:

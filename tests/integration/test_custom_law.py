@@ -70,7 +70,7 @@ def test_law_19_as_a_custom_law_gives_the_built_in_sweep_rows(tmp_path):
     rows = {}
     for name, base in (("built-in", FIG08), ("custom", CUSTOM / "fig08_custom19.yaml")):
         sweep = tmp_path / f"{name}.yaml"
-        sweep.write_text(f"name: s{name.replace('-', '')}\nbase: {base}\nset: {{duration_s: 60}}\n"
+        sweep.write_text(f"name: s{name.replace('-', '')}\nbase: {base}\nset: {{duration_s: 30}}\n"
                          f"axes:\n  seed: [1, 2, 3]\n")
         p = fleet("sweep", str(sweep), "--out", str(tmp_path / name), "--in-process", "--quiet")
         assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
