@@ -9,9 +9,9 @@ run); children sharing a session would share one share between them (docs/benchm
 
 Started with subprocess (fork+exec, no Python code runs in the child before exec), so it is
 safe after a Zenoh session is open. Each child gets FLEET_EXIT_WITH_PARENT=1 and leaves by
-itself if the supervisor dies. Agents may instead be forked by ForkServer (a subprocess that
-never opens a session: fleet.run.forkserver); a Child then holds a Forked, the part of Popen
-it uses.
+itself if the supervisor dies. Agents, the tracker and the routers may instead be forked by
+ForkServer (a subprocess that never opens a session: fleet.run.forkserver); a Child then holds
+a Forked, the part of Popen it uses, and its stdout is its log.
 """
 
 from __future__ import annotations
@@ -121,6 +121,34 @@ class LineReader:
                 if self._eof or left <= 0:
                     return None
                 self._cond.wait(left)
+
+
+def wait_logged_line(child: Child, prefix: str, timeout_s: float) -> str | None:
+    """The first line of the child's log that starts with prefix (a forked child's stdout is its
+    log: no pipe to read); None once the child has ended without writing it, or after timeout_s."""
+    end = time.monotonic() + timeout_s
+    pos, partial = 0, b""
+    while True:
+        ended = not child.alive()  # before reading: a line written just before the end is read
+        try:
+            with open(child.log, "rb") as f:
+                f.seek(pos)
+                data = f.read()
+        except FileNotFoundError:
+            data = b""
+        pos += len(data)
+        *lines, partial = (partial + data).split(b"\n")
+        for raw in lines:
+            line = raw.decode(errors="replace").rstrip("\r")
+            if line.startswith(prefix):
+                return line
+        left = end - time.monotonic()
+        if ended or left <= 0:
+            return None
+        try:
+            child.proc.wait(timeout=min(0.02, left))  # the next look, or at once if it ends
+        except subprocess.TimeoutExpired:
+            pass
 
 
 class Forked:

@@ -1,4 +1,4 @@
-"""A fork server for the agents and the tracker: their imports paid once, each a fork of a warm process.
+"""A fork server for the agents, the tracker and the routers: their imports paid once, each a fork of a warm process.
 
 Every agent process imports numpy, pydantic, zenoh and fleet's models (~0.3 s of CPU each),
 which made start-up grow by ~0.15 s a robot on 2 cores. The server (``python -m
@@ -26,9 +26,9 @@ import signal
 import sys
 import threading
 
-# what the agents and the tracker import (not their __main__: it runs)
+# what the agents, the tracker and the routers import (not their __main__: it runs)
 PRELOAD = ("numpy", "pydantic", "zenoh", "fleet.cli.main", "fleet.cli.net", "agents.node", "agents.main",
-           "tracker_sim.node", "tracker_sim.worlds.sim")
+           "tracker_sim.node", "tracker_sim.worlds.sim", "fleet.run.router")
 
 
 def _child(req: dict, ready: int) -> None:

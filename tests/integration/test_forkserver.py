@@ -13,7 +13,7 @@ import time
 
 import pytest
 
-from fleet.run.children import ForkServer, spawn, stop_all
+from fleet.run.children import ForkServer, spawn, stop_all, wait_logged_line
 from tests.integration.conftest import ROOT
 
 pytestmark = pytest.mark.integration
@@ -40,6 +40,25 @@ def test_forked_children_run_their_module_report_exits_and_stop_on_sigint(tmp_pa
     finally:
         server.close()
     assert server.proc.returncode == 0
+
+
+def test_a_forked_routers_ready_line_is_read_from_its_log_and_its_early_end_is_seen(tmp_path):
+    """A forked child's stdout is its log: the supervisor reads a router's READY line there, and
+    a router that ends before it is told at once, not after the deadline."""
+    server = ForkServer(tmp_path / "logs")
+    try:
+        router = server.spawn("router", "fleet", ["router", str(ROOT / "configs" / "quick_circle.yaml"), "--open",
+                                                 "--listen", "tcp/127.0.0.1:0"], tmp_path / "logs")
+        line = wait_logged_line(router, "READY ", 30)
+        assert line is not None and json.loads(line[len("READY "):])[0].startswith("tcp/127.0.0.1:"), router.tail()
+        bad = server.spawn("router-bad", "fleet", ["router", str(tmp_path / "missing.yaml"), "--open"], tmp_path / "logs")
+        t0 = time.monotonic()
+        assert wait_logged_line(bad, "READY ", 30) is None and bad.proc.returncode == 2
+        assert time.monotonic() - t0 < 20
+        stop_all([router], grace_s=10)
+        assert router.proc.returncode is not None
+    finally:
+        server.close()
 
 
 @pytest.mark.slow
