@@ -9,9 +9,10 @@ run); children sharing a session would share one share between them (docs/benchm
 
 Started with subprocess (fork+exec, no Python code runs in the child before exec), so it is
 safe after a Zenoh session is open. Each child gets FLEET_EXIT_WITH_PARENT=1 and leaves by
-itself if the supervisor dies. Agents, the tracker and the routers may instead be forked by
-ForkServer (a subprocess that never opens a session: fleet.run.forkserver); a Child then holds
-a Forked, the part of Popen it uses, and its stdout is its log.
+itself if the supervisor dies. Agents, the tracker, the routers and the recorder may instead be
+forked by ForkServer (a subprocess that never opens a session: fleet.run.forkserver); a Child
+then holds a Forked, the part of Popen it uses, and its stdout is its log (the recorder's
+stdin and stdout are pipes to the supervisor, handed to the server over a unix socket).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -155,10 +157,17 @@ class Forked:
     """The part of subprocess.Popen a Child uses, for a process the fork server made: its
     exit comes from the server's report (it is the server's child, not ours)."""
 
-    def __init__(self, pid: int):
+    def __init__(self, pid: int, stdin=None, stdout=None):
         self.pid = pid
+        self.stdin, self.stdout = stdin, stdout  # our ends of its pipes, when it was given them
         self.returncode: int | None = None
         self._done = threading.Event()
+
+    def kill(self) -> None:
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
 
     def ended(self, code: int) -> None:
         self.returncode = code
@@ -174,6 +183,7 @@ class Forked:
 
 
 PRELOAD_LAW = "FLEET_PRELOAD_LAW"  # [module, file, sha256] of a custom law the fork server imports
+FORK_SOCKET = "FLEET_FORK_SOCKET"  # the fd of the fork server's end of the socket pipes are handed over
 
 
 class ForkServer:
@@ -188,13 +198,23 @@ class ForkServer:
         env = {**os.environ, EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}
         if law is not None and law.name == "custom":  # its agents' law, imported once (and checked) with the rest
             env[PRELOAD_LAW] = json.dumps([law.function.partition(":")[0], law.file, law.sha256])
-        with open(self.log, "ab") as f:
-            self.proc = subprocess.Popen(python_argv("fleet.run.forkserver"), stdin=subprocess.PIPE,
-                                         stdout=subprocess.PIPE, stderr=f, start_new_session=True, env=env)
+        # a unix socket beside its stdin: the pipes of a child that talks over stdin/stdout (the
+        # recorder) are handed over it (SCM_RIGHTS), so no other child ever holds their ends
+        self._fds, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        env[FORK_SOCKET] = str(theirs.fileno())
+        try:
+            with open(self.log, "ab") as f:
+                self.proc = subprocess.Popen(python_argv("fleet.run.forkserver"), stdin=subprocess.PIPE,
+                                             stdout=subprocess.PIPE, stderr=f, start_new_session=True, env=env,
+                                             pass_fds=(theirs.fileno(),))
+        finally:
+            theirs.close()
+        self._send_lock = threading.Lock()
         self._cond = threading.Condition()
         self._pids: dict[int, int] = {}  # request id -> pid
         self._procs: dict[int, Forked] = {}
         self._early: dict[int, int] = {}  # exits reported before their Forked was made
+        self._errors: dict[int, str] = {}  # request id -> why it was not forked
         self._ready = False
         self._eof = False
         self._next = 0
@@ -224,6 +244,8 @@ class ForkServer:
                         self._early[msg["pid"]] = msg["exit"]
                     else:
                         proc.ended(msg["exit"])
+                elif "error" in msg:
+                    self._errors[msg["id"]] = msg["error"]
                 elif "id" in msg:
                     self._pids[msg["id"]] = msg["pid"]
                 self._cond.notify_all()
@@ -234,7 +256,10 @@ class ForkServer:
                     proc.ended(-signal.SIGKILL)
             self._cond.notify_all()
 
-    def spawn(self, name: str, module: str, args: list[str], logdir: Path, timeout_s: float = 30.0) -> Child:
+    def spawn(self, name: str, module: str, args: list[str], logdir: Path, timeout_s: float = 30.0,
+              pipes: bool = False) -> Child:
+        """Fork module as a child; with pipes its stdin and stdout are pipes to us (its stderr
+        is still its log), else /dev/null and its log."""
         self._wait_ready()
         logdir.mkdir(parents=True, exist_ok=True)
         log = logdir / f"{name}.log"
@@ -242,19 +267,35 @@ class ForkServer:
             rid = self._next
             self._next += 1
         req = {"id": rid, "name": name, "module": module, "args": list(args), "log": str(log),
-               "env": {EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}}
+               "env": {EXIT_WITH_PARENT: "1", "PYTHONUNBUFFERED": "1"}, "pipes": pipes}
         from fleet.errors import StartupError
 
+        ours: tuple = ()
         try:
-            self.proc.stdin.write((json.dumps(req) + "\n").encode())
-            self.proc.stdin.flush()
+            with self._send_lock:  # a request's pipes go just before its line: one spawn at a time
+                if pipes:
+                    (in_r, in_w), (out_r, out_w) = os.pipe(), os.pipe()
+                    try:
+                        socket.send_fds(self._fds, [str(rid).encode()], [in_r, out_w])
+                    finally:
+                        os.close(in_r)
+                        os.close(out_w)
+                    ours = (open(in_w, "wb"), open(out_r, "rb"))
+                self.proc.stdin.write((json.dumps(req) + "\n").encode())
+                self.proc.stdin.flush()
         except OSError as exc:  # the server has died
+            for f in ours:
+                f.close()
             raise StartupError(f"the fork server is gone ({exc.strerror}; see {self.log})") from None
         with self._cond:
-            if not self._cond.wait_for(lambda: rid in self._pids or self._eof, timeout_s) or rid not in self._pids:
-                raise StartupError(f"the fork server did not start {name} (see {self.log})")
+            if (not self._cond.wait_for(lambda: rid in self._pids or rid in self._errors or self._eof, timeout_s)
+                    or rid not in self._pids):
+                for f in ours:
+                    f.close()
+                why = self._errors.pop(rid, None)
+                raise StartupError(f"the fork server did not start {name}{f': {why}' if why else ''} (see {self.log})")
             pid = self._pids.pop(rid)
-            proc = self._procs[pid] = Forked(pid)
+            proc = self._procs[pid] = Forked(pid, *ours)
             if pid in self._early:
                 proc.ended(self._early.pop(pid))
         return Child(name, proc, log)
@@ -265,6 +306,7 @@ class ForkServer:
             self.proc.stdin.close()
         except OSError:
             pass
+        self._fds.close()
         try:
             self.proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:

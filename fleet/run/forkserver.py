@@ -1,4 +1,4 @@
-"""A fork server for the agents, the tracker and the routers: their imports paid once, each a fork of a warm process.
+"""A fork server for a run's processes (agents, tracker, routers, recorder): their imports paid once, each a fork of a warm process.
 
 Every agent process imports numpy, pydantic, zenoh and fleet's models (~0.3 s of CPU each),
 which made start-up grow by ~0.15 s a robot on 2 cores. The server (``python -m
@@ -11,8 +11,10 @@ miss it; a session of its own for the kernel's autogroup: fleet.run.children), p
 it is the same agent as before, with its own process, pid and Zenoh session. Pages are
 shared copy-on-write.
 
-Protocol, JSON lines. In on stdin: {"id", "module", "args", "log", "env"}. Out on stdout:
-{"id", "pid"} once forked, {"pid", "exit"} when it ends (exit as Popen.returncode: negative for
+Protocol, JSON lines. In on stdin: {"id", "module", "args", "log", "env", "pipes"}; with "pipes"
+the child's stdin and stdout come first over the socket whose fd is FLEET_FORK_SOCKET (SCM_RIGHTS,
+the request's id as the data). Out on stdout: {"id", "pid"} once forked, {"id", "error"} if it
+could not be, {"pid", "exit"} when it ends (exit as Popen.returncode: negative for
 a signal). When stdin closes, the server forks no more and leaves once its children have
 ended. With FLEET_EXIT_WITH_PARENT=1 it SIGINTs its children's groups if the supervisor dies;
 the children watch the server in turn.
@@ -23,28 +25,33 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import sys
 import threading
 
-# what the agents, the tracker and the routers import (not their __main__: it runs)
+# what the run's processes import (not their __main__: it runs)
 PRELOAD = ("numpy", "pydantic", "zenoh", "fleet.cli.main", "fleet.cli.net", "agents.node", "agents.main",
-           "tracker_sim.node", "tracker_sim.worlds.sim", "fleet.run.router")
+           "tracker_sim.node", "tracker_sim.worlds.sim", "fleet.run.router",
+           "fleet.run.recorder.process")
 
 
-def _child(req: dict, ready: int) -> None:
-    """In the forked child: become the requested module's process; never returns."""
+def _child(req: dict, ready: int, pipes: list[int]) -> None:
+    """In the forked child: become the requested module's process; never returns. pipes: its
+    stdin and stdout, handed over by the supervisor (else /dev/null and the log)."""
     code = 1
     try:
         os.setsid()  # a session and a group of its own; then the server may report the pid
         os.write(ready, b"s")
         os.close(ready)
-        null = os.open(os.devnull, os.O_RDONLY)
         log = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-        os.dup2(null, 0)
-        os.dup2(log, 1)
+        stdin, stdout = pipes if pipes else (os.open(os.devnull, os.O_RDONLY), log)
+        os.dup2(stdin, 0)
+        os.dup2(stdout, 1)
         os.dup2(log, 2)
-        os.close(null)
-        os.close(log)
+        for fd in {stdin, stdout, log}:
+            os.close(fd)
+        if _FDS is not None:
+            _FDS.close()
         # fresh stream objects: the server's may have been locked by its other thread at the fork
         sys.stdin = open(0, "r", closefd=False)
         sys.stdout = open(1, "w", buffering=1, closefd=False)
@@ -82,6 +89,24 @@ def _name(name: str) -> None:
         ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME
     except (OSError, AttributeError):
         pass
+
+
+_FDS = None  # the socket the supervisor hands a child's pipes over (children.ForkServer)
+
+
+def _pipes(req: dict) -> list[int]:
+    """The two fds (stdin, stdout) the supervisor sent for this request; [] if none came."""
+    if _FDS is None:
+        return []
+    try:
+        data, fds, _flags, _addr = socket.recv_fds(_FDS, 64, 2)
+    except OSError:
+        return []
+    if data != str(req.get("id")).encode() or len(fds) != 2:
+        for fd in fds:
+            os.close(fd)
+        return []
+    return fds
 
 
 class Server:
@@ -134,13 +159,19 @@ class Server:
                 req = json.loads(line)
             except ValueError:
                 continue
+            pipes = _pipes(req) if req.get("pipes") else []
+            if req.get("pipes") and not pipes:
+                self.say({"id": req.get("id"), "error": "no pipes came with the request"})
+                continue
             with self.changed:  # fork under the lock: the reaper never holds it while waiting
                 said, ready = os.pipe()
                 pid = os.fork()
                 if pid == 0:
                     os.close(said)
-                    _child(req, ready)
+                    _child(req, ready, pipes)
                 os.close(ready)
+                for fd in pipes:  # the child's now: no later child may hold an end of them
+                    os.close(fd)
                 try:  # the child's group exists before its pid is reported: a killpg(pid) may follow at once
                     os.read(said, 1)  # b"" if it died first: the reaper reports its exit
                 finally:
@@ -158,7 +189,7 @@ def main() -> int:
 
     for mod in PRELOAD:
         importlib.import_module(mod)
-    from fleet.run.children import PRELOAD_LAW
+    from fleet.run.children import FORK_SOCKET, PRELOAD_LAW
 
     law = os.environ.pop(PRELOAD_LAW, None)  # the run's custom law, set by children.ForkServer
     if law:
@@ -168,6 +199,10 @@ def main() -> int:
             load_module(*json.loads(law))
         except Exception as exc:  # noqa: BLE001 - each agent imports it again and says why, one line
             print(f"forkserver: custom law not preloaded: {exc}", file=sys.stderr, flush=True)
+    global _FDS
+    fd = os.environ.pop(FORK_SOCKET, None)
+    if fd is not None:
+        _FDS = socket.socket(fileno=int(fd))
     server = Server()
     reaper = threading.Thread(target=server.reap, name="reaper", daemon=True)
     reaper.start()

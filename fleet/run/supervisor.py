@@ -168,7 +168,7 @@ class Supervisor:
                     f"{' + safety filter' if exp.safety.enabled else ''}, {exp.clock.mode}, "
                     f"{exp.duration_s:g} s -> {ctx.folder}")
             self.launch.start_forks()
-            self.routers.forks = self.launch.forks
+            self.routers.forks = self.recording.forks = self.launch.forks
             reason = self._execute(resolved, progress)
         finally:
             try:

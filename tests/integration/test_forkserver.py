@@ -61,6 +61,38 @@ def test_a_forked_routers_ready_line_is_read_from_its_log_and_its_early_end_is_s
         server.close()
 
 
+def test_a_forked_child_given_pipes_talks_over_them_and_no_later_child_holds_them(tmp_path):
+    """The recorder's way: its stdin and stdout are pipes to the supervisor, handed over the
+    server's socket. A child forked after it must not hold an end (the recorder finishes when
+    its stdin closes): json.tool reads to EOF, so it ends only if ours was the last writer."""
+    server = ForkServer(tmp_path / "logs")
+    try:
+        echo = server.spawn("echo", "json.tool", ["--compact"], tmp_path / "logs", pipes=True)
+        later = server.spawn("later", "fleet", ["agent", "--run", "r", "--id", "a", "--connect", "tcp/127.0.0.1:9",
+                                                "--config-timeout", "600"], tmp_path / "logs")
+        echo.proc.stdin.write(b'{"a": [1, 2]}')
+        echo.proc.stdin.close()
+        assert echo.proc.stdout.read() == b'{"a":[1,2]}\n'
+        assert echo.proc.wait(30) == 0 and later.alive()
+        stop_all([later], grace_s=20)
+    finally:
+        server.close()
+    assert server.proc.returncode == 0
+
+
+def test_a_request_for_pipes_that_came_without_them_is_refused_not_forked(tmp_path):
+    (tmp_path / "logs").mkdir()
+    server = subprocess.Popen([sys.executable, "-m", "fleet.run.forkserver"], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    assert json.loads(server.stdout.readline())["ready"]
+    req = {"id": 7, "module": "json.tool", "args": [], "log": str(tmp_path / "logs" / "x.log"), "pipes": True}
+    server.stdin.write((json.dumps(req) + "\n").encode())
+    server.stdin.flush()
+    assert json.loads(server.stdout.readline()) == {"id": 7, "error": "no pipes came with the request"}
+    server.stdin.close()
+    assert server.wait(30) == 0 and not (tmp_path / "logs" / "x.log").exists()
+
+
 @pytest.mark.slow
 def test_when_the_supervisor_dies_the_server_and_its_children_leave(tmp_path):
     """A parent process that holds a fork server and one forked child is SIGKILLed: the server

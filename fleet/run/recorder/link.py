@@ -20,7 +20,7 @@ import zenoh
 
 from fleet.config_io import attachments, config_metadata
 from fleet.errors import StartupError
-from fleet.run.children import Child, python_argv, spawn
+from fleet.run.children import Child, ForkServer, python_argv, spawn
 from fleet.run.context import RunContext
 from fleet.run.recorder.process import FRAME
 from fleet.run.ticks import gaps_over, missing_from
@@ -31,9 +31,12 @@ CLOSE_S = 120.0  # the longest the end of a run waits for the recorder to write 
 
 
 class RecorderProcess:
-    def __init__(self, logdir: Path, args: list[str], head: dict):
-        self.child: Child = spawn("recorder", python_argv("fleet.run.recorder", *args), logdir,
-                                  stdout_pipe=True, stdin_pipe=True)
+    def __init__(self, logdir: Path, args: list[str], head: dict, forks: ForkServer | None = None):
+        if forks is not None:  # a fork of a warm process: its imports (~0.4 s of CPU) paid once a run
+            self.child: Child = forks.spawn("recorder", "fleet.run.recorder", args, logdir, pipes=True)
+        else:
+            self.child = spawn("recorder", python_argv("fleet.run.recorder", *args), logdir,
+                               stdout_pipe=True, stdin_pipe=True)
         self._cv = threading.Condition()
         self.ready = False
         self.state: dict = {"received": 0, "ticks": 0, "answered": {}, "max_backlog": 0, "failure": None}
@@ -163,6 +166,7 @@ class Recording:
         self.start_ns = 0  # the recording's timeline starts here; the viewer draws on it
         self.processes: dict = {}  # what the recorder and the observer had to do, for summary.json
         self.disk_full = False
+        self.forks: ForkServer | None = None  # the run's fork server, if any: the recorder is forked from it
 
     def start(self, session: zenoh.Session, endpoint: str) -> RecorderProcess:
         """The recorder process, subscribed and ready before anything runs: its token, declared
@@ -179,7 +183,7 @@ class Recording:
                 "keys": keys.per_tick(ctx.run, exp.robots.id_list(), exp.transport() == "view")}
         rec = RecorderProcess(ctx.folder / "logs", [
             f"--run={ctx.run}", f"--credentials={ctx.cred(acl.SUPERVISOR)}", f"--connect={endpoint}",
-            f"--out={ctx.folder / 'run.mcap'}", *ctx.zenoh_flags()], head)
+            f"--out={ctx.folder / 'run.mcap'}", *ctx.zenoh_flags()], head, self.forks)
         token = keys.recorder_alive(ctx.run)
         watch = transport.TokenWatch(session, token)
         try:
