@@ -86,11 +86,37 @@ def stop_all(children: list[Child], grace_s: float = 5.0) -> dict[str, int | Non
             pass
     for c in children:
         if c.alive():
+            dump_stacks(c)
             signal_group(c, signal.SIGKILL)
             c.proc.wait()
         else:
             signal_group(c, signal.SIGKILL)  # anything the child itself left in its group
     return {c.name: c.proc.returncode for c in children}
+
+
+def dump_stacks(child: Child, timeout_s: float = 1.0) -> None:
+    """Before a child that outstayed its grace is killed: its threads' stacks to its log
+    (every fleet node dumps them on SIGUSR1: fleet.wire.lifecycle), so the log says where it
+    was stuck. Waits until the log has stopped growing, or the child ended of the signal."""
+    try:
+        size = child.log.stat().st_size
+        os.kill(child.pid, signal.SIGUSR1)
+    except OSError:
+        return
+    end, grown = time.monotonic() + timeout_s, None
+    while time.monotonic() < end:
+        try:
+            child.proc.wait(timeout=0.05)
+            return
+        except subprocess.TimeoutExpired:
+            pass
+        try:
+            now = child.log.stat().st_size
+        except OSError:
+            return
+        if grown is not None and now == grown:  # it wrote, then nothing for one more look: done
+            return
+        grown = now if now > size else None
 
 
 class LineReader:

@@ -154,3 +154,17 @@ def test_every_spawned_child_leads_a_process_session_of_its_own(tmp_path):
     finally:
         child.proc.stdin.close()
         assert child.proc.wait(30) == 0
+
+
+def test_a_child_that_outstays_its_grace_leaves_its_stacks_in_its_log_before_it_is_killed(tmp_path):
+    code = ("import faulthandler, signal, sys\n"
+            "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+            "faulthandler.register(signal.SIGUSR1, all_threads=True)\n"
+            "print('up', flush=True)\n"
+            "def stuck_here():\n    sys.stdin.read()\n"
+            "stuck_here()\n")
+    child = spawn("stuck", [sys.executable, "-c", code], tmp_path / "logs", stdout_pipe=True, stdin_pipe=True)
+    assert child.proc.stdout.readline() == b"up\n"  # its handlers are in place
+    codes = stop_all([child], grace_s=0.5)
+    assert codes["stuck"] == -signal.SIGKILL
+    assert "in stuck_here" in child.log.read_text(), child.log.read_text()
