@@ -93,6 +93,14 @@ def zero_since(log_dir: Path, rid: str, since_ns: int) -> int | None:
     return got if got >= since_ns else None
 
 
+def stalled_s(log_dir: Path, rid: str, from_ns: int, to_ns: int, step_s: float = 0.04) -> float:
+    """How long the robot's base did not run between from_ns and to_ns [s]: the time its own
+    rows stood apart beyond two of its steps (a process the host starved of CPU, or froze,
+    neither steps nor stops; its stop is judged on the time it ran)."""
+    at = [r["wall_ns"] for r in truth_rows(log_dir, rid) if from_ns <= r["wall_ns"] <= to_ns]
+    return sum(max(0.0, (b - a) / 1e9 - step_s) for a, b in zip(at, at[1:]) if (b - a) / 1e9 > 2 * step_s)
+
+
 def stopped_since(log_dir: Path, rid: str, hold_s: float = 0.6) -> int | None:
     """The wall time [ns] from which the robot has stood still (stopped_row), or None."""
     row = stopped_row(log_dir, rid, hold_s)

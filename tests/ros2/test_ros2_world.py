@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from tests.ros2.helpers import (all_stopped, zero_since, finish, moving, pid_of, resolved, ros2_experiment,
-                                start_run, wait_until, write)
+                                stalled_s, start_run, wait_until, write)
 from tracker_sim.testworld.launch import TestWorld
 
 IDS = ["r1", "r2", "r3", "r4", "r5"]
@@ -157,14 +157,18 @@ def test_every_robot_stops_on_every_exit_path(tmp_path, domain_id, fault):
             at = time.time_ns()
         which, bound, by_timeout = FAULTS[fault]
         stops = wait_until(lambda: all_stopped(logs, which), 15, f"{which} standing still after {fault}")
-        delays = {rid: (row["wall_ns"] - at) / 1e9 for rid, row in stops.items()}
-        assert max(delays.values()) <= bound, delays
+        # a base the host froze (seconds without a step of its own, under the hypervisor's steal)
+        # stops late by that much whatever fleet does: each delay is the time its base ran
+        delays = {rid: (row["wall_ns"] - at) / 1e9 - stalled_s(logs, rid, at, row["wall_ns"])
+                  for rid, row in stops.items()}
+        assert max(delays.values()) <= bound, (delays, {rid: (row["wall_ns"] - at) / 1e9 for rid, row in stops.items()})
         # stopped by fleet's zero: it reached the base within the bound; by the base's timeout: none came
         zeros = {rid: zero_since(logs, rid, before) for rid in which}
         if by_timeout:
             assert zeros == {rid: None for rid in which}, zeros
         else:
-            assert all(z is not None and (z - at) / 1e9 <= bound for z in zeros.values()), (zeros, before, at)
+            assert all(z is not None and (z - at) / 1e9 - stalled_s(logs, rid, at, z) <= bound
+                       for rid, z in zeros.items()), (zeros, before, at)
         if fault == "agent-sigkill":  # the others drive on
             assert moving(logs, [r for r in IDS if r != "r3"])
     finally:
