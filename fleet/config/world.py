@@ -13,6 +13,7 @@ from fleet.config.base import Strict
 
 ROS_TOPIC = r"^/?[A-Za-z_~{][A-Za-z0-9_/{}]*$"  # a ROS 2 topic name, with {id} placeholders
 ROS_DOMAIN_MAX = 232  # ROS 2 domain ids a Fast DDS participant can take on Linux (0..232)
+STOP_ACK_WAIT_S = 0.2  # how long a stop waits for one base to acknowledge one zero (a base gone never does)
 
 
 def _topic(value: str, what: str, needs_id: bool) -> str:
@@ -111,6 +112,11 @@ class Ros2(Strict):
     max_tilt_deg: float = Field(30.0, gt=0, le=90.0, description="a fix whose body z is further than this from "
                                                                 "the mocap's z is refused (a Y-up mocap) [deg]")
     stop_repeats: int = Field(3, ge=2, le=100, description="zero velocity is sent this many times at every stop")
+
+    def stop_s(self, robots: int) -> float:
+        """The longest the tracker's stop may take sending the zeros: every repeat waits for
+        every base's acknowledgement, up to STOP_ACK_WAIT_S each."""
+        return self.stop_repeats * robots * STOP_ACK_WAIT_S
 
     @field_validator("frame_id")
     @classmethod

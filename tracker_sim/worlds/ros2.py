@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 
+from fleet.config.world import STOP_ACK_WAIT_S
 from fleet.control.bodies import Bodies
 from tracker_sim.worlds import dds, ros2_cdr
 from tracker_sim.worlds import ros2_ready as ready
@@ -358,7 +359,7 @@ class Ros2World:
 
     def stop_all(self) -> None:
         """Zero velocity to every robot, stop_repeats times, each waited for until the bases
-        acknowledged it (reliable QoS; a base that is gone acknowledges nothing: 0.2 s each).
+        acknowledged it (reliable QoS; a base that is gone acknowledges nothing: STOP_ACK_WAIT_S each).
         A stop with no base subscribed is acknowledged by nobody, whatever rclpy's wait says:
         once robots were commanded, the robots whose stop nobody received are a world fault
         (their own cmd_vel timeout is all that stops them), counted as ros_stops_unheard."""
@@ -378,7 +379,7 @@ class Ros2World:
             self.command(np.zeros(n), np.zeros(n), force=True)
             for pub in self.cmd_pubs:
                 try:
-                    pub.wait_for_all_acked(Duration(seconds=0.2))
+                    pub.wait_for_all_acked(Duration(seconds=STOP_ACK_WAIT_S))
                 except Exception:  # noqa: BLE001 - the context is going: the next repeat or the base timeout
                     pass
         self.counts["ros_stops"] += 1
