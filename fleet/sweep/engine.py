@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import logging
 import math
 import signal
 import sys
@@ -162,8 +163,11 @@ def open_client(scheduler: str | None, workers: int):
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
+        # silence_logs CRITICAL: a worker busy with its chunk when the sweep is stopped outlives
+        # the scheduler and logs a heartbeat traceback (ERROR) as it goes; what a point or a
+        # worker got wrong reaches the sweep as the point's error row or as the future's exception
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40)
+                               silence_logs=logging.CRITICAL)
     finally:
         if main:
             signal.signal(signal.SIGINT, old)
