@@ -141,20 +141,15 @@ def _gapped(role: str, n: int, gap_ms: float, spin: bool = False, decoded: bool 
             payloads = [encode(View(seq=k, t=k * 0.05, x=0.01 * k, y=0.0, theta=0.3, cov=[1e-4] * 9,
                                     seen=[Seen(id=f"r{j}", x=0.3 * j + 0.001 * k, y=1.0 + 0.01 * j)
                                           for j in range(2, n + 1)])) for k in range(1, ticks + 52)]
-            if decoded:
-                views = iter([decode(View, p, node.view_bytes) for p in payloads])
-
-                def tick():
-                    with node.lock:
-                        node._on_view(next(views))
-                        node.maybe_act()
+            if decoded:  # the tick is all but the decoding
+                views, take = iter([decode(View, p, node.view_bytes) for p in payloads]), node._on_view
             else:
-                views = iter(payloads)
+                views, take = iter(payloads), lambda payload: node.handle("view", None, payload)
 
-                def tick():
-                    with node.lock:
-                        node.handle("view", None, next(views))
-                        node.maybe_act()
+            def tick():
+                with node.lock:
+                    take(next(views))
+                    node.maybe_act()
         elif role == "arith":  # the floor: n x 1 000 integer additions, a handful of objects touched
             node = None
 

@@ -136,9 +136,8 @@ def add_commands(sub) -> None:
     s.add_argument("--router-restarts", type=int, default=3, metavar="N",
                    help="restart a router that dies on the same endpoint up to N times (0: a dead router ends the run)")
     s.add_argument("--no-fork-server", action="store_true",
-                   help="start each agent, the tracker, the routers and the recorder as a fresh interpreter (slower) "
-                        "instead "
-                        "of forking them from a warm fork server")
+                   help="start each agent, the tracker, the routers and the recorder as a fresh interpreter "
+                        "(slower) instead of forking them from a warm fork server")
     s.add_argument("--relays", type=int, default=None, metavar="K",
                    help="relay routers for this host's agents, a mesh behind the main router (default: none up to "
                         "250 local agents, then one per 200; one router takes ~350 sessions)")

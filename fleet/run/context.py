@@ -12,11 +12,21 @@ import zenoh
 
 from fleet.config import Experiment, resolve
 from fleet.errors import StartupError
-from fleet.run.children import Child
+from fleet.run.children import Child, ForkServer
 from fleet.run.folders import check_run_folder, claim_run_folder, run_id
 from fleet.wire import keys
 from fleet.wire.lifecycle import stop_event
 from fleet.wire.messages import Event, encode
+
+
+def stop_grace_s(exp: Experiment, grace_s: float, robots: int) -> float:
+    """How long a stop waits for the children before it kills them: grace_s, or on a live
+    world what the tracker's stop may take (every zero waited for, world.ros2.stop_s), its
+    last event and flush (tracker_sim.node.STOP_FLUSH_S, 2 s) and a second more: killed
+    sooner, its last stops would be lost."""
+    if exp.world.kind != "ros2":
+        return grace_s
+    return max(grace_s, exp.world.ros2.stop_s(robots) + 3.0)
 
 
 class RunContext:
@@ -41,6 +51,8 @@ class RunContext:
         # spawning and importing take ~0.1-0.2 s an agent on 2 cores: the deadline grows with n
         self.startup_s = opts.startup_timeout_s or 30.0 + 0.2 * max(0, len(self.ids) - 50)
         self.children: list[Child] = []
+        self.forks: ForkServer | None = None  # the run's fork server (Launcher.start_forks): every local child forks from it
+        self.grace_s = stop_grace_s(self.exp, opts.grace_s, len(self.ids))  # what a stop gives the children
         self.stop = stop_event()
         self.out = sys.stdout
         self.faults: list[str] = []

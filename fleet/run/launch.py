@@ -22,17 +22,16 @@ class Launcher:
     def __init__(self, ctx: RunContext, routers: Routers):
         self.ctx = ctx
         self.routers = routers
-        self.forks: ForkServer | None = None  # started by start_forks when agents run here
 
     def start_forks(self) -> None:
         """The fork server, when agents run on this host (its imports overlap the router's start)."""
         ctx = self.ctx
         if ctx.opts.fork_agents and ctx.local_agents:
-            self.forks = ForkServer(ctx.folder / "logs", law=ctx.exp.law)
+            ctx.forks = ForkServer(ctx.folder / "logs", law=ctx.exp.law)
 
     def close(self) -> None:
-        if self.forks is not None:
-            self.forks.close()
+        if self.ctx.forks is not None:
+            self.ctx.forks.close()
 
     def commands_for_hosts(self, endpoint: str) -> list[str]:
         ctx = self.ctx
@@ -59,10 +58,10 @@ class Launcher:
                 args = [f"--run={ctx.run}", f"--id={rid}", f"--credentials={cred}",
                         f"--connect={self.routers.agent_endpoint(index)}",
                         f"--config-timeout={ctx.startup_s:g}", *ctx.zenoh_flags()]
-                if self.forks is not None:
+                if ctx.forks is not None:
                     if agents is not None and len(forked) >= FORK_WINDOW:
                         self._pace(agents, forked[-FORK_WINDOW])
-                    ctx.children.append(self.forks.spawn(f"agent-{rid}", "agents", args, logs))
+                    ctx.children.append(ctx.forks.spawn(f"agent-{rid}", "agents", args, logs))
                     forked.append(rid)
                 else:
                     ctx.children.append(spawn(f"agent-{rid}", python_argv("agents", *args), logs))
@@ -71,7 +70,7 @@ class Launcher:
                     f"--wait-agents={ctx.startup_s:g}", *ctx.zenoh_flags()]
             # forked like the agents (in a process session of its own all the same): its imports
             # (~0.6 s of CPU) were the last step before a run could start
-            ctx.children.append(self.forks.spawn("tracker", "tracker_sim", args, logs) if self.forks is not None
+            ctx.children.append(ctx.forks.spawn("tracker", "tracker_sim", args, logs) if ctx.forks is not None
                                 else spawn("tracker", python_argv("tracker_sim", *args), logs))
         pids = {c.name: c.pid for c in ctx.children}
         if recorder_pid is not None:

@@ -13,7 +13,7 @@ from pathlib import Path
 import zenoh
 
 from fleet.errors import StartupError
-from fleet.run.children import Child, ForkServer, LineReader, python_argv, spawn, wait_logged_line
+from fleet.run.children import Child, LineReader, python_argv, spawn, wait_logged_line
 from fleet.run.context import RunContext
 from fleet.run.router import endpoint_host
 
@@ -43,7 +43,6 @@ class Routers:
         self.relay_endpoints: list[str] = []
         self.restarts = 0
         self._upstream: str | None = None
-        self.forks: ForkServer | None = None  # the run's fork server, if any: routers are forked from it
 
     def spawn_router(self, name: str, what: str, resolved: Path, listen: list[str], *extra: str
                      ) -> tuple[Child, list[str]]:
@@ -54,14 +53,14 @@ class Routers:
         if ctx.opts.tls:
             args.append("--tls")
         args += [f"--listen={ep}" for ep in listen] + list(extra) + ctx.zenoh_flags()
-        if self.forks is not None:  # a fork of a warm process: its imports (~0.6 s of CPU) paid once a run
-            child = self.forks.spawn(name, "fleet", args, ctx.folder / "logs", timeout_s=ctx.startup_s)
-            ctx.children.append(child)
-            line = wait_logged_line(child, "READY ", ctx.startup_s)
+        if ctx.forks is not None:  # a fork of a warm process: its imports (~0.6 s of CPU) paid once a run
+            child = ctx.forks.spawn(name, "fleet", args, ctx.folder / "logs", timeout_s=ctx.startup_s)
         else:
             child = spawn(name, python_argv("fleet", *args), ctx.folder / "logs", stdout_pipe=True)
-            ctx.children.append(child)
-            line = LineReader(child).wait_for("READY ", ctx.startup_s)
+        ctx.children.append(child)
+        # a forked child's stdout is its log; a spawned one's is a pipe to us
+        line = (wait_logged_line(child, "READY ", ctx.startup_s) if ctx.forks is not None
+                else LineReader(child).wait_for("READY ", ctx.startup_s))
         if line is None:
             raise StartupError(f"the {what} did not start (see {child.log}): {child.tail(3)}")
         locators = json.loads(line[len("READY "):])

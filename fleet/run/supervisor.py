@@ -48,15 +48,6 @@ RECORD_STALL_S = 10.0  # the end of a run waits for the ticks on their way to th
 TRACKER_GONE_S = 10.0  # an external tracker whose token is gone this long has ended (a router restart is shorter)
 
 
-def stop_grace_s(exp: Experiment, grace_s: float, robots: int) -> float:
-    """How long a stop waits for the children before it kills them: grace_s, or on a live
-    world what the tracker's stop may take (every zero waited for, world.ros2.stop_s), its
-    last event and flush (2 s) and a second more: killed sooner, its last stops would be lost."""
-    if exp.world.kind != "ros2":
-        return grace_s
-    return max(grace_s, exp.world.ros2.stop_s(robots) + 3.0)
-
-
 @dataclass
 class RunOptions:
     out: Path | None = None  # run folder (default runs/<run>)
@@ -177,11 +168,10 @@ class Supervisor:
                     f"{' + safety filter' if exp.safety.enabled else ''}, {exp.clock.mode}, "
                     f"{exp.duration_s:g} s -> {ctx.folder}")
             self.launch.start_forks()
-            self.routers.forks = self.recording.forks = self.launch.forks
             reason = self._execute(resolved, progress)
         finally:
             try:
-                stop_all(ctx.children, stop_grace_s(exp, ctx.opts.grace_s, len(ctx.ids)))
+                stop_all(ctx.children, ctx.grace_s)
                 self.launch.close()
             finally:
                 # per-run secrets are of no use once the run is over, wherever it ended
@@ -252,8 +242,7 @@ class Supervisor:
             finally:
                 if "tracker" in ctx.external and reason not in ("finished", "tracker-died", "tracker-gone"):
                     ctx.event(session, "stop", reason)  # a tracker on another host: no signal of ours reaches it
-                stop_all([c for c in ctx.children if not c.name.startswith("router")],
-                         stop_grace_s(exp, ctx.opts.grace_s, len(ctx.ids)))
+                stop_all([c for c in ctx.children if not c.name.startswith("router")], ctx.grace_s)
                 # the tracker's last event closes the record of its ticks; let it land, and the
                 # ticks still on their way to the recorder with it
                 progress.tracker_done.wait(2.0 if reason in ("finished", "passed", "interrupted") else 0.0)

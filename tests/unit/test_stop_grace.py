@@ -5,7 +5,7 @@ from pathlib import Path
 
 from fleet.config.world import STOP_ACK_WAIT_S
 from fleet.config_io import load_experiment
-from fleet.run.supervisor import stop_grace_s
+from fleet.run.context import stop_grace_s
 
 CONFIGS = Path(__file__).parents[2] / "configs"
 

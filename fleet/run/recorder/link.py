@@ -166,7 +166,6 @@ class Recording:
         self.start_ns = 0  # the recording's timeline starts here; the viewer draws on it
         self.processes: dict = {}  # what the recorder and the observer had to do, for summary.json
         self.disk_full = False
-        self.forks: ForkServer | None = None  # the run's fork server, if any: the recorder is forked from it
 
     def start(self, session: zenoh.Session, endpoint: str) -> RecorderProcess:
         """The recorder process, subscribed and ready before anything runs: its token, declared
@@ -183,7 +182,7 @@ class Recording:
                 "keys": keys.per_tick(ctx.run, exp.robots.id_list(), exp.transport() == "view")}
         rec = RecorderProcess(ctx.folder / "logs", [
             f"--run={ctx.run}", f"--credentials={ctx.cred(acl.SUPERVISOR)}", f"--connect={endpoint}",
-            f"--out={ctx.folder / 'run.mcap'}", *ctx.zenoh_flags()], head, self.forks)
+            f"--out={ctx.folder / 'run.mcap'}", *ctx.zenoh_flags()], head, ctx.forks)
         token = keys.recorder_alive(ctx.run)
         watch = transport.TokenWatch(session, token)
         try:
